@@ -1,0 +1,2 @@
+//! Routing benchmark. SKELETON: the routing helper fills it in.
+fn main() {}

@@ -1,0 +1,15 @@
+//! `relaynet route`. SKELETON: filled in by its owner.
+
+use std::process::ExitCode;
+
+/// Arguments of `relaynet route`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Input file.
+    pub file: std::path::PathBuf,
+}
+
+/// Runs the command.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("relaynet route is not implemented yet ({})", args.file.display())
+}

@@ -1,0 +1,54 @@
+//! The `relaynet` command line: a thin layer over the library.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+
+/// Motion planning for robust wireless networking: plan, simulate and benchmark robot
+/// teams that keep a relay network alive while a lead robot visits goals.
+#[derive(Parser)]
+#[command(name = "relaynet", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a world file and print a summary.
+    Check(commands::check::Args),
+    /// Predict one link, or print the rate profile against distance.
+    Channel(commands::channel::Args),
+    /// Solve robust-routing instances (eq. 5) from JSON or JSON-lines files.
+    Route(commands::route::Args),
+    /// Plan a mission without simulating it.
+    Plan(commands::plan::Args),
+    /// Plan and simulate a mission, print the Sec. IV table, write a report.
+    Run(commands::run::Args),
+    /// Sweep planning time over team size and required rate (Fig. 5).
+    Bench(commands::bench::Args),
+    /// Merge shard CSVs of `bench --shard` into one summary and plots.
+    BenchMerge(commands::bench::MergeArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Check(args) => commands::check::run(args),
+        Command::Channel(args) => commands::channel::run(args),
+        Command::Route(args) => commands::route::run(args),
+        Command::Plan(args) => commands::plan::run(args),
+        Command::Run(args) => commands::run::run(args),
+        Command::Bench(args) => commands::bench::run(args),
+        Command::BenchMerge(args) => commands::bench::merge(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}

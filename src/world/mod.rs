@@ -1,0 +1,129 @@
+//! World files, maps and geometry (Sec. II-A).
+//!
+//! A world describes one mission: the map (the obstacle set `Y_obs` of the shared workspace
+//! `Y ⊂ R²`), the radio parameters of eq. (4), the team (the operating center `x_0` and the
+//! robots `x_1 .. x_N`, with the leader `ℓ`), the requirements `(a_i,min, ε)` of eq. (2) and
+//! the mission (the leader's waypoints `x_ℓ,g` and the goal tolerance `δ`).
+//!
+//! A serde [`WorldFile`] mirrors the TOML; [`World::load`] converts it into a validated
+//! [`World`], or a [`WorldError`] that names the file, line, key and problem.
+//!
+//! SKELETON: the world helper owns this module and fills it in.
+
+mod map;
+
+pub use map::{Bounds, Map, OccupancyGrid};
+
+use std::path::{Path, PathBuf};
+
+use crate::Point;
+use crate::planner::PlannerSettings;
+use crate::radio::RadioParams;
+use crate::sim::SimSettings;
+
+/// The fixed operating center and the robots.
+#[derive(Clone, Debug)]
+pub struct Team {
+    /// Position of the operating center, node 0, metres.
+    pub base: Point,
+    /// Initial positions of robots 1..N (index 0 here is node 1), metres.
+    pub robots: Vec<Point>,
+    /// Node index of the lead robot ℓ, 1-based (1..=N).
+    pub leader: usize,
+    /// Robot disk radius, metres.
+    pub radius_m: f64,
+    /// Maximum speed of every robot, metres per second.
+    pub max_speed_mps: f64,
+}
+
+/// The network requirements of eq. (2).
+#[derive(Clone, Debug)]
+pub struct Requirements {
+    /// ε in eq. (2), in (0.5, 1).
+    pub confidence: f64,
+    /// a_ℓ,min: the leader's required end-to-end rate (normalised).
+    pub leader_rate: f64,
+    /// a_i,min of every non-leader robot.
+    pub relay_rate: f64,
+}
+
+/// The leader's mission.
+#[derive(Clone, Debug)]
+pub struct Mission {
+    /// Waypoints x_ℓ,g the leader visits in order, metres.
+    pub waypoints: Vec<Point>,
+    /// δ: the leader is at a waypoint when within this distance, metres.
+    pub goal_tolerance_m: f64,
+    /// Planning budget of one subtask (one waypoint), seconds.
+    pub subtask_timeout_secs: f64,
+}
+
+/// A validated world: every downstream module trusts it.
+#[derive(Clone, Debug)]
+pub struct World {
+    /// Mission name.
+    pub name: String,
+    /// The file it was loaded from (empty for worlds built in code).
+    pub source: PathBuf,
+    /// Default seed of a run.
+    pub seed: u64,
+    /// The map with its geometry queries.
+    pub map: Map,
+    /// Radio parameters of eq. (4).
+    pub radio: RadioParams,
+    /// The team.
+    pub team: Team,
+    /// Requirements (a_min, ε).
+    pub requirements: Requirements,
+    /// The mission.
+    pub mission: Mission,
+    /// Planner settings, the `[planner]` table.
+    pub planner: PlannerSettings,
+    /// Simulator settings, the `[sim]` table.
+    pub sim: SimSettings,
+}
+
+/// A bad world file: where, which key, and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{}{}: {key}: {problem}", file.display(), line.map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default())]
+pub struct WorldError {
+    /// The world file.
+    pub file: PathBuf,
+    /// Line and column (1-based) where known.
+    pub line: Option<(usize, usize)>,
+    /// Dotted key, e.g. `team.robots[2]`.
+    pub key: String,
+    /// What is wrong.
+    pub problem: String,
+}
+
+impl World {
+    /// Loads and validates a world file.
+    pub fn load(path: impl AsRef<Path>) -> Result<World, WorldError> {
+        let _ = path;
+        todo!("world helper")
+    }
+
+    /// Number of robots N.
+    pub fn n_robots(&self) -> usize {
+        self.team.robots.len()
+    }
+
+    /// Requirements a_i,min for nodes 0..=N (entry 0 is 0 and ignored).
+    pub fn a_min(&self) -> Vec<f64> {
+        (0..=self.n_robots())
+            .map(|i| match i {
+                0 => 0.0,
+                i if i == self.team.leader => self.requirements.leader_rate,
+                _ => self.requirements.relay_rate,
+            })
+            .collect()
+    }
+
+    /// All node positions for a robot configuration: `[x_0, x_1, .., x_N]`.
+    pub fn node_positions(&self, robots: &[Point]) -> Vec<Point> {
+        std::iter::once(self.team.base)
+            .chain(robots.iter().copied())
+            .collect()
+    }
+}
