@@ -84,3 +84,59 @@ pub enum SubtaskOutcome {
     /// The goal cannot be reached (e.g. inside an obstacle).
     UnreachableGoal(String),
 }
+
+/// One enlarged region X̃_i,g of Alg. 3: the points within `radius_m` of the polyline
+/// `segment` (for the leader, `segment` is the single goal point and `radius_m` is δ).
+#[derive(Clone, Debug)]
+pub struct GoalRegion {
+    /// Node index (1..=N).
+    pub node: usize,
+    /// The segment γ_k(i) of the path (or the goal point for the leader).
+    pub segment: Vec<Point>,
+    /// Enlargement d̃_g (δ for the leader), metres.
+    pub radius_m: f64,
+}
+
+/// The predicted goal configuration X̃_g of Alg. 3.
+#[derive(Clone, Debug)]
+pub struct PredictedGoal {
+    /// The obstacle-free path γ from the base to the leader's goal.
+    pub gamma: Vec<Point>,
+    /// One region per robot.
+    pub regions: Vec<GoalRegion>,
+}
+
+/// Statistics of one subtask.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PlanStats {
+    /// Wall time spent planning, seconds.
+    pub planning_time_secs: f64,
+    /// Nodes in the RRT.
+    pub tree_nodes: usize,
+    /// SOCP solves (eq. 5).
+    pub socp_solves: usize,
+    /// Random states drawn.
+    pub samples: usize,
+    /// Joint-space path length before smoothing, metres.
+    pub path_length_raw_m: f64,
+    /// Joint-space path length after smoothing, metres.
+    pub path_length_m: f64,
+}
+
+/// The plan of one subtask: the leader goes to one waypoint.
+#[derive(Clone, Debug)]
+pub struct SubtaskPlan {
+    /// Index of the waypoint (0-based) in the mission.
+    pub waypoint: usize,
+    /// How it ended.
+    pub outcome: SubtaskOutcome,
+    /// The path: straight joint-space segments between consecutive states; state k's α is
+    /// used from state k to state k+1. Empty unless solved.
+    pub states: Vec<PlanState>,
+    /// The predicted goal configuration used by the sampler, if any.
+    pub predicted_goal: Option<PredictedGoal>,
+    /// The RRT projected on the leader: (parent, child) leader positions per edge.
+    pub tree_edges: Vec<[Point; 2]>,
+    /// Statistics.
+    pub stats: PlanStats,
+}
