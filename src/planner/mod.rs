@@ -140,3 +140,30 @@ pub struct SubtaskPlan {
     /// Statistics.
     pub stats: PlanStats,
 }
+
+/// The planner of one world: owns the radio model, routing workspace and map grids, and
+/// is reused across subtasks.
+pub struct Planner<'w> {
+    world: &'w crate::world::World,
+}
+
+impl<'w> Planner<'w> {
+    /// Prepares the planner for `world` (radio table, routing workspace, A* grid).
+    pub fn new(world: &'w crate::world::World) -> Self {
+        Self { world }
+    }
+
+    /// Plans the subtask that takes the leader from configuration `start` (x_1..x_N) to
+    /// waypoint `waypoint` (0-based) within `timeout_secs` of wall time. Deterministic for a
+    /// given `rng` state (the timeout aside).
+    pub fn plan_subtask(
+        &mut self,
+        start: &[Point],
+        waypoint: usize,
+        rng: &mut rand::rngs::StdRng,
+        timeout_secs: f64,
+    ) -> SubtaskPlan {
+        let _ = (start, waypoint, rng, timeout_secs, self.world);
+        todo!("planner helper")
+    }
+}
