@@ -1,15 +1,182 @@
-//! `relaynet run`. SKELETON: filled in by its owner.
+//! `relaynet run WORLD`: plan and simulate a mission, print the Sec. IV table, write the
+//! report.
+//!
+//! Exit code 0 when every waypoint is reached, every node's budget `1 − ε` holds and no
+//! robot collided; 1 when the mission ran but one of these failed (the report is still
+//! written); 2 on bad input or I/O errors.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use anyhow::Context;
+
+use relaynet::sim::{self, NullObserver, Observer, Report, RunOptions};
+use relaynet::world::World;
 
 /// Arguments of `relaynet run`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Input file.
-    pub file: std::path::PathBuf,
+    /// The world file (TOML).
+    pub file: PathBuf,
+    /// Run seed (default: the world's `seed`). Planner and channel use separate streams
+    /// derived from it.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Write the JSON report here (atomically).
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Do not record anything for the viewer (headless).
+    #[arg(long)]
+    pub no_viz: bool,
+    /// Write the per-sample series `t,node,abar,avar,a_hat,a_min` as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub samples_csv: Option<PathBuf>,
+    /// Planning budget per subtask, seconds (default: the world's `subtask_timeout_secs`).
+    #[arg(long, value_name = "SECS")]
+    pub subtask_timeout: Option<f64>,
+    /// Do not print the table (the report and exit code still tell the outcome).
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("relaynet run is not implemented yet ({})", args.file.display())
+    let world = World::load(&args.file)?;
+    let seed = args.seed.unwrap_or(world.seed);
+    if let Some(t) = args.subtask_timeout {
+        anyhow::ensure!(
+            t.is_finite() && t > 0.0,
+            "--subtask-timeout must be positive, got {t}"
+        );
+    }
+    let options = RunOptions {
+        record_samples: args.samples_csv.is_some(),
+        subtask_timeout_secs: args.subtask_timeout,
+    };
+
+    // Recording observers (Rerun) plug in here; `--no-viz` keeps the run headless.
+    let mut null = NullObserver;
+    let observer: &mut dyn Observer = &mut null;
+    let _ = args.no_viz;
+
+    let report = sim::run_mission(&world, seed, &options, observer)
+        .with_context(|| format!("simulating {}", args.file.display()))?;
+
+    if let Some(path) = &args.report {
+        report.write_json(path)?;
+    }
+    if let Some(path) = &args.samples_csv {
+        report.write_samples_csv(path)?;
+    }
+    if !args.quiet {
+        print!("{}", table(&report, world.n_robots()));
+        if let Some(path) = &args.report {
+            println!("report: {}", path.display());
+        }
+    }
+    Ok(if report.success() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// The Sec. IV table and the run summary.
+fn table(r: &Report, n_robots: usize) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let pct = |x: f64| format!("{:.1}%", 100.0 * x);
+    let _ = writeln!(
+        s,
+        "{} (seed {}): {} robots, ε = {}, budget 1 − ε = {} of the time per node",
+        r.world,
+        r.seed,
+        n_robots,
+        r.confidence,
+        pct(r.budget)
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "{:>4}  {:<6}  {:>6}  {:>12}  {:>22}",
+        "node", "role", "a_min", "% time below", "predicted P[a > a_min]"
+    );
+    for n in &r.nodes {
+        let role = match n.role {
+            sim::Role::Leader => "leader",
+            sim::Role::Relay => "relay",
+        };
+        let _ = writeln!(
+            s,
+            "{:>4}  {:<6}  {:>6.3}  {:>12}  {:>22.3}",
+            n.id,
+            role,
+            n.a_min,
+            pct(n.fraction_below),
+            n.predicted_probability
+        );
+    }
+    let _ = writeln!(
+        s,
+        "{:>4}  {:<6}  {:>6}  {:>12}",
+        "any",
+        "union",
+        "",
+        pct(r.union_fraction_below)
+    );
+    let _ = writeln!(
+        s,
+        "{:>4}  {:<6}  {:>6}  {:>12}",
+        "sum",
+        "",
+        "",
+        pct(r.sum_fraction_below)
+    );
+    let _ = writeln!(s);
+    for n in &r.nodes {
+        let _ = writeln!(
+            s,
+            "node {}: {} of the time below a_min {} the budget {}: {}",
+            n.id,
+            pct(n.fraction_below),
+            if n.budget_holds {
+                "is within"
+            } else {
+                "EXCEEDS"
+            },
+            pct(r.budget),
+            if n.budget_holds { "holds" } else { "FAILS" }
+        );
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "waypoints {}/{} reached; mission {:.1} s simulated; {} collisions; {} samples; {} re-plans",
+        r.waypoints_reached,
+        r.waypoints_total,
+        r.mission_duration_secs,
+        r.collisions,
+        r.samples,
+        r.replans
+    );
+    for c in &r.collision_events {
+        let _ = writeln!(
+            s,
+            "  collision at t = {:.2} s: robot {} with {:?} at ({:.2}, {:.2})",
+            c.t_secs, c.node, c.with, c.position[0], c.position[1]
+        );
+    }
+    for w in r.waypoints.iter().filter(|w| !w.reached) {
+        let _ = writeln!(s, "  waypoint {} not reached: {:?}", w.index, w.outcome);
+    }
+    let _ = writeln!(
+        s,
+        "planning {:.2} s wall ({} plans); simulation {:.3} s wall, {} real time (planning excluded)",
+        r.planning_time_secs,
+        r.planning.plans,
+        r.sim_wall_secs,
+        r.realtime_factor
+            .map_or("n/a".into(), |f| format!("{f:.0}×"))
+    );
+    s
 }

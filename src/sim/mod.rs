@@ -1,30 +1,249 @@
-//! The simulator (Sec. IV).
+//! The simulator (Sec. IV): a Rapier world, the 5 Hz stochastic channel and the
+//! reliability metrics of eq. (9).
 //!
-//! SKELETON: the sim helper owns this module and fills it in.
+//! # Model
+//!
+//! * **Physics.** The map becomes fixed rapier2d colliders (wall segments, or the occupancy
+//!   grid merged into rectangles, plus the four edges of the workspace bounds). Robot `i`
+//!   is a kinematic position-based body with a ball collider of radius `radius_m`; the
+//!   operating center `x_0` is a fixed sensor. Time advances in fixed steps `dt_secs`
+//!   (default 0.02 s, 50 Hz).
+//! * **Execution.** A [`SubtaskPlan`] is a list of joint-space states `x^0 .. x^K`. The team
+//!   follows the straight segment `x^k → x^{k+1}` synchronously: every robot arrives at
+//!   `x^{k+1}` together, and the segment lasts `max_i ‖x_i^{k+1} − x_i^k‖ / v_max`. The
+//!   routing `α(t)` is the α of the state whose segment is being driven (state `k`'s α from
+//!   `x^k` to `x^{k+1}`; the last state's α once the team has arrived).
+//! * **Collisions.** A robot whose disk penetrates a wall (or another robot's disk) by more
+//!   than [`CONTACT_TOLERANCE_M`] is in contact. A *collision* is the start of a contact
+//!   episode, reported with the time and the robot's position.
+//! * **Channel.** Every `channel_period_secs` (default 0.2 s, 5 Hz) the truth channel draws
+//!   the instantaneous rates `R̂_ij(t)` (one fading draw per unordered pair, so
+//!   `R̂_ij = R̂_ji`), and the measured end-to-end rates follow eq. (1):
+//!
+//!   ```text
+//!   â_i(t) = Σ_{j=0..N} α_ij(t) R̂_ij(t) − Σ_{j=1..N} α_ji(t) R̂_ji(t)
+//!   ```
+//!
+//!   Alongside, the planner's model predicts `ā_i(t)`, `ã_i(t)` at the same configuration
+//!   and α. By default the truth channel *is* the planner's model (eq. 4 with independent
+//!   Gaussian fading `F ~ N(0, σ_F²)` per sample); [`TruthChannel`] adds documented
+//!   departures from it to measure robustness to model error.
+//! * **Metrics (eq. 9).** Node `i` fails a sample when `â_i(t) > a_i,min` does not hold.
+//!   The report gives, per node, the fraction of samples that fail and the mean predicted
+//!   probability `Φ((ā_i − a_i,min)/√ã_i)`; the fraction of samples in which any node fails
+//!   (the union) and the sum over nodes (the paper's 13.8 %). Node `i`'s budget holds when
+//!   its fraction is at most `1 − ε`.
+//!
+//! Simulated time does not advance while the planner plans (the paper plans centrally
+//! before the team moves); planning wall time is reported separately.
+//!
+//! [`Simulator`] executes any plan (a test can hand-build one through a wall);
+//! [`run_mission`] asks the [`Planner`](crate::planner::Planner) for each subtask from the
+//! current simulated state and executes it.
 
+mod channel;
+mod metrics;
+mod mission;
+mod physics;
+mod report;
+
+pub use mission::{RunOptions, Simulator, SubtaskExecution, run_mission, stream_seed};
+pub use physics::CONTACT_TOLERANCE_M;
+pub use report::{
+    CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,
+};
+
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+use crate::Point;
+use crate::planner::SubtaskPlan;
+use crate::world::World;
+
 /// The `[sim]` table.
+///
+/// ```toml
+/// [sim]
+/// dt_secs = 0.02              # physics step (50 Hz)
+/// channel_period_secs = 0.2   # channel sample period (5 Hz)
+///
+/// [sim.truth]                 # the truth channel; defaults = the planner's model
+/// fading_correlation = 0.0
+/// shadowing_std_db = 0.0
+/// shadowing_decorrelation_m = 5.0
+/// obstacle_shadowing = "planner"
+///
+/// [sim.replan]
+/// enabled = false
+/// window_samples = 25
+/// max_per_subtask = 2
+/// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimSettings {
     /// Physics step, seconds. Default 0.02 (50 Hz).
     pub dt_secs: f64,
-    /// Channel sample period, seconds. Default 0.2 (5 Hz).
+    /// Channel sample period, seconds; a whole multiple of `dt_secs`. Default 0.2 (5 Hz).
     pub channel_period_secs: f64,
+    /// The truth channel. Default: the planner's own model.
+    pub truth: TruthChannel,
+    /// Re-planning when measured reliability falls short. Default: off.
+    pub replan: ReplanSettings,
 }
 
 impl Default for SimSettings {
     fn default() -> Self {
-        Self { dt_secs: 0.02, channel_period_secs: 0.2 }
+        Self {
+            dt_secs: 0.02,
+            channel_period_secs: 0.2,
+            truth: TruthChannel::default(),
+            replan: ReplanSettings::default(),
+        }
     }
 }
 
-use nalgebra::DMatrix;
+/// How the truth channel's mean shadowing counts obstacles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TruthObstacles {
+    /// Whatever the planner's `[radio] shadowing` says.
+    #[default]
+    Planner,
+    /// The paper's binary model: `nlos_db` for any obstacle.
+    Binary,
+    /// `nlos_db` per obstacle crossed, capped at `[radio] shadowing_cap_db`.
+    PerObstacle,
+}
 
-use crate::Point;
-use crate::planner::SubtaskPlan;
-use crate::world::World;
+/// The `[sim.truth]` table: the channel the simulated robots actually see. Every option at
+/// its default reproduces the planner's model exactly, so that measured and predicted
+/// reliability agree; each option departs from it in one documented way while the planner
+/// keeps its model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TruthChannel {
+    /// ρ_F in [0, 1): temporally correlated fading. Per unordered link, the fading in dB is
+    /// the AR(1) process `F(t) = ρ_F F(t − T) + √(1 − ρ_F²) σ_F z`, `z ~ N(0, 1)`, over
+    /// consecutive channel samples; its marginal stays `N(0, σ_F²)`. Default 0
+    /// (independent draws, as the planner assumes).
+    pub fading_correlation: f64,
+    /// σ_S, dB: standard deviation of an extra, spatially correlated log-normal shadowing
+    /// term that the planner does not model. Default 0 (off).
+    ///
+    /// Gudmundson's model: per link, the shadowing `S` decorrelates exponentially with the
+    /// distance its two end points moved, `S' = ρ S + √(1 − ρ²) σ_S z` with
+    /// `ρ = exp(−(‖Δx_i‖ + ‖Δx_j‖) / d_c)` between consecutive samples. Standing still keeps
+    /// `S`; moving `d_c` metres keeps a correlation of `1/e`.
+    pub shadowing_std_db: f64,
+    /// d_c, metres: the decorrelation distance of the shadowing term. Default 5.
+    pub shadowing_decorrelation_m: f64,
+    /// The truth's obstacle model for the mean shadowing `W`. Default `planner`. With
+    /// `per_obstacle` while the planner keeps `[radio] shadowing = "binary"`, links through
+    /// several walls are weaker than planned.
+    pub obstacle_shadowing: TruthObstacles,
+}
+
+impl Default for TruthChannel {
+    fn default() -> Self {
+        Self {
+            fading_correlation: 0.0,
+            shadowing_std_db: 0.0,
+            shadowing_decorrelation_m: 5.0,
+            obstacle_shadowing: TruthObstacles::Planner,
+        }
+    }
+}
+
+/// The `[sim.replan]` table.
+///
+/// When enabled, the simulator watches the last `window_samples` channel samples of the
+/// subtask being executed. As soon as the window is full and some node `i` failed
+/// (`â_i ≤ a_i,min`) in more than a fraction `1 − ε` of them, execution stops where the
+/// team is, a [`SimEvent::Replanned`] is emitted, and the planner plans the same waypoint
+/// again from the current configuration (with fresh draws from the planner's RNG stream);
+/// the window restarts empty. At most `max_per_subtask` re-plans happen per waypoint;
+/// after that the last plan is followed to its end. A re-plan that the planner cannot
+/// solve keeps the previous plan. The planner's model is unchanged, so a re-plan moves the
+/// team along a different sampled path; it helps when a plan dwelt in configurations where
+/// the truth is worse than predicted, and cannot help when the truth is worse everywhere.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReplanSettings {
+    /// Re-plan on a reliability shortfall. Default false.
+    pub enabled: bool,
+    /// Length of the sliding window, channel samples. Default 25 (5 s at 5 Hz).
+    pub window_samples: usize,
+    /// Re-plans allowed per waypoint. Default 2.
+    pub max_per_subtask: usize,
+}
+
+impl Default for ReplanSettings {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            window_samples: 25,
+            max_per_subtask: 2,
+        }
+    }
+}
+
+/// A bad `[sim]` value: which key, and what is wrong.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("sim.{key}: {problem}")]
+pub struct SimSettingsError {
+    /// Key inside `[sim]`, e.g. `truth.fading_correlation`.
+    pub key: &'static str,
+    /// What is wrong.
+    pub problem: String,
+}
+
+impl SimSettings {
+    /// Checks ranges (the world loader calls this; [`Simulator::new`] does too).
+    pub fn validate(&self) -> Result<(), SimSettingsError> {
+        let err = |key, problem: String| Err(SimSettingsError { key, problem });
+        if !(self.dt_secs.is_finite() && self.dt_secs > 0.0) {
+            return err("dt_secs", format!("must be positive, got {}", self.dt_secs));
+        }
+        let ratio = self.channel_period_secs / self.dt_secs;
+        if !(ratio.is_finite() && ratio >= 1.0 - 1e-9 && (ratio - ratio.round()).abs() < 1e-6) {
+            return err(
+                "channel_period_secs",
+                format!(
+                    "must be a whole multiple of dt_secs = {}, got {}",
+                    self.dt_secs, self.channel_period_secs
+                ),
+            );
+        }
+        let t = &self.truth;
+        if !(0.0..1.0).contains(&t.fading_correlation) {
+            return err(
+                "truth.fading_correlation",
+                format!("must be in [0, 1), got {}", t.fading_correlation),
+            );
+        }
+        if !(t.shadowing_std_db.is_finite() && t.shadowing_std_db >= 0.0) {
+            return err(
+                "truth.shadowing_std_db",
+                format!("must be non-negative, got {}", t.shadowing_std_db),
+            );
+        }
+        if !(t.shadowing_decorrelation_m.is_finite() && t.shadowing_decorrelation_m > 0.0) {
+            return err(
+                "truth.shadowing_decorrelation_m",
+                format!("must be positive, got {}", t.shadowing_decorrelation_m),
+            );
+        }
+        if self.replan.window_samples == 0 {
+            return err("replan.window_samples", "must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// Physics steps per channel sample.
+    pub fn steps_per_sample(&self) -> u64 {
+        (self.channel_period_secs / self.dt_secs).round().max(1.0) as u64
+    }
+}
 
 /// What the collision monitor saw a robot touch.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -117,4 +336,51 @@ pub trait Observer {
     fn channel_sample(&mut self, t_secs: f64, step: u64, sample: &ChannelSample<'_>) {}
     /// An event.
     fn event(&mut self, t_secs: f64, step: u64, event: &SimEvent) {}
+}
+
+/// An observer that ignores everything (headless runs).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NullObserver;
+
+impl Observer for NullObserver {}
+
+/// Misuse of the simulator or an I/O failure. Planner timeouts and failed budgets are
+/// outcomes in the [`Report`], not errors.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A `[sim]` value is out of range.
+    #[error(transparent)]
+    Settings(#[from] SimSettingsError),
+    /// A plan's shape does not match the world (robot count, α size).
+    #[error("plan of waypoint {waypoint}: {problem}")]
+    PlanShape {
+        /// Waypoint index of the plan.
+        waypoint: usize,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A plan does not start where the team is.
+    #[error(
+        "plan of waypoint {waypoint} starts {distance_m:.3} m away from robot {node}'s position"
+    )]
+    PlanStart {
+        /// Waypoint index of the plan.
+        waypoint: usize,
+        /// The robot (node index) that would have to jump.
+        node: usize,
+        /// How far, metres.
+        distance_m: f64,
+    },
+    /// The world cannot be simulated (e.g. no robots).
+    #[error("world: {0}")]
+    World(String),
+    /// Writing a report or sample file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The failure.
+        #[source]
+        source: std::io::Error,
+    },
 }

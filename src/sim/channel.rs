@@ -1,0 +1,169 @@
+//! The channel in the loop: the truth channel that draws `R̂_ij(t)`, eq. (1) on the
+//! measured rates, and the planner's prediction `ā_i(t)`, `ã_i(t)` at the same
+//! configuration.
+//!
+//! The truth received power of the link `{i, j}` at a sample is
+//!
+//! ```text
+//! P̂_ij = L0 − 10 n log10(d_ij) − W_truth(i, j) − S_ij − F_ij
+//! ```
+//!
+//! with `W_truth` the obstacle shadowing of [`TruthObstacles`], `S_ij` the optional
+//! Gudmundson term and `F_ij` the fading (AR(1) across samples when
+//! `fading_correlation > 0`), one draw per unordered pair; `R̂_ij = R̂_ji =
+//! rate_of_power(P̂_ij)`. With the defaults (`S = 0`, independent `F ~ N(0, σ_F²)`,
+//! the planner's `W`) this is exactly the model the planner predicts with.
+
+use nalgebra::DMatrix;
+use rand::RngExt;
+use rand::rngs::StdRng;
+use rand_distr::StandardNormal;
+
+use crate::Point;
+use crate::radio::{RadioModel, ShadowingModel};
+use crate::routing::end_to_end_moments;
+use crate::world::World;
+
+use super::{TruthChannel, TruthObstacles};
+
+pub(crate) struct Channel {
+    /// The planner's model: predictions.
+    model: RadioModel,
+    /// The truth's mean power and rate map (the model with the truth's obstacle shadowing).
+    truth: RadioModel,
+    settings: TruthChannel,
+    sigma_f_db: f64,
+    rng: StdRng,
+    /// Per unordered pair (i < j, row-major upper triangle): fading state, dB.
+    fading_db: Vec<f64>,
+    /// Per unordered pair: extra shadowing state, dB.
+    shadow_db: Vec<f64>,
+    /// Node positions at the previous sample (for the shadowing decorrelation).
+    last_nodes: Vec<Point>,
+    /// Whether the states above hold a previous sample.
+    primed: bool,
+    // Workspaces, reused every sample.
+    pub nodes: Vec<Point>,
+    pub rbar: DMatrix<f64>,
+    pub rvar: DMatrix<f64>,
+    pub rhat: DMatrix<f64>,
+    pub abar: Vec<f64>,
+    pub avar: Vec<f64>,
+    pub a_hat: Vec<f64>,
+}
+
+impl Channel {
+    pub fn new(world: &World, rng: StdRng) -> Self {
+        let n = world.n_robots() + 1;
+        let model = RadioModel::new(world.radio.clone());
+        let settings = world.sim.truth.clone();
+        let truth = match settings.obstacle_shadowing {
+            TruthObstacles::Planner => model.clone(),
+            TruthObstacles::Binary | TruthObstacles::PerObstacle => {
+                let mut params = world.radio.clone();
+                params.shadowing = match settings.obstacle_shadowing {
+                    TruthObstacles::PerObstacle => ShadowingModel::PerObstacle,
+                    _ => ShadowingModel::Binary,
+                };
+                RadioModel::new(params)
+            }
+        };
+        let pairs = n * (n - 1) / 2;
+        Self {
+            sigma_f_db: world.radio.fading_var_db2.max(0.0).sqrt(),
+            model,
+            truth,
+            settings,
+            rng,
+            fading_db: vec![0.0; pairs],
+            shadow_db: vec![0.0; pairs],
+            last_nodes: vec![Point::origin(); n],
+            primed: false,
+            nodes: vec![Point::origin(); n],
+            rbar: DMatrix::zeros(n, n),
+            rvar: DMatrix::zeros(n, n),
+            rhat: DMatrix::zeros(n, n),
+            abar: vec![0.0; n],
+            avar: vec![0.0; n],
+            a_hat: vec![0.0; n],
+        }
+    }
+
+    /// One sample at base + `robots` under `alpha`: fills every workspace.
+    pub fn sample(&mut self, world: &World, robots: &[Point], alpha: &DMatrix<f64>) {
+        self.nodes[0] = world.team.base;
+        self.nodes[1..].copy_from_slice(robots);
+        let map = &world.map;
+
+        // Prediction: the planner's pipeline.
+        self.model
+            .fill_matrices(map, &self.nodes, &mut self.rbar, &mut self.rvar);
+        end_to_end_moments(
+            alpha,
+            &self.rbar,
+            &self.rvar,
+            &mut self.abar,
+            &mut self.avar,
+        );
+
+        // Truth.
+        let n = self.nodes.len();
+        let rho_f = self.settings.fading_correlation;
+        let keep_f = (1.0 - rho_f * rho_f).sqrt();
+        let sigma_s = self.settings.shadowing_std_db;
+        let d_c = self.settings.shadowing_decorrelation_m;
+        let mut k = 0;
+        for i in 0..n {
+            self.rhat[(i, i)] = 0.0;
+            for j in i + 1..n {
+                let z: f64 = self.rng.sample(StandardNormal);
+                let f = if self.primed {
+                    rho_f * self.fading_db[k] + keep_f * self.sigma_f_db * z
+                } else {
+                    self.sigma_f_db * z
+                };
+                self.fading_db[k] = f;
+                let s = if sigma_s > 0.0 {
+                    let z: f64 = self.rng.sample(StandardNormal);
+                    let s = if self.primed {
+                        let moved = (self.nodes[i] - self.last_nodes[i]).norm()
+                            + (self.nodes[j] - self.last_nodes[j]).norm();
+                        let rho = (-moved / d_c).exp();
+                        rho * self.shadow_db[k] + (1.0 - rho * rho).sqrt() * sigma_s * z
+                    } else {
+                        sigma_s * z
+                    };
+                    self.shadow_db[k] = s;
+                    s
+                } else {
+                    0.0
+                };
+                let (a, b) = (self.nodes[i], self.nodes[j]);
+                let mean = self
+                    .truth
+                    .mean_power_dbm((a - b).norm(), map.obstacles_between(a, b));
+                let rate = self.truth.rate_of_power(mean - s - f);
+                self.rhat[(i, j)] = rate;
+                self.rhat[(j, i)] = rate;
+                k += 1;
+            }
+        }
+        self.last_nodes.copy_from_slice(&self.nodes);
+        self.primed = true;
+
+        // Eq. (1) on the measured rates; node 0 (the sink) is 0 by convention.
+        self.a_hat[0] = 0.0;
+        for i in 1..n {
+            let mut a = 0.0;
+            for j in 0..n {
+                if j != i {
+                    a += alpha[(i, j)] * self.rhat[(i, j)];
+                    if j >= 1 {
+                        a -= alpha[(j, i)] * self.rhat[(j, i)];
+                    }
+                }
+            }
+            self.a_hat[i] = a;
+        }
+    }
+}

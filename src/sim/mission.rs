@@ -1,0 +1,666 @@
+//! Execution of plans in the Rapier world, and the mission driver.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::DMatrix;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use crate::Point;
+use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
+use crate::world::World;
+
+use super::channel::Channel;
+use super::metrics::{Metrics, Window};
+use super::physics::{ContactStart, Other, Physics};
+use super::report::{
+    CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,
+};
+use super::{ChannelSample, Contact, Observer, SimError, SimEvent};
+
+/// Stream tags: the run seed is split into independent streams, so that the channel's
+/// draws do not depend on how many random numbers the planner used, and vice versa.
+const PLANNER_STREAM: u64 = 0x706c_616e_6e65_7200; // "planner"
+const CHANNEL_STREAM: u64 = 0x6368_616e_6e65_6c00; // "channel"
+
+/// Tolerance on a plan's first state versus the team's position, metres.
+const START_TOLERANCE_M: f64 = 1e-6;
+
+/// SplitMix64 of `seed ^ stream`: the seed of one RNG stream of a run.
+pub fn stream_seed(seed: u64, stream: u64) -> u64 {
+    let mut z = (seed ^ stream).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Options of one run that are not part of the world.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunOptions {
+    /// Keep the per-sample series in [`Report::series`] (for `--samples-csv`). Default
+    /// false.
+    pub record_samples: bool,
+    /// Overrides the world's `subtask_timeout_secs`.
+    pub subtask_timeout_secs: Option<f64>,
+}
+
+/// What one call of [`Simulator::execute`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SubtaskExecution {
+    /// Simulated time at the start, seconds.
+    pub start_secs: f64,
+    /// Simulated time at the end, seconds.
+    pub end_secs: f64,
+    /// The plan was followed to its last state.
+    pub completed: bool,
+    /// Execution stopped early on a reliability shortfall (re-planning monitor); the team
+    /// is inside segment `segment` (from state `segment` to `segment + 1`).
+    pub shortfall_in_segment: Option<usize>,
+    /// The leader ended within the goal tolerance of the plan's waypoint.
+    pub leader_at_goal: bool,
+    /// Collisions that started during this execution.
+    pub collisions: usize,
+}
+
+/// A simulated team in a Rapier world with the channel in the loop. Build one per run;
+/// [`execute`](Self::execute) plans one after the other from where the team stands;
+/// [`into_report`](Self::into_report) closes the run.
+///
+/// The simulator never calls [`Observer::world`]: the caller does, once (as
+/// [`run_mission`] does).
+pub struct Simulator<'w> {
+    world: &'w World,
+    physics: Physics,
+    channel: Channel,
+    metrics: Metrics,
+    window: Window,
+    a_min: Vec<f64>,
+    budget: f64,
+    /// Current pose x_1..x_N.
+    robots: Vec<Point>,
+    /// Scratch: the next pose.
+    next: Vec<Point>,
+    /// Scratch: cumulative end time of each segment of the plan being executed.
+    seg_end: Vec<f64>,
+    /// Scratch: contact episodes of one step.
+    contacts: Vec<ContactStart>,
+    /// Scratch: below-threshold edges of one sample.
+    edges: Vec<(usize, bool)>,
+    step: u64,
+    next_sample_step: u64,
+    steps_per_sample: u64,
+    dt: f64,
+    /// α in use.
+    alpha: DMatrix<f64>,
+    alpha_set: bool,
+    collisions: Vec<CollisionRecord>,
+    series: Vec<SampleRow>,
+    record_samples: bool,
+    routing_changes: usize,
+    replans: usize,
+    waypoints: Vec<WaypointReport>,
+    planning: PlanningTotals,
+    sim_wall: Duration,
+    seed: u64,
+}
+
+impl<'w> Simulator<'w> {
+    /// Builds the Rapier world with the team at its initial configuration, at t = 0.
+    pub fn new(world: &'w World, seed: u64, options: &RunOptions) -> Result<Self, SimError> {
+        world.sim.validate()?;
+        let n = world.n_robots();
+        if n == 0 {
+            return Err(SimError::World("the team has no robots".into()));
+        }
+        let robots = world.team.robots.clone();
+        let physics = Physics::new(
+            &world.map,
+            world.team.base,
+            &robots,
+            world.team.radius_m,
+            world.sim.dt_secs,
+            0,
+        );
+        let channel_rng = StdRng::seed_from_u64(stream_seed(seed, CHANNEL_STREAM));
+        Ok(Self {
+            world,
+            physics,
+            channel: Channel::new(world, channel_rng),
+            metrics: Metrics::new(n + 1),
+            window: Window::new(world.sim.replan.window_samples.max(1), n + 1),
+            a_min: world.a_min(),
+            budget: 1.0 - world.requirements.confidence,
+            next: robots.clone(),
+            robots,
+            seg_end: Vec::new(),
+            contacts: Vec::new(),
+            edges: Vec::new(),
+            step: 0,
+            next_sample_step: 0,
+            steps_per_sample: world.sim.steps_per_sample(),
+            dt: world.sim.dt_secs,
+            alpha: DMatrix::zeros(n + 1, n + 1),
+            alpha_set: false,
+            collisions: Vec::new(),
+            series: Vec::new(),
+            record_samples: options.record_samples,
+            routing_changes: 0,
+            replans: 0,
+            waypoints: Vec::new(),
+            planning: PlanningTotals::default(),
+            sim_wall: Duration::ZERO,
+            seed,
+        })
+    }
+
+    /// The team's current positions x_1..x_N.
+    pub fn robots(&self) -> &[Point] {
+        &self.robots
+    }
+
+    /// Simulated time, seconds.
+    pub fn time_secs(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    /// Physics steps so far.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Fixed colliders in the Rapier world (wall segments, merged grid rectangles, bounds).
+    pub fn n_wall_colliders(&self) -> usize {
+        self.physics.n_walls()
+    }
+
+    /// Records a plan's outcome and statistics in the report (the mission driver calls
+    /// this for every plan it asks for; `wall_secs` is the planning wall time).
+    pub fn note_plan(&mut self, plan: &SubtaskPlan, wall_secs: f64, replan: bool) {
+        let entry = self.waypoint_entry(plan.waypoint, plan);
+        entry.outcome = plan.outcome.clone();
+        entry.planning_time_secs += wall_secs;
+        entry.tree_nodes += plan.stats.tree_nodes;
+        entry.socp_solves += plan.stats.socp_solves;
+        if replan {
+            entry.replans += 1;
+            self.replans += 1;
+        }
+        self.planning.plans += 1;
+        self.planning.planning_time_secs += wall_secs;
+        self.planning.tree_nodes += plan.stats.tree_nodes;
+        self.planning.socp_solves += plan.stats.socp_solves;
+        self.planning.random_states += plan.stats.samples;
+    }
+
+    fn waypoint_entry(&mut self, index: usize, plan: &SubtaskPlan) -> &mut WaypointReport {
+        let pos = match self.waypoints.binary_search_by_key(&index, |w| w.index) {
+            Ok(pos) => pos,
+            Err(pos) => {
+                let p = self.world.mission.waypoints.get(index).copied();
+                self.waypoints.insert(
+                    pos,
+                    WaypointReport {
+                        index,
+                        position: p.map_or([f64::NAN; 2], |p| [p.x, p.y]),
+                        outcome: plan.outcome.clone(),
+                        reached: false,
+                        arrival_secs: None,
+                        planning_time_secs: 0.0,
+                        replans: 0,
+                        tree_nodes: 0,
+                        socp_solves: 0,
+                        path_length_m: 0.0,
+                    },
+                );
+                pos
+            }
+        };
+        &mut self.waypoints[pos]
+    }
+
+    /// Emits an event to the observer at the current time.
+    pub fn emit(&mut self, event: &SimEvent, observer: &mut dyn Observer) {
+        observer.event(self.time_secs(), self.step, event);
+    }
+
+    /// Follows `plan` to its end.
+    pub fn execute(
+        &mut self,
+        plan: &SubtaskPlan,
+        observer: &mut dyn Observer,
+    ) -> Result<SubtaskExecution, SimError> {
+        self.run_plan(plan, false, observer)
+    }
+
+    /// Follows `plan`, but stops at the first channel sample at which the re-planning
+    /// window (`[sim.replan]`) reports a shortfall.
+    pub fn execute_until_shortfall(
+        &mut self,
+        plan: &SubtaskPlan,
+        observer: &mut dyn Observer,
+    ) -> Result<SubtaskExecution, SimError> {
+        self.run_plan(plan, true, observer)
+    }
+
+    fn check_plan(&self, plan: &SubtaskPlan) -> Result<(), SimError> {
+        let n = self.robots.len();
+        let shape = |problem: String| SimError::PlanShape {
+            waypoint: plan.waypoint,
+            problem,
+        };
+        for (k, s) in plan.states.iter().enumerate() {
+            if s.robots.len() != n {
+                return Err(shape(format!(
+                    "state {k} has {} robots, the team {n}",
+                    s.robots.len()
+                )));
+            }
+            if s.alpha.shape() != (n + 1, n + 1) {
+                return Err(shape(format!(
+                    "state {k} has a {:?} α, expected {:?}",
+                    s.alpha.shape(),
+                    (n + 1, n + 1)
+                )));
+            }
+            if s.robots
+                .iter()
+                .any(|p| !(p.x.is_finite() && p.y.is_finite()))
+                || s.alpha.iter().any(|a| !a.is_finite())
+            {
+                return Err(shape(format!("state {k} is not finite")));
+            }
+        }
+        if let Some(first) = plan.states.first() {
+            for (i, (a, b)) in first.robots.iter().zip(&self.robots).enumerate() {
+                let d = (a - b).norm();
+                if d > START_TOLERANCE_M {
+                    return Err(SimError::PlanStart {
+                        waypoint: plan.waypoint,
+                        node: i + 1,
+                        distance_m: d,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn run_plan(
+        &mut self,
+        plan: &SubtaskPlan,
+        stop_on_shortfall: bool,
+        observer: &mut dyn Observer,
+    ) -> Result<SubtaskExecution, SimError> {
+        self.check_plan(plan)?;
+        let wall = Instant::now();
+        let start_secs = self.time_secs();
+        let collisions_before = self.collisions.len();
+        self.window.clear();
+
+        // Segment timing: the longest leg at max speed.
+        let v = self.world.team.max_speed_mps;
+        self.seg_end.clear();
+        let mut total = 0.0;
+        let mut length = 0.0;
+        for w in plan.states.windows(2) {
+            let longest = w[0]
+                .robots
+                .iter()
+                .zip(&w[1].robots)
+                .map(|(a, b)| (b - a).norm())
+                .fold(0.0, f64::max);
+            length += w[0]
+                .robots
+                .iter()
+                .zip(&w[1].robots)
+                .map(|(a, b)| (b - a).norm_squared())
+                .sum::<f64>()
+                .sqrt();
+            total += longest / v;
+            self.seg_end.push(total);
+        }
+
+        let mut shortfall = None;
+        if let Some(first) = plan.states.first() {
+            self.set_alpha(plan, 0, &first.alpha, observer);
+            self.maybe_sample(observer);
+            let n0 = self.step;
+            let mut seg = 0;
+            let mut tau = 0.0;
+            while tau < total {
+                let n = self.step + 1;
+                tau = (n - n0) as f64 * self.dt;
+                // Advance to the segment containing τ (zero-length segments are passed).
+                while seg < self.seg_end.len() && tau >= self.seg_end[seg] {
+                    seg += 1;
+                    self.set_alpha(plan, seg, &plan.states[seg].alpha, observer);
+                }
+                pose_at(plan, &self.seg_end, seg, tau, &mut self.next);
+                self.contacts.clear();
+                self.physics.step(&self.next, n, &mut self.contacts);
+                self.step = n;
+                std::mem::swap(&mut self.robots, &mut self.next);
+                self.record_contacts(observer);
+                observer.step(self.time_secs(), self.step, &self.robots);
+                if self.maybe_sample(observer)
+                    && stop_on_shortfall
+                    && self.window.short(self.budget)
+                {
+                    if tau < total {
+                        shortfall = Some(seg);
+                        break;
+                    }
+                }
+            }
+        }
+
+        let leader = self.world.team.leader - 1;
+        let leader_at_goal = match self.world.mission.waypoints.get(plan.waypoint) {
+            Some(goal) => {
+                (self.robots[leader] - goal).norm() <= self.world.mission.goal_tolerance_m + 1e-9
+            }
+            None => false,
+        };
+        let completed = shortfall.is_none();
+        if completed {
+            let t = self.time_secs();
+            let entry = self.waypoint_entry(plan.waypoint, plan);
+            entry.path_length_m = length;
+            if leader_at_goal && !entry.reached {
+                entry.reached = true;
+                entry.arrival_secs = Some(t);
+                self.emit(
+                    &SimEvent::WaypointReached {
+                        index: plan.waypoint,
+                    },
+                    observer,
+                );
+            }
+        }
+        self.sim_wall += wall.elapsed();
+        Ok(SubtaskExecution {
+            start_secs,
+            end_secs: self.time_secs(),
+            completed,
+            shortfall_in_segment: shortfall,
+            leader_at_goal,
+            collisions: self.collisions.len() - collisions_before,
+        })
+    }
+
+    fn set_alpha(
+        &mut self,
+        plan: &SubtaskPlan,
+        state: usize,
+        alpha: &DMatrix<f64>,
+        observer: &mut dyn Observer,
+    ) {
+        if self.alpha_set && self.alpha == *alpha {
+            return;
+        }
+        self.alpha.copy_from(alpha);
+        self.alpha_set = true;
+        self.routing_changes += 1;
+        self.emit(
+            &SimEvent::RoutingChanged {
+                subtask: plan.waypoint,
+                state,
+            },
+            observer,
+        );
+    }
+
+    fn record_contacts(&mut self, observer: &mut dyn Observer) {
+        for k in 0..self.contacts.len() {
+            let c = self.contacts[k];
+            let with = match c.other {
+                Other::Wall => Contact::Wall,
+                Other::Robot(j) => Contact::Robot(j + 1),
+            };
+            let record = CollisionRecord {
+                t_secs: c.step as f64 * self.dt,
+                step: c.step,
+                node: c.robot + 1,
+                with,
+                position: [c.position.x, c.position.y],
+            };
+            observer.event(
+                record.t_secs,
+                record.step,
+                &SimEvent::Collision {
+                    node: record.node,
+                    with,
+                    position: record.position,
+                },
+            );
+            self.collisions.push(record);
+        }
+    }
+
+    /// Takes the channel sample of the current step if one is due. Returns whether it did.
+    fn maybe_sample(&mut self, observer: &mut dyn Observer) -> bool {
+        if self.step < self.next_sample_step {
+            return false;
+        }
+        self.next_sample_step = self.step + self.steps_per_sample;
+        let t = self.time_secs();
+        self.channel.sample(self.world, &self.robots, &self.alpha);
+        let ch = &self.channel;
+        let edges = &mut self.edges;
+        edges.clear();
+        self.metrics
+            .add(&ch.abar, &ch.avar, &ch.a_hat, &self.a_min, |node, start| {
+                edges.push((node, start))
+            });
+        self.window.push(&ch.a_hat, &self.a_min);
+        if self.record_samples {
+            for i in 1..self.a_min.len() {
+                self.series.push(SampleRow {
+                    t,
+                    node: i,
+                    abar: ch.abar[i],
+                    avar: ch.avar[i],
+                    a_hat: ch.a_hat[i],
+                    a_min: self.a_min[i],
+                });
+            }
+        }
+        observer.channel_sample(
+            t,
+            self.step,
+            &ChannelSample {
+                robots: &self.robots,
+                alpha: &self.alpha,
+                rbar: &ch.rbar,
+                rhat: &ch.rhat,
+                abar: &ch.abar,
+                avar: &ch.avar,
+                a_hat: &ch.a_hat,
+                a_min: &self.a_min,
+            },
+        );
+        for &(node, start) in &self.edges {
+            observer.event(t, self.step, &SimEvent::BelowThreshold { node, start });
+        }
+        true
+    }
+
+    /// Closes the run: refreshes the contacts at the final pose and builds the report.
+    pub fn into_report(mut self, observer: &mut dyn Observer) -> Report {
+        let wall = Instant::now();
+        self.contacts.clear();
+        self.physics.flush(&mut self.contacts);
+        self.record_contacts(observer);
+        self.sim_wall += wall.elapsed();
+
+        let world = self.world;
+        let m = &self.metrics;
+        let nodes: Vec<NodeReport> = (1..self.a_min.len())
+            .map(|i| {
+                let fraction_below = m.fraction(m.below[i]);
+                NodeReport {
+                    id: i,
+                    role: if i == world.team.leader {
+                        Role::Leader
+                    } else {
+                        Role::Relay
+                    },
+                    a_min: self.a_min[i],
+                    fraction_below,
+                    samples_below: m.below[i],
+                    predicted_probability: m.mean(m.predicted_sum[i]),
+                    mean_a_hat: m.mean(m.a_hat_sum[i]),
+                    mean_abar: m.mean(m.abar_sum[i]),
+                    budget_holds: fraction_below <= self.budget,
+                }
+            })
+            .collect();
+        let duration = self.time_secs();
+        let sim_wall_secs = self.sim_wall.as_secs_f64();
+        Report {
+            world: world.name.clone(),
+            world_file: world.source.display().to_string(),
+            seed: self.seed,
+            confidence: world.requirements.confidence,
+            budget: self.budget,
+            union_fraction_below: m.fraction(m.any_below),
+            sum_fraction_below: nodes.iter().map(|n| n.fraction_below).sum(),
+            budgets_hold: nodes.iter().all(|n| n.budget_holds),
+            nodes,
+            waypoints_total: world.mission.waypoints.len(),
+            waypoints_reached: self.waypoints.iter().filter(|w| w.reached).count(),
+            waypoints: self.waypoints,
+            collisions: self.collisions.len(),
+            collision_events: self.collisions,
+            mission_duration_secs: duration,
+            planning_time_secs: self.planning.planning_time_secs,
+            sim_wall_secs,
+            realtime_factor: (sim_wall_secs > 0.0).then(|| duration / sim_wall_secs),
+            samples: m.samples,
+            steps: self.step,
+            replans: self.replans,
+            routing_changes: self.routing_changes,
+            planning: self.planning,
+            sim: world.sim.clone(),
+            series: self.series,
+        }
+    }
+}
+
+/// The pose at time `tau` into the plan, in segment `seg` (`seg == seg_end.len()` past the
+/// end).
+fn pose_at(plan: &SubtaskPlan, seg_end: &[f64], seg: usize, tau: f64, out: &mut [Point]) {
+    if seg >= seg_end.len() {
+        if let Some(last) = plan.states.last() {
+            out.copy_from_slice(&last.robots);
+        }
+        return;
+    }
+    let t0 = if seg == 0 { 0.0 } else { seg_end[seg - 1] };
+    let span = seg_end[seg] - t0;
+    let s = if span > 0.0 {
+        ((tau - t0) / span).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let (a, b) = (&plan.states[seg].robots, &plan.states[seg + 1].robots);
+    for ((o, a), b) in out.iter_mut().zip(a).zip(b) {
+        *o = a + (b - a) * s;
+    }
+}
+
+/// The rest of `plan` from the team's position `at` inside segment `seg`: the current
+/// pose with the segment's α, then the states after it.
+fn remainder(plan: &SubtaskPlan, seg: usize, at: &[Point]) -> SubtaskPlan {
+    let mut states = Vec::with_capacity(plan.states.len().saturating_sub(seg));
+    if let Some(s) = plan.states.get(seg) {
+        states.push(PlanState {
+            robots: at.to_vec(),
+            alpha: s.alpha.clone(),
+            abar: s.abar.clone(),
+            avar: s.avar.clone(),
+        });
+    }
+    states.extend(plan.states.iter().skip(seg + 1).cloned());
+    SubtaskPlan {
+        waypoint: plan.waypoint,
+        outcome: plan.outcome.clone(),
+        states,
+        predicted_goal: plan.predicted_goal.clone(),
+        tree_edges: Vec::new(),
+        stats: Default::default(),
+    }
+}
+
+fn outcome_reason(outcome: &SubtaskOutcome) -> String {
+    match outcome {
+        SubtaskOutcome::Solved => "solved".into(),
+        SubtaskOutcome::Timeout => "planner timeout".into(),
+        SubtaskOutcome::InvalidStart(why) => format!("invalid start: {why}"),
+        SubtaskOutcome::UnreachableGoal(why) => format!("unreachable goal: {why}"),
+    }
+}
+
+/// Plans and simulates the whole mission: for each waypoint, asks the planner for the
+/// subtask from the team's simulated configuration and executes it (re-planning on a
+/// shortfall when `[sim.replan] enabled`). The mission stops at the first subtask the
+/// planner does not solve. Calls every [`Observer`] hook.
+pub fn run_mission(
+    world: &World,
+    seed: u64,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<Report, SimError> {
+    let mut sim = Simulator::new(world, seed, options)?;
+    observer.world(world);
+    let mut planner = Planner::new(world);
+    let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
+    let timeout = options
+        .subtask_timeout_secs
+        .unwrap_or(world.mission.subtask_timeout_secs);
+    let replan = &world.sim.replan;
+
+    let mut plan_once =
+        |sim: &mut Simulator<'_>, observer: &mut dyn Observer, waypoint: usize, is_replan: bool| {
+            let t0 = Instant::now();
+            let plan = planner.plan_subtask(sim.robots(), waypoint, &mut rng, timeout);
+            sim.note_plan(&plan, t0.elapsed().as_secs_f64(), is_replan);
+            observer.subtask_planned(&plan);
+            plan
+        };
+
+    for waypoint in 0..world.mission.waypoints.len() {
+        let mut plan = plan_once(&mut sim, observer, waypoint, false);
+        if plan.outcome != SubtaskOutcome::Solved {
+            let reason = outcome_reason(&plan.outcome);
+            sim.emit(
+                &SimEvent::SubtaskFailed {
+                    index: waypoint,
+                    reason,
+                },
+                observer,
+            );
+            break;
+        }
+        let mut replans = 0;
+        loop {
+            let exec = if replan.enabled && replans < replan.max_per_subtask {
+                sim.execute_until_shortfall(&plan, observer)?
+            } else {
+                sim.execute(&plan, observer)?
+            };
+            let Some(seg) = exec.shortfall_in_segment else {
+                break;
+            };
+            replans += 1;
+            sim.emit(&SimEvent::Replanned { subtask: waypoint }, observer);
+            let fresh = plan_once(&mut sim, observer, waypoint, true);
+            plan = if fresh.outcome == SubtaskOutcome::Solved {
+                fresh
+            } else {
+                remainder(&plan, seg, sim.robots())
+            };
+        }
+    }
+    Ok(sim.into_report(observer))
+}
