@@ -29,8 +29,8 @@ use super::{TruthChannel, TruthObstacles};
 pub(crate) struct Channel {
     /// The planner's model: predictions.
     model: RadioModel,
-    /// The truth's mean power and rate map (the model with the truth's obstacle shadowing).
-    truth: RadioModel,
+    /// The truth's mean power when its obstacle shadowing differs from the model's.
+    truth: Option<RadioModel>,
     settings: TruthChannel,
     sigma_f_db: f64,
     rng: StdRng,
@@ -53,24 +53,26 @@ pub(crate) struct Channel {
 }
 
 impl Channel {
-    pub fn new(world: &World, rng: StdRng) -> Self {
+    /// `model` is the planner's radio model (normally `RadioModel::new(world.radio)`).
+    pub fn new(world: &World, model: RadioModel, rng: StdRng) -> Self {
         let n = world.n_robots() + 1;
-        let model = RadioModel::new(world.radio.clone());
         let settings = world.sim.truth.clone();
+        // The truth's mean power; the rate map is always the model's (a custom map cannot
+        // be rebuilt from parameters, and mean power does not depend on it).
         let truth = match settings.obstacle_shadowing {
-            TruthObstacles::Planner => model.clone(),
+            TruthObstacles::Planner => None,
             TruthObstacles::Binary | TruthObstacles::PerObstacle => {
-                let mut params = world.radio.clone();
+                let mut params = model.params().clone();
                 params.shadowing = match settings.obstacle_shadowing {
                     TruthObstacles::PerObstacle => ShadowingModel::PerObstacle,
                     _ => ShadowingModel::Binary,
                 };
-                RadioModel::new(params)
+                Some(RadioModel::new(params))
             }
         };
         let pairs = n * (n - 1) / 2;
         Self {
-            sigma_f_db: world.radio.fading_var_db2.max(0.0).sqrt(),
+            sigma_f_db: model.params().fading_var_db2.max(0.0).sqrt(),
             model,
             truth,
             settings,
@@ -139,10 +141,13 @@ impl Channel {
                     0.0
                 };
                 let (a, b) = (self.nodes[i], self.nodes[j]);
+                let (d, obstacles) = ((a - b).norm(), map.obstacles_between(a, b));
                 let mean = self
                     .truth
-                    .mean_power_dbm((a - b).norm(), map.obstacles_between(a, b));
-                let rate = self.truth.rate_of_power(mean - s - f);
+                    .as_ref()
+                    .unwrap_or(&self.model)
+                    .mean_power_dbm(d, obstacles);
+                let rate = self.model.rate_of_power(mean - s - f);
                 self.rhat[(i, j)] = rate;
                 self.rhat[(j, i)] = rate;
                 k += 1;

@@ -3,6 +3,12 @@
 
 use crate::stats::norm_cdf;
 
+/// Eq. (9) fails: `â_i > a_i,min` does not hold (a NaN rate fails too).
+#[inline]
+pub(crate) fn fails(a_hat: f64, a_min: f64) -> bool {
+    a_hat.partial_cmp(&a_min) != Some(std::cmp::Ordering::Greater)
+}
+
 /// P[a_i ≥ a_i,min] under the Gaussian prediction; a degenerate `ã_i = 0` is a step.
 pub(crate) fn predicted_probability(abar: f64, avar: f64, a_min: f64) -> f64 {
     if avar > 0.0 {
@@ -53,7 +59,7 @@ impl Metrics {
         self.samples += 1;
         let mut any = false;
         for i in 1..a_min.len() {
-            let below = !(a_hat[i] > a_min[i]);
+            let below = fails(a_hat[i], a_min[i]);
             if below {
                 self.below[i] += 1;
                 any = true;
@@ -124,7 +130,7 @@ impl Window {
     pub fn push(&mut self, a_hat: &[f64], a_min: &[f64]) {
         let row = self.head * self.n_nodes;
         for i in 1..self.n_nodes {
-            let below = !(a_hat[i] > a_min[i]);
+            let below = fails(a_hat[i], a_min[i]);
             if self.flags[row + i] {
                 self.counts[i] -= 1;
             }

@@ -8,6 +8,7 @@ use rand::rngs::StdRng;
 
 use crate::Point;
 use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
+use crate::radio::RadioModel;
 use crate::world::World;
 
 use super::channel::Channel;
@@ -107,6 +108,19 @@ pub struct Simulator<'w> {
 impl<'w> Simulator<'w> {
     /// Builds the Rapier world with the team at its initial configuration, at t = 0.
     pub fn new(world: &'w World, seed: u64, options: &RunOptions) -> Result<Self, SimError> {
+        Self::with_radio(world, seed, options, RadioModel::new(world.radio.clone()))
+    }
+
+    /// As [`new`](Self::new), with a radio model other than the one `world.radio`
+    /// describes (e.g. a custom rate map from
+    /// [`RadioModel::with_rate_map`](crate::radio::RadioModel)). It serves both the
+    /// predictions and, with the `[sim.truth]` departures, the truth channel.
+    pub fn with_radio(
+        world: &'w World,
+        seed: u64,
+        options: &RunOptions,
+        radio: RadioModel,
+    ) -> Result<Self, SimError> {
         world.sim.validate()?;
         let n = world.n_robots();
         if n == 0 {
@@ -125,7 +139,7 @@ impl<'w> Simulator<'w> {
         Ok(Self {
             world,
             physics,
-            channel: Channel::new(world, channel_rng),
+            channel: Channel::new(world, radio, channel_rng),
             metrics: Metrics::new(n + 1),
             window: Window::new(world.sim.replan.window_samples.max(1), n + 1),
             a_min: world.a_min(),
@@ -345,11 +359,10 @@ impl<'w> Simulator<'w> {
                 if self.maybe_sample(observer)
                     && stop_on_shortfall
                     && self.window.short(self.budget)
+                    && tau < total
                 {
-                    if tau < total {
-                        shortfall = Some(seg);
-                        break;
-                    }
+                    shortfall = Some(seg);
+                    break;
                 }
             }
         }
