@@ -199,6 +199,9 @@ fn describe(p: &RadioParams) -> String {
     )
 }
 
+/// Picks (R̄, √R̃) of one curve from a profile row.
+type MomentsOf = fn(&ProfileRow) -> (f64, f64);
+
 /// R̄ with a ±√R̃ band against distance, line of sight and not.
 fn plot(
     path: &std::path::Path,
@@ -225,7 +228,7 @@ fn plot(
         .x_desc("distance (m)")
         .y_desc("rate R (normalised)")
         .draw()?;
-    let series: [(&str, RGBColor, fn(&ProfileRow) -> (f64, f64)); 2] = [
+    let series: [(&str, RGBColor, MomentsOf); 2] = [
         ("line of sight", BLUE, |r| (r.los_mean, r.los_std)),
         ("one obstacle", RED, |r| (r.nlos_mean, r.nlos_std)),
     ];
