@@ -1,9 +1,68 @@
-//! Robust routing (Sec. II-C, eq. 5).
+//! Robust routing (Sec. II-C, eq. 5): the routing fractions α that keep every robot's
+//! end-to-end rate above its requirement with probability ε, with the most slack a_Δ.
 //!
-//! SKELETON: the routing helper owns this module and fills it in.
+//! # Model
+//! Nodes 0 (the operating center, the sink of the single flow) and 1..N (robots). Robot i
+//! spends the fraction α_ij of its time sending to node j over a link of random rate R_ij
+//! with mean R̄_ij and variance R̃_ij (links independent). Its end-to-end rate (eq. 1) has
+//!
+//! - mean `ā_i = Σ_j α_ij R̄_ij − Σ_{j≥1} α_ji R̄_ji`,
+//! - variance `ã_i = Σ_j α_ij² R̃_ij + Σ_{j≥1} α_ji² R̃_ji`.
+//!
+//! In Gaussian form the chance constraint `P[a_i ≥ a_i,min + a_Δ] ≥ ε` of eq. (5) is the
+//! second-order cone `ā_i − a_i,min − a_Δ ≥ κ √ã_i` with `κ = Φ⁻¹(ε)` (κ > 0 for
+//! ε ∈ (0.5, 1)). The SOCP solved here is
+//!
+//! ```text
+//! maximise a_Δ  over α_ij ≥ 0 (i = 1..N, j = 0..N, j ≠ i), a_Δ free
+//! s.t.     ā_i − a_i,min − a_Δ ≥ κ ‖(√R̃_e α_e)_{e ∋ i}‖₂   for every robot i
+//!          Σ_j α_ij ≤ 1                                   for every robot i
+//! ```
+//!
+//! one cone of dimension 1 + (number of kept links touching i) per robot. With
+//! [`RoutingSettings::half_duplex`] the budget becomes `Σ_j α_ij + Σ_j α_ji ≤ 1` (a robot
+//! cannot receive while it sends). Links with `R̄_ij < r_min` are pruned (the paper's
+//! reduction of the N² term). Because α ≤ 1 bounds every ā_i, the optimum is finite; it is
+//! reported even when negative, and the configuration is feasible iff `a_Δ* ≥ 0`.
+//!
+//! Every method reports as `a_delta` the robust margin
+//! `min_i (ā_i − a_i,min − κ√ã_i)` of the α it returns ([`robust_margin`]), so the methods
+//! compare on one scale and the reported value is exactly certified by the returned α.
+//!
+//! # Methods ([`RoutingMethod`])
+//! - `Robust`: the SOCP above, solved with Clarabel.
+//! - `Discounted`: the paper's "simple way". Each link is discounted to
+//!   `R̂_ij = R̄_ij − k√R̃_ij` (k = [`RoutingSettings::discount_k`], default κ), links with
+//!   `R̂ ≤ 0` are dropped, and the deterministic LP `max a_Δ s.t. Σ_j α_ij R̂_ij −
+//!   Σ_j α_ji R̂_ji ≥ a_i,min + a_Δ, Σ_j α_ij ≤ 1, α ≥ 0` is solved with Clarabel.
+//! - `SingleRoute`: one path per robot to the sink, the maximum-bottleneck (widest-path)
+//!   tree for `R̂`, each robot sending its own demand plus its subtree's with the largest
+//!   common slack that keeps α ≤ 1 (the discounted LP restricted to that tree; see
+//!   `single_route.rs` for the exact rule). Closed form, no solver.
+//!
+//! # Performance
+//! A [`RoutingProblem`] is a workspace for one N. The conic structure depends only on the
+//! kept link set, so it is cached by pruning mask (LRU, [`RoutingSettings::max_patterns`])
+//! together with the Clarabel solver built on it; a new instance with the same mask
+//! rewrites the nonzero values of `A` and `b` in place and re-solves that solver
+//! (`update_A`, `update_b`), skipping Clarabel's setup (copy, equilibration, KKT
+//! assembly, ordering and symbolic factorisation). See `README.md` for measured figures.
+//! [`reliability`] and [`end_to_end_moments`] evaluate a fixed α in closed form and
+//! allocate nothing.
 
+mod eval;
+mod pattern;
+mod single_route;
+
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+
+pub use eval::{end_to_end_moments, reliability, robust_margin};
+use pattern::{Pattern, link_bit, mask_words, set_bit};
+use single_route::{TreeScratch, single_route_alpha};
+
+use crate::stats::norm_ppf;
 
 /// Which routing the planner uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -37,18 +96,76 @@ pub enum RoutingStatus {
 pub struct RoutingSolution {
     /// Solver outcome.
     pub status: RoutingStatus,
-    /// a_Δ*: the configuration is feasible iff ≥ 0.
+    /// a_Δ*: the configuration is feasible iff ≥ 0. Always the robust margin
+    /// [`robust_margin`] of `alpha`, also when the solver failed (then a lower bound).
     pub a_delta: f64,
     /// α ((N+1)×(N+1), row 0 zero, diagonal zero).
     pub alpha: DMatrix<f64>,
 }
 
-/// Bad routing input.
+impl RoutingSolution {
+    /// An empty solution for N robots (status `SolverFailed`, a_Δ = −∞, α = 0), to be
+    /// filled by [`RoutingProblem::solve_into`].
+    pub fn empty(n_robots: usize) -> Self {
+        Self {
+            status: RoutingStatus::SolverFailed,
+            a_delta: f64::NEG_INFINITY,
+            alpha: DMatrix::zeros(n_robots + 1, n_robots + 1),
+        }
+    }
+}
+
+/// Bad routing input or settings.
 #[derive(Debug, thiserror::Error)]
 pub enum RoutingError {
-    /// Anything wrong with the input, with a message.
+    /// Anything else wrong with the input, with a message.
     #[error("{0}")]
     Input(String),
+    /// A matrix or vector has the wrong size for the problem's N.
+    #[error("{what} is {found} but {n_robots} robots need {expected}")]
+    Size {
+        /// Which input (`rbar`, `rvar`, `a_min`).
+        what: &'static str,
+        /// The size found, e.g. `3x3`.
+        found: String,
+        /// The size required, e.g. `4x4`.
+        expected: String,
+        /// N.
+        n_robots: usize,
+    },
+    /// ε outside the open interval (0.5, 1), or NaN.
+    #[error("eps = {0} is outside (0.5, 1): the Gaussian chance constraint needs Φ⁻¹(ε) > 0")]
+    Eps(f64),
+    /// A NaN or infinite entry.
+    #[error("{what}[{i}][{j}] = {value} is not finite")]
+    NotFinite {
+        /// Which input.
+        what: &'static str,
+        /// Row.
+        i: usize,
+        /// Column (0 for vectors).
+        j: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A negative mean rate or variance.
+    #[error("{what}[{i}][{j}] = {value} is negative")]
+    Negative {
+        /// Which input.
+        what: &'static str,
+        /// Row.
+        i: usize,
+        /// Column.
+        j: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The problem has no robots: a_Δ would be unbounded.
+    #[error("routing needs at least one robot")]
+    NoRobots,
+    /// A settings field is out of range.
+    #[error("routing settings: {0}")]
+    Settings(String),
 }
 
 /// Solver settings of eq. (5).
@@ -59,11 +176,129 @@ pub struct RoutingSettings {
     pub r_min: f64,
     /// Half-duplex variant: Σ_j α_ij + Σ_j α_ji ≤ 1. Default false.
     pub half_duplex: bool,
+    /// The method [`RoutingProblem::solve`] uses. Default `robust`.
+    pub method: RoutingMethod,
+    /// Discount k of the baselines (R̂ = R̄ − k√R̃); `None` uses κ = Φ⁻¹(ε). Default None.
+    pub discount_k: Option<f64>,
+    /// Clarabel's absolute duality-gap tolerance. Default 1e-8.
+    pub tol_gap_abs: f64,
+    /// Clarabel's relative duality-gap tolerance. Default 1e-8.
+    pub tol_gap_rel: f64,
+    /// Clarabel's feasibility tolerance. Default 1e-8.
+    pub tol_feas: f64,
+    /// Clarabel's iteration limit. Default 100.
+    pub max_iter: u32,
+    /// Keep the Clarabel solver of each cached pattern and only update its values.
+    /// Default true; false rebuilds the solver at every solve (for measurements).
+    pub reuse_solver: bool,
+    /// How many pruning patterns (with their solvers) to keep, least recently used
+    /// evicted first. Default 8.
+    pub max_patterns: usize,
 }
 
 impl Default for RoutingSettings {
     fn default() -> Self {
-        Self { r_min: 0.01, half_duplex: false }
+        Self {
+            r_min: 0.01,
+            half_duplex: false,
+            method: RoutingMethod::Robust,
+            discount_k: None,
+            tol_gap_abs: 1e-8,
+            tol_gap_rel: 1e-8,
+            tol_feas: 1e-8,
+            max_iter: 100,
+            reuse_solver: true,
+            max_patterns: 8,
+        }
+    }
+}
+
+impl RoutingSettings {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), RoutingError> {
+        let bad = |m: String| Err(RoutingError::Settings(m));
+        if self.r_min.is_nan() {
+            return bad("r_min is NaN".into());
+        }
+        if let Some(k) = self.discount_k
+            && !(k.is_finite() && k >= 0.0)
+        {
+            return bad(format!("discount_k = {k} must be finite and ≥ 0"));
+        }
+        for (name, v) in [
+            ("tol_gap_abs", self.tol_gap_abs),
+            ("tol_gap_rel", self.tol_gap_rel),
+            ("tol_feas", self.tol_feas),
+        ] {
+            if !(v > 0.0 && v < 1.0) {
+                return bad(format!("{name} = {v} must be in (0, 1)"));
+            }
+        }
+        if self.max_iter == 0 {
+            return bad("max_iter must be ≥ 1".into());
+        }
+        if self.max_patterns == 0 {
+            return bad("max_patterns must be ≥ 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Counters of a [`RoutingProblem`], for benchmarks and reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RoutingStats {
+    /// Calls that reached a solver or the single-route rule.
+    pub solves: u64,
+    /// Conic structures built (pattern cache misses).
+    pub pattern_builds: u64,
+    /// Clarabel solvers set up.
+    pub solver_builds: u64,
+    /// Interior-point iterations, summed.
+    pub iterations: u64,
+    /// Interior-point iterations of the last solve.
+    pub last_iterations: u32,
+}
+
+/// Cached patterns of one formulation (SOCP or LP).
+#[derive(Default)]
+struct PatternCache {
+    entries: Vec<Pattern>,
+}
+
+impl PatternCache {
+    /// Index of the pattern for `mask`, building it (and evicting the least recently used
+    /// beyond `cap`) on a miss.
+    fn lookup(
+        &mut self,
+        n1: usize,
+        mask: &[u64],
+        settings: &RoutingSettings,
+        lp: bool,
+        clock: u64,
+        stats: &mut RoutingStats,
+    ) -> usize {
+        let idx = match self.entries.iter().position(|p| p.mask == mask) {
+            Some(idx) => idx,
+            None => {
+                stats.pattern_builds += 1;
+                let pat = Pattern::build(n1, mask, settings.half_duplex, lp);
+                if self.entries.len() < settings.max_patterns {
+                    self.entries.push(pat);
+                    self.entries.len() - 1
+                } else {
+                    let (lru, _) = self
+                        .entries
+                        .iter()
+                        .enumerate()
+                        .min_by_key(|(_, p)| p.last_used)
+                        .expect("max_patterns ≥ 1");
+                    self.entries[lru] = pat;
+                    lru
+                }
+            }
+        };
+        self.entries[idx].last_used = clock;
+        idx
     }
 }
 
@@ -71,14 +306,52 @@ impl Default for RoutingSettings {
 pub struct RoutingProblem {
     n_robots: usize,
     settings: RoutingSettings,
+    clarabel: DefaultSettings<f64>,
+    socp: PatternCache,
+    lp: PatternCache,
+    mask: Vec<u64>,
+    rhat: DMatrix<f64>,
+    tree: TreeScratch,
+    clock: u64,
+    stats: RoutingStats,
 }
 
 impl RoutingProblem {
     /// Builds the workspace for N robots.
     pub fn new(n_robots: usize, settings: RoutingSettings) -> Self {
-        Self { n_robots, settings }
+        let n1 = n_robots + 1;
+        let clarabel = clarabel_settings(&settings);
+        Self {
+            n_robots,
+            settings,
+            clarabel,
+            socp: PatternCache::default(),
+            lp: PatternCache::default(),
+            mask: vec![0; mask_words(n1)],
+            rhat: DMatrix::zeros(n1, n1),
+            tree: TreeScratch::default(),
+            clock: 0,
+            stats: RoutingStats::default(),
+        }
     }
-    /// Solves eq. (5) for rates (R̄, R̃), requirements a_min (len N+1) and ε.
+
+    /// N, the number of robots.
+    pub fn n_robots(&self) -> usize {
+        self.n_robots
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RoutingSettings {
+        &self.settings
+    }
+
+    /// Counters since construction.
+    pub fn stats(&self) -> RoutingStats {
+        self.stats
+    }
+
+    /// Solves eq. (5) for rates (R̄, R̃), requirements a_min (len N+1) and ε, with the
+    /// method of [`RoutingSettings::method`].
     pub fn solve(
         &mut self,
         rbar: &DMatrix<f64>,
@@ -86,31 +359,273 @@ impl RoutingProblem {
         a_min: &[f64],
         eps: f64,
     ) -> Result<RoutingSolution, RoutingError> {
-        let _ = (rbar, rvar, a_min, eps, self.n_robots, &self.settings);
-        todo!("routing helper")
+        self.solve_with(self.settings.method, rbar, rvar, a_min, eps)
+    }
+
+    /// Like [`solve`](Self::solve) with an explicit method.
+    pub fn solve_with(
+        &mut self,
+        method: RoutingMethod,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        eps: f64,
+    ) -> Result<RoutingSolution, RoutingError> {
+        let mut out = RoutingSolution::empty(self.n_robots);
+        self.solve_into(method, rbar, rvar, a_min, eps, &mut out)?;
+        Ok(out)
+    }
+
+    /// Like [`solve_with`](Self::solve_with), writing into `out` (α resized if needed), so
+    /// that a hot loop allocates nothing once the pattern of its masks is cached.
+    pub fn solve_into(
+        &mut self,
+        method: RoutingMethod,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        eps: f64,
+        out: &mut RoutingSolution,
+    ) -> Result<(), RoutingError> {
+        self.settings.validate()?;
+        validate_input(self.n_robots, rbar, rvar, a_min, eps)?;
+        let n1 = self.n_robots + 1;
+        if out.alpha.shape() != (n1, n1) {
+            out.alpha = DMatrix::zeros(n1, n1);
+        }
+        let kappa = norm_ppf(eps);
+        let k = self.settings.discount_k.unwrap_or(kappa);
+        self.clock += 1;
+        self.stats.solves += 1;
+        self.stats.last_iterations = 0;
+        out.status = match method {
+            RoutingMethod::SingleRoute => {
+                single_route_alpha(
+                    rbar,
+                    rvar,
+                    a_min,
+                    k,
+                    self.settings.r_min,
+                    &mut self.tree,
+                    &mut out.alpha,
+                );
+                RoutingStatus::Optimal
+            }
+            RoutingMethod::Robust => {
+                self.solve_conic(false, rbar, rbar, rvar, a_min, kappa, &mut out.alpha)
+            }
+            RoutingMethod::Discounted => {
+                for j in 0..n1 {
+                    for i in 0..n1 {
+                        self.rhat[(i, j)] = (rbar[(i, j)] - k * rvar[(i, j)].sqrt()).max(0.0);
+                    }
+                }
+                let rhat = std::mem::replace(&mut self.rhat, DMatrix::zeros(0, 0));
+                let status =
+                    self.solve_conic(true, rbar, &rhat, rvar, a_min, kappa, &mut out.alpha);
+                self.rhat = rhat;
+                status
+            }
+        };
+        out.a_delta = robust_margin(&out.alpha, rbar, rvar, a_min, kappa);
+        Ok(())
+    }
+
+    /// Solves the SOCP (or, with `lp`, the LP on the discounted rates `rates`) and writes
+    /// the projected α. Links are pruned by `rbar < r_min` (and, in the LP, `rates ≤ 0`).
+    #[allow(clippy::too_many_arguments)]
+    fn solve_conic(
+        &mut self,
+        lp: bool,
+        rbar: &DMatrix<f64>,
+        rates: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        kappa: f64,
+        alpha: &mut DMatrix<f64>,
+    ) -> RoutingStatus {
+        let n1 = self.n_robots + 1;
+        let r_min = self.settings.r_min;
+        self.mask.fill(0);
+        let mut any = false;
+        for i in 1..n1 {
+            for j in 0..n1 {
+                if j != i && rbar[(i, j)] >= r_min && !(lp && rates[(i, j)] <= 0.0) {
+                    set_bit(&mut self.mask, link_bit(n1, i, j));
+                    any = true;
+                }
+            }
+        }
+        alpha.fill(0.0);
+        if !any {
+            // No link survives pruning: α = 0 is the only routing.
+            return RoutingStatus::Optimal;
+        }
+        let cache = if lp { &mut self.lp } else { &mut self.socp };
+        let idx = cache.lookup(
+            n1,
+            &self.mask,
+            &self.settings,
+            lp,
+            self.clock,
+            &mut self.stats,
+        );
+        let pat = &mut cache.entries[idx];
+        pat.fill(rates, rvar, a_min, kappa);
+
+        let mut updated = false;
+        if self.settings.reuse_solver
+            && let Some(solver) = pat.solver.as_mut()
+        {
+            updated = solver.update_A(&pat.a.nzval).is_ok() && solver.update_b(&pat.b).is_ok();
+        }
+        if !updated {
+            match DefaultSolver::new(
+                &pat.p,
+                &pat.q,
+                &pat.a,
+                &pat.b,
+                &pat.cones,
+                self.clarabel.clone(),
+            ) {
+                Ok(s) => {
+                    self.stats.solver_builds += 1;
+                    pat.solver = Some(s);
+                }
+                Err(_) => {
+                    // Our structure is built consistently; a rejection is a solver failure.
+                    pat.solver = None;
+                    return RoutingStatus::SolverFailed;
+                }
+            }
+        }
+        let Some(solver) = pat.solver.as_mut() else {
+            return RoutingStatus::SolverFailed;
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        self.stats.last_iterations = sol.iterations;
+        self.stats.iterations += u64::from(sol.iterations);
+        let status = match sol.status {
+            SolverStatus::Solved => RoutingStatus::Optimal,
+            SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
+            SolverStatus::PrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::AlmostDualInfeasible => RoutingStatus::Infeasible,
+            _ => RoutingStatus::SolverFailed,
+        };
+        if matches!(
+            status,
+            RoutingStatus::Optimal | RoutingStatus::AlmostOptimal | RoutingStatus::SolverFailed
+        ) {
+            for (&(i, j), &x) in pat.links.iter().zip(&sol.x) {
+                alpha[(i, j)] = if x.is_finite() { x.max(0.0) } else { 0.0 };
+            }
+            project_budgets(alpha, self.settings.half_duplex);
+        }
+        if !self.settings.reuse_solver {
+            pat.solver = None;
+        }
+        status
     }
 }
 
-/// Per-node P[a_i ≥ a_i,min] = Φ((ā_i − a_i,min)/√ã_i) for a fixed α (entry 0 is 1).
-pub fn reliability(
-    alpha: &DMatrix<f64>,
+/// Scales α down uniformly so that every time budget holds exactly (the interior-point
+/// solution can exceed 1 by the solver tolerance).
+fn project_budgets(alpha: &mut DMatrix<f64>, half_duplex: bool) {
+    let n1 = alpha.nrows();
+    let mut worst: f64 = 1.0;
+    for i in 1..n1 {
+        let mut used = 0.0;
+        for j in 0..n1 {
+            if j != i {
+                used += alpha[(i, j)];
+                if half_duplex && j >= 1 {
+                    used += alpha[(j, i)];
+                }
+            }
+        }
+        worst = worst.max(used);
+    }
+    if worst > 1.0 {
+        alpha.scale_mut(1.0 / worst);
+    }
+}
+
+fn clarabel_settings(s: &RoutingSettings) -> DefaultSettings<f64> {
+    DefaultSettings {
+        verbose: false,
+        max_iter: s.max_iter,
+        tol_gap_abs: s.tol_gap_abs,
+        tol_gap_rel: s.tol_gap_rel,
+        tol_feas: s.tol_feas,
+        // Presolve and zero-dropping would change the structure and forbid value updates.
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        ..DefaultSettings::default()
+    }
+}
+
+/// Checks sizes, ε and the entries that the formulation reads (rows 1..N, off-diagonal).
+fn validate_input(
+    n_robots: usize,
     rbar: &DMatrix<f64>,
     rvar: &DMatrix<f64>,
     a_min: &[f64],
-    out: &mut [f64],
-) {
-    let _ = (alpha, rbar, rvar, a_min, out);
-    todo!("routing helper")
+    eps: f64,
+) -> Result<(), RoutingError> {
+    if n_robots == 0 {
+        return Err(RoutingError::NoRobots);
+    }
+    let n1 = n_robots + 1;
+    for (what, m) in [("rbar", rbar), ("rvar", rvar)] {
+        if m.shape() != (n1, n1) {
+            return Err(RoutingError::Size {
+                what,
+                found: format!("{}x{}", m.nrows(), m.ncols()),
+                expected: format!("{n1}x{n1}"),
+                n_robots,
+            });
+        }
+    }
+    if a_min.len() != n1 {
+        return Err(RoutingError::Size {
+            what: "a_min",
+            found: format!("of length {}", a_min.len()),
+            expected: format!("length {n1}"),
+            n_robots,
+        });
+    }
+    if !(eps > 0.5 && eps < 1.0) {
+        return Err(RoutingError::Eps(eps));
+    }
+    for i in 1..n1 {
+        for j in 0..n1 {
+            if j == i {
+                continue;
+            }
+            for (what, m) in [("rbar", rbar), ("rvar", rvar)] {
+                let value = m[(i, j)];
+                if !value.is_finite() {
+                    return Err(RoutingError::NotFinite { what, i, j, value });
+                }
+                if value < 0.0 {
+                    return Err(RoutingError::Negative { what, i, j, value });
+                }
+            }
+        }
+        if !a_min[i].is_finite() {
+            return Err(RoutingError::NotFinite {
+                what: "a_min",
+                i,
+                j: 0,
+                value: a_min[i],
+            });
+        }
+    }
+    Ok(())
 }
 
-/// Per-node (ā_i, ã_i) of eq. (1) for a fixed α (entry 0 is 0).
-pub fn end_to_end_moments(
-    alpha: &DMatrix<f64>,
-    rbar: &DMatrix<f64>,
-    rvar: &DMatrix<f64>,
-    abar: &mut [f64],
-    avar: &mut [f64],
-) {
-    let _ = (alpha, rbar, rvar, abar, avar);
-    todo!("routing helper")
-}
+#[cfg(test)]
+mod tests;

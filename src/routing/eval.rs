@@ -1,0 +1,134 @@
+//! Closed-form evaluation of a fixed routing α: the end-to-end moments of eq. (1), the
+//! Gaussian reliability `Φ((ā_i − a_i,min)/√ã_i)` and the robust margin of eq. (5).
+//!
+//! These run at every EXTEND step (Algorithm 2, line 5), so they allocate nothing and
+//! read the matrices in place.
+
+use nalgebra::DMatrix;
+
+use crate::stats::norm_cdf;
+
+/// Panics unless α, R̄, R̃ are square of the same size and every slice has that length.
+fn check_dims(alpha: &DMatrix<f64>, rbar: &DMatrix<f64>, rvar: &DMatrix<f64>, lens: &[usize]) {
+    let n1 = alpha.nrows();
+    assert!(
+        alpha.is_square() && rbar.shape() == (n1, n1) && rvar.shape() == (n1, n1),
+        "routing: alpha {:?}, rbar {:?} and rvar {:?} must be square of one size",
+        alpha.shape(),
+        rbar.shape(),
+        rvar.shape()
+    );
+    for &len in lens {
+        assert_eq!(
+            len, n1,
+            "routing: per-node slices must have length N+1 = {n1}"
+        );
+    }
+}
+
+/// (ā_i, ã_i) of node `i ≥ 1`: outgoing minus incoming mean rate, and the sum of
+/// α² R̃ over every link touching `i` (links are independent).
+#[inline]
+fn node_moments(
+    alpha: &DMatrix<f64>,
+    rbar: &DMatrix<f64>,
+    rvar: &DMatrix<f64>,
+    i: usize,
+) -> (f64, f64) {
+    let n1 = alpha.nrows();
+    let (mut mean, mut var) = (0.0, 0.0);
+    for j in 0..n1 {
+        if j == i {
+            continue;
+        }
+        let out = alpha[(i, j)];
+        if out != 0.0 {
+            mean += out * rbar[(i, j)];
+            var += out * out * rvar[(i, j)];
+        }
+        // Node 0 does not transmit: row 0 of α never counts as incoming.
+        if j >= 1 {
+            let inc = alpha[(j, i)];
+            if inc != 0.0 {
+                mean -= inc * rbar[(j, i)];
+                var += inc * inc * rvar[(j, i)];
+            }
+        }
+    }
+    (mean, var)
+}
+
+/// Per-node (ā_i, ã_i) of eq. (1) for a fixed α (entry 0 is 0).
+///
+/// `ā_i = Σ_j α_ij R̄_ij − Σ_{j≥1} α_ji R̄_ji` and `ã_i = Σ_j α_ij² R̃_ij + Σ_{j≥1} α_ji² R̃_ji`.
+/// Row 0 and the diagonal of α are ignored.
+///
+/// # Panics
+/// If the matrices are not square of one size (N+1) or a slice is not of length N+1.
+pub fn end_to_end_moments(
+    alpha: &DMatrix<f64>,
+    rbar: &DMatrix<f64>,
+    rvar: &DMatrix<f64>,
+    abar: &mut [f64],
+    avar: &mut [f64],
+) {
+    check_dims(alpha, rbar, rvar, &[abar.len(), avar.len()]);
+    abar[0] = 0.0;
+    avar[0] = 0.0;
+    for i in 1..alpha.nrows() {
+        let (m, v) = node_moments(alpha, rbar, rvar, i);
+        abar[i] = m;
+        avar[i] = v;
+    }
+}
+
+/// Per-node P[a_i ≥ a_i,min] = Φ((ā_i − a_i,min)/√ã_i) for a fixed α (entry 0 is 1).
+///
+/// A node with ã_i = 0 has a deterministic rate: its reliability is 1 if ā_i ≥ a_i,min
+/// and 0 otherwise.
+///
+/// # Panics
+/// If the matrices are not square of one size (N+1) or a slice is not of length N+1.
+pub fn reliability(
+    alpha: &DMatrix<f64>,
+    rbar: &DMatrix<f64>,
+    rvar: &DMatrix<f64>,
+    a_min: &[f64],
+    out: &mut [f64],
+) {
+    check_dims(alpha, rbar, rvar, &[a_min.len(), out.len()]);
+    out[0] = 1.0;
+    for i in 1..alpha.nrows() {
+        let (m, v) = node_moments(alpha, rbar, rvar, i);
+        let gap = m - a_min[i];
+        out[i] = if v > 0.0 {
+            norm_cdf(gap / v.sqrt())
+        } else if gap >= 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+    }
+}
+
+/// The robust margin of eq. (5) for a fixed α: `min_i (ā_i − a_i,min − κ √ã_i)` over the
+/// robots, with `κ = Φ⁻¹(ε)`. It is the largest a_Δ that α certifies, so methods that
+/// return different α compare on it. `+∞` when there are no robots.
+///
+/// # Panics
+/// If the matrices are not square of one size (N+1) or `a_min` is not of length N+1.
+pub fn robust_margin(
+    alpha: &DMatrix<f64>,
+    rbar: &DMatrix<f64>,
+    rvar: &DMatrix<f64>,
+    a_min: &[f64],
+    kappa: f64,
+) -> f64 {
+    check_dims(alpha, rbar, rvar, &[a_min.len()]);
+    (1..alpha.nrows())
+        .map(|i| {
+            let (m, v) = node_moments(alpha, rbar, rvar, i);
+            m - a_min[i] - kappa * v.sqrt()
+        })
+        .fold(f64::INFINITY, f64::min)
+}

@@ -1,0 +1,255 @@
+//! The conic structure of eq. (5) (or of its discounted LP) for one pruned link set.
+//!
+//! Variables `x = (α_e for the kept links e, a_Δ)`, objective `min −a_Δ`, constraints
+//! `A x + s = b` with `s` in `K = R₊^{L+N+I} × Q^{1+d_1} × … ` in this row order:
+//!
+//! | rows            | cone | meaning                                              |
+//! |-----------------|------|------------------------------------------------------|
+//! | one per link    | R₊   | `α_e ≥ 0`                                            |
+//! | one per robot   | R₊   | `Σ_j α_ij ≤ 1` (half-duplex: `+ Σ_j α_ji`)            |
+//! | isolated robots | R₊   | `−a_i,min − a_Δ ≥ 0` (no kept link touches i)         |
+//! | per robot i     | Q    | `(ā_i − a_i,min − a_Δ, κ√R̃_e α_e for e ∋ i)`         |
+//!
+//! In the LP variant the cone block of robot i is the single R₊ row
+//! `ā_i − a_i,min − a_Δ ≥ 0`, with discounted rates.
+//!
+//! The sparsity pattern depends only on the kept link set (the mask), so it is built once
+//! per mask; [`Pattern::fill`] rewrites the numeric values in place for new rates.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, NonnegativeConeT, SecondOrderConeT, SupportedConeT};
+use nalgebra::DMatrix;
+
+const NONE: usize = usize::MAX;
+
+/// Bit `link_bit(n, i, j)` of the mask is link i → j (i in 1..=N, j in 0..=N, j ≠ i).
+#[inline]
+pub(crate) fn link_bit(n1: usize, i: usize, j: usize) -> usize {
+    (i - 1) * n1 + j
+}
+
+/// Words needed for a mask over N+1 nodes.
+#[inline]
+pub(crate) fn mask_words(n1: usize) -> usize {
+    (n1.saturating_sub(1) * n1).div_ceil(64).max(1)
+}
+
+/// Positions in `A.nzval` of one link column's entries.
+#[derive(Clone, Copy, Debug)]
+struct LinkSlots {
+    /// Mean-rate entry in the sender's margin row (−R̄).
+    mean_i: usize,
+    /// Deviation entry in the sender's cone (−κ√R̃), or NONE (LP).
+    sd_i: usize,
+    /// Mean-rate entry in the receiver's margin row (+R̄), or NONE (j = 0).
+    mean_j: usize,
+    /// Deviation entry in the receiver's cone, or NONE.
+    sd_j: usize,
+}
+
+/// Conic data of one mask, plus the solver built on it (kept for value updates).
+pub(crate) struct Pattern {
+    /// The mask this pattern was built for.
+    pub mask: Vec<u64>,
+    /// Kept links (i, j), in column order.
+    pub links: Vec<(usize, usize)>,
+    slots: Vec<LinkSlots>,
+    /// (row, robot) of the rows whose right-hand side is −a_i,min.
+    amin_rows: Vec<(usize, usize)>,
+    pub p: CscMatrix<f64>,
+    pub q: Vec<f64>,
+    pub a: CscMatrix<f64>,
+    pub b: Vec<f64>,
+    pub cones: Vec<SupportedConeT<f64>>,
+    /// The solver set up on this pattern, when solver reuse is on.
+    pub solver: Option<DefaultSolver<f64>>,
+    /// Logical clock of the last use, for LRU eviction.
+    pub last_used: u64,
+}
+
+/// One entry of a column before sorting: (row, which slot it is).
+#[derive(Clone, Copy)]
+enum Slot {
+    Const(f64),
+    MeanI,
+    SdI,
+    MeanJ,
+    SdJ,
+}
+
+impl Pattern {
+    /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`.
+    pub fn build(n1: usize, mask: &[u64], half_duplex: bool, lp: bool) -> Self {
+        let n = n1 - 1;
+        let mut links = Vec::new();
+        for i in 1..n1 {
+            for j in 0..n1 {
+                if j != i && bit(mask, link_bit(n1, i, j)) {
+                    links.push((i, j));
+                }
+            }
+        }
+        let n_links = links.len();
+
+        // Links touching each robot, in column order: gives each cone its rows.
+        let mut degree = vec![0usize; n1];
+        for &(i, j) in &links {
+            degree[i] += 1;
+            if j >= 1 {
+                degree[j] += 1;
+            }
+        }
+        // Row layout.
+        let budget_row0 = n_links;
+        let mut row = n_links + n;
+        let mut amin_rows = Vec::with_capacity(n);
+        let mut isolated = Vec::new();
+        for (i, &d) in degree.iter().enumerate().skip(1) {
+            if d == 0 {
+                isolated.push(i);
+                amin_rows.push((row, i));
+                row += 1;
+            }
+        }
+        let n_nonneg_fixed = row;
+        // margin_row[i]: first row of robot i's cone block; next_sd[i]: next free row in it.
+        let mut margin_row = vec![NONE; n1];
+        let mut next_sd = vec![NONE; n1];
+        let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
+        let mut n_lp_rows = 0;
+        for i in 1..n1 {
+            if degree[i] == 0 {
+                continue;
+            }
+            margin_row[i] = row;
+            amin_rows.push((row, i));
+            next_sd[i] = row + 1;
+            if lp {
+                row += 1;
+                n_lp_rows += 1;
+            } else {
+                row += 1 + degree[i];
+                cones.push(SecondOrderConeT(1 + degree[i]));
+            }
+        }
+        let m = row;
+        let n_vars = n_links + 1;
+        let nonneg = n_nonneg_fixed + n_lp_rows;
+        let mut all_cones = vec![NonnegativeConeT(nonneg)];
+        all_cones.extend(cones);
+
+        // Columns: gather (row, slot) per column, sort by row, record positions.
+        let mut colptr = Vec::with_capacity(n_vars + 1);
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        let mut slots = Vec::with_capacity(n_links);
+        let mut col: Vec<(usize, Slot)> = Vec::with_capacity(8);
+        colptr.push(0);
+        for (e, &(i, j)) in links.iter().enumerate() {
+            col.clear();
+            col.push((e, Slot::Const(-1.0)));
+            col.push((budget_row0 + i - 1, Slot::Const(1.0)));
+            if half_duplex && j >= 1 {
+                col.push((budget_row0 + j - 1, Slot::Const(1.0)));
+            }
+            col.push((margin_row[i], Slot::MeanI));
+            if !lp {
+                col.push((next_sd[i], Slot::SdI));
+                next_sd[i] += 1;
+            }
+            if j >= 1 {
+                col.push((margin_row[j], Slot::MeanJ));
+                if !lp {
+                    col.push((next_sd[j], Slot::SdJ));
+                    next_sd[j] += 1;
+                }
+            }
+            col.sort_by_key(|&(r, _)| r);
+            let mut s = LinkSlots {
+                mean_i: NONE,
+                sd_i: NONE,
+                mean_j: NONE,
+                sd_j: NONE,
+            };
+            for &(r, slot) in &col {
+                let k = rowval.len();
+                rowval.push(r);
+                nzval.push(match slot {
+                    Slot::Const(v) => v,
+                    _ => 0.0,
+                });
+                match slot {
+                    Slot::Const(_) => {}
+                    Slot::MeanI => s.mean_i = k,
+                    Slot::SdI => s.sd_i = k,
+                    Slot::MeanJ => s.mean_j = k,
+                    Slot::SdJ => s.sd_j = k,
+                }
+            }
+            slots.push(s);
+            colptr.push(rowval.len());
+        }
+        // a_Δ column: +1 in every row of the form ā_i − a_i,min − a_Δ ≥ 0.
+        let mut delta_rows: Vec<usize> = amin_rows.iter().map(|&(r, _)| r).collect();
+        delta_rows.sort_unstable();
+        for r in delta_rows {
+            rowval.push(r);
+            nzval.push(1.0);
+        }
+        colptr.push(rowval.len());
+
+        let a = CscMatrix::new(m, n_vars, colptr, rowval, nzval);
+        let mut b = vec![0.0; m];
+        for r in budget_row0..budget_row0 + n {
+            b[r] = 1.0;
+        }
+        let mut q = vec![0.0; n_vars];
+        q[n_links] = -1.0;
+        Pattern {
+            mask: mask.to_vec(),
+            links,
+            slots,
+            amin_rows,
+            p: CscMatrix::zeros((n_vars, n_vars)),
+            q,
+            a,
+            b,
+            cones: all_cones,
+            solver: None,
+            last_used: 0,
+        }
+    }
+
+    /// Writes the numeric values for rates (R̄, R̃), requirements and κ. In the LP
+    /// variant `rbar` holds the discounted rates and `rvar`/`kappa` are unused.
+    pub fn fill(&mut self, rbar: &DMatrix<f64>, rvar: &DMatrix<f64>, a_min: &[f64], kappa: f64) {
+        let nz = &mut self.a.nzval;
+        for (&(i, j), s) in self.links.iter().zip(&self.slots) {
+            let r = rbar[(i, j)];
+            nz[s.mean_i] = -r;
+            if s.mean_j != NONE {
+                nz[s.mean_j] = r;
+            }
+            if s.sd_i != NONE {
+                let sd = -kappa * rvar[(i, j)].sqrt();
+                nz[s.sd_i] = sd;
+                if s.sd_j != NONE {
+                    nz[s.sd_j] = sd;
+                }
+            }
+        }
+        for &(r, i) in &self.amin_rows {
+            self.b[r] = -a_min[i];
+        }
+    }
+}
+
+#[inline]
+pub(crate) fn bit(mask: &[u64], k: usize) -> bool {
+    mask[k / 64] >> (k % 64) & 1 == 1
+}
+
+#[inline]
+pub(crate) fn set_bit(mask: &mut [u64], k: usize) {
+    mask[k / 64] |= 1 << (k % 64);
+}

@@ -1,0 +1,252 @@
+//! Analytic cases of eq. (5).
+
+use super::*;
+
+fn tight() -> RoutingSettings {
+    RoutingSettings {
+        tol_gap_abs: 1e-10,
+        tol_gap_rel: 1e-10,
+        tol_feas: 1e-10,
+        ..Default::default()
+    }
+}
+
+fn mats(n1: usize, links: &[(usize, usize, f64, f64)]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let mut rbar = DMatrix::zeros(n1, n1);
+    let mut rvar = DMatrix::zeros(n1, n1);
+    for &(i, j, m, v) in links {
+        rbar[(i, j)] = m;
+        rvar[(i, j)] = v;
+    }
+    (rbar, rvar)
+}
+
+#[test]
+fn one_robot_to_base() {
+    let (rbar, rvar) = mats(2, &[(1, 0, 0.8, 0.01)]);
+    let eps = 0.8;
+    let mut prob = RoutingProblem::new(1, tight());
+    let sol = prob.solve(&rbar, &rvar, &[0.0, 0.2], eps).unwrap();
+    assert_eq!(sol.status, RoutingStatus::Optimal);
+    let expect = 0.8 - 0.2 - norm_ppf(eps) * 0.1;
+    assert!(
+        (sol.a_delta - expect).abs() < 1e-7,
+        "{} vs {expect}",
+        sol.a_delta
+    );
+    assert!((sol.alpha[(1, 0)] - 1.0).abs() < 1e-7);
+    // A requirement above capacity gives the (negative) finite optimum.
+    let sol = prob.solve(&rbar, &rvar, &[0.0, 0.9], eps).unwrap();
+    assert!((sol.a_delta - (0.8 - 0.9 - norm_ppf(eps) * 0.1)).abs() < 1e-7);
+}
+
+/// Bisection on the crossing of the two nodes' margins in a chain 2 → 1 → 0.
+fn chain_optimum(ra: (f64, f64), rb: (f64, f64), a: [f64; 2], kappa: f64) -> f64 {
+    // With α_10 = 1 (sending more only helps node 1), node 2's margin rises with x = α_21
+    // and node 1's falls.
+    let m2 = |x: f64| x * (rb.0 - kappa * rb.1.sqrt()) - a[1];
+    let m1 = |x: f64| ra.0 - x * rb.0 - a[0] - kappa * (ra.1 + x * x * rb.1).sqrt();
+    if m2(1.0) <= m1(1.0) {
+        return m2(1.0);
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if m2(mid) < m1(mid) {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    m2(lo).min(m1(lo))
+}
+
+#[test]
+fn two_hop_chain() {
+    let eps = 0.9;
+    let kappa = norm_ppf(eps);
+    let (ra, rb) = ((0.9, 0.02), (0.7, 0.03));
+    let (rbar, rvar) = mats(
+        3,
+        &[(1, 0, ra.0, ra.1), (2, 1, rb.0, rb.1), (2, 0, 0.001, 0.0)],
+    );
+    let a_min = [0.0, 0.1, 0.15];
+    let mut prob = RoutingProblem::new(2, tight());
+    let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
+    let expect = chain_optimum(ra, rb, [a_min[1], a_min[2]], kappa);
+    assert_eq!(sol.status, RoutingStatus::Optimal);
+    assert!(
+        (sol.a_delta - expect).abs() < 1e-7,
+        "{} vs {expect}",
+        sol.a_delta
+    );
+    assert_eq!(sol.alpha[(2, 0)], 0.0, "pruned link carries no traffic");
+    assert!((sol.alpha[(1, 0)] - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn splitting_over_parallel_relays_beats_either_single_route() {
+    // Robot 3 reaches the sink only through relays 1 and 2; every link is noisy.
+    let eps = 0.9;
+    let links = [
+        (1, 0, 1.0, 0.04),
+        (2, 0, 1.0, 0.04),
+        (3, 1, 0.6, 0.04),
+        (3, 2, 0.6, 0.04),
+    ];
+    let (rbar, rvar) = mats(4, &links);
+    let a_min = [0.0, 0.0, 0.0, 0.2];
+    let mut prob = RoutingProblem::new(3, tight());
+    let split = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
+    for cut in [(3, 2), (3, 1)] {
+        let mut one = rbar.clone();
+        one[cut] = 0.0;
+        let single = prob.solve(&one, &rvar, &a_min, eps).unwrap();
+        assert!(
+            split.a_delta > single.a_delta + 0.01,
+            "{} vs {}",
+            split.a_delta,
+            single.a_delta
+        );
+    }
+    assert!(
+        split.alpha[(3, 1)] > 0.1 && split.alpha[(3, 2)] > 0.1,
+        "traffic is split"
+    );
+    let tree = prob
+        .solve_with(RoutingMethod::SingleRoute, &rbar, &rvar, &a_min, eps)
+        .unwrap();
+    assert!(split.a_delta > tree.a_delta + 0.01);
+}
+
+#[test]
+fn moments_and_reliability_closed_form() {
+    let (rbar, rvar) = mats(
+        3,
+        &[(1, 0, 0.9, 0.04), (2, 1, 0.5, 0.01), (2, 0, 0.3, 0.09)],
+    );
+    let mut alpha = DMatrix::zeros(3, 3);
+    alpha[(1, 0)] = 0.8;
+    alpha[(2, 1)] = 0.5;
+    alpha[(2, 0)] = 0.5;
+    let (mut abar, mut avar) = ([9.0; 3], [9.0; 3]);
+    end_to_end_moments(&alpha, &rbar, &rvar, &mut abar, &mut avar);
+    assert_eq!(abar[0], 0.0);
+    assert!((abar[1] - (0.8 * 0.9 - 0.5 * 0.5)).abs() < 1e-15);
+    assert!((avar[1] - (0.64 * 0.04 + 0.25 * 0.01)).abs() < 1e-15);
+    assert!((abar[2] - (0.25 + 0.15)).abs() < 1e-15);
+    assert!((avar[2] - (0.25 * 0.01 + 0.25 * 0.09)).abs() < 1e-15);
+    let a_min = [0.0, 0.3, 0.5];
+    let mut rel = [0.0; 3];
+    reliability(&alpha, &rbar, &rvar, &a_min, &mut rel);
+    assert_eq!(rel[0], 1.0);
+    let z1 = (abar[1] - 0.3) / avar[1].sqrt();
+    assert!((rel[1] - crate::stats::norm_cdf(z1)).abs() < 1e-15);
+    assert!(rel[2] < 0.5, "mean below requirement");
+    // Zero variance: a step.
+    let rvar0 = DMatrix::zeros(3, 3);
+    reliability(&alpha, &rbar, &rvar0, &a_min, &mut rel);
+    assert_eq!(rel, [1.0, 1.0, 0.0]);
+}
+
+#[test]
+fn same_mask_reuses_pattern_and_solver() {
+    let (rbar, rvar) = mats(
+        3,
+        &[(1, 0, 0.9, 0.04), (2, 1, 0.5, 0.01), (2, 0, 0.3, 0.09)],
+    );
+    let mut prob = RoutingProblem::new(2, tight());
+    let a = prob.solve(&rbar, &rvar, &[0.0, 0.1, 0.1], 0.8).unwrap();
+    let mut r2 = rbar.clone();
+    r2[(2, 0)] = 0.35;
+    let b = prob.solve(&r2, &rvar, &[0.0, 0.1, 0.1], 0.8).unwrap();
+    let st = prob.stats();
+    assert_eq!((st.pattern_builds, st.solver_builds), (1, 1));
+    assert!(b.a_delta > a.a_delta);
+    // Same answer as a fresh workspace.
+    let fresh = RoutingProblem::new(2, tight())
+        .solve(&r2, &rvar, &[0.0, 0.1, 0.1], 0.8)
+        .unwrap();
+    assert!((fresh.a_delta - b.a_delta).abs() < 1e-8);
+}
+
+#[test]
+fn no_links_gives_zero_routing() {
+    let (rbar, rvar) = mats(3, &[(2, 1, 0.001, 0.0)]);
+    let sol = RoutingProblem::new(2, tight())
+        .solve(&rbar, &rvar, &[0.0, 0.1, 0.3], 0.8)
+        .unwrap();
+    assert_eq!(sol.status, RoutingStatus::Optimal);
+    assert_eq!(sol.a_delta, -0.3);
+    assert_eq!(sol.alpha, DMatrix::zeros(3, 3));
+}
+
+#[test]
+fn bad_inputs_are_errors() {
+    let (rbar, rvar) = mats(3, &[(1, 0, 0.9, 0.04)]);
+    let mut prob = RoutingProblem::new(2, RoutingSettings::default());
+    let a = [0.0, 0.1, 0.1];
+    assert!(matches!(
+        prob.solve(&rbar, &rvar, &a, 0.5),
+        Err(RoutingError::Eps(_))
+    ));
+    assert!(matches!(
+        prob.solve(&rbar, &rvar, &a, 1.0),
+        Err(RoutingError::Eps(_))
+    ));
+    assert!(matches!(
+        prob.solve(&rbar, &rvar, &a, f64::NAN),
+        Err(RoutingError::Eps(_))
+    ));
+    assert!(matches!(
+        prob.solve(&rbar, &rvar, &a[..2], 0.8),
+        Err(RoutingError::Size { what: "a_min", .. })
+    ));
+    let small = DMatrix::zeros(2, 2);
+    assert!(matches!(
+        prob.solve(&small, &rvar, &a, 0.8),
+        Err(RoutingError::Size { what: "rbar", .. })
+    ));
+    let mut neg = rvar.clone();
+    neg[(1, 2)] = -1e-3;
+    let err = prob.solve(&rbar, &neg, &a, 0.8).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            RoutingError::Negative {
+                what: "rvar",
+                i: 1,
+                j: 2,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(err.to_string(), "rvar[1][2] = -0.001 is negative");
+    let mut nan = rbar.clone();
+    nan[(2, 0)] = f64::NAN;
+    assert!(matches!(
+        prob.solve(&nan, &rvar, &a, 0.8),
+        Err(RoutingError::NotFinite {
+            what: "rbar",
+            i: 2,
+            j: 0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        prob.solve(&rbar, &rvar, &[0.0, f64::NAN, 0.0], 0.8),
+        Err(RoutingError::NotFinite { .. })
+    ));
+    let mut none = RoutingProblem::new(0, RoutingSettings::default());
+    let z = DMatrix::zeros(1, 1);
+    assert!(matches!(
+        none.solve(&z, &z, &[0.0], 0.8),
+        Err(RoutingError::NoRobots)
+    ));
+    // Diagonal and row 0 are not read.
+    let mut diag = rbar.clone();
+    diag[(0, 0)] = f64::NAN;
+    diag[(1, 1)] = -5.0;
+    assert!(prob.solve(&diag, &rvar, &a, 0.8).is_ok());
+}
