@@ -245,7 +245,7 @@ impl RoutingSettings {
 }
 
 /// Counters of a [`RoutingProblem`], for benchmarks and reports.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RoutingStats {
     /// Calls that reached a solver or the single-route rule.
     pub solves: u64,
@@ -257,6 +257,9 @@ pub struct RoutingStats {
     pub iterations: u64,
     /// Interior-point iterations of the last solve.
     pub last_iterations: u32,
+    /// The solver's own a_Δ (its last iterate) of the last conic solve, before α is
+    /// projected onto the constraints; NaN when no solver ran.
+    pub last_solver_a_delta: f64,
 }
 
 /// Cached patterns of one formulation (SOCP or LP).
@@ -345,6 +348,12 @@ impl RoutingProblem {
         &self.settings
     }
 
+    /// Changes the pruning threshold (cached patterns stay valid: they are keyed by the
+    /// kept link set).
+    pub fn set_r_min(&mut self, r_min: f64) {
+        self.settings.r_min = r_min;
+    }
+
     /// Counters since construction.
     pub fn stats(&self) -> RoutingStats {
         self.stats
@@ -398,6 +407,7 @@ impl RoutingProblem {
         self.clock += 1;
         self.stats.solves += 1;
         self.stats.last_iterations = 0;
+        self.stats.last_solver_a_delta = f64::NAN;
         out.status = match method {
             RoutingMethod::SingleRoute => {
                 single_route_alpha(
@@ -506,6 +516,7 @@ impl RoutingProblem {
         let sol = &solver.solution;
         self.stats.last_iterations = sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);
+        self.stats.last_solver_a_delta = sol.x.last().copied().unwrap_or(f64::NAN);
         let status = match sol.status {
             SolverStatus::Solved => RoutingStatus::Optimal,
             SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
