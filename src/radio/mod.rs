@@ -27,6 +27,13 @@
 //! ([`table`]) and interpolates with a stated error (at most [`table::TARGET_ERROR`] at
 //! the cell midpoints, checked when the table is built).
 //!
+//! With the paper's parameters the table spans mean SNRs of −206 to +44 dB (501 rows at
+//! 0.5 dB, 128-node Gauss–Hermite); its measured error against direct quadrature is
+//! below 2e-8 for both moments (`tests/radio.rs` probes it off the grid). The 802.15.4
+//! map, being steeper, is integrated by composite Gauss–Legendre instead (see
+//! [`quadrature`]). Mean powers beyond the table give the saturated moments `(0, 0)` and
+//! `(1, 0)`.
+//!
 //! [`RadioModel::fill_matrices`] builds the `(N+1) × (N+1)` matrices `R̄` and `R̃` of a
 //! configuration `[x_0 .. x_N]` (node 0 is the operating center): symmetric, since the
 //! channel is reciprocal, with a zero diagonal. [`RadioModel::sample_rates`] draws the
@@ -188,7 +195,7 @@ pub struct LinkStats {
     pub distance_m: f64,
     /// Obstacles crossed.
     pub obstacles: u32,
-    /// E[P_R], dBm.
+    /// E\[P_R\], dBm.
     pub mean_power_dbm: f64,
     /// R̄: mean rate over the fading.
     pub rate_mean: f64,

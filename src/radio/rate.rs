@@ -2,7 +2,7 @@
 //!
 //! The paper omits this map ("the application of an approximation that relates received
 //! signal strength to bit-error-rate and, in turn, supported communication rate is omitted
-//! [14]"). Two are provided, both functions of the SNR `γ = P_R / N0` (linear, powers in mW;
+//! \[14\]"). Two are provided, both functions of the SNR `γ = P_R / N0` (linear, powers in mW;
 //! `γ_dB = P_R,dBm − N0,dBm`):
 //!
 //! - [`RateModel::Erf`], Fink's thesis model, also used by his group's public code:
