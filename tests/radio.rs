@@ -307,3 +307,32 @@ fn sampled_matrix_averages_to_rbar() {
         }
     }
 }
+
+#[test]
+fn table_is_accurate_across_fading_variances() {
+    for kind in [RateModelKind::Erf, RateModelKind::Oqpsk802154] {
+        for var in [0.0, 1.0, 4.0, 32.0, 100.0] {
+            let model = RadioModel::new(RadioParams {
+                rate_model: kind,
+                fading_var_db2: var,
+                ..RadioParams::default()
+            });
+            let t = model.table();
+            eprintln!(
+                "{kind:?} σ_F² = {var}: {} rows at {} dB, {}, midpoint error {:.1e}",
+                t.len(),
+                t.step_db(),
+                t.rule().kind(),
+                t.max_midpoint_error()
+            );
+            assert!(t.max_midpoint_error() <= 1e-6, "{kind:?}, σ_F² = {var}");
+            if var == 0.0 {
+                // No fading: R̄ is the rate map itself and R̃ vanishes.
+                for p in [-90.0, -72.0, -70.0, -60.0] {
+                    let (m, v) = model.moments(p);
+                    assert!((m - model.rate_of_power(p)).abs() <= 1e-6 && v <= 1e-6);
+                }
+            }
+        }
+    }
+}
