@@ -1,2 +1,210 @@
-//! Routing benchmark. SKELETON: the routing helper fills it in.
-fn main() {}
+//! Robust routing (eq. 5) per solve at N = 3, 5, 8, 10, and what each optimisation buys.
+//!
+//! Instances: N robots on a random walk (0.5 m steps) in a 60 m square, rates from the
+//! eq. (4) model with 64 fading samples per link (as `scripts/compare_solvers.py`), ε = 0.8.
+//! Each iteration solves the next instance of a 64-step walk, as EXTEND re-solves along a
+//! motion. Variants:
+//!
+//! - `cold`: a fresh workspace per solve (pattern build + Clarabel setup every time);
+//! - `rebuild`: patterns cached, Clarabel solver rebuilt per solve (`reuse_solver: false`);
+//! - `warm`: the default: pattern and solver reused, values updated in place;
+//! - `warm_tol1e-6`: `warm` with planning tolerances (gap and feasibility 1e-6);
+//! - `warm_rmin0`, `warm_rmin0.1`: `warm` with no pruning / pruning below R̄ = 0.1;
+//! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls.
+//!
+//! Run: `cargo bench --bench routing` (add a filter such as `warm/8`).
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::DMatrix;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+use relaynet::routing::{RoutingMethod, RoutingProblem, RoutingSettings, reliability};
+use relaynet::stats::erf;
+use std::hint::black_box;
+use std::time::Duration;
+
+struct Instance {
+    rbar: DMatrix<f64>,
+    rvar: DMatrix<f64>,
+    a_min: Vec<f64>,
+}
+
+const EPS: f64 = 0.8;
+
+fn walk(n: usize, steps: usize, seed: u64) -> Vec<Instance> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let n1 = n + 1;
+    let mut pos: Vec<(f64, f64)> = (0..n1)
+        .map(|i| {
+            if i == 0 {
+                (0.0, 0.0)
+            } else {
+                (rng.random_range(0.0..60.0), rng.random_range(0.0..60.0))
+            }
+        })
+        .collect();
+    let nlos = DMatrix::from_fn(n1, n1, |i, j| {
+        if (i * 31 + j * 17 + (i * j) % 7) % 10 < 3 {
+            7.6
+        } else {
+            0.0
+        }
+    });
+    let a_min: Vec<f64> = (0..n1)
+        .map(|i| {
+            if i > 0 && rng.random::<f64>() < 0.5 {
+                rng.random_range(0.0..0.3)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let mut out = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        for p in pos.iter_mut().skip(1) {
+            let (dx, dy): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
+            p.0 = (p.0 + 0.5 * dx).clamp(0.0, 60.0);
+            p.1 = (p.1 + 0.5 * dy).clamp(0.0, 60.0);
+        }
+        let mut rbar = DMatrix::zeros(n1, n1);
+        let mut rvar = DMatrix::zeros(n1, n1);
+        for i in 0..n1 {
+            for j in 0..n1 {
+                if i == j {
+                    continue;
+                }
+                let d = ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2))
+                    .sqrt()
+                    .max(0.5);
+                let mean_dbm = -51.0 - 21.0 * d.log10() - nlos[(i.min(j), i.max(j))];
+                let (mut s1, mut s2) = (0.0, 0.0);
+                for _ in 0..64 {
+                    let z: f64 = rng.sample(StandardNormal);
+                    let r = erf(10f64
+                        .powf((mean_dbm - 32f64.sqrt() * z + 85.0) / 10.0)
+                        .sqrt());
+                    s1 += r;
+                    s2 += r * r;
+                }
+                rbar[(i, j)] = s1 / 64.0;
+                rvar[(i, j)] = (s2 / 64.0 - rbar[(i, j)].powi(2)).max(0.0);
+            }
+        }
+        out.push(Instance {
+            rbar,
+            rvar,
+            a_min: a_min.clone(),
+        });
+    }
+    out
+}
+
+fn bench(c: &mut Criterion) {
+    let planning = RoutingSettings {
+        tol_gap_abs: 1e-6,
+        tol_gap_rel: 1e-6,
+        tol_feas: 1e-6,
+        ..Default::default()
+    };
+    let variants: [(&str, RoutingSettings, RoutingMethod); 7] = [
+        (
+            "rebuild",
+            RoutingSettings {
+                reuse_solver: false,
+                ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
+        ("warm", RoutingSettings::default(), RoutingMethod::Robust),
+        ("warm_tol1e-6", planning, RoutingMethod::Robust),
+        (
+            "warm_rmin0",
+            RoutingSettings {
+                r_min: 0.0,
+                ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
+        (
+            "warm_rmin0.1",
+            RoutingSettings {
+                r_min: 0.1,
+                ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
+        (
+            "discounted",
+            RoutingSettings::default(),
+            RoutingMethod::Discounted,
+        ),
+        (
+            "single_route",
+            RoutingSettings::default(),
+            RoutingMethod::SingleRoute,
+        ),
+    ];
+    for n in [3usize, 5, 8, 10] {
+        let insts = walk(n, 64, 100 + n as u64);
+        let mut group = c.benchmark_group(format!("routing_n{n}"));
+        group
+            .sample_size(30)
+            .warm_up_time(Duration::from_millis(500))
+            .measurement_time(Duration::from_secs(2));
+        let mut k = 0;
+        group.bench_function(BenchmarkId::new("cold", n), |b| {
+            b.iter(|| {
+                let x = &insts[k % insts.len()];
+                k += 1;
+                let mut prob = RoutingProblem::new(n, RoutingSettings::default());
+                black_box(
+                    prob.solve(&x.rbar, &x.rvar, &x.a_min, EPS)
+                        .map(|s| s.a_delta)
+                        .ok(),
+                )
+            })
+        });
+        for (name, settings, method) in &variants {
+            let mut prob = RoutingProblem::new(n, settings.clone());
+            let mut k = 0;
+            group.bench_function(BenchmarkId::new(*name, n), |b| {
+                b.iter(|| {
+                    let x = &insts[k % insts.len()];
+                    k += 1;
+                    black_box(
+                        prob.solve_with(*method, &x.rbar, &x.rvar, &x.a_min, EPS)
+                            .map(|s| s.a_delta)
+                            .ok(),
+                    )
+                })
+            });
+            let st = prob.stats();
+            eprintln!(
+                "routing_n{n}/{name}: {} solves, {} pattern builds, {} solver builds, {:.1} iterations/solve",
+                st.solves,
+                st.pattern_builds,
+                st.solver_builds,
+                st.iterations as f64 / st.solves.max(1) as f64
+            );
+        }
+        let mut prob = RoutingProblem::new(n, RoutingSettings::default());
+        let sol = prob
+            .solve(&insts[0].rbar, &insts[0].rvar, &insts[0].a_min, EPS)
+            .expect("valid instance");
+        let mut out = vec![0.0; n + 1];
+        let mut k = 0;
+        group.bench_function(BenchmarkId::new("reliability", n), |b| {
+            b.iter(|| {
+                let x = &insts[k % insts.len()];
+                k += 1;
+                reliability(&sol.alpha, &x.rbar, &x.rvar, &x.a_min, &mut out);
+                black_box(out[n])
+            })
+        });
+        group.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -162,6 +162,7 @@ fn route_file(
             "alpha": alpha,
             "solve_time_secs": secs,
             "iterations": prob.stats().last_iterations,
+            "setup_time_secs": prob.stats().last_setup_secs,
         });
         writeln!(out, "{line}")?;
     }

@@ -57,6 +57,7 @@ mod single_route;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 pub use eval::{end_to_end_moments, reliability, robust_margin};
 use pattern::{Pattern, link_bit, mask_words, set_bit};
@@ -260,6 +261,11 @@ pub struct RoutingStats {
     /// The solver's own a_Δ (its last iterate) of the last conic solve, before α is
     /// projected onto the constraints; NaN when no solver ran.
     pub last_solver_a_delta: f64,
+    /// Wall time of the last conic solve spent before Clarabel's iterations: pruning
+    /// mask, pattern lookup or build, value fill, and solver setup or value update.
+    pub last_setup_secs: f64,
+    /// Wall time of Clarabel's `solve()` in the last conic solve.
+    pub last_iterate_secs: f64,
 }
 
 /// Cached patterns of one formulation (SOCP or LP).
@@ -408,6 +414,8 @@ impl RoutingProblem {
         self.stats.solves += 1;
         self.stats.last_iterations = 0;
         self.stats.last_solver_a_delta = f64::NAN;
+        self.stats.last_setup_secs = 0.0;
+        self.stats.last_iterate_secs = 0.0;
         out.status = match method {
             RoutingMethod::SingleRoute => {
                 single_route_alpha(
@@ -454,6 +462,7 @@ impl RoutingProblem {
         kappa: f64,
         alpha: &mut DMatrix<f64>,
     ) -> RoutingStatus {
+        let t0 = Instant::now();
         let n1 = self.n_robots + 1;
         let r_min = self.settings.r_min;
         self.mask.fill(0);
@@ -512,7 +521,10 @@ impl RoutingProblem {
         let Some(solver) = pat.solver.as_mut() else {
             return RoutingStatus::SolverFailed;
         };
+        let t1 = Instant::now();
         solver.solve();
+        self.stats.last_setup_secs = (t1 - t0).as_secs_f64();
+        self.stats.last_iterate_secs = t1.elapsed().as_secs_f64();
         let sol = &solver.solution;
         self.stats.last_iterations = sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);

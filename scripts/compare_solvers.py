@@ -1,0 +1,306 @@
+#!/usr/bin/env python3
+"""Compare three ways of solving the robust-routing SOCP of eq. (5) on the same instances.
+
+1. cvxpy, modelling the problem afresh for every instance (as public research code does),
+   solved with Clarabel;
+2. the Clarabel Python package called directly on a hand-built conic form (the same
+   structure relaynet builds: α ≥ 0 rows, time budgets, one second-order cone per robot);
+3. `relaynet route` (times from its `solve_time_secs`; `--cold` builds a fresh workspace
+   per instance so that setup is always included, the default reuses one per N).
+
+It prints the median milliseconds per solve for each, side by side, for N = 3, 5, 8, 10 by
+default, and checks that the a_Δ agree. The script is self-contained: it makes its own
+venv (`.venv-solvers/` at the repository root, git-ignored) with cvxpy and clarabel from
+PyPI, and writes the instance files (JSON lines) into a temporary directory, or reads
+`--files`.
+
+Instances: N robots on a random walk (0.5 m steps) in a 60 m square with the sink at a
+corner; eq. (4) path loss (L0 = -51 dBm, n = 2.1, 7.6 dB on a random 30% of links for no
+line of sight), fading variance 32 dB² over a -85 dBm noise floor, R = erf(sqrt(SNR)),
+and the rate moments R̄, R̃ from 64 fading samples per link. The walk makes consecutive
+instances similar, as the planner's EXTEND steps are.
+
+Usage: python3 scripts/compare_solvers.py [--sizes 3 5 8 10] [--count 60] [--relaynet PATH]
+"""
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+VENV = os.path.join(REPO, ".venv-solvers")
+PACKAGES = ["numpy", "scipy", "cvxpy", "clarabel"]
+
+
+def ensure_venv():
+    """Re-executes this script inside the solvers venv, creating it on first use."""
+    if os.path.realpath(sys.prefix) == os.path.realpath(VENV):
+        return
+    py = os.path.join(VENV, "bin", "python")
+    if not os.path.exists(py):
+        print(f"creating {VENV} with {' '.join(PACKAGES)} ...", file=sys.stderr)
+        subprocess.check_call([sys.executable, "-m", "venv", VENV])
+        subprocess.check_call([py, "-m", "pip", "install", "-q", *PACKAGES])
+    os.execv(py, [py, os.path.abspath(__file__), *sys.argv[1:]])
+
+
+def norm_ppf(p):
+    from scipy.stats import norm
+
+    return float(norm.ppf(p))
+
+
+# --------------------------------------------------------------------------- instances
+
+
+def rate_moments(np, rng, pos, nlos):
+    """R̄, R̃ of every ordered pair from 64 fading samples of eq. (4)."""
+    n1 = len(pos)
+    d = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1))
+    d = np.maximum(d, 0.5)
+    mean_dbm = -51.0 - 21.0 * np.log10(d) - 7.6 * nlos
+    z = rng.standard_normal((64, n1, n1))
+    snr = 10.0 ** ((mean_dbm[None] - math.sqrt(32.0) * z + 85.0) / 10.0)
+    from scipy.special import erf
+
+    r = erf(np.sqrt(snr))
+    rbar = r.mean(0)
+    rvar = np.maximum((r * r).mean(0) - rbar * rbar, 0.0)
+    np.fill_diagonal(rbar, 0.0)
+    np.fill_diagonal(rvar, 0.0)
+    return rbar, rvar
+
+
+def make_instances(np, n, count, seed, r_min):
+    rng = np.random.default_rng(seed)
+    pos = np.vstack([[0.0, 0.0], rng.uniform(0.0, 60.0, (n, 2))])
+    nlos = (rng.uniform(size=(n + 1, n + 1)) < 0.3).astype(float)
+    nlos = np.maximum(nlos, nlos.T)
+    a_min = np.where(rng.uniform(size=n + 1) < 0.5, rng.uniform(0.0, 0.3, n + 1), 0.0)
+    a_min[0] = 0.0
+    out = []
+    for _ in range(count):
+        step = rng.normal(0.0, 0.5, (n + 1, 2))
+        step[0] = 0.0
+        pos = np.clip(pos + step, 0.0, 60.0)
+        rbar, rvar = rate_moments(np, rng, pos, nlos)
+        out.append(
+            {"rbar": rbar.tolist(), "rvar": rvar.tolist(), "a_min": a_min.tolist(), "eps": 0.8, "r_min": r_min}
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- solvers
+
+
+def kept_links(inst, r_min):
+    rbar = inst["rbar"]
+    n1 = len(rbar)
+    return [(i, j) for i in range(1, n1) for j in range(n1) if j != i and rbar[i][j] >= r_min]
+
+
+def solve_cvxpy(inst, r_min):
+    """Models and solves eq. (5) with cvxpy + Clarabel; returns (a_delta, seconds).
+
+    Vectorised the way a careful cvxpy user writes it (one incidence matrix for the mean
+    rates, one cone per robot over the links touching it), so the comparison is with good
+    cvxpy code, not a scalar-loop model.
+    """
+    import cvxpy as cp
+    import numpy as np
+    from scipy import sparse
+
+    t0 = time.perf_counter()
+    rbar, rvar = np.array(inst["rbar"]), np.array(inst["rvar"])
+    n1 = len(rbar)
+    kappa = norm_ppf(inst["eps"])
+    links = kept_links(inst, r_min)
+    src = np.array([i for i, _ in links])
+    dst = np.array([j for _, j in links])
+    r = rbar[src, dst]
+    sd = np.sqrt(rvar[src, dst])
+    nl = len(links)
+    cols = np.arange(nl)
+    # mean[i-1] = sum_out alpha R - sum_in alpha R;  budget[i-1] = sum_out alpha
+    into = dst >= 1
+    mean_m = sparse.csr_matrix(
+        (np.concatenate([r, -r[into]]), (np.concatenate([src, dst[into]]) - 1, np.concatenate([cols, cols[into]]))),
+        shape=(n1 - 1, nl),
+    )
+    budget_m = sparse.csr_matrix((np.ones(nl), (src - 1, cols)), shape=(n1 - 1, nl))
+    alpha = cp.Variable(nl, nonneg=True)
+    a_delta = cp.Variable()
+    a_min = np.array(inst["a_min"][1:])
+    margin = mean_m @ alpha - a_min - a_delta
+    cons = [budget_m @ alpha <= 1]
+    scaled = cp.multiply(kappa * sd, alpha)
+    for i in range(1, n1):
+        touch = np.nonzero((src == i) | (dst == i))[0]
+        if len(touch) == 0:
+            cons.append(margin[i - 1] >= 0)
+        else:
+            cons.append(cp.SOC(margin[i - 1], scaled[touch]))
+    prob = cp.Problem(cp.Maximize(a_delta), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return float(a_delta.value), time.perf_counter() - t0
+
+
+def build_conic(inst, r_min):
+    """The conic form relaynet builds (src/routing/pattern.rs), as scipy CSC."""
+    import clarabel
+    import numpy as np
+    from scipy import sparse
+
+    rbar, rvar = inst["rbar"], inst["rvar"]
+    n1 = len(rbar)
+    n = n1 - 1
+    kappa = norm_ppf(inst["eps"])
+    links = kept_links(inst, r_min)
+    nl = len(links)
+    deg = [0] * n1
+    for i, j in links:
+        deg[i] += 1
+        if j >= 1:
+            deg[j] += 1
+    rows, cols, vals = [], [], []
+    b = []
+    for e in range(nl):  # alpha >= 0
+        rows.append(e), cols.append(e), vals.append(-1.0), b.append(0.0)
+    for i in range(1, n1):  # budgets
+        for e, (a, _) in enumerate(links):
+            if a == i:
+                rows.append(nl + i - 1), cols.append(e), vals.append(1.0)
+        b.append(1.0)
+    r = nl + n
+    for i in range(1, n1):  # isolated robots
+        if deg[i] == 0:
+            rows.append(r), cols.append(nl), vals.append(1.0), b.append(-inst["a_min"][i])
+            r += 1
+    nonneg = r
+    cones = [clarabel.NonnegativeConeT(nonneg)]
+    for i in range(1, n1):
+        if deg[i] == 0:
+            continue
+        r0 = r
+        rows.append(r0), cols.append(nl), vals.append(1.0)
+        b.append(-inst["a_min"][i])
+        r += 1
+        for e, (a, c) in enumerate(links):
+            if a == i or c == i:
+                rows.append(r0), cols.append(e), vals.append(-rbar[a][c] if a == i else rbar[a][c])
+                rows.append(r), cols.append(e), vals.append(-kappa * math.sqrt(rvar[a][c]))
+                b.append(0.0)
+                r += 1
+        cones.append(clarabel.SecondOrderConeT(1 + deg[i]))
+    A = sparse.csc_matrix((vals, (rows, cols)), shape=(r, nl + 1))
+    P = sparse.csc_matrix((nl + 1, nl + 1))
+    q = np.zeros(nl + 1)
+    q[-1] = -1.0
+    return P, q, A, np.array(b), cones
+
+
+def solve_clarabel(inst, r_min):
+    """Returns (a_delta, build secs, setup secs, Clarabel's own solve_time)."""
+    import clarabel
+
+    t0 = time.perf_counter()
+    P, q, A, b, cones = build_conic(inst, r_min)
+    t1 = time.perf_counter()
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
+    t2 = time.perf_counter()
+    sol = solver.solve()
+    return float(sol.x[-1]), t1 - t0, t2 - t1, float(sol.solve_time), int(sol.iterations)
+
+
+def run_relaynet(binary, path, cold):
+    cmd = [binary, "route", path] + (["--cold"] if cold else [])
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    return [json.loads(line) for line in out.splitlines()]
+
+
+# --------------------------------------------------------------------------- main
+
+
+def ms(xs):
+    return 1e3 * statistics.median(xs)
+
+
+def main():
+    ensure_venv()
+    import numpy as np
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[3, 5, 8, 10])
+    ap.add_argument("--count", type=int, default=60, help="instances per size")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--r-min", type=float, default=0.01, help="pruning threshold (all three ways)")
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(REPO, "target"))
+    ap.add_argument("--relaynet", default=os.path.join(target, "release", "relaynet"))
+    ap.add_argument("--files", nargs="*", help="instance JSONL files instead of generated ones")
+    ap.add_argument("--tol", type=float, default=1e-5, help="allowed |a_delta| disagreement")
+    args = ap.parse_args()
+    if not os.path.exists(args.relaynet):
+        sys.exit(f"no relaynet binary at {args.relaynet}: cargo build --release, or pass --relaynet")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        files = args.files or []
+        if not files:
+            for n in args.sizes:
+                path = os.path.join(tmp, f"routing-n{n}.jsonl")
+                with open(path, "w") as f:
+                    for inst in make_instances(np, n, args.count, args.seed + n, args.r_min):
+                        f.write(json.dumps(inst) + "\n")
+                files.append(path)
+        header = (
+            f"{'N':>3} {'inst':>5} {'cvxpy':>9} {'clar.py':>9} {'clar.py':>9} {'relaynet':>9} "
+            f"{'relaynet':>9} {'setup':>7} {'vs':>6} {'max':>8}"
+        )
+        sub = (
+            f"{'':>3} {'':>5} {'total':>9} {'solve':>9} {'setup':>9} {'cold':>9} "
+            f"{'warm':>9} {'%cold':>7} {'cvxpy':>6} {'|Δa_Δ|':>8} {'py/cold/warm':>12}"
+        )
+        print("median ms per solve")
+        print(header)
+        print(sub)
+        ok = True
+        for path in files:
+            insts = [json.loads(l) for l in open(path) if l.strip()]
+            n = len(insts[0]["rbar"]) - 1
+            r_mins = [inst.get("r_min", 0.01) for inst in insts]
+            cv = [solve_cvxpy(x, rm) for x, rm in zip(insts, r_mins)]
+            cl = [solve_clarabel(x, rm) for x, rm in zip(insts, r_mins)]
+            cold = run_relaynet(args.relaynet, path, cold=True)
+            warm = run_relaynet(args.relaynet, path, cold=False)
+            diff = 0.0
+            for a, b, c, d in zip(cv, cl, cold, warm):
+                diff = max(diff, abs(a[0] - b[0]), abs(a[0] - c["a_delta"]), abs(a[0] - d["a_delta"]))
+            ok &= diff <= args.tol
+            t_cold = [c["solve_time_secs"] for c in cold]
+            setup_cold = [c["setup_time_secs"] / c["solve_time_secs"] for c in cold]
+            print(
+                f"{n:>3} {len(insts):>5} {ms([a[1] for a in cv]):>9.3f} {ms([b[3] for b in cl]):>9.3f} "
+                f"{ms([b[2] for b in cl]):>9.3f} {ms(t_cold):>9.3f} "
+                f"{ms([d['solve_time_secs'] for d in warm]):>9.3f} {100 * statistics.median(setup_cold):>6.1f}% "
+                f"{statistics.median([a[1] for a in cv]) / statistics.median(t_cold):>5.0f}x {diff:>8.1e} "
+                f"{statistics.median([b[4] for b in cl]):>3.0f}/{statistics.median([c['iterations'] for c in cold]):.0f}/{statistics.median([c['iterations'] for c in warm]):.0f}"
+            )
+        print(
+            "cvxpy total: modelling + canonicalisation + Clarabel; clar.py solve: Clarabel's own "
+            "solve_time; clar.py setup: DefaultSolver() construction; relaynet cold: fresh workspace "
+            "per instance (setup included); warm: one workspace per N (pattern/solver reuse); "
+            "setup %cold: share of the cold solve before Clarabel's iterations."
+        )
+        if not ok:
+            sys.exit(f"a_delta disagree by more than {args.tol}")
+
+
+if __name__ == "__main__":
+    main()
