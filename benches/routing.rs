@@ -8,6 +8,7 @@
 //! - `cold`: a fresh workspace per solve (pattern build + Clarabel setup every time);
 //! - `rebuild`: patterns cached, Clarabel solver rebuilt per solve (`reuse_solver: false`);
 //! - `warm`: the default: pattern and solver reused, values updated in place;
+//! - `warm_stale_scaling`: `warm` without re-equilibration (Clarabel's own `update_*`);
 //! - `warm_tol1e-6`: `warm` with planning tolerances (gap and feasibility 1e-6);
 //! - `warm_rmin0`, `warm_rmin0.1`: `warm` with no pruning / pruning below R̄ = 0.1;
 //! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls.
@@ -107,7 +108,7 @@ fn bench(c: &mut Criterion) {
         tol_feas: 1e-6,
         ..Default::default()
     };
-    let variants: [(&str, RoutingSettings, RoutingMethod); 7] = [
+    let variants: [(&str, RoutingSettings, RoutingMethod); 8] = [
         (
             "rebuild",
             RoutingSettings {
@@ -117,6 +118,14 @@ fn bench(c: &mut Criterion) {
             RoutingMethod::Robust,
         ),
         ("warm", RoutingSettings::default(), RoutingMethod::Robust),
+        (
+            "warm_stale_scaling",
+            RoutingSettings {
+                reequilibrate: false,
+                ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
         ("warm_tol1e-6", planning, RoutingMethod::Robust),
         (
             "warm_rmin0",

@@ -54,6 +54,7 @@ mod eval;
 mod pattern;
 mod single_route;
 
+use clarabel::solver::traits::ProblemData;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -192,6 +193,10 @@ pub struct RoutingSettings {
     /// Keep the Clarabel solver of each cached pattern and only update its values.
     /// Default true; false rebuilds the solver at every solve (for measurements).
     pub reuse_solver: bool,
+    /// On a value update, recompute Clarabel's equilibration from the new values (as a
+    /// fresh solver would) instead of reusing the scaling of the first values. Default
+    /// true.
+    pub reequilibrate: bool,
     /// How many pruning patterns (with their solvers) to keep, least recently used
     /// evicted first. Default 8.
     pub max_patterns: usize,
@@ -209,6 +214,7 @@ impl Default for RoutingSettings {
             tol_feas: 1e-8,
             max_iter: 100,
             reuse_solver: true,
+            reequilibrate: true,
             max_patterns: 8,
         }
     }
@@ -496,7 +502,14 @@ impl RoutingProblem {
         if self.settings.reuse_solver
             && let Some(solver) = pat.solver.as_mut()
         {
-            updated = solver.update_A(&pat.a.nzval).is_ok() && solver.update_b(&pat.b).is_ok();
+            updated = update_solver(
+                solver,
+                &pat.a.nzval,
+                &pat.b,
+                &pat.q,
+                &self.clarabel,
+                self.settings.reequilibrate,
+            );
         }
         if !updated {
             match DefaultSolver::new(
@@ -552,6 +565,35 @@ impl RoutingProblem {
         }
         status
     }
+}
+
+/// Loads the pattern's current values into a solver built on the same pattern, keeping its
+/// KKT ordering and symbolic factorisation. With `reequilibrate`, the Ruiz equilibration
+/// is recomputed from the new values exactly as `DefaultSolver::new` does, so the
+/// iterations are those of a fresh solver; without it Clarabel reapplies the scaling of
+/// the values it was built with, which can cost iterations when the rates have moved.
+fn update_solver(
+    solver: &mut DefaultSolver<f64>,
+    a_nzval: &Vec<f64>,
+    b: &Vec<f64>,
+    q: &Vec<f64>,
+    settings: &DefaultSettings<f64>,
+    reequilibrate: bool,
+) -> bool {
+    if reequilibrate {
+        let eq = &mut solver.data.equilibration;
+        eq.d.fill(1.0);
+        eq.dinv.fill(1.0);
+        eq.e.fill(1.0);
+        eq.einv.fill(1.0);
+        eq.c = 1.0;
+        solver.data.A.nzval.copy_from_slice(a_nzval);
+        solver.data.b.copy_from_slice(b);
+        solver.data.q.copy_from_slice(q);
+        solver.data.equilibrate(&solver.cones, settings);
+    }
+    // These reapply the (new) scaling to the raw values and refresh the KKT matrix.
+    solver.update_A(a_nzval).is_ok() && solver.update_b(b).is_ok() && solver.update_q(q).is_ok()
 }
 
 /// Scales α down uniformly so that every time budget holds exactly (the interior-point
