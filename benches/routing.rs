@@ -1,7 +1,8 @@
 //! Robust routing (eq. 5) per solve at N = 3, 5, 8, 10, and what each optimisation buys.
 //!
-//! Instances: N robots on a random walk (0.5 m steps) in a 60 m square, rates from the
-//! eq. (4) model with 64 fading samples per link (as `scripts/compare_solvers.py`), ε = 0.8.
+//! Instances: N robots on a random walk (0.5 m steps) in a 30 m square, rates from the
+//! eq. (4) model (0 to 4 walls of 7.6 dB per pair, −70 dBm noise, R = erf(√SNR)) with 64
+//! fading samples per pair (as `scripts/compare_solvers.py`), ε = 0.8.
 //! Each iteration solves the next instance of a 64-step walk, as EXTEND re-solves along a
 //! motion. Variants:
 //!
@@ -41,15 +42,16 @@ fn walk(n: usize, steps: usize, seed: u64) -> Vec<Instance> {
             if i == 0 {
                 (0.0, 0.0)
             } else {
-                (rng.random_range(0.0..60.0), rng.random_range(0.0..60.0))
+                (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0))
             }
         })
         .collect();
-    let nlos = DMatrix::from_fn(n1, n1, |i, j| {
-        if (i * 31 + j * 17 + (i * j) % 7) % 10 < 3 {
-            7.6
-        } else {
+    // Walls between each pair, fixed along the walk (only the lower triangle is read).
+    let walls: DMatrix<f64> = DMatrix::from_fn(n1, n1, |_, _| {
+        if rng.random::<f64>() < 0.4 {
             0.0
+        } else {
+            f64::from(rng.random_range(1..=4u8))
         }
     });
     let a_min: Vec<f64> = (0..n1)
@@ -65,31 +67,29 @@ fn walk(n: usize, steps: usize, seed: u64) -> Vec<Instance> {
     for _ in 0..steps {
         for p in pos.iter_mut().skip(1) {
             let (dx, dy): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
-            p.0 = (p.0 + 0.5 * dx).clamp(0.0, 60.0);
-            p.1 = (p.1 + 0.5 * dy).clamp(0.0, 60.0);
+            p.0 = (p.0 + 0.5 * dx).clamp(0.0, 30.0);
+            p.1 = (p.1 + 0.5 * dy).clamp(0.0, 30.0);
         }
         let mut rbar = DMatrix::zeros(n1, n1);
         let mut rvar = DMatrix::zeros(n1, n1);
         for i in 0..n1 {
-            for j in 0..n1 {
-                if i == j {
-                    continue;
-                }
+            for j in 0..i {
                 let d = ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2))
                     .sqrt()
                     .max(0.5);
-                let mean_dbm = -51.0 - 21.0 * d.log10() - nlos[(i.min(j), i.max(j))];
+                let mean_dbm = -51.0 - 21.0 * d.log10() - 7.6 * walls[(i, j)];
                 let (mut s1, mut s2) = (0.0, 0.0);
                 for _ in 0..64 {
                     let z: f64 = rng.sample(StandardNormal);
                     let r = erf(10f64
-                        .powf((mean_dbm - 32f64.sqrt() * z + 85.0) / 10.0)
+                        .powf((mean_dbm - 32f64.sqrt() * z + 70.0) / 10.0)
                         .sqrt());
                     s1 += r;
                     s2 += r * r;
                 }
-                rbar[(i, j)] = s1 / 64.0;
-                rvar[(i, j)] = (s2 / 64.0 - rbar[(i, j)].powi(2)).max(0.0);
+                let m = s1 / 64.0;
+                let v = (s2 / 64.0 - m * m).max(0.0);
+                (rbar[(i, j)], rbar[(j, i)], rvar[(i, j)], rvar[(j, i)]) = (m, m, v, v);
             }
         }
         out.push(Instance {

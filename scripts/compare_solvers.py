@@ -14,10 +14,11 @@ venv (`.venv-solvers/` at the repository root, git-ignored) with cvxpy and clara
 PyPI, and writes the instance files (JSON lines) into a temporary directory, or reads
 `--files`.
 
-Instances: N robots on a random walk (0.5 m steps) in a 60 m square with the sink at a
-corner; eq. (4) path loss (L0 = -51 dBm, n = 2.1, 7.6 dB on a random 30% of links for no
-line of sight), fading variance 32 dB² over a -85 dBm noise floor, R = erf(sqrt(SNR)),
-and the rate moments R̄, R̃ from 64 fading samples per link. The walk makes consecutive
+Instances: N robots on a random walk (0.5 m steps) in a 30 m square with the sink at a
+corner; eq. (4) path loss (L0 = -51 dBm, n = 2.1, 7.6 dB per wall, 0 to 4 walls per pair,
+none for 40% of pairs), fading variance 32 dB² over a -70 dBm noise floor, R =
+erf(sqrt(SNR)), and the rate moments R̄, R̃ from 64 fading samples per pair (reciprocal
+channel, so symmetric). The walk makes consecutive
 instances similar, as the planner's EXTEND steps are.
 
 Usage: python3 scripts/compare_solvers.py [--sizes 3 5 8 10] [--count 60] [--relaynet PATH]
@@ -59,14 +60,15 @@ def norm_ppf(p):
 # --------------------------------------------------------------------------- instances
 
 
-def rate_moments(np, rng, pos, nlos):
-    """R̄, R̃ of every ordered pair from 64 fading samples of eq. (4)."""
+def rate_moments(np, rng, pos, walls):
+    """R̄, R̃ of every pair from 64 fading samples of eq. (4), one draw per unordered pair."""
     n1 = len(pos)
     d = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1))
     d = np.maximum(d, 0.5)
-    mean_dbm = -51.0 - 21.0 * np.log10(d) - 7.6 * nlos
-    z = rng.standard_normal((64, n1, n1))
-    snr = 10.0 ** ((mean_dbm[None] - math.sqrt(32.0) * z + 85.0) / 10.0)
+    mean_dbm = -51.0 - 21.0 * np.log10(d) - 7.6 * walls
+    z = np.triu(rng.standard_normal((64, n1, n1)), 1)
+    z = z + np.transpose(z, (0, 2, 1))
+    snr = 10.0 ** ((mean_dbm[None] - math.sqrt(32.0) * z + 70.0) / 10.0)
     from scipy.special import erf
 
     r = erf(np.sqrt(snr))
@@ -79,17 +81,18 @@ def rate_moments(np, rng, pos, nlos):
 
 def make_instances(np, n, count, seed, r_min):
     rng = np.random.default_rng(seed)
-    pos = np.vstack([[0.0, 0.0], rng.uniform(0.0, 60.0, (n, 2))])
-    nlos = (rng.uniform(size=(n + 1, n + 1)) < 0.3).astype(float)
-    nlos = np.maximum(nlos, nlos.T)
+    pos = np.vstack([[0.0, 0.0], rng.uniform(0.0, 30.0, (n, 2))])
+    walls = np.where(rng.uniform(size=(n + 1, n + 1)) < 0.4, 0, rng.integers(1, 5, (n + 1, n + 1)))
+    walls = np.triu(walls, 1)
+    walls = (walls + walls.T).astype(float)
     a_min = np.where(rng.uniform(size=n + 1) < 0.5, rng.uniform(0.0, 0.3, n + 1), 0.0)
     a_min[0] = 0.0
     out = []
     for _ in range(count):
         step = rng.normal(0.0, 0.5, (n + 1, 2))
         step[0] = 0.0
-        pos = np.clip(pos + step, 0.0, 60.0)
-        rbar, rvar = rate_moments(np, rng, pos, nlos)
+        pos = np.clip(pos + step, 0.0, 30.0)
+        rbar, rvar = rate_moments(np, rng, pos, walls)
         out.append(
             {"rbar": rbar.tolist(), "rvar": rvar.tolist(), "a_min": a_min.tolist(), "eps": 0.8, "r_min": r_min}
         )

@@ -21,10 +21,11 @@ fn tight() -> RoutingSettings {
     }
 }
 
-/// One random instance: robots uniform in a 60 m square, the sink at a corner, eq. (4)
-/// path loss (L0 = −51 dBm, n = 2.1, 7.6 dB for a random 30% of non-line-of-sight links)
-/// with σ_F² = 32 dB² fading over a −85 dBm noise floor, and R = erf(√SNR); the moments
-/// come from 64 fading samples per link.
+/// One random instance: robots uniform in a 30 m square, the sink at a corner, eq. (4)
+/// path loss (L0 = −51 dBm, n = 2.1) with 7.6 dB of shadowing per wall (0 to 4 walls per
+/// pair, none for 40% of pairs), σ_F² = 32 dB² fading over a −70 dBm noise floor, and
+/// R = erf(√SNR) (the foundation issue's defaults). The channel is reciprocal, so the
+/// moments (from 64 fading samples per pair) are symmetric.
 struct Instance {
     rbar: DMatrix<f64>,
     rvar: DMatrix<f64>,
@@ -39,34 +40,35 @@ fn radio_instance(rng: &mut StdRng, n: usize) -> Instance {
             if i == 0 {
                 (0.0, 0.0)
             } else {
-                (rng.random_range(0.0..60.0), rng.random_range(0.0..60.0))
+                (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0))
             }
         })
         .collect();
     let mut rbar = DMatrix::zeros(n1, n1);
     let mut rvar = DMatrix::zeros(n1, n1);
     for i in 0..n1 {
-        for j in 0..n1 {
-            if i == j {
-                continue;
-            }
+        for j in 0..i {
             let d = ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2))
                 .sqrt()
                 .max(0.5);
-            let shadow = if rng.random::<f64>() < 0.3 { 7.6 } else { 0.0 };
-            let mean_dbm = -51.0 - 21.0 * d.log10() - shadow;
+            let walls = if rng.random::<f64>() < 0.4 {
+                0.0
+            } else {
+                f64::from(rng.random_range(1..=4u8))
+            };
+            let mean_dbm = -51.0 - 21.0 * d.log10() - 7.6 * walls;
             let (mut s1, mut s2) = (0.0, 0.0);
             const K: usize = 64;
             for _ in 0..K {
                 let z: f64 = rng.sample(StandardNormal);
-                let snr = 10f64.powf((mean_dbm - 32f64.sqrt() * z + 85.0) / 10.0);
+                let snr = 10f64.powf((mean_dbm - 32f64.sqrt() * z + 70.0) / 10.0);
                 let r = erf(snr.sqrt());
                 s1 += r;
                 s2 += r * r;
             }
             let m = s1 / K as f64;
-            rbar[(i, j)] = m;
-            rvar[(i, j)] = (s2 / K as f64 - m * m).max(0.0);
+            let v = (s2 / K as f64 - m * m).max(0.0);
+            (rbar[(i, j)], rbar[(j, i)], rvar[(i, j)], rvar[(j, i)]) = (m, m, v, v);
         }
     }
     let mut a_min = vec![0.0; n1];
@@ -345,7 +347,23 @@ fn half_duplex_holds_its_budget_and_costs_slack() {
 
 #[test]
 fn pruning_threshold_removes_links_and_only_lowers_slack() {
-    for (k, inst) in instances(6, 60).iter().enumerate() {
+    let insts = instances(6, 60);
+    // The radio-like instances do have links below the default threshold.
+    let default_r_min = RoutingSettings::default().r_min;
+    let weak = insts
+        .iter()
+        .filter(|x| {
+            x.rbar
+                .iter()
+                .enumerate()
+                .any(|(k, &r)| k % (x.rbar.nrows() + 1) != 0 && r < default_r_min)
+        })
+        .count();
+    assert!(
+        weak * 5 > insts.len(),
+        "only {weak} instances have prunable links"
+    );
+    for (k, inst) in insts.iter().enumerate() {
         let n = inst.rbar.nrows() - 1;
         let all = RoutingProblem::new(
             n,
