@@ -9,7 +9,9 @@
 //! - `cold`: a fresh workspace per solve (pattern build + Clarabel setup every time);
 //! - `rebuild`: patterns cached, Clarabel solver rebuilt per solve (`reuse_solver: false`);
 //! - `warm`: the default: pattern and solver reused, values updated in place;
-//! - `warm_stale_scaling`: `warm` without re-equilibration (Clarabel's own `update_*`);
+//! - `warm_equilibrated`: `warm` with Clarabel's equilibration, recomputed per update;
+//! - `warm_equilibrated_stale`: the same with the first values' scaling kept (Clarabel's
+//!   own `update_*`);
 //! - `warm_tol1e-6`: `warm` with planning tolerances (gap and feasibility 1e-6);
 //! - `warm_rmin0`, `warm_rmin0.1`: `warm` with no pruning / pruning below R̄ = 0.1;
 //! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls.
@@ -108,7 +110,7 @@ fn bench(c: &mut Criterion) {
         tol_feas: 1e-6,
         ..Default::default()
     };
-    let variants: [(&str, RoutingSettings, RoutingMethod); 8] = [
+    let variants: [(&str, RoutingSettings, RoutingMethod); 9] = [
         (
             "rebuild",
             RoutingSettings {
@@ -119,8 +121,17 @@ fn bench(c: &mut Criterion) {
         ),
         ("warm", RoutingSettings::default(), RoutingMethod::Robust),
         (
-            "warm_stale_scaling",
+            "warm_equilibrated",
             RoutingSettings {
+                equilibrate: true,
+                ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
+        (
+            "warm_equilibrated_stale",
+            RoutingSettings {
+                equilibrate: true,
                 reequilibrate: false,
                 ..Default::default()
             },

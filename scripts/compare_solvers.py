@@ -28,6 +28,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -249,6 +250,7 @@ def main():
     ap.add_argument("--relaynet", default=os.path.join(target, "release", "relaynet"))
     ap.add_argument("--files", nargs="*", help="instance JSONL files instead of generated ones")
     ap.add_argument("--tol", type=float, default=1e-5, help="allowed |a_delta| disagreement")
+    ap.add_argument("--keep", help="also write the generated instance files into this directory")
     args = ap.parse_args()
     if not os.path.exists(args.relaynet):
         sys.exit(f"no relaynet binary at {args.relaynet}: cargo build --release, or pass --relaynet")
@@ -262,6 +264,9 @@ def main():
                     for inst in make_instances(np, n, args.count, args.seed + n, args.r_min):
                         f.write(json.dumps(inst) + "\n")
                 files.append(path)
+                if args.keep:
+                    os.makedirs(args.keep, exist_ok=True)
+                    shutil.copy(path, args.keep)
         header = (
             f"{'N':>3} {'inst':>5} {'cvxpy':>9} {'clar.py':>9} {'clar.py':>9} {'relaynet':>9} "
             f"{'relaynet':>9} {'setup':>7} {'vs':>6} {'max':>8}"

@@ -174,68 +174,74 @@ fn random_instances_satisfy_every_constraint_and_match_the_solver() {
 #[test]
 fn workspace_reuse_and_rebuild_agree_with_a_fresh_solve() {
     let insts = instances(2, 120);
-    let ws = |s: RoutingSettings| -> Vec<RoutingProblem> {
-        (0..=10)
-            .map(|n| RoutingProblem::new(n, s.clone()))
-            .collect()
-    };
-    let mut warm = ws(tight());
-    let mut rebuild = ws(RoutingSettings {
-        reuse_solver: false,
-        ..tight()
-    });
-    let mut stale = ws(RoutingSettings {
-        reequilibrate: false,
-        ..tight()
-    });
-    let mut iters = (0u64, 0u64);
-    // Revisit every instance, so that patterns and solvers are reused with other values.
-    for pass in 0..2 {
-        for (k, inst) in insts.iter().enumerate() {
-            let n = inst.rbar.nrows() - 1;
-            let (rbar, rvar, a_min, eps) = (&inst.rbar, &inst.rvar, &inst.a_min, inst.eps);
-            let mut fresh_ws = RoutingProblem::new(n, tight());
-            let fresh = fresh_ws.solve(rbar, rvar, a_min, eps).unwrap();
-            let w = warm[n].solve(rbar, rvar, a_min, eps).unwrap();
-            let r = rebuild[n].solve(rbar, rvar, a_min, eps).unwrap();
-            let s = stale[n].solve(rbar, rvar, a_min, eps).unwrap();
-            let at = format!("pass {pass} instance {k}");
-            // Re-equilibrated updates replay a fresh solver's iterations, up to the
-            // rounding of scaling the data in one product instead of Ruiz's sequence.
-            let (iw, i_fresh) = (
-                warm[n].stats().last_iterations,
-                fresh_ws.stats().last_iterations,
-            );
-            assert!(
-                iw.abs_diff(i_fresh) <= 3,
-                "{at}: {iw} vs {i_fresh} iterations"
-            );
-            iters.0 += u64::from(iw);
-            iters.1 += u64::from(i_fresh);
-            assert!(
-                (w.a_delta - fresh.a_delta).abs() < TOL,
-                "{at}: {} vs {}",
-                w.a_delta,
-                fresh.a_delta
-            );
-            assert!((r.a_delta - fresh.a_delta).abs() < 1e-12, "{at}");
-            assert!(
-                (s.a_delta - fresh.a_delta).abs() < 1e-6,
-                "{at}: stale scaling {} vs {}",
-                s.a_delta,
-                fresh.a_delta
-            );
+    for equilibrate in [false, true] {
+        let base = RoutingSettings {
+            equilibrate,
+            ..tight()
+        };
+        let ws = |s: RoutingSettings| -> Vec<RoutingProblem> {
+            (0..=10)
+                .map(|n| RoutingProblem::new(n, s.clone()))
+                .collect()
+        };
+        let mut warm = ws(base.clone());
+        let mut rebuild = ws(RoutingSettings {
+            reuse_solver: false,
+            ..base.clone()
+        });
+        let mut stale = ws(RoutingSettings {
+            reequilibrate: false,
+            ..base.clone()
+        });
+        let mut iters = (0u64, 0u64);
+        // Revisit every instance, so that patterns and solvers are reused with other values.
+        for pass in 0..2 {
+            for (k, inst) in insts.iter().enumerate() {
+                let n = inst.rbar.nrows() - 1;
+                let (rbar, rvar, a_min, eps) = (&inst.rbar, &inst.rvar, &inst.a_min, inst.eps);
+                let mut fresh_ws = RoutingProblem::new(n, base.clone());
+                let fresh = fresh_ws.solve(rbar, rvar, a_min, eps).unwrap();
+                let w = warm[n].solve(rbar, rvar, a_min, eps).unwrap();
+                let r = rebuild[n].solve(rbar, rvar, a_min, eps).unwrap();
+                let s = stale[n].solve(rbar, rvar, a_min, eps).unwrap();
+                let at = format!("equilibrate {equilibrate} pass {pass} instance {k}");
+                // Re-equilibrated updates replay a fresh solver's iterations, up to the
+                // rounding of scaling the data in one product instead of Ruiz's sequence.
+                let (iw, i_fresh) = (
+                    warm[n].stats().last_iterations,
+                    fresh_ws.stats().last_iterations,
+                );
+                assert!(
+                    iw.abs_diff(i_fresh) <= 3,
+                    "{at}: {iw} vs {i_fresh} iterations"
+                );
+                iters.0 += u64::from(iw);
+                iters.1 += u64::from(i_fresh);
+                assert!(
+                    (w.a_delta - fresh.a_delta).abs() < TOL,
+                    "{at}: {} vs {}",
+                    w.a_delta,
+                    fresh.a_delta
+                );
+                assert!((r.a_delta - fresh.a_delta).abs() < 1e-12, "{at}");
+                assert!(
+                    (s.a_delta - fresh.a_delta).abs() < 1e-6,
+                    "{at}: stale scaling {} vs {}",
+                    s.a_delta,
+                    fresh.a_delta
+                );
+            }
         }
+        eprintln!("iterations warm {} fresh {}", iters.0, iters.1);
+        assert!(
+            iters.0.abs_diff(iters.1) * 50 <= iters.1,
+            "iterations warm {} vs fresh {}",
+            iters.0,
+            iters.1
+        );
+        let st = warm[5].stats();
+        assert!(st.solver_builds < st.solves, "{st:?}");
     }
-    eprintln!("iterations warm {} fresh {}", iters.0, iters.1);
-    assert!(
-        iters.0.abs_diff(iters.1) * 50 <= iters.1,
-        "iterations warm {} vs fresh {}",
-        iters.0,
-        iters.1
-    );
-    let st = warm[5].stats();
-    assert!(st.solver_builds < st.solves, "{st:?}");
 }
 
 #[test]

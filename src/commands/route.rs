@@ -29,6 +29,10 @@ pub struct Args {
     /// tol_feas); default 1e-8.
     #[arg(long)]
     pub tol: Option<f64>,
+    /// Pruning threshold for every instance, overriding the files' `r_min` (default: the
+    /// file's, else 0.01).
+    #[arg(long)]
+    pub r_min: Option<f64>,
     /// Build a fresh workspace for every instance, so that solve_time_secs includes
     /// the full solver setup (default: one workspace per N, reused across instances).
     #[arg(long)]
@@ -101,7 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for file in &args.files {
-        route_file(file, method, &settings, args.cold, &mut problems, &mut out)?;
+        route_file(file, method, &settings, args.r_min, args.cold, &mut problems, &mut out)?;
     }
     out.flush()?;
     Ok(ExitCode::SUCCESS)
@@ -111,6 +115,7 @@ fn route_file(
     file: &Path,
     method: RoutingMethod,
     settings: &RoutingSettings,
+    r_min_override: Option<f64>,
     cold: bool,
     problems: &mut BTreeMap<usize, RoutingProblem>,
     out: &mut impl Write,
@@ -138,7 +143,7 @@ fn route_file(
         let rvar = to_matrix("rvar", &inst.rvar).with_context(at)?;
         let n = rbar.nrows() - 1;
         let mut s = settings.clone();
-        if let Some(r_min) = inst.r_min {
+        if let Some(r_min) = r_min_override.or(inst.r_min) {
             s.r_min = r_min;
         }
         if cold {

@@ -193,7 +193,11 @@ pub struct RoutingSettings {
     /// Keep the Clarabel solver of each cached pattern and only update its values.
     /// Default true; false rebuilds the solver at every solve (for measurements).
     pub reuse_solver: bool,
-    /// On a value update, recompute Clarabel's equilibration from the new values (as a
+    /// Clarabel's Ruiz equilibration. Default false: the cone rows are already scaled to
+    /// the largest kept R̄ (rates and α are then O(1)), and on the radio-like instances
+    /// of the tests equilibration cost 2 to 3 more iterations at N = 8 to 10.
+    pub equilibrate: bool,
+    /// With `equilibrate`, on a value update, recompute Clarabel's equilibration from the new values (as a
     /// fresh solver would) instead of reusing the scaling of the first values. Default
     /// true.
     pub reequilibrate: bool,
@@ -214,6 +218,7 @@ impl Default for RoutingSettings {
             tol_feas: 1e-8,
             max_iter: 100,
             reuse_solver: true,
+            equilibrate: false,
             reequilibrate: true,
             max_patterns: 8,
         }
@@ -496,7 +501,7 @@ impl RoutingProblem {
             &mut self.stats,
         );
         let pat = &mut cache.entries[idx];
-        pat.fill(rates, rvar, a_min, kappa);
+        let unit = pat.fill(rates, rvar, a_min, kappa);
 
         let mut updated = false;
         if self.settings.reuse_solver
@@ -508,7 +513,7 @@ impl RoutingProblem {
                 &pat.b,
                 &pat.q,
                 &self.clarabel,
-                self.settings.reequilibrate,
+                self.settings.equilibrate && self.settings.reequilibrate,
             );
         }
         if !updated {
@@ -541,7 +546,7 @@ impl RoutingProblem {
         let sol = &solver.solution;
         self.stats.last_iterations = sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);
-        self.stats.last_solver_a_delta = sol.x.last().copied().unwrap_or(f64::NAN);
+        self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
         let status = match sol.status {
             SolverStatus::Solved => RoutingStatus::Optimal,
             SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
@@ -628,6 +633,7 @@ fn clarabel_settings(s: &RoutingSettings) -> DefaultSettings<f64> {
         // Presolve and zero-dropping would change the structure and forbid value updates.
         presolve_enable: false,
         input_sparse_dropzeros: false,
+        equilibrate_enable: s.equilibrate,
         ..DefaultSettings::default()
     }
 }

@@ -220,18 +220,38 @@ impl Pattern {
         }
     }
 
-    /// Writes the numeric values for rates (R̄, R̃), requirements and κ. In the LP
+    /// Writes the numeric values for rates (R̄, R̃), requirements and κ, and returns the
+    /// rate unit `u` they are expressed in: every cone row is divided by the largest kept
+    /// R̄, so that the data are O(1) whatever the rate units (a cone is invariant under
+    /// positive scaling, and the solver's slack variable is then a_Δ/u). In the LP
     /// variant `rbar` holds the discounted rates and `rvar`/`kappa` are unused.
-    pub fn fill(&mut self, rbar: &DMatrix<f64>, rvar: &DMatrix<f64>, a_min: &[f64], kappa: f64) {
+    pub fn fill(
+        &mut self,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        kappa: f64,
+    ) -> f64 {
+        let unit = self
+            .links
+            .iter()
+            .map(|&(i, j)| rbar[(i, j)])
+            .fold(0.0, f64::max);
+        let unit = if unit > 0.0 && unit.is_finite() {
+            unit
+        } else {
+            1.0
+        };
+        let inv = 1.0 / unit;
         let nz = &mut self.a.nzval;
         for (&(i, j), s) in self.links.iter().zip(&self.slots) {
-            let r = rbar[(i, j)];
+            let r = rbar[(i, j)] * inv;
             nz[s.mean_i] = -r;
             if s.mean_j != NONE {
                 nz[s.mean_j] = r;
             }
             if s.sd_i != NONE {
-                let sd = -kappa * rvar[(i, j)].sqrt();
+                let sd = -kappa * rvar[(i, j)].sqrt() * inv;
                 nz[s.sd_i] = sd;
                 if s.sd_j != NONE {
                     nz[s.sd_j] = sd;
@@ -239,8 +259,9 @@ impl Pattern {
             }
         }
         for &(r, i) in &self.amin_rows {
-            self.b[r] = -a_min[i];
+            self.b[r] = -a_min[i] * inv;
         }
+        unit
     }
 }
 

@@ -250,3 +250,39 @@ fn bad_inputs_are_errors() {
     diag[(1, 1)] = -5.0;
     assert!(prob.solve(&diag, &rvar, &a, 0.8).is_ok());
 }
+
+#[test]
+fn rate_units_do_not_matter() {
+    // The same network in kbit/s: a_Δ scales with the rates, iterations do not change.
+    let links = [
+        (1, 0, 0.9, 0.04),
+        (2, 1, 0.5, 0.01),
+        (2, 0, 0.3, 0.09),
+        (3, 2, 0.6, 0.02),
+        (3, 0, 0.05, 0.001),
+    ];
+    let (rbar, rvar) = mats(4, &links);
+    let a_min = [0.0, 0.1, 0.05, 0.1];
+    let mut prob = RoutingProblem::new(3, tight());
+    let unit = prob.solve(&rbar, &rvar, &a_min, 0.85).unwrap();
+    let iters = prob.stats().last_iterations;
+    let k = 250.0;
+    let a_kbps: Vec<f64> = a_min.iter().map(|a| a * k).collect();
+    let mut prob = RoutingProblem::new(
+        3,
+        RoutingSettings {
+            r_min: 0.01 * k,
+            ..tight()
+        },
+    );
+    let kbps = prob
+        .solve(&(&rbar * k), &(&rvar * (k * k)), &a_kbps, 0.85)
+        .unwrap();
+    assert!(
+        (kbps.a_delta / k - unit.a_delta).abs() < 1e-9,
+        "{} vs {}",
+        kbps.a_delta / k,
+        unit.a_delta
+    );
+    assert_eq!(prob.stats().last_iterations, iters);
+}
