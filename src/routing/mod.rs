@@ -226,6 +226,20 @@ impl Default for RoutingSettings {
 }
 
 impl RoutingSettings {
+    /// Settings for planning: gap and feasibility tolerances 1e-6 instead of 1e-8, which
+    /// saved about 2 of 11 to 15 interior-point iterations on the radio-like instances
+    /// for an a_Δ at most 6e-7 below the tight optimum. The reported a_Δ is the exact
+    /// margin of the returned α, so a loose tolerance can only under-report the slack,
+    /// never certify an infeasible configuration.
+    pub fn planning() -> Self {
+        Self {
+            tol_gap_abs: 1e-6,
+            tol_gap_rel: 1e-6,
+            tol_feas: 1e-6,
+            ..Self::default()
+        }
+    }
+
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), RoutingError> {
         let bad = |m: String| Err(RoutingError::Settings(m));

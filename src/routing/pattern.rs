@@ -200,9 +200,7 @@ impl Pattern {
 
         let a = CscMatrix::new(m, n_vars, colptr, rowval, nzval);
         let mut b = vec![0.0; m];
-        for r in budget_row0..budget_row0 + n {
-            b[r] = 1.0;
-        }
+        b[budget_row0..budget_row0 + n].fill(1.0);
         let mut q = vec![0.0; n_vars];
         q[n_links] = -1.0;
         Pattern {
