@@ -224,8 +224,8 @@ def solve_clarabel(inst, r_min):
     return float(sol.x[-1]), t1 - t0, t2 - t1, float(sol.solve_time), int(sol.iterations)
 
 
-def run_relaynet(binary, path, cold):
-    cmd = [binary, "route", path] + (["--cold"] if cold else [])
+def run_relaynet(binary, path, cold, extra=()):
+    cmd = [binary, "route", path] + (["--cold"] if cold else []) + list(extra)
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return [json.loads(line) for line in out.splitlines()]
 
@@ -269,11 +269,11 @@ def main():
                     shutil.copy(path, args.keep)
         header = (
             f"{'N':>3} {'inst':>5} {'cvxpy':>9} {'clar.py':>9} {'clar.py':>9} {'relaynet':>9} "
-            f"{'relaynet':>9} {'setup':>7} {'vs':>6} {'max':>8}"
+            f"{'relaynet':>9} {'relaynet':>9} {'setup':>7} {'vs':>6} {'vs':>6} {'max':>8} {'iterations':>12}"
         )
         sub = (
             f"{'':>3} {'':>5} {'total':>9} {'solve':>9} {'setup':>9} {'cold':>9} "
-            f"{'warm':>9} {'%cold':>7} {'cvxpy':>6} {'|Δa_Δ|':>8} {'py/cold/warm':>12}"
+            f"{'warm':>9} {'plan':>9} {'%cold':>7} {'cvxpy':>6} {'cvxpy':>6} {'|Δa_Δ|':>8} {'py/cold/plan':>12}"
         )
         print("median ms per solve")
         print(header)
@@ -287,24 +287,32 @@ def main():
             cl = [solve_clarabel(x, rm) for x, rm in zip(insts, r_mins)]
             cold = run_relaynet(args.relaynet, path, cold=True)
             warm = run_relaynet(args.relaynet, path, cold=False)
+            plan = run_relaynet(args.relaynet, path, cold=False, extra=["--tol", "1e-6"])
             diff = 0.0
             for a, b, c, d in zip(cv, cl, cold, warm):
                 diff = max(diff, abs(a[0] - b[0]), abs(a[0] - c["a_delta"]), abs(a[0] - d["a_delta"]))
+            # Planning tolerances may only under-report the slack, by little.
+            plan_loss = max(a[0] - p["a_delta"] for a, p in zip(cv, plan))
+            ok &= -args.tol <= plan_loss <= 1e-4
             ok &= diff <= args.tol
             t_cold = [c["solve_time_secs"] for c in cold]
             setup_cold = [c["setup_time_secs"] / c["solve_time_secs"] for c in cold]
             print(
                 f"{n:>3} {len(insts):>5} {ms([a[1] for a in cv]):>9.3f} {ms([b[3] for b in cl]):>9.3f} "
                 f"{ms([b[2] for b in cl]):>9.3f} {ms(t_cold):>9.3f} "
-                f"{ms([d['solve_time_secs'] for d in warm]):>9.3f} {100 * statistics.median(setup_cold):>6.1f}% "
-                f"{statistics.median([a[1] for a in cv]) / statistics.median(t_cold):>5.0f}x {diff:>8.1e} "
-                f"{statistics.median([b[4] for b in cl]):>3.0f}/{statistics.median([c['iterations'] for c in cold]):.0f}/{statistics.median([c['iterations'] for c in warm]):.0f}"
+                f"{ms([d['solve_time_secs'] for d in warm]):>9.3f} {ms([p['solve_time_secs'] for p in plan]):>9.3f} "
+                f"{100 * statistics.median(setup_cold):>6.1f}% "
+                f"{statistics.median([a[1] for a in cv]) / statistics.median(t_cold):>5.0f}x "
+                f"{statistics.median([a[1] for a in cv]) / statistics.median([p['solve_time_secs'] for p in plan]):>5.0f}x "
+                f"{diff:>8.1e} "
+                f"{statistics.median([b[4] for b in cl]):>3.0f}/{statistics.median([c['iterations'] for c in cold]):.0f}/{statistics.median([p['iterations'] for p in plan]):.0f}"
             )
         print(
             "cvxpy total: modelling + canonicalisation + Clarabel; clar.py solve: Clarabel's own "
             "solve_time; clar.py setup: DefaultSolver() construction; relaynet cold: fresh workspace "
             "per instance (setup included); warm: one workspace per N (pattern/solver reuse); "
-            "setup %cold: share of the cold solve before Clarabel's iterations."
+            "plan: warm with --tol 1e-6; setup %cold: share of the cold solve before Clarabel's "
+            "iterations; max |Δa_Δ|: cvxpy vs Clarabel-python vs relaynet cold and warm."
         )
         if not ok:
             sys.exit(f"a_delta disagree by more than {args.tol}")
