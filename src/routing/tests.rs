@@ -286,3 +286,10 @@ fn rate_units_do_not_matter() {
     );
     assert_eq!(prob.stats().last_iterations, iters);
 }
+
+#[test]
+fn workspace_can_move_to_another_thread() {
+    fn assert_send<T: Send>() {}
+    assert_send::<RoutingProblem>();
+    assert_send::<RoutingSolution>();
+}
