@@ -41,14 +41,57 @@
 //!   `single_route.rs` for the exact rule). Closed form, no solver.
 //!
 //! # Performance
-//! A [`RoutingProblem`] is a workspace for one N. The conic structure depends only on the
-//! kept link set, so it is cached by pruning mask (LRU, [`RoutingSettings::max_patterns`])
-//! together with the Clarabel solver built on it; a new instance with the same mask
-//! rewrites the nonzero values of `A` and `b` in place and re-solves that solver
-//! (`update_A`, `update_b`), skipping Clarabel's setup (copy, equilibration, KKT
-//! assembly, ordering and symbolic factorisation). See `README.md` for measured figures.
+//! A [`RoutingProblem`] is a workspace for one N. The conic structure (`pattern.rs`)
+//! depends only on the kept link set, so it is cached by pruning mask (LRU,
+//! [`RoutingSettings::max_patterns`]) together with the Clarabel solver built on it. A new
+//! instance with a cached mask rewrites the nonzero values of `A` and `b` in place and
+//! re-solves that solver (`update_A`, `update_b`), which skips Clarabel's setup (data copy,
+//! KKT assembly, AMD ordering, symbolic factorisation). The cone rows are divided by the
+//! largest kept R̄, so the data are O(1) in any rate unit, and Clarabel's Ruiz
+//! equilibration is off by default ([`RoutingSettings::equilibrate`]).
 //! [`reliability`] and [`end_to_end_moments`] evaluate a fixed α in closed form and
-//! allocate nothing.
+//! allocate nothing; [`RoutingProblem::solve_into`] reuses the caller's α.
+//!
+//! Measured with `scripts/compare_solvers.py --count 100`: 100 instances per N, from a
+//! random walk of the team, on a 2-core machine that other builds were loading (load
+//! average about 5). The figures are median ms per solve. The a_Δ of all three ways agreed
+//! to 7e-9.
+//!
+//! | N  | cvxpy | Clarabel-py solve | relaynet cold | warm  | planning tol | setup (cold) | iterations py / ours / planning |
+//! |----|-------|-------------------|---------------|-------|--------------|--------------|---------------------------------|
+//! | 3  | 8.25  | 0.142             | 0.133         | 0.128 | 0.099        | 12.6 %       | 11 / 13 / 11                    |
+//! | 5  | 11.07 | 0.407             | 0.351         | 0.304 | 0.243        | 12.1 %       | 14 / 12 / 10                    |
+//! | 8  | 15.60 | 1.072             | 0.880         | 0.763 | 0.667        | 12.0 %       | 16 / 14 / 12                    |
+//! | 10 | 18.93 | 1.739             | 1.476         | 1.356 | 1.180        | 10.7 %       | 17 / 15 / 13                    |
+//!
+//! "cold" builds a fresh workspace per instance, so its time includes the pattern build
+//! and Clarabel's full setup. "warm" is one workspace per N. At N = 8 the cold solve takes
+//! 0.82× Clarabel's own solve time from Python and is 18× faster than cvxpy (23× with
+//! planning tolerances). Setup (mask, pattern, value fill and solver construction) is
+//! 12% of the cold solve. What each choice bought (iterations are stable under load,
+//! times are not):
+//!
+//! - **Equilibration off, rows scaled to the largest rate**: 12% fewer iterations over
+//!   the test suite's random instances (3364 vs 3810 at tolerance 1e-10). In the bench's
+//!   walk, iterations fell from 17.5 to 13.2 at N = 8 and from 17.4 to 13.6 at N = 10.
+//!   At N = 3 it costs 1 to 2 more iterations.
+//! - **Structure reuse**: a warm solve was 4% to 13% faster than a cold one. Of the setup
+//!   only the data update remains. With equilibration on, the workspace recomputes the
+//!   scaling for the new values ([`RoutingSettings::reequilibrate`]). Clarabel's own
+//!   `update_*` keeps the first instance's scaling, which cost 7 more iterations
+//!   (22 vs 15) at N = 8 on an earlier set of instances.
+//! - **Planning tolerances** ([`RoutingSettings::planning`], 1e-6): 2 fewer iterations
+//!   (13.2 to 11.4 at N = 8 in the bench), 13% to 23% less time. a_Δ drops by at most
+//!   6e-7.
+//! - **Pruning** (`r_min`): the effect depends on the instances. On the compare script's
+//!   instances, the default 0.01 removes few links and gives no measurable speed-up, yet
+//!   it lowers a_Δ by up to 1.2e-3 at N = 10 (weak but steady links carry some flow). In
+//!   the bench's walk, where many pairs have 3 or 4 walls, r_min = 0.1 halves the N = 8
+//!   solve (0.75 vs 1.43 ms, 12.0 vs 13.2 iterations). On the compare instances it costs
+//!   up to 1.7e-2 of a_Δ. A high r_min also changes the mask more often along a motion:
+//!   at N = 10, 266 of 3348 solves had to build a new pattern.
+//!
+//! `cargo bench --bench routing` gives the same comparisons per N under criterion.
 
 mod eval;
 mod pattern;
