@@ -105,7 +105,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for file in &args.files {
-        route_file(file, method, &settings, args.r_min, args.cold, &mut problems, &mut out)?;
+        route_file(
+            file,
+            method,
+            &settings,
+            args.r_min,
+            args.cold,
+            &mut problems,
+            &mut out,
+        )?;
     }
     out.flush()?;
     Ok(ExitCode::SUCCESS)

@@ -293,3 +293,28 @@ fn workspace_can_move_to_another_thread() {
     assert_send::<RoutingProblem>();
     assert_send::<RoutingSolution>();
 }
+
+#[test]
+fn settings_parse_with_defaults_and_reject_unknown_fields() {
+    let s: RoutingSettings =
+        serde_json::from_str(r#"{"r_min": 0.02, "method": "single_route"}"#).unwrap();
+    assert_eq!(
+        s,
+        RoutingSettings {
+            r_min: 0.02,
+            method: RoutingMethod::SingleRoute,
+            ..Default::default()
+        }
+    );
+    assert!(serde_json::from_str::<RoutingSettings>(r#"{"rmin": 0.02}"#).is_err());
+    let bad = RoutingSettings {
+        tol_feas: 0.0,
+        ..Default::default()
+    };
+    assert!(matches!(bad.validate(), Err(RoutingError::Settings(_))));
+    let (rbar, rvar) = mats(2, &[(1, 0, 0.8, 0.01)]);
+    assert!(matches!(
+        RoutingProblem::new(1, bad).solve(&rbar, &rvar, &[0.0, 0.1], 0.8),
+        Err(RoutingError::Settings(_))
+    ));
+}
