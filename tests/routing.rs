@@ -455,7 +455,7 @@ fn cli_route_prints_one_line_per_instance_matching_the_library() {
     let out = relaynet(&[
         one.as_os_str(),
         "--method".as_ref(),
-        "single-route".as_ref(),
+        "single_route".as_ref(),
     ]);
     assert!(
         out.status.success(),

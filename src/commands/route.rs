@@ -47,6 +47,7 @@ pub enum MethodArg {
     /// Discounted links, an LP (the paper's "simple way").
     Discounted,
     /// Widest-path single route per robot.
+    #[value(alias = "single_route")]
     SingleRoute,
 }
 
