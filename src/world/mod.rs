@@ -8,13 +8,24 @@
 //! A serde [`WorldFile`] mirrors the TOML; [`World::load`] converts it into a validated
 //! [`World`], or a [`WorldError`] that names the file, line, key and problem.
 //!
-//! SKELETON: the world helper owns this module and fills it in.
+//! Every error carries the file, the line and column where the TOML gives one, the dotted
+//! key and the problem, and displays as `worlds/x.toml:12:3: team.robots[2]: robot 3 at
+//! (4.0, 1.0) is inside an obstacle`. Semantic checks (obstacles, bounds, overlaps, ranges,
+//! finite numbers) point at the offending value through the spans of the parsed document.
+//!
+//! Maps are vector walls or ROS `map_server` occupancy grids; see [`Map`] for the geometry
+//! queries and `worlds/README.md` for every key, unit and default.
 
+mod file;
+mod grid;
 mod map;
+mod occupancy;
+mod walls;
 
-pub use map::{Bounds, Map, OccupancyGrid};
+pub use file::WorldFile;
+pub use map::{Bounds, Map, MapError, OccupancyGrid};
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use crate::Point;
 use crate::planner::PlannerSettings;
@@ -98,12 +109,6 @@ pub struct WorldError {
 }
 
 impl World {
-    /// Loads and validates a world file.
-    pub fn load(path: impl AsRef<Path>) -> Result<World, WorldError> {
-        let _ = path;
-        todo!("world helper")
-    }
-
     /// Number of robots N.
     pub fn n_robots(&self) -> usize {
         self.team.robots.len()
