@@ -1,0 +1,664 @@
+//! The simulator: the collision monitor, determinism, the channel against its prediction,
+//! the observer contract, and the Levine mission end to end.
+
+use nalgebra::DMatrix;
+
+use relaynet::Point;
+use relaynet::planner::{PlanState, PlanStats, PlannerSettings, SubtaskOutcome, SubtaskPlan};
+use relaynet::radio::{RadioModel, RadioParams, RateMap};
+use relaynet::sim::{
+    self, ChannelSample, Contact, NullObserver, Observer, Report, RunOptions, SimEvent,
+    SimSettings, Simulator, TruthObstacles,
+};
+use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
+
+// ---------------------------------------------------------------------------------------
+// Fixtures
+// ---------------------------------------------------------------------------------------
+
+fn p(x: f64, y: f64) -> Point {
+    Point::new(x, y)
+}
+
+/// A 20 × 10 m room with the given wall polylines; base at (1, 5).
+fn world(walls: Vec<Vec<Point>>, robots: Vec<Point>, leader_rate: f64, speed: f64) -> World {
+    let bounds = Bounds {
+        min: p(0.0, 0.0),
+        max: p(20.0, 10.0),
+    };
+    let map = Map::from_walls(walls, bounds).expect("test map");
+    let n = robots.len();
+    World {
+        name: "test".into(),
+        source: Default::default(),
+        seed: 1,
+        map,
+        radio: RadioParams::default(),
+        team: Team {
+            base: p(1.0, 5.0),
+            robots,
+            leader: n,
+            radius_m: 0.2,
+            max_speed_mps: speed,
+        },
+        requirements: Requirements {
+            confidence: 0.75,
+            leader_rate,
+            relay_rate: 0.0,
+        },
+        mission: Mission {
+            waypoints: vec![p(18.0, 5.0)],
+            goal_tolerance_m: 0.5,
+            subtask_timeout_secs: 10.0,
+        },
+        planner: PlannerSettings::default(),
+        sim: SimSettings::default(),
+    }
+}
+
+fn state(robots: Vec<Point>, alpha: &DMatrix<f64>) -> PlanState {
+    let n = robots.len() + 1;
+    PlanState {
+        robots,
+        alpha: alpha.clone(),
+        abar: vec![0.0; n],
+        avar: vec![0.0; n],
+    }
+}
+
+fn plan(states: Vec<PlanState>) -> SubtaskPlan {
+    SubtaskPlan {
+        waypoint: 0,
+        outcome: SubtaskOutcome::Solved,
+        states,
+        predicted_goal: None,
+        tree_edges: Vec::new(),
+        stats: PlanStats::default(),
+    }
+}
+
+/// α of a chain N → N−1 → … → 1 → 0 that forwards everything.
+fn chain_alpha(n: usize) -> DMatrix<f64> {
+    let mut a = DMatrix::zeros(n + 1, n + 1);
+    for i in 1..=n {
+        a[(i, i - 1)] = 1.0;
+    }
+    a
+}
+
+/// Runs hand-built plans one after the other and closes the run.
+fn simulate(world: &World, seed: u64, plans: &[SubtaskPlan], obs: &mut dyn Observer) -> Report {
+    simulate_with(
+        world,
+        seed,
+        plans,
+        obs,
+        RadioModel::new(world.radio.clone()),
+    )
+}
+
+fn simulate_with(
+    world: &World,
+    seed: u64,
+    plans: &[SubtaskPlan],
+    obs: &mut dyn Observer,
+    radio: RadioModel,
+) -> Report {
+    let options = RunOptions {
+        record_samples: true,
+        ..Default::default()
+    };
+    let mut sim = Simulator::with_radio(world, seed, &options, radio).expect("simulator");
+    obs.world(world);
+    for plan in plans {
+        obs.subtask_planned(plan);
+        sim.execute(plan, obs).expect("execute");
+    }
+    sim.into_report(obs)
+}
+
+/// Counts every hook call.
+#[derive(Default)]
+struct Counter {
+    worlds: usize,
+    plans: usize,
+    steps: u64,
+    last_step: u64,
+    samples: u64,
+    collisions: usize,
+    waypoints: usize,
+    routing: usize,
+    below_edges: usize,
+    monotone: bool,
+    last_t: f64,
+}
+
+impl Observer for Counter {
+    fn world(&mut self, _: &World) {
+        self.worlds += 1;
+        self.monotone = true;
+    }
+    fn subtask_planned(&mut self, _: &SubtaskPlan) {
+        self.plans += 1;
+    }
+    fn step(&mut self, t: f64, step: u64, _: &[Point]) {
+        self.steps += 1;
+        self.monotone &= step == self.last_step + 1 && t >= self.last_t;
+        self.last_step = step;
+        self.last_t = t;
+    }
+    fn channel_sample(&mut self, _: f64, _: u64, s: &ChannelSample<'_>) {
+        self.samples += 1;
+        assert_eq!(s.a_hat.len(), s.robots.len() + 1);
+    }
+    fn event(&mut self, _: f64, _: u64, e: &SimEvent) {
+        match e {
+            SimEvent::Collision { .. } => self.collisions += 1,
+            SimEvent::WaypointReached { .. } => self.waypoints += 1,
+            SimEvent::RoutingChanged { .. } => self.routing += 1,
+            SimEvent::BelowThreshold { .. } => self.below_edges += 1,
+            _ => {}
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Collision monitor
+// ---------------------------------------------------------------------------------------
+
+#[test]
+fn plan_through_a_wall_collides() {
+    let wall = vec![vec![p(10.0, 0.0), p(10.0, 10.0)]];
+    let w = world(wall, vec![p(8.0, 5.0)], 0.0, 0.5);
+    let a = chain_alpha(1);
+    let through = plan(vec![
+        state(vec![p(8.0, 5.0)], &a),
+        state(vec![p(18.0, 5.0)], &a),
+    ]);
+    let mut counter = Counter::default();
+    let r = simulate(&w, 3, &[through], &mut counter);
+    assert_eq!(
+        r.collisions, 1,
+        "one contact episode: {:?}",
+        r.collision_events
+    );
+    let c = &r.collision_events[0];
+    assert_eq!((c.node, c.with), (1, Contact::Wall));
+    // The disk first penetrates the wall (x = 10) when its centre passes x = 9.8.
+    assert!(
+        c.position[0] > 9.8 - 0.02 && c.position[0] < 9.8 + 0.02,
+        "{:?}",
+        c.position
+    );
+    assert!((c.t_secs - 1.8 / 0.5).abs() < 0.05, "t = {}", c.t_secs);
+    assert_eq!(counter.collisions, 1);
+    assert_eq!(r.waypoints_reached, 1);
+    assert!(!r.success(), "a collision fails the run");
+}
+
+#[test]
+fn free_plan_does_not_collide() {
+    let wall = vec![vec![p(10.0, 0.0), p(10.0, 4.0)]];
+    let w = world(wall, vec![p(8.0, 5.0)], 0.0, 0.5);
+    let a = chain_alpha(1);
+    // Passes the end of the wall with 0.5 m clearance, then grazes nothing.
+    let around = plan(vec![
+        state(vec![p(8.0, 5.0)], &a),
+        state(vec![p(10.0, 4.5)], &a),
+        state(vec![p(18.0, 5.0)], &a),
+    ]);
+    let r = simulate(&w, 3, &[around], &mut NullObserver);
+    assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
+    assert_eq!(r.waypoints_reached, 1);
+}
+
+#[test]
+fn robots_that_cross_collide_with_each_other() {
+    let w = world(vec![], vec![p(5.0, 4.0), p(5.0, 6.0)], 0.0, 0.5);
+    let a = chain_alpha(2);
+    let swap = plan(vec![
+        state(vec![p(5.0, 4.0), p(5.0, 6.0)], &a),
+        state(vec![p(5.0, 6.0), p(5.0, 4.0)], &a),
+        state(vec![p(5.0, 6.0), p(18.0, 5.0)], &a),
+    ]);
+    let r = simulate(&w, 3, &[swap], &mut NullObserver);
+    assert_eq!(r.collisions, 1, "{:?}", r.collision_events);
+    assert_eq!(r.collision_events[0].with, Contact::Robot(2));
+    assert_eq!(r.collision_events[0].node, 1);
+}
+
+#[test]
+fn leaving_the_bounds_is_a_wall_contact() {
+    let w = world(vec![], vec![p(1.0, 1.0)], 0.0, 0.5);
+    let a = chain_alpha(1);
+    let out = plan(vec![
+        state(vec![p(1.0, 1.0)], &a),
+        state(vec![p(1.0, -1.0)], &a),
+    ]);
+    let r = simulate(&w, 3, &[out], &mut NullObserver);
+    assert_eq!(r.collisions, 1);
+}
+
+#[test]
+fn plan_that_does_not_start_at_the_team_is_an_error() {
+    let w = world(vec![], vec![p(8.0, 5.0)], 0.0, 0.5);
+    let a = chain_alpha(1);
+    let jump = plan(vec![
+        state(vec![p(9.0, 5.0)], &a),
+        state(vec![p(18.0, 5.0)], &a),
+    ]);
+    let mut sim = Simulator::new(&w, 1, &RunOptions::default()).unwrap();
+    assert!(matches!(
+        sim.execute(&jump, &mut NullObserver),
+        Err(sim::SimError::PlanStart { node: 1, .. })
+    ));
+    let bad_alpha = plan(vec![state(vec![p(8.0, 5.0)], &DMatrix::zeros(3, 3))]);
+    assert!(matches!(
+        sim.execute(&bad_alpha, &mut NullObserver),
+        Err(sim::SimError::PlanShape { .. })
+    ));
+}
+
+// ---------------------------------------------------------------------------------------
+// Timing, observer contract, determinism
+// ---------------------------------------------------------------------------------------
+
+#[test]
+fn segments_are_synchronous_and_hooks_are_called_faithfully() {
+    let w = world(vec![], vec![p(3.0, 5.0), p(4.0, 5.0)], 0.0, 0.5);
+    let a = chain_alpha(2);
+    let mut b = chain_alpha(2);
+    b[(2, 1)] = 0.5;
+    b[(2, 0)] = 0.5;
+    // Segment 1: the longest leg is 3 m → 6 s; segment 2: 2 m → 4 s.
+    let pl = plan(vec![
+        state(vec![p(3.0, 5.0), p(4.0, 5.0)], &a),
+        state(vec![p(4.0, 5.0), p(7.0, 5.0)], &b),
+        state(vec![p(4.0, 5.0), p(9.0, 5.0)], &b),
+    ]);
+    let mut c = Counter::default();
+    let mut w2 = w.clone();
+    w2.mission.waypoints = vec![p(9.0, 5.0)];
+    let r = simulate(&w2, 5, &[pl], &mut c);
+    assert!(
+        (r.mission_duration_secs - 10.0).abs() < 1e-9,
+        "{}",
+        r.mission_duration_secs
+    );
+    assert_eq!(r.steps, 500);
+    assert_eq!(r.samples, 51, "samples at t = 0, 0.2, .., 10");
+    assert_eq!(
+        (c.worlds, c.plans, c.steps, c.samples),
+        (1, 1, r.steps, r.samples)
+    );
+    assert!(c.monotone, "step hook once per step, in order");
+    assert_eq!(
+        r.routing_changes, 2,
+        "initial α, then the switch at state 1"
+    );
+    assert_eq!(c.routing, 2);
+    assert_eq!(c.waypoints, 1);
+    assert_eq!(r.waypoints[0].arrival_secs, Some(10.0));
+    assert_eq!(r.series.len(), 2 * 51);
+}
+
+#[test]
+fn same_seed_same_report() {
+    let wall = vec![vec![p(10.0, 0.0), p(10.0, 4.0)]];
+    let w = world(wall, vec![p(3.0, 5.0), p(4.0, 5.0)], 0.1, 0.5);
+    let a = chain_alpha(2);
+    let pl = plan(vec![
+        state(vec![p(3.0, 5.0), p(4.0, 5.0)], &a),
+        state(vec![p(6.0, 5.0), p(12.0, 6.0)], &a),
+        state(vec![p(8.0, 6.0), p(18.0, 5.0)], &a),
+    ]);
+    let run = |seed| simulate(&w, seed, std::slice::from_ref(&pl), &mut NullObserver);
+    let (r1, r2, r3) = (run(11), run(11), run(12));
+    assert_eq!(
+        r1.without_wall_clock().to_json(),
+        r2.without_wall_clock().to_json()
+    );
+    assert_eq!(r1.series, r2.series);
+    assert_ne!(r1.series, r3.series, "another seed draws another channel");
+}
+
+// ---------------------------------------------------------------------------------------
+// The channel against the planner's prediction
+// ---------------------------------------------------------------------------------------
+
+/// A slow plan (0.01 m/s, 200 s, 1001 samples) of a 3-robot team, with the leader
+/// splitting its traffic over two relays, simulated with `radio` (default: the world's).
+fn slow_mission(
+    seed: u64,
+    configure: impl FnOnce(&mut World),
+    radio: Option<RadioModel>,
+) -> (World, Report) {
+    let wall = vec![vec![p(7.0, 7.0), p(7.0, 10.0)]];
+    let mut w = world(
+        wall,
+        vec![p(5.0, 4.0), p(5.0, 6.0), p(11.0, 5.0)],
+        0.2,
+        0.01,
+    );
+    configure(&mut w);
+    let mut a = DMatrix::zeros(4, 4);
+    a[(1, 0)] = 1.0;
+    a[(2, 0)] = 1.0;
+    a[(3, 1)] = 0.5;
+    a[(3, 2)] = 0.5;
+    let pl = plan(vec![
+        state(vec![p(5.0, 4.0), p(5.0, 6.0), p(11.0, 5.0)], &a),
+        state(vec![p(5.0, 4.0), p(5.0, 6.0), p(13.0, 5.0)], &a),
+    ]);
+    w.mission.waypoints = vec![p(13.0, 5.0)];
+    let radio = radio.unwrap_or_else(|| RadioModel::new(w.radio.clone()));
+    let r = simulate_with(&w, seed, &[pl], &mut NullObserver, radio);
+    (w, r)
+}
+
+/// An affine rate map, clamped far beyond the SNRs the fixtures reach (|SNR| < 40 dB with
+/// overwhelming probability): the measured rates are then exactly Gaussian, so `â_i` is
+/// Gaussian and `Φ((ā_i − a_min)/√ã_i)` is the exact probability.
+#[derive(Debug)]
+struct AffineRate;
+
+impl RateMap for AffineRate {
+    fn rate(&self, snr_db: f64) -> f64 {
+        (0.5 + (snr_db - 5.0) / 100.0).clamp(0.0, 1.0)
+    }
+}
+
+const LEADER_RATE: f64 = 0.45;
+const RELAY_RATE: f64 = 0.25;
+
+#[test]
+fn measured_reliability_agrees_with_the_prediction() {
+    let params = RadioParams::default();
+    let radio = RadioModel::with_rate_map(params, std::sync::Arc::new(AffineRate)).unwrap();
+    let (_, r) = slow_mission(
+        31,
+        |w| {
+            // Thresholds in the middle of the distributions, where a miscount shows most.
+            w.requirements.leader_rate = LEADER_RATE;
+            w.requirements.relay_rate = RELAY_RATE;
+            w.sim.channel_period_secs = 0.04; // 5001 samples
+        },
+        Some(radio),
+    );
+    assert_eq!(r.samples, 5001);
+    let n = r.samples as f64;
+    for node in &r.nodes {
+        let p_pred = node.predicted_probability;
+        let p_meas = 1.0 - node.fraction_below;
+        assert!(
+            p_pred > 0.2 && p_pred < 0.9,
+            "node {}: threshold not mid-range, P = {p_pred}",
+            node.id
+        );
+        // Bernoulli standard error (independent draws; a probability that varies along the
+        // path only lowers the variance of the count).
+        let se = (p_pred * (1.0 - p_pred) / n).sqrt();
+        assert!(
+            (p_meas - p_pred).abs() <= 4.0 * se,
+            "node {}: measured {p_meas:.4}, predicted {p_pred:.4}, se {se:.4}",
+            node.id
+        );
+    }
+}
+
+#[test]
+fn measured_rates_have_the_predicted_moments() {
+    let (w, r) = slow_mission(22, |_| {}, None);
+    for i in 1..=w.n_robots() {
+        let rows: Vec<_> = r.series.iter().filter(|s| s.node == i).collect();
+        let n = rows.len() as f64;
+        let mean_err = rows.iter().map(|s| s.a_hat - s.abar).sum::<f64>() / n;
+        let var = rows.iter().map(|s| s.avar).sum::<f64>() / n;
+        // The sample mean of â − ā has standard error √(mean ã / n).
+        assert!(
+            mean_err.abs() <= 4.0 * (var / n).sqrt() + 1e-3,
+            "node {i}: mean(â − ā) = {mean_err}, se {}",
+            (var / n).sqrt()
+        );
+        // Normalised residuals have unit variance.
+        let z2 = rows
+            .iter()
+            .map(|s| (s.a_hat - s.abar).powi(2) / s.avar)
+            .sum::<f64>()
+            / n;
+        assert!((z2 - 1.0).abs() < 0.15, "node {i}: mean z² = {z2}");
+    }
+}
+
+#[test]
+fn correlated_fading_keeps_the_marginal_and_correlates_samples() {
+    let mut s = SimSettings::default();
+    s.truth.fading_correlation = 0.9;
+    let (w, r) = slow_mission(23, |w| w.sim = s, None);
+    let (_, r0) = slow_mission(23, |_| {}, None);
+    let lag1 = |r: &Report, i: usize| {
+        let z: Vec<f64> = r
+            .series
+            .iter()
+            .filter(|s| s.node == i)
+            .map(|s| (s.a_hat - s.abar) / s.avar.sqrt())
+            .collect();
+        let m = z.iter().sum::<f64>() / z.len() as f64;
+        let v = z.iter().map(|x| (x - m) * (x - m)).sum::<f64>();
+        z.windows(2).map(|p| (p[0] - m) * (p[1] - m)).sum::<f64>() / v
+    };
+    let i = w.n_robots();
+    assert!(
+        lag1(&r, i) > 0.6,
+        "AR(1) 0.9: lag-1 correlation {}",
+        lag1(&r, i)
+    );
+    assert!(
+        lag1(&r0, i).abs() < 0.15,
+        "independent: lag-1 correlation {}",
+        lag1(&r0, i)
+    );
+}
+
+#[test]
+fn per_obstacle_truth_is_worse_through_several_walls() {
+    // Relay 1 talks to the base through two walls; the planner's binary model charges one.
+    let walls = vec![
+        vec![p(2.0, 0.0), p(2.0, 10.0)],
+        vec![p(3.0, 0.0), p(3.0, 10.0)],
+    ];
+    let mut w = world(walls, vec![p(6.0, 5.0)], 0.0, 0.01);
+    w.sim.truth.obstacle_shadowing = TruthObstacles::PerObstacle;
+    let a = chain_alpha(1);
+    let pl = plan(vec![
+        state(vec![p(6.0, 5.0)], &a),
+        state(vec![p(6.0, 5.5)], &a),
+    ]);
+    w.mission.waypoints = vec![p(6.0, 5.5)];
+    let r = simulate(&w, 4, &[pl], &mut NullObserver);
+    let n = &r.nodes[0];
+    assert!(
+        n.mean_a_hat < n.mean_abar - 0.02,
+        "â {} vs ā {}",
+        n.mean_a_hat,
+        n.mean_abar
+    );
+}
+
+#[test]
+fn sim_settings_reject_typos_and_bad_values() {
+    let err = toml::from_str::<SimSettings>("[truth]\nfading_corelation = 0.5\n");
+    assert!(err.is_err());
+    let ok: SimSettings = toml::from_str("dt_secs = 0.01\n[replan]\nenabled = true\n").unwrap();
+    assert!(ok.replan.enabled && ok.validate().is_ok());
+    assert_eq!(ok.steps_per_sample(), 20);
+    let bad = SimSettings {
+        channel_period_secs: 0.05,
+        dt_secs: 0.02,
+        ..Default::default()
+    };
+    assert_eq!(bad.validate().unwrap_err().key, "channel_period_secs");
+    let mut bad = SimSettings::default();
+    bad.truth.fading_correlation = 1.0;
+    assert_eq!(bad.validate().unwrap_err().key, "truth.fading_correlation");
+}
+
+#[test]
+fn report_is_written_atomically_with_the_required_keys() {
+    let w = world(vec![], vec![p(8.0, 5.0)], 0.0, 0.5);
+    let a = chain_alpha(1);
+    let pl = plan(vec![
+        state(vec![p(8.0, 5.0)], &a),
+        state(vec![p(18.0, 5.0)], &a),
+    ]);
+    let r = simulate(&w, 3, &[pl], &mut NullObserver);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("report.json");
+    r.write_json(&path).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).expect("valid JSON");
+    for key in [
+        "world",
+        "seed",
+        "confidence",
+        "nodes",
+        "union_fraction_below",
+        "sum_fraction_below",
+        "waypoints_total",
+        "waypoints_reached",
+        "collisions",
+        "mission_duration_secs",
+        "planning_time_secs",
+        "sim_wall_secs",
+        "samples",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    for key in [
+        "id",
+        "role",
+        "a_min",
+        "fraction_below",
+        "predicted_probability",
+    ] {
+        assert!(v["nodes"][0].get(key).is_some(), "missing nodes[].{key}");
+    }
+    let csv = dir.path().join("samples.csv");
+    r.write_samples_csv(&csv).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("t,node,abar,avar,a_hat,a_min\n"));
+    assert_eq!(text.lines().count() as u64, 1 + r.samples);
+    // Only the two files: no temporary left behind.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
+// ---------------------------------------------------------------------------------------
+// The Levine mission with the planner in the loop
+// ---------------------------------------------------------------------------------------
+
+fn levine() -> World {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
+    World::load(path).expect("worlds/levine.toml")
+}
+
+#[test]
+fn levine_mission_meets_its_reliability_budget_over_five_seeds() {
+    let w = levine();
+    for seed in 1..=5 {
+        let mut c = Counter::default();
+        let r = sim::run_mission(&w, seed, &RunOptions::default(), &mut c).expect("mission");
+        assert_eq!(
+            r.waypoints_reached, r.waypoints_total,
+            "seed {seed}: {:?}",
+            r.waypoints
+        );
+        assert_eq!(r.collisions, 0, "seed {seed}: {:?}", r.collision_events);
+        for n in &r.nodes {
+            assert!(
+                n.fraction_below <= 1.0 - w.requirements.confidence,
+                "seed {seed}: node {} below {:.3} of the time",
+                n.id,
+                n.fraction_below
+            );
+        }
+        assert_eq!((c.worlds, c.steps, c.samples), (1, r.steps, r.samples));
+        assert_eq!(c.plans, r.planning.plans);
+        assert!(c.monotone);
+        if seed == 1 {
+            let again = sim::run_mission(&w, seed, &RunOptions::default(), &mut NullObserver)
+                .expect("mission");
+            assert_eq!(
+                r.without_wall_clock().to_json(),
+                again.without_wall_clock().to_json(),
+                "same world, same seed: same report"
+            );
+        }
+    }
+}
+
+#[test]
+fn replanning_reacts_to_a_harsher_truth() {
+    // The truth charges every wall and adds 6 dB of correlated shadowing that the planner
+    // does not model, so windows of 10 samples fall short and trigger re-plans.
+    let mut w = levine();
+    w.sim.truth.obstacle_shadowing = TruthObstacles::PerObstacle;
+    w.sim.truth.shadowing_std_db = 6.0;
+    w.sim.replan.enabled = true;
+    w.sim.replan.window_samples = 10;
+    w.sim.replan.max_per_subtask = 1;
+
+    #[derive(Default)]
+    struct Replans(usize);
+    impl Observer for Replans {
+        fn event(&mut self, _: f64, _: u64, e: &SimEvent) {
+            if matches!(e, SimEvent::Replanned { .. }) {
+                self.0 += 1;
+            }
+        }
+    }
+    let mut obs = Replans::default();
+    let r = sim::run_mission(&w, 2, &RunOptions::default(), &mut obs).expect("mission");
+    assert!(r.replans > 0, "no re-plan under a harsher truth");
+    assert_eq!(obs.0, r.replans);
+    assert!(r.waypoints.iter().all(|wp| wp.replans <= 1));
+    assert_eq!(r.planning.plans, r.waypoints_total + r.replans);
+    assert_eq!(r.waypoints_reached, r.waypoints_total);
+    assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
+}
+
+#[test]
+fn run_command_exit_codes() {
+    let exe = env!("CARGO_BIN_EXE_relaynet");
+    let dir = tempfile::tempdir().unwrap();
+    // Bad input: 2.
+    let missing = std::process::Command::new(exe)
+        .args(["run", "/nonexistent/world.toml", "--no-viz"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    // A planning budget too small to solve anything: the mission runs, fails, exits 1 and
+    // still writes its report.
+    let report = dir.path().join("report.json");
+    let world = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
+    let timeout = std::process::Command::new(exe)
+        .args([
+            "run",
+            world,
+            "--no-viz",
+            "--subtask-timeout",
+            "0.000001",
+            "--report",
+        ])
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert_eq!(
+        timeout.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&timeout.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert!(v["waypoints_reached"].as_u64() < v["waypoints_total"].as_u64());
+}
