@@ -228,6 +228,26 @@ fn robots_that_cross_collide_with_each_other() {
 }
 
 #[test]
+fn starting_inside_a_wall_is_a_collision_at_step_zero() {
+    let wall = vec![vec![p(10.0, 0.0), p(10.0, 10.0)]];
+    let w = world(wall, vec![p(10.1, 5.0)], 0.0, 0.5);
+    let a = chain_alpha(1);
+    let away = plan(vec![
+        state(vec![p(10.1, 5.0)], &a),
+        state(vec![p(12.0, 5.0)], &a),
+    ]);
+    let r = simulate(&w, 3, &[away], &mut NullObserver);
+    assert_eq!(r.collisions, 1, "{:?}", r.collision_events);
+    assert_eq!(
+        (r.collision_events[0].step, r.collision_events[0].t_secs),
+        (0, 0.0)
+    );
+    // Without any execution, the report still has it.
+    let sim = Simulator::new(&w, 3, &RunOptions::default()).unwrap();
+    assert_eq!(sim.into_report(&mut NullObserver).collisions, 1);
+}
+
+#[test]
 fn leaving_the_bounds_is_a_wall_contact() {
     let w = world(vec![], vec![p(1.0, 1.0)], 0.0, 0.5);
     let a = chain_alpha(1);

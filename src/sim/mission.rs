@@ -127,7 +127,7 @@ impl<'w> Simulator<'w> {
             return Err(SimError::World("the team has no robots".into()));
         }
         let robots = world.team.robots.clone();
-        let physics = Physics::new(
+        let mut physics = Physics::new(
             &world.map,
             world.team.base,
             &robots,
@@ -135,6 +135,9 @@ impl<'w> Simulator<'w> {
             world.sim.dt_secs,
             0,
         );
+        // Contacts at the initial configuration; reported as events on the first execution.
+        let mut contacts = Vec::new();
+        physics.detect(&mut contacts);
         let channel_rng = StdRng::seed_from_u64(stream_seed(seed, CHANNEL_STREAM));
         Ok(Self {
             world,
@@ -147,7 +150,7 @@ impl<'w> Simulator<'w> {
             next: robots.clone(),
             robots,
             seg_end: Vec::new(),
-            contacts: Vec::new(),
+            contacts,
             edges: Vec::new(),
             step: 0,
             next_sample_step: 0,
@@ -307,6 +310,8 @@ impl<'w> Simulator<'w> {
     ) -> Result<SubtaskExecution, SimError> {
         self.check_plan(plan)?;
         let wall = Instant::now();
+        // Contacts at the initial configuration, found by `new`.
+        self.record_contacts(observer);
         let start_secs = self.time_secs();
         let collisions_before = self.collisions.len();
         self.window.clear();
@@ -350,12 +355,11 @@ impl<'w> Simulator<'w> {
                     self.set_alpha(plan, seg, &plan.states[seg].alpha, observer);
                 }
                 pose_at(plan, &self.seg_end, seg, tau, &mut self.next);
-                self.contacts.clear();
                 self.physics.step(&self.next, n, &mut self.contacts);
                 self.step = n;
                 std::mem::swap(&mut self.robots, &mut self.next);
-                self.record_contacts(observer);
                 observer.step(self.time_secs(), self.step, &self.robots);
+                self.record_contacts(observer);
                 if self.maybe_sample(observer)
                     && stop_on_shortfall
                     && self.window.short(self.budget)
@@ -423,6 +427,7 @@ impl<'w> Simulator<'w> {
         );
     }
 
+    /// Reports and empties the pending contact episodes.
     fn record_contacts(&mut self, observer: &mut dyn Observer) {
         for k in 0..self.contacts.len() {
             let c = self.contacts[k];
@@ -448,6 +453,7 @@ impl<'w> Simulator<'w> {
             );
             self.collisions.push(record);
         }
+        self.contacts.clear();
     }
 
     /// Takes the channel sample of the current step if one is due. Returns whether it did.
@@ -498,13 +504,10 @@ impl<'w> Simulator<'w> {
         true
     }
 
-    /// Closes the run: refreshes the contacts at the final pose and builds the report.
+    /// Closes the run and builds the report.
     pub fn into_report(mut self, observer: &mut dyn Observer) -> Report {
-        let wall = Instant::now();
-        self.contacts.clear();
-        self.physics.flush(&mut self.contacts);
+        // Contacts at the initial configuration when nothing was executed.
         self.record_contacts(observer);
-        self.sim_wall += wall.elapsed();
 
         let world = self.world;
         let m = &self.metrics;

@@ -6,10 +6,12 @@
 //! activate kinematic–fixed and kinematic–kinematic contacts (off by default in rapier).
 //! The base is a fixed sensor and never counts as a collision.
 //!
-//! Rapier runs its narrow phase at the start of a step, before it moves kinematic bodies
-//! to their next pose, so after the step that moved the team from pose `n − 1` to pose
-//! `n` the contact graph describes pose `n − 1`. The monitor attributes what it reads to
-//! that pose and its time, and [`Physics::flush`] refreshes the graph for the final pose.
+//! Kinematic robots among fixed walls need no integration, so each step places the bodies
+//! at the plan's pose and runs Rapier's collision pipeline (broad and narrow phase) on it.
+//! The contact graph then describes the current pose exactly; a full `PhysicsWorld::step`
+//! with `set_next_kinematic_translation` reports the same contacts one step late and
+//! measured four times slower on the Levine world (2.8 µs against 0.7 µs per step).
+//! Contact recycling is off, so manifold distances are fresh every step.
 
 use rapier2d::prelude::*;
 
@@ -49,7 +51,7 @@ pub(crate) struct Physics {
     world: PhysicsWorld,
     bodies: Vec<RigidBodyHandle>,
     colliders: Vec<ColliderHandle>,
-    /// Pose the contact graph will describe after the next step (the current pose).
+    /// The current pose.
     pose: Vec<Point>,
     /// Step index of `pose`.
     pose_step: u64,
@@ -80,6 +82,7 @@ impl Physics {
     ) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::ZERO;
+        // Only the collision pipeline runs; dt is recorded for consistency.
         world.integration_parameters.dt = dt_secs as Real;
         // Exact contact distances every step: no recycling of stale manifolds.
         world
@@ -170,23 +173,21 @@ impl Physics {
         self.n_walls
     }
 
-    /// Moves the team to `next` (the pose of step `step`) in one physics step and appends
-    /// the contact episodes that started at the previous pose to `out`.
+    /// Moves the team to `next`, the pose of step `step`, and appends the contact episodes
+    /// that start there to `out`.
     pub fn step(&mut self, next: &[Point], step: u64, out: &mut Vec<ContactStart>) {
         for (handle, p) in self.bodies.iter().zip(next) {
             if let Some(body) = self.world.bodies.get_mut(*handle) {
-                body.set_next_kinematic_translation(vec2(*p));
+                body.set_translation(vec2(*p), true);
             }
         }
-        self.world.step();
-        self.scan(out);
         self.pose.copy_from_slice(next);
         self.pose_step = step;
+        self.detect(out);
     }
 
-    /// Refreshes the contact graph at the current pose and appends the episodes that start
-    /// there (call once the team stops, e.g. at the end of the mission).
-    pub fn flush(&mut self, out: &mut Vec<ContactStart>) {
+    /// Runs collision detection at the current pose and records rising edges.
+    pub fn detect(&mut self, out: &mut Vec<ContactStart>) {
         self.world.detect_collisions(&(), &());
         self.scan(out);
     }
