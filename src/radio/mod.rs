@@ -430,15 +430,17 @@ impl RadioModel {
         let n = nodes.len();
         ensure_square(rbar, n);
         ensure_square(rvar, n);
-        for j in 0..n {
-            rbar[(j, j)] = 0.0;
-            rvar[(j, j)] = 0.0;
-            for i in 0..j {
-                let (m, v) = self.pair_moments(geometry, nodes[i], nodes[j]);
-                rbar[(i, j)] = m;
-                rbar[(j, i)] = m;
-                rvar[(i, j)] = v;
-                rvar[(j, i)] = v;
+        // Column-major slices: entry (i, j) is at i + j n.
+        let (bar, var) = (rbar.as_mut_slice(), rvar.as_mut_slice());
+        for (j, &xj) in nodes.iter().enumerate() {
+            bar[j + j * n] = 0.0;
+            var[j + j * n] = 0.0;
+            for (i, &xi) in nodes[..j].iter().enumerate() {
+                let (m, v) = self.pair_moments(geometry, xi, xj);
+                bar[i + j * n] = m;
+                bar[j + i * n] = m;
+                var[i + j * n] = v;
+                var[j + i * n] = v;
             }
         }
     }
