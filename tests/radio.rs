@@ -336,3 +336,106 @@ fn table_is_accurate_across_fading_variances() {
         }
     }
 }
+
+/// A 20 m × 10 m room split by a wall at x = 10 with a door at y ∈ [8, 10].
+fn split_room() -> relaynet::world::Map {
+    use relaynet::world::{Bounds, Map};
+    let p = |x: f64, y: f64| Point::new(x, y);
+    Map::from_walls(
+        vec![vec![p(10.0, 0.0), p(10.0, 8.0)]],
+        Bounds::new(p(0.0, 0.0), p(20.0, 10.0)),
+    )
+    .unwrap()
+}
+
+#[test]
+fn map_links_see_the_wall() {
+    let map = split_room();
+    let model = paper_model();
+    let through = model.link(&map, Point::new(5.0, 2.0), Point::new(15.0, 2.0));
+    assert_eq!(through.obstacles, 1);
+    assert!((through.distance_m - 10.0).abs() < 1e-12);
+    assert!((through.mean_power_dbm - (-51.0 - 21.0 - 7.6)).abs() < 1e-9);
+    let door = model.link(&map, Point::new(5.0, 9.0), Point::new(15.0, 9.0));
+    assert_eq!(door.obstacles, 0);
+    assert!(door.rate_mean > through.rate_mean);
+
+    // fill_matrices on the Map agrees with the same geometry given as a closure.
+    let nodes = vec![
+        Point::new(1.0, 1.0),
+        Point::new(5.0, 2.0),
+        Point::new(15.0, 2.0),
+        Point::new(5.0, 9.0),
+        Point::new(15.0, 9.0),
+    ];
+    let (mut rbar, mut rvar) = (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0));
+    model.fill_matrices(&map, &nodes, &mut rbar, &mut rvar);
+    let closure = |a: Point, b: Point| map.obstacles_between(a, b);
+    let (mut cbar, mut cvar) = (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0));
+    model.fill_matrices_in(&closure, &nodes, &mut cbar, &mut cvar);
+    assert_eq!((rbar, rvar), (cbar, cvar));
+
+    let mut rng = StdRng::seed_from_u64(1);
+    let mut a = DMatrix::zeros(0, 0);
+    model.sample_rates(&map, &nodes, &mut rng, &mut a);
+    let mut rng = StdRng::seed_from_u64(1);
+    let mut b = DMatrix::zeros(0, 0);
+    model.sample_rates_in(&closure, &nodes, &mut rng, &mut b);
+    assert_eq!(a, b);
+}
+
+fn relaynet_cli(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn channel_command_reports_a_link_and_a_profile() {
+    let world = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
+    let out = relaynet_cli(&[
+        "channel", world, "--from", "1.5,1.5", "--to", "6.5,1.5", "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "distance_m",
+        "obstacles",
+        "mean_power_dbm",
+        "rate_mean",
+        "rate_var",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert!((v["distance_m"].as_f64().unwrap() - 5.0).abs() < 1e-9);
+
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("p.svg");
+    let out = relaynet_cli(&[
+        "channel",
+        world,
+        "--profile",
+        "--max-distance",
+        "20",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("los_mean") && text.lines().count() > 20);
+    assert!(std::fs::metadata(&svg).unwrap().len() > 1000);
+
+    // Bad input exits 2 with a message.
+    let out = relaynet_cli(&["channel", world, "--from", "1,1", "--to", "1e6,1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("outside the map"));
+}
