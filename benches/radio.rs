@@ -3,8 +3,8 @@
 //! the one-off table build.
 //!
 //! `cargo bench --bench radio`. The geometry is either open space (the radio's own cost)
-//! or a brute-force count over 40 wall segments (a stand-in for the map's query, whose
-//! cost is measured by the world benchmarks).
+//! a brute-force count over 40 random wall segments, or the map of `worlds/levine.toml`
+//! (its `Map::obstacles_between`, measured by the world benchmarks on its own).
 
 use std::hint::black_box;
 
@@ -86,6 +86,34 @@ fn benches(c: &mut Criterion) {
                 b.iter(|| model.sample_rates_from_power(black_box(power), &mut srng, &mut out))
             },
         );
+    }
+    // The real thing: the Levine world's map.
+    let levine = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
+    if let Ok(world) = relaynet::world::World::load(levine) {
+        let b = world.map.bounds();
+        for robots in [5usize, 10] {
+            let mut nodes = Vec::new();
+            while nodes.len() < robots + 1 {
+                let p = Point::new(
+                    rng.random_range(b.min.x..b.max.x),
+                    rng.random_range(b.min.y..b.max.y),
+                );
+                if world.map.disk_is_free(p, 0.2) {
+                    nodes.push(p);
+                }
+            }
+            let mut rbar = DMatrix::zeros(robots + 1, robots + 1);
+            let mut rvar = DMatrix::zeros(robots + 1, robots + 1);
+            group.bench_with_input(
+                BenchmarkId::new("levine_map", robots),
+                &nodes,
+                |bch, nodes| {
+                    bch.iter(|| {
+                        model.fill_matrices(&world.map, black_box(nodes), &mut rbar, &mut rvar)
+                    })
+                },
+            );
+        }
     }
     group.finish();
 
