@@ -572,7 +572,13 @@ fn golden_error_messages() {
         (
             "waypoints = [[8.0, 2.0]]",
             "waypoints = [[8.0, 2.0]]\n[radio]\nnlos = 3.0",
-            "worlds/x.toml:14:1: radio.nlos: unknown field `nlos`, expected one of `l0_dbm`, `path_loss_exponent`, `nlos_db`, `fading_var_db2`, `noise_dbm`, `shadowing`, `shadowing_cap_db`, `min_distance_m`",
+            // The radio module owns its list of keys; only the start is pinned here.
+            "worlds/x.toml:14:1: radio.nlos: unknown field `nlos`, expected one of `l0_dbm`, `path_loss_exponent`, ...",
+        ),
+        (
+            "waypoints = [[8.0, 2.0]]",
+            "waypoints = [[8.0, 2.0]]\n[radio]\nfading_var_db2 = -1.0",
+            "worlds/x.toml:14:18: radio.fading_var_db2: must be ≥ 0, got -1",
         ),
         (
             "leader = 3",
@@ -583,7 +589,14 @@ fn golden_error_messages() {
     for (from, to, want) in cases {
         assert!(GOOD.contains(from), "{from}");
         let text = GOOD.replacen(from, to, 1);
-        assert_eq!(&error_of(&text), want, "replacing {from:?} by {to:?}");
+        let got = error_of(&text);
+        match want.strip_suffix("...") {
+            Some(prefix) => assert!(
+                got.starts_with(prefix),
+                "replacing {from:?} by {to:?}: {got}"
+            ),
+            None => assert_eq!(&got, want, "replacing {from:?} by {to:?}"),
+        }
     }
 }
 

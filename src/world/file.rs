@@ -664,48 +664,9 @@ fn validate(
             format!("subtask_timeout_secs must be positive, not {t:?}"),
         ));
     }
-    // Radio ranges that would make eq. (4) meaningless; the radio module documents them.
-    if !(radio.path_loss_exponent > 0.0) {
-        return Err(rep.err(
-            "radio.path_loss_exponent",
-            format!(
-                "path_loss_exponent must be positive, not {:?}",
-                radio.path_loss_exponent
-            ),
-        ));
-    }
-    if !(radio.fading_var_db2 >= 0.0) {
-        return Err(rep.err(
-            "radio.fading_var_db2",
-            format!(
-                "fading_var_db2 must be non-negative, not {:?}",
-                radio.fading_var_db2
-            ),
-        ));
-    }
-    if !(radio.nlos_db >= 0.0) {
-        return Err(rep.err(
-            "radio.nlos_db",
-            format!("nlos_db must be non-negative, not {:?}", radio.nlos_db),
-        ));
-    }
-    if !(radio.min_distance_m > 0.0) {
-        return Err(rep.err(
-            "radio.min_distance_m",
-            format!(
-                "min_distance_m must be positive, not {:?}",
-                radio.min_distance_m
-            ),
-        ));
-    }
-    if !(radio.shadowing_cap_db >= 0.0) {
-        return Err(rep.err(
-            "radio.shadowing_cap_db",
-            format!(
-                "shadowing_cap_db must be non-negative, not {:?}",
-                radio.shadowing_cap_db
-            ),
-        ));
+    // The radio module owns the domains of its keys.
+    if let Err(e) = radio.validate() {
+        return Err(rep.err(&format!("radio.{}", e.key), e.problem));
     }
     Ok(())
 }

@@ -96,7 +96,7 @@ impl OccupancyGrid {
         let u = (p.x - self.origin.x) / self.resolution_m;
         let v = (p.y - self.origin.y) / self.resolution_m;
         (u >= 0.0 && v >= 0.0 && u < self.width as f64 && v < self.height as f64)
-            .then(|| (u as usize, v as usize))
+            .then_some((u as usize, v as usize))
     }
     /// World position of the centre of cell (col, row).
     pub fn cell_center(&self, col: usize, row: usize) -> Point {
