@@ -22,7 +22,11 @@ mod map;
 mod occupancy;
 mod walls;
 
-pub use file::WorldFile;
+pub use file::{
+    DEFAULT_CONFIDENCE, DEFAULT_GOAL_TOLERANCE_M, DEFAULT_LEADER_RATE, DEFAULT_MAX_SPEED_MPS,
+    DEFAULT_RADIUS_M, DEFAULT_SEED, DEFAULT_SUBTASK_TIMEOUT_SECS, MapFile, MissionFile,
+    RequirementsFile, TeamFile, WorldFile,
+};
 pub use map::{Bounds, Map, MapError, OccupancyGrid};
 
 use std::path::PathBuf;
