@@ -1,12 +1,50 @@
 //! The deliberative planner (Sec. III, Algorithms 1–3).
 //!
-//! SKELETON: the planner helper owns this module and fills it in.
+//! A subtask takes the leader ℓ from a team configuration `x_init ∈ R^{2N}` to its goal
+//! set `X_g = { x : ‖x_ℓ − x_ℓ,g‖ < δ }` through `X_free = (Y_free)^N \ X_inf` (eq. 8):
+//! every robot's disk in free space, robots at least `2·radius_m` apart (real robots cannot
+//! overlap; the paper ignores this), and a routing α with `min_i P[a_i(α, x) ≥ a_i,min] ≥ ε`
+//! (eq. 2; `X_inf` is eq. 6).
+//!
+//! - [`rrt`]: the RRT of Alg. 1 over R^{2N}; every node stores (α, x).
+//! - [`extend`]: EXTEND of Alg. 2, which keeps α while its closed-form reliability holds
+//!   and re-solves eq. (5) only when it drops; α switch points become states.
+//! - [`sampler`]: RANDOMSTATE, uniform, goal-biased (eq. 7) or predicted goal (Alg. 3).
+//! - [`goal`]: Alg. 3's X̃_g: A* path γ from the base to the goal, N−1 equal segments,
+//!   Hungarian assignment of the relays, enlargement by d̃_g.
+//! - [`validity`]: the geometry and network checks behind small traits.
+//! - [`nn`]: NEAREST (brute force over a flat array, measured in `benches/nn.rs`).
+//! - [`smoothing`]: shortcuts verified by EXTEND (beyond the paper).
+//!
+//! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
+//! each subtask from the final configuration of the previous one. The output is a
+//! [`SubtaskPlan`]: straight joint-space segments between consecutive [`PlanState`]s, state
+//! k's α used from state k to state k+1. Everything is deterministic for a seed, except
+//! where a wall-clock timeout cuts the search.
+
+pub mod extend;
+pub mod goal;
+pub mod nn;
+pub mod rrt;
+pub mod sampler;
+pub mod smoothing;
+pub mod validity;
+
+use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::Point;
 use crate::routing::{RoutingMethod, RoutingSettings};
+use crate::world::{OccupancyGrid, World};
+use extend::{ExtendPath, ExtendSettings, Extender};
+use rrt::{Rrt, RrtStatus, Termination, Tree};
+use sampler::{GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
+use smoothing::StatePath;
+use validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
 
 /// Which sampler RANDOMSTATE uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -44,6 +82,26 @@ pub struct PlannerSettings {
     pub routing: RoutingMethod,
     /// Routing solver settings.
     pub routing_settings: RoutingSettings,
+    /// Δx of Alg. 2: the largest displacement of any robot between two network checks,
+    /// metres. Default 0.1.
+    pub resolution_m: f64,
+    /// p_g of eq. (7) and Alg. 3: probability of sampling the (predicted) goal region.
+    /// Default 0.5.
+    pub goal_bias: f64,
+    /// d̃_g of Alg. 3: enlargement of each relay's path segment, metres. Default 1.0.
+    pub goal_region_m: f64,
+    /// Bound on the Euclidean joint-space length of one EXTEND, metres; absent walks to
+    /// the sample as Alg. 2 does ("connect"). Default absent.
+    pub max_extend_m: Option<f64>,
+    /// Cell size of the occupancy grid A* runs on for γ (Alg. 3), metres. Default 0.1.
+    pub grid_resolution_m: f64,
+    /// Iteration budget of one subtask besides its timeout; absent means only the
+    /// timeout. Default absent.
+    pub max_iterations: Option<u64>,
+    /// Shortcut the solved path. Default true.
+    pub smoothing: bool,
+    /// Shortcut attempts. Default 100.
+    pub smoothing_iterations: usize,
 }
 
 impl Default for PlannerSettings {
@@ -53,17 +111,63 @@ impl Default for PlannerSettings {
             routing_update: RoutingUpdate::Lazy,
             routing: RoutingMethod::Robust,
             routing_settings: RoutingSettings::default(),
+            resolution_m: 0.1,
+            goal_bias: 0.5,
+            goal_region_m: 1.0,
+            max_extend_m: None,
+            grid_resolution_m: 0.1,
+            max_iterations: None,
+            smoothing: true,
+            smoothing_iterations: 100,
         }
+    }
+}
+
+/// A `[planner]` value out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("planner.{key}: {problem}")]
+pub struct PlannerSettingsError {
+    /// The key, e.g. `resolution_m`.
+    pub key: &'static str,
+    /// What is wrong.
+    pub problem: String,
+}
+
+impl PlannerSettings {
+    /// Checks every range (the world loader calls this).
+    pub fn validate(&self) -> Result<(), PlannerSettingsError> {
+        let err = |key, problem: String| Err(PlannerSettingsError { key, problem });
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.resolution_m) {
+            return err("resolution_m", format!("{} must be a positive length", self.resolution_m));
+        }
+        if !(0.0..=1.0).contains(&self.goal_bias) {
+            return err("goal_bias", format!("{} must be a probability in [0, 1]", self.goal_bias));
+        }
+        if !(self.goal_region_m.is_finite() && self.goal_region_m >= 0.0) {
+            return err("goal_region_m", format!("{} must be ≥ 0", self.goal_region_m));
+        }
+        if let Some(m) = self.max_extend_m
+            && !positive(m)
+        {
+            return err("max_extend_m", format!("{m} must be a positive length"));
+        }
+        if !positive(self.grid_resolution_m) {
+            return err("grid_resolution_m", format!("{} must be a positive length", self.grid_resolution_m));
+        }
+        Ok(())
     }
 }
 
 /// One state of a plan: a configuration, the routing used from it to the next state, and
 /// the predicted end-to-end moments.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct PlanState {
     /// Robot positions x_1..x_N (index 0 is node 1).
+    #[serde(serialize_with = "ser::points")]
     pub robots: Vec<Point>,
     /// α ((N+1)×(N+1)) used on the segment that starts here.
+    #[serde(serialize_with = "ser::matrix")]
     pub alpha: DMatrix<f64>,
     /// ā_i for nodes 0..=N at this state under `alpha`.
     pub abar: Vec<f64>,
@@ -87,22 +191,24 @@ pub enum SubtaskOutcome {
 
 /// One enlarged region X̃_i,g of Alg. 3: the points within `radius_m` of the polyline
 /// `segment` (for the leader, `segment` is the single goal point and `radius_m` is δ).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct GoalRegion {
     /// Node index (1..=N).
     pub node: usize,
     /// The segment γ_k(i) of the path (or the goal point for the leader).
+    #[serde(serialize_with = "ser::points")]
     pub segment: Vec<Point>,
     /// Enlargement d̃_g (δ for the leader), metres.
     pub radius_m: f64,
 }
 
 /// The predicted goal configuration X̃_g of Alg. 3.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct PredictedGoal {
     /// The obstacle-free path γ from the base to the leader's goal.
+    #[serde(serialize_with = "ser::points")]
     pub gamma: Vec<Point>,
-    /// One region per robot.
+    /// One region per robot, in node order.
     pub regions: Vec<GoalRegion>,
 }
 
@@ -121,10 +227,49 @@ pub struct PlanStats {
     pub path_length_raw_m: f64,
     /// Joint-space path length after smoothing, metres.
     pub path_length_m: f64,
+    /// Execution time before smoothing (robots move synchronously, the one with the
+    /// longest displacement at full speed), seconds.
+    pub path_duration_raw_secs: f64,
+    /// Execution time after smoothing, seconds.
+    pub path_duration_secs: f64,
+    /// EXTEND calls (tree growth and smoothing).
+    pub extend_calls: u64,
+    /// Δx steps EXTEND walked.
+    pub extend_steps: u64,
+    /// α switches kept along edges.
+    pub alpha_switches: u64,
+    /// Walks stopped because a re-solved α did not hold one step back.
+    pub handover_failures: u64,
+    /// Closed-form reliability (margin) checks.
+    pub reliability_checks: u64,
+    /// Rate-matrix fills (configurations whose R̄, R̃ were computed).
+    pub rate_fills: u64,
+    /// Line-of-sight queries of those fills.
+    pub los_queries: u64,
+    /// Disk and capsule queries against the map.
+    pub obstacle_queries: u64,
+    /// Shortcuts kept by smoothing.
+    pub shortcuts: usize,
+    /// Time in SOCP solves, seconds.
+    pub socp_secs: f64,
+    /// Time filling rate matrices (radio model and line of sight), seconds.
+    pub rates_secs: f64,
+    /// Time in reliability checks, seconds.
+    pub reliability_secs: f64,
+    /// Time in disk, capsule and separation checks, seconds.
+    pub geometry_secs: f64,
+    /// Time in NEAREST, seconds.
+    pub nn_secs: f64,
+    /// Time drawing samples, seconds.
+    pub sampling_secs: f64,
+    /// Time building X̃_g (rasterising, A*, assignment), seconds.
+    pub prediction_secs: f64,
+    /// Time smoothing (its EXTEND work included), seconds.
+    pub smoothing_secs: f64,
 }
 
 /// The plan of one subtask: the leader goes to one waypoint.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct SubtaskPlan {
     /// Index of the waypoint (0-based) in the mission.
     pub waypoint: usize,
@@ -136,34 +281,412 @@ pub struct SubtaskPlan {
     /// The predicted goal configuration used by the sampler, if any.
     pub predicted_goal: Option<PredictedGoal>,
     /// The RRT projected on the leader: (parent, child) leader positions per edge.
+    #[serde(serialize_with = "ser::edges")]
     pub tree_edges: Vec<[Point; 2]>,
     /// Statistics.
     pub stats: PlanStats,
 }
 
+/// The plan of a whole mission.
+#[derive(Clone, Debug, Serialize)]
+pub struct MissionPlan {
+    /// World name.
+    pub world: String,
+    /// The seed the subtask seeds derive from ([`subtask_seed`]).
+    pub seed: u64,
+    /// True when every subtask was solved.
+    pub solved: bool,
+    /// Sum of the subtasks' planning times, seconds.
+    pub planning_time_secs: f64,
+    /// One plan per waypoint attempted, in order; planning stops at the first failure.
+    pub subtasks: Vec<SubtaskPlan>,
+}
+
+/// The seed of subtask `waypoint` of a mission planned with `seed` (SplitMix64 of both),
+/// so that every subtask has its own reproducible stream.
+pub fn subtask_seed(seed: u64, waypoint: usize) -> u64 {
+    let mut z = seed ^ (waypoint as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Plans every waypoint of `world`'s mission in order, each subtask from the final
+/// configuration of the previous one, under `subtask_timeout_secs`; stops at the first
+/// subtask that is not solved.
+pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
+    let mut planner = Planner::new(world);
+    let mut start = world.team.robots.clone();
+    let mut subtasks = Vec::new();
+    let mut solved = true;
+    for waypoint in 0..world.mission.waypoints.len() {
+        let mut rng = StdRng::seed_from_u64(subtask_seed(seed, waypoint));
+        let plan = planner.plan_subtask(&start, waypoint, &mut rng, world.mission.subtask_timeout_secs);
+        let ok = plan.outcome == SubtaskOutcome::Solved;
+        if let Some(last) = plan.states.last() {
+            start = last.robots.clone();
+        }
+        subtasks.push(plan);
+        if !ok {
+            solved = false;
+            break;
+        }
+    }
+    MissionPlan {
+        world: world.name.clone(),
+        seed,
+        solved,
+        planning_time_secs: subtasks.iter().map(|s| s.stats.planning_time_secs).sum(),
+        subtasks,
+    }
+}
+
+/// RANDOMSTATE chosen by [`SamplerKind`].
+enum AnySampler {
+    Uniform(UniformSampler),
+    Goal(GoalBiasedSampler),
+    Predicted(PredictedGoalSampler),
+}
+
+impl StateSampler for AnySampler {
+    fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
+        match self {
+            AnySampler::Uniform(s) => s.sample(rng, out),
+            AnySampler::Goal(s) => s.sample(rng, out),
+            AnySampler::Predicted(s) => s.sample(rng, out),
+        }
+    }
+}
+
 /// The planner of one world: owns the radio model, routing workspace and map grids, and
 /// is reused across subtasks.
 pub struct Planner<'w> {
-    world: &'w crate::world::World,
+    world: &'w World,
+    settings: PlannerSettings,
+    geometry: MapGeometry<'w>,
+    network: WorldNetwork<'w>,
+    extender: Extender,
+    rrt: Rrt,
+    scratch: ExtendPath,
+    /// The map rasterised for A*: inflated by the radius, and not inflated (the fallback
+    /// when a passage is narrower than the conservative grid admits). Built on first use.
+    grids: Option<[OccupancyGrid; 2]>,
+}
+
+/// Flat configuration of robot positions.
+fn flatten(robots: &[Point]) -> Vec<f64> {
+    robots.iter().flat_map(|p| [p.x, p.y]).collect()
+}
+
+fn unflatten(x: &[f64]) -> Vec<Point> {
+    x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect()
 }
 
 impl<'w> Planner<'w> {
     /// Prepares the planner for `world` (radio table, routing workspace, A* grid).
-    pub fn new(world: &'w crate::world::World) -> Self {
-        Self { world }
+    ///
+    /// # Panics
+    /// If `world.planner` fails [`PlannerSettings::validate`] (worlds loaded from files are
+    /// validated; worlds built in code must be too).
+    pub fn new(world: &'w World) -> Self {
+        let settings = world.planner.clone();
+        if let Err(e) = settings.validate() {
+            panic!("invalid planner settings: {e}");
+        }
+        let n = world.n_robots();
+        let dim = 2 * n;
+        let extend = ExtendSettings {
+            resolution_m: settings.resolution_m,
+            max_extend_m: settings.max_extend_m,
+            update: settings.routing_update,
+        };
+        Self {
+            world,
+            geometry: MapGeometry::new(&world.map, world.team.radius_m),
+            network: WorldNetwork::new(world, settings.routing, settings.routing_settings.clone()),
+            extender: Extender::new(dim, extend),
+            rrt: Rrt::new(dim, n + 1),
+            scratch: ExtendPath::new(dim, n + 1),
+            grids: None,
+            settings,
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &PlannerSettings {
+        &self.settings
+    }
+
+    fn reset_counters(&mut self) {
+        self.geometry.counters = Default::default();
+        self.network.counters = Default::default();
+        self.extender.counters = Default::default();
+        self.rrt.counters = Default::default();
+    }
+
+    /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
+    pub fn shortest_path(&mut self, from: Point, to: Point) -> Option<Vec<Point>> {
+        let res = self.settings.grid_resolution_m;
+        let radius = self.world.team.radius_m;
+        let map = &self.world.map;
+        let grids = self.grids.get_or_insert_with(|| [map.rasterize(res, radius), map.rasterize(res, 0.0)]);
+        let snap = ((2.0 * radius / res).ceil() as usize) + 2;
+        for grid in grids.iter() {
+            let cell = |p: Point| {
+                let c = ((p.x - grid.origin.x) / grid.resolution_m).floor().clamp(0.0, (grid.width - 1) as f64);
+                let r = ((p.y - grid.origin.y) / grid.resolution_m).floor().clamp(0.0, (grid.height - 1) as f64);
+                (c as usize, r as usize)
+            };
+            let (Some(s), Some(t)) =
+                (goal::nearest_free_cell(grid, cell(from), snap), goal::nearest_free_cell(grid, cell(to), snap))
+            else {
+                continue;
+            };
+            let Some((cells, _)) = goal::astar(grid, s, t) else { continue };
+            let center = |(c, r): goal::Cell| {
+                Point::new(
+                    grid.origin.x + (c as f64 + 0.5) * grid.resolution_m,
+                    grid.origin.y + (r as f64 + 0.5) * grid.resolution_m,
+                )
+            };
+            let mut pts: Vec<Point> = cells.into_iter().map(center).collect();
+            pts = goal::shorten(grid, &pts);
+            pts.insert(0, from);
+            pts.push(to);
+            pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+            return Some(pts);
+        }
+        None
+    }
+
+    /// X̃_g of Alg. 3 for the leader's goal `goal` with the team at `robots`.
+    pub fn predict_goal(&mut self, robots: &[Point], goal: Point) -> Option<PredictedGoal> {
+        let gamma = self.shortest_path(self.world.team.base, goal)?;
+        Some(goal::predicted_goal(
+            gamma,
+            robots,
+            self.world.team.leader,
+            goal,
+            self.settings.goal_region_m,
+            self.world.mission.goal_tolerance_m,
+        ))
     }
 
     /// Plans the subtask that takes the leader from configuration `start` (x_1..x_N) to
     /// waypoint `waypoint` (0-based) within `timeout_secs` of wall time. Deterministic for a
     /// given `rng` state (the timeout aside).
-    pub fn plan_subtask(
+    pub fn plan_subtask(&mut self, start: &[Point], waypoint: usize, rng: &mut StdRng, timeout_secs: f64) -> SubtaskPlan {
+        let t0 = Instant::now();
+        self.reset_counters();
+        let mut plan = SubtaskPlan {
+            waypoint,
+            outcome: SubtaskOutcome::Timeout,
+            states: Vec::new(),
+            predicted_goal: None,
+            tree_edges: Vec::new(),
+            stats: PlanStats::default(),
+        };
+        let mut prediction_secs = 0.0;
+        let mut smoothing_secs = 0.0;
+        let mut shortcuts = 0;
+        let mut raw = (0.0, 0.0);
+        let outcome = self.plan_inner(start, waypoint, rng, t0, timeout_secs, &mut plan, |stage, secs| match stage {
+            Stage::Prediction => prediction_secs += secs,
+            Stage::Smoothing => smoothing_secs += secs,
+        });
+        if let Ok(out) = &outcome {
+            shortcuts = out.shortcuts;
+            raw = out.raw;
+        }
+        plan.outcome = match outcome {
+            Ok(o) => o.outcome,
+            Err(o) => o,
+        };
+        let (g, n, e, r) = (self.geometry.counters, self.network.counters, self.extender.counters, self.rrt.counters);
+        let s = &mut plan.stats;
+        s.planning_time_secs = t0.elapsed().as_secs_f64();
+        s.socp_solves = n.socp_solves as usize;
+        s.samples = r.iterations as usize;
+        s.path_length_raw_m = raw.0;
+        s.path_duration_raw_secs = raw.1;
+        let path: StatePath = plan.states.iter().map(|st| (flatten(&st.robots), DMatrix::zeros(0, 0))).collect();
+        s.path_length_m = smoothing::path_length(&path);
+        s.path_duration_secs = smoothing::path_duration_secs(&path, self.world.team.max_speed_mps);
+        s.extend_calls = e.calls;
+        s.extend_steps = e.steps;
+        s.alpha_switches = e.switches;
+        s.handover_failures = e.handover_failures;
+        s.reliability_checks = n.reliability_checks;
+        s.rate_fills = n.rate_fills;
+        s.los_queries = n.los_queries;
+        s.obstacle_queries = g.queries;
+        s.shortcuts = shortcuts;
+        s.socp_secs = n.socp_secs;
+        s.rates_secs = n.rate_secs;
+        s.reliability_secs = n.reliability_secs;
+        s.geometry_secs = g.secs;
+        s.nn_secs = r.nn_secs;
+        s.sampling_secs = r.sampling_secs;
+        s.prediction_secs = prediction_secs;
+        s.smoothing_secs = smoothing_secs;
+        plan
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn plan_inner(
         &mut self,
         start: &[Point],
         waypoint: usize,
-        rng: &mut rand::rngs::StdRng,
+        rng: &mut StdRng,
+        t0: Instant,
         timeout_secs: f64,
-    ) -> SubtaskPlan {
-        let _ = (start, waypoint, rng, timeout_secs, self.world);
-        todo!("planner helper")
+        plan: &mut SubtaskPlan,
+        mut timing: impl FnMut(Stage, f64),
+    ) -> Result<Solved, SubtaskOutcome> {
+        let world = self.world;
+        let n = world.n_robots();
+        let radius = world.team.radius_m;
+        if start.len() != n {
+            return Err(SubtaskOutcome::InvalidStart(format!("{} robot positions given, the team has {n}", start.len())));
+        }
+        if start.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            return Err(SubtaskOutcome::InvalidStart("a robot position is not finite".into()));
+        }
+        let Some(&goal) = world.mission.waypoints.get(waypoint) else {
+            return Err(SubtaskOutcome::UnreachableGoal(format!(
+                "waypoint {waypoint} does not exist (the mission has {})",
+                world.mission.waypoints.len()
+            )));
+        };
+        let x0 = flatten(start);
+        if let Some(reason) = self.geometry.explain_state(&x0) {
+            return Err(SubtaskOutcome::InvalidStart(reason));
+        }
+        if !world.map.disk_is_free(goal, radius) {
+            return Err(SubtaskOutcome::UnreachableGoal(format!(
+                "waypoint {waypoint} at ({:.3}, {:.3}) is inside an obstacle or out of bounds for a robot of radius {radius} m",
+                goal.x, goal.y
+            )));
+        }
+        let n1 = n + 1;
+        let mut alpha0 = DMatrix::zeros(n1, n1);
+        self.network.load(&x0);
+        let a_delta = self.network.solve(&mut alpha0);
+        if a_delta < 0.0 {
+            return Err(SubtaskOutcome::InvalidStart(format!(
+                "the network is not reliable at the start: the best routing has a_Δ = {a_delta:.4} < 0"
+            )));
+        }
+        let leader = world.team.leader - 1;
+        let tol = world.mission.goal_tolerance_m;
+        let in_goal = move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < tol;
+
+        let uniform = UniformSampler::new(world.map.bounds(), radius);
+        let mut sampler = match self.settings.sampler {
+            SamplerKind::Uniform => AnySampler::Uniform(uniform),
+            SamplerKind::Goal => {
+                AnySampler::Goal(GoalBiasedSampler::new(uniform, world.team.leader, goal, tol, self.settings.goal_bias))
+            }
+            SamplerKind::Predicted => {
+                let tp = Instant::now();
+                let predicted = self.predict_goal(start, goal);
+                timing(Stage::Prediction, tp.elapsed().as_secs_f64());
+                let Some(predicted) = predicted else {
+                    return Err(SubtaskOutcome::UnreachableGoal(format!(
+                        "no obstacle-free path from the base to waypoint {waypoint} at ({:.3}, {:.3})",
+                        goal.x, goal.y
+                    )));
+                };
+                let s = PredictedGoalSampler::new(uniform, &predicted, world.team.leader, self.settings.goal_bias);
+                plan.predicted_goal = Some(predicted);
+                AnySampler::Predicted(s)
+            }
+        };
+
+        let mut tree = Tree::new(&x0, alpha0);
+        let status = if in_goal(&x0) {
+            RrtStatus::Solved(0)
+        } else {
+            let deadline =
+                (timeout_secs.is_finite() && timeout_secs >= 0.0).then(|| t0 + Duration::from_secs_f64(timeout_secs));
+            let termination = Termination { deadline, max_iterations: self.settings.max_iterations };
+            self.rrt.grow(
+                &mut tree,
+                &mut self.extender,
+                &mut self.geometry,
+                &mut self.network,
+                &mut sampler,
+                in_goal,
+                rng,
+                &termination,
+            )
+        };
+        plan.tree_edges = (1..tree.len())
+            .map(|i| {
+                let (p, c) = (tree.x(tree.parent(i)), tree.x(i));
+                [Point::new(p[2 * leader], p[2 * leader + 1]), Point::new(c[2 * leader], c[2 * leader + 1])]
+            })
+            .collect();
+        plan.stats.tree_nodes = tree.len();
+        let RrtStatus::Solved(last) = status else {
+            return Ok(Solved { outcome: SubtaskOutcome::Timeout, shortcuts: 0, raw: (0.0, 0.0) });
+        };
+        let mut path: StatePath = tree.path_to(last).into_iter().map(|i| (tree.x(i).to_vec(), tree.alpha(i).clone())).collect();
+        let raw = (smoothing::path_length(&path), smoothing::path_duration_secs(&path, world.team.max_speed_mps));
+        let mut shortcuts = 0;
+        if self.settings.smoothing {
+            let ts = Instant::now();
+            shortcuts = smoothing::shortcut(
+                &mut path,
+                &mut self.extender,
+                &mut self.geometry,
+                &mut self.network,
+                rng,
+                self.settings.smoothing_iterations,
+                &mut self.scratch,
+            );
+            timing(Stage::Smoothing, ts.elapsed().as_secs_f64());
+        }
+        plan.states = path
+            .into_iter()
+            .map(|(x, alpha)| {
+                self.network.load(&x);
+                let (abar, avar) = self.network.moments(&alpha);
+                let (abar, avar) = (abar.to_vec(), avar.to_vec());
+                PlanState { robots: unflatten(&x), alpha, abar, avar }
+            })
+            .collect();
+        Ok(Solved { outcome: SubtaskOutcome::Solved, shortcuts, raw })
+    }
+}
+
+enum Stage {
+    Prediction,
+    Smoothing,
+}
+
+struct Solved {
+    outcome: SubtaskOutcome,
+    shortcuts: usize,
+    raw: (f64, f64),
+}
+
+/// Serde helpers: points as `[x, y]`, matrices as rows (nalgebra's serde feature is off).
+mod ser {
+    use nalgebra::DMatrix;
+    use serde::Serializer;
+
+    use crate::Point;
+
+    pub fn points<S: Serializer>(points: &[Point], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(points.iter().map(|p| [p.x, p.y]))
+    }
+
+    pub fn edges<S: Serializer>(edges: &[[Point; 2]], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(edges.iter().map(|[a, b]| [[a.x, a.y], [b.x, b.y]]))
+    }
+
+    pub fn matrix<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(m.row_iter().map(|r| r.iter().copied().collect::<Vec<f64>>()))
     }
 }

@@ -1,0 +1,519 @@
+//! EXTEND (Alg. 2) with lazy robust routing.
+//!
+//! EXTEND(x_from, x_to) walks the straight joint-space segment from `x_from` towards `x_to`
+//! in steps of the resolution Δx and stops at the last valid state. α is kept while its
+//! closed-form reliability stays ≥ ε (robust margin ≥ 0, see [`NetworkOracle`]); eq. (5)
+//! is re-solved only when it drops (line 5), or at every step in
+//! [`RoutingUpdate::Always`] mode.
+//!
+//! **Metric and resolution.** Steps are measured in the per-robot maximum norm
+//! `d∞(x, y) = max_i ‖x_i − y_i‖₂`: a segment is cut into `⌈d∞(x_from, x_to) / Δx⌉` equal
+//! steps, so no robot moves more than Δx (default 0.1 m) between two network checks, for
+//! any team size. (The Euclidean joint norm would make the per-robot step shrink like
+//! 1/√N for no gain.) Obstacles and separation are checked on the whole step, not only at
+//! its ends (capsules, exact closest approach), so Δx only bounds the network sampling.
+//! Nearest-neighbour queries and path lengths use the Euclidean norm of R^{2N}.
+//!
+//! **Routing along an edge.** When α fails at `x_k`, the new α' is solved at `x_k` and must
+//! also hold at `x_{k−1}`; then `x_{k−1}` becomes a *switch state* carrying α', so every
+//! segment of the output is verified at all its Δx points, both ends included, under the
+//! α of its first state. If α' does not hold at `x_{k−1}` (a link changed abruptly, e.g.
+//! lost line of sight), EXTEND stops at `x_{k−1}`: the conservative choice.
+//!
+//! **Extend versus connect.** Alg. 2 walks until `x_to` or an invalid state (RRT-Connect's
+//! "connect"); that is the default because verified states are expensive to find and a
+//! long valid walk is worth keeping. `max_extend_m` bounds one call (classic "extend") by
+//! the Euclidean joint distance, for ablations.
+
+use nalgebra::DMatrix;
+
+use super::RoutingUpdate;
+use super::validity::{GeometryChecker, NetworkOracle};
+
+/// How one EXTEND ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExtendStatus {
+    /// It reached `x_to` (or the step bound) with every state valid.
+    Reached,
+    /// The leader entered the goal region; the walk stopped there.
+    GoalReached,
+    /// An invalid state stopped it after at least one valid step.
+    Advanced,
+    /// Not even the first step was valid; nothing was output.
+    Trapped,
+}
+
+/// Settings of EXTEND.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExtendSettings {
+    /// Δx: the largest per-robot displacement between network checks, metres.
+    pub resolution_m: f64,
+    /// Bound on the Euclidean joint-space length of one call; `None` walks to `x_to`.
+    pub max_extend_m: Option<f64>,
+    /// When α is recomputed.
+    pub update: RoutingUpdate,
+}
+
+/// Counters of EXTEND.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ExtendCounters {
+    /// EXTEND calls.
+    pub calls: u64,
+    /// Δx steps attempted.
+    pub steps: u64,
+    /// α switches kept (switch states output).
+    pub switches: u64,
+    /// Walks stopped because a re-solved α did not also hold at the previous state.
+    pub handover_failures: u64,
+}
+
+/// The states one EXTEND produced, in order: zero or more switch states, then the final
+/// state. State k's α is used from state k to state k+1; the first segment (from
+/// `x_from`) uses `x_from`'s α. Buffers are reused across calls.
+#[derive(Clone, Debug)]
+pub struct ExtendPath {
+    dim: usize,
+    xs: Vec<f64>,
+    /// Per state: index into `pool`, or `FROM` for x_from's α.
+    slots: Vec<usize>,
+    pool: Vec<DMatrix<f64>>,
+    used: usize,
+}
+
+const FROM: usize = usize::MAX;
+
+impl ExtendPath {
+    /// Empty path for configurations of dimension `dim` and α of size `n_nodes`².
+    pub fn new(dim: usize, n_nodes: usize) -> Self {
+        Self { dim, xs: Vec::new(), slots: Vec::new(), pool: vec![DMatrix::zeros(n_nodes, n_nodes)], used: 0 }
+    }
+
+    /// Number of states.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// True when EXTEND output nothing.
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// Configuration of state `k`.
+    pub fn state(&self, k: usize) -> &[f64] {
+        &self.xs[k * self.dim..(k + 1) * self.dim]
+    }
+
+    /// α of state `k`: `None` when it is x_from's α (no switch yet).
+    pub fn alpha(&self, k: usize) -> Option<&DMatrix<f64>> {
+        let slot = self.slots[k];
+        (slot != FROM).then(|| &self.pool[slot])
+    }
+
+    /// Pool slot of state `k`'s α (`None` for x_from's α): consecutive states with the
+    /// same slot share one α.
+    pub fn alpha_slot(&self, k: usize) -> Option<usize> {
+        let slot = self.slots[k];
+        (slot != FROM).then_some(slot)
+    }
+
+    /// The final state.
+    pub fn last(&self) -> Option<&[f64]> {
+        (!self.is_empty()).then(|| self.state(self.len() - 1))
+    }
+
+    fn clear(&mut self) {
+        self.xs.clear();
+        self.slots.clear();
+        self.used = 0;
+    }
+
+    /// The scratch α of the next switch (allocated once per pool slot).
+    fn candidate(&mut self) -> &mut DMatrix<f64> {
+        if self.used == self.pool.len() {
+            let n = self.pool[0].nrows();
+            self.pool.push(DMatrix::zeros(n, n));
+        }
+        &mut self.pool[self.used]
+    }
+
+    fn push(&mut self, x: &[f64], slot: usize) {
+        self.xs.extend_from_slice(x);
+        self.slots.push(slot);
+    }
+}
+
+/// The reusable EXTEND workspace.
+#[derive(Clone, Debug)]
+pub struct Extender {
+    settings: ExtendSettings,
+    target: Vec<f64>,
+    prev: Vec<f64>,
+    next: Vec<f64>,
+    /// Counters since construction.
+    pub counters: ExtendCounters,
+}
+
+/// Per-robot maximum displacement `d∞(a, b)`.
+pub fn max_robot_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.chunks_exact(2)
+        .zip(b.chunks_exact(2))
+        .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt())
+        .fold(0.0, f64::max)
+}
+
+/// Euclidean joint-space distance.
+pub fn joint_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt()
+}
+
+impl Extender {
+    /// A workspace for configurations of dimension `dim`.
+    pub fn new(dim: usize, settings: ExtendSettings) -> Self {
+        Self {
+            settings,
+            target: vec![0.0; dim],
+            prev: vec![0.0; dim],
+            next: vec![0.0; dim],
+            counters: ExtendCounters::default(),
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &ExtendSettings {
+        &self.settings
+    }
+
+    /// Alg. 2 from `from` (whose α `from_alpha` is valid there) towards `to`. `goal` tells
+    /// when the leader has arrived; the walk stops at the first such state. Writes the
+    /// states into `out` (see [`ExtendPath`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn extend<G, N, F>(
+        &mut self,
+        geometry: &mut G,
+        network: &mut N,
+        from: &[f64],
+        from_alpha: &DMatrix<f64>,
+        to: &[f64],
+        goal: F,
+        out: &mut ExtendPath,
+    ) -> ExtendStatus
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        F: Fn(&[f64]) -> bool,
+    {
+        self.counters.calls += 1;
+        out.clear();
+        self.target.copy_from_slice(to);
+        if let Some(bound) = self.settings.max_extend_m {
+            let d = joint_distance(from, to);
+            if d > bound {
+                let s = bound / d;
+                for ((t, f), x) in self.target.iter_mut().zip(from).zip(to) {
+                    *t = f + s * (x - f);
+                }
+            }
+        }
+        let span = max_robot_distance(from, &self.target);
+        let n_steps = (span / self.settings.resolution_m).ceil() as usize;
+        if n_steps == 0 {
+            return ExtendStatus::Trapped;
+        }
+        self.prev.copy_from_slice(from);
+        let mut cur = FROM;
+        let mut status = ExtendStatus::Reached;
+        let mut advanced = false;
+        for k in 1..=n_steps {
+            self.counters.steps += 1;
+            if k == n_steps {
+                self.next.copy_from_slice(&self.target);
+            } else {
+                // Interpolate from `from` (not by accumulation) so that steps do not drift.
+                let s = k as f64 / n_steps as f64;
+                for ((y, f), t) in self.next.iter_mut().zip(from).zip(&self.target) {
+                    *y = f + s * (t - f);
+                }
+            }
+            if !geometry.motion_is_free(&self.prev, &self.next) {
+                status = ExtendStatus::Advanced;
+                break;
+            }
+            network.load(&self.next);
+            let keep = match self.settings.update {
+                RoutingUpdate::Lazy => {
+                    let alpha = if cur == FROM { from_alpha } else { &out.pool[cur] };
+                    network.margin(alpha) >= 0.0
+                }
+                RoutingUpdate::Always => false,
+            };
+            if !keep {
+                // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}.
+                let a_delta = network.solve(out.candidate());
+                let mut ok = a_delta >= 0.0;
+                if ok {
+                    network.load(&self.prev);
+                    ok = network.margin(&out.pool[out.used]) >= 0.0;
+                    if !ok {
+                        self.counters.handover_failures += 1;
+                    }
+                }
+                if !ok {
+                    status = ExtendStatus::Advanced;
+                    break;
+                }
+                cur = out.used;
+                out.used += 1;
+                out.push(&self.prev, cur);
+                self.counters.switches += 1;
+            }
+            std::mem::swap(&mut self.prev, &mut self.next);
+            advanced = true;
+            if goal(&self.prev) {
+                status = ExtendStatus::GoalReached;
+                break;
+            }
+        }
+        if !advanced {
+            return ExtendStatus::Trapped;
+        }
+        out.push(&self.prev, cur);
+        status
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::planner::validity::robot;
+
+    /// A toy world: a disk obstacle and robots of radius `r` in the box [0, 10]².
+    pub struct ToyGeometry {
+        pub center: (f64, f64),
+        pub obstacle_r: f64,
+        pub r: f64,
+    }
+
+    impl ToyGeometry {
+        fn disk_free(&self, x: f64, y: f64) -> bool {
+            let (cx, cy) = self.center;
+            let inside = x >= self.r && y >= self.r && x <= 10.0 - self.r && y <= 10.0 - self.r;
+            inside && ((x - cx).powi(2) + (y - cy).powi(2)).sqrt() > self.obstacle_r + self.r
+        }
+    }
+
+    impl GeometryChecker for ToyGeometry {
+        fn state_is_free(&mut self, x: &[f64]) -> bool {
+            (0..x.len() / 2).all(|i| {
+                let p = robot(x, i);
+                self.disk_free(p.x, p.y)
+            })
+        }
+        fn motion_is_free(&mut self, a: &[f64], b: &[f64]) -> bool {
+            // Dense sampling is fine for a toy.
+            let mut y = vec![0.0; a.len()];
+            (0..=50).all(|k| {
+                let s = k as f64 / 50.0;
+                for i in 0..a.len() {
+                    y[i] = a[i] + s * (b[i] - a[i]);
+                }
+                self.state_is_free(&y)
+            })
+        }
+    }
+
+    /// A fake network: "rate" of node i is `range − distance(i, i−1)` along a chain from
+    /// the base at the origin; α is a scalar tag (the configuration where it was solved,
+    /// in α[(0,0)..]), valid while every robot is within `tolerance` of where it was solved
+    /// and the chain links are shorter than `range`.
+    pub struct FakeNetwork {
+        pub range: f64,
+        pub tolerance: f64,
+        pub x: Vec<f64>,
+        pub solves: usize,
+        pub checks: usize,
+    }
+
+    impl FakeNetwork {
+        pub fn new(n: usize, range: f64, tolerance: f64) -> Self {
+            Self { range, tolerance, x: vec![0.0; 2 * n], solves: 0, checks: 0 }
+        }
+        fn chain_slack(&self) -> f64 {
+            let n = self.x.len() / 2;
+            let mut prev = (0.0, 0.0);
+            let mut slack = f64::INFINITY;
+            for i in 0..n {
+                let p = (self.x[2 * i], self.x[2 * i + 1]);
+                let d = ((p.0 - prev.0).powi(2) + (p.1 - prev.1).powi(2)).sqrt();
+                slack = slack.min(self.range - d);
+                prev = p;
+            }
+            slack
+        }
+        /// The margin the fake assigns to α at the loaded state.
+        pub fn margin_of(&self, alpha: &DMatrix<f64>) -> f64 {
+            let n = self.x.len() / 2;
+            let mut drift: f64 = 0.0;
+            for i in 0..n {
+                let (sx, sy) = (alpha[(1, 2 * i)], alpha[(1, 2 * i + 1)]);
+                drift = drift.max(((self.x[2 * i] - sx).powi(2) + (self.x[2 * i + 1] - sy).powi(2)).sqrt());
+            }
+            (self.tolerance - drift).min(self.chain_slack())
+        }
+    }
+
+    impl NetworkOracle for FakeNetwork {
+        fn load(&mut self, x: &[f64]) {
+            self.x.copy_from_slice(x);
+        }
+        fn margin(&mut self, alpha: &DMatrix<f64>) -> f64 {
+            self.checks += 1;
+            self.margin_of(alpha)
+        }
+        fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64 {
+            self.solves += 1;
+            alpha.fill(0.0);
+            for (i, v) in self.x.iter().enumerate() {
+                alpha[(1, i)] = *v;
+            }
+            self.chain_slack().min(self.tolerance)
+        }
+        fn n_nodes(&self) -> usize {
+            self.x.len().max(2)
+        }
+    }
+
+    pub fn toy(n: usize) -> (ToyGeometry, FakeNetwork) {
+        (ToyGeometry { center: (5.0, 5.0), obstacle_r: 1.0, r: 0.2 }, FakeNetwork::new(n, 4.0, 0.5))
+    }
+
+    fn settings(update: RoutingUpdate) -> ExtendSettings {
+        ExtendSettings { resolution_m: 0.1, max_extend_m: None, update }
+    }
+
+    fn solved_alpha(net: &mut FakeNetwork, x: &[f64]) -> DMatrix<f64> {
+        let mut a = DMatrix::zeros(net.n_nodes(), net.n_nodes());
+        net.load(x);
+        assert!(net.solve(&mut a) >= 0.0);
+        a
+    }
+
+    /// Re-checks every output segment at 10× the resolution with the fake's own margin.
+    fn verify(out: &ExtendPath, from: &[f64], from_alpha: &DMatrix<f64>, geo: &mut ToyGeometry, net: &mut FakeNetwork) {
+        let mut prev = from.to_vec();
+        let mut alpha = from_alpha.clone();
+        for k in 0..out.len() {
+            let x = out.state(k);
+            assert!(geo.motion_is_free(&prev, x));
+            let steps = ((max_robot_distance(&prev, x) / 0.01).ceil() as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let y: Vec<f64> = prev.iter().zip(x).map(|(a, b)| a + t * (b - a)).collect();
+                net.load(&y);
+                // Between checks the fake's margin is 1-Lipschitz: allow one Δx of slack.
+                assert!(net.margin_of(&alpha) >= -0.1 - 1e-9, "segment {k} fails at t = {t}");
+            }
+            net.load(x);
+            assert!(net.margin_of(&alpha) >= 0.0);
+            if let Some(a) = out.alpha(k) {
+                alpha = a.clone();
+                assert!(net.margin_of(&alpha) >= 0.0, "switch state {k} not certified by its α");
+            }
+            prev = x.to_vec();
+        }
+    }
+
+    #[test]
+    fn extend_reaches_a_free_target_and_re_solves_only_when_needed() {
+        let (mut geo, mut net) = toy(2);
+        let from = [1.0, 1.0, 2.0, 1.0];
+        let to = [1.0, 3.0, 2.0, 3.0];
+        let alpha = solved_alpha(&mut net, &from);
+        net.solves = 0;
+        let mut ext = Extender::new(4, settings(RoutingUpdate::Lazy));
+        let mut out = ExtendPath::new(4, net.n_nodes());
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Reached);
+        assert_eq!(out.last().unwrap(), &to);
+        // 2 m of travel, α valid for 0.5 m of drift: a new α about every 0.5 m.
+        assert!((3..=5).contains(&net.solves), "solves = {}", net.solves);
+        assert_eq!(net.solves, out.len() - 1);
+        verify(&out, &from, &alpha, &mut geo, &mut net);
+
+        // Always mode solves at every one of the 20 steps.
+        let mut ext = Extender::new(4, settings(RoutingUpdate::Always));
+        net.solves = 0;
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Reached);
+        assert_eq!(net.solves, 20);
+        verify(&out, &from, &alpha, &mut geo, &mut net);
+    }
+
+    #[test]
+    fn extend_stops_before_the_obstacle_and_never_outputs_an_invalid_state() {
+        let (mut geo, mut net) = toy(1);
+        net.range = 100.0;
+        let from = [1.0, 5.0];
+        let to = [9.0, 5.0];
+        let alpha = solved_alpha(&mut net, &from);
+        let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
+        let mut out = ExtendPath::new(2, net.n_nodes());
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Advanced);
+        let last = out.last().unwrap();
+        // Obstacle surface at x = 4 − r = 3.8; the last valid 0.1 m step ends before it.
+        assert!(last[0] <= 3.8 + 1e-9 && last[0] > 3.65, "stopped at {}", last[0]);
+        for k in 0..out.len() {
+            assert!(geo.state_is_free(out.state(k)));
+        }
+        verify(&out, &from, &alpha, &mut geo, &mut net);
+    }
+
+    #[test]
+    fn extend_stops_where_the_network_breaks() {
+        let (mut geo, mut net) = toy(1);
+        net.range = 3.0; // one robot, base at the origin: valid while |x| ≤ 3
+        let from = [1.0, 1.0];
+        let to = [1.0, 4.0];
+        let alpha = solved_alpha(&mut net, &from);
+        let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
+        let mut out = ExtendPath::new(2, net.n_nodes());
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Advanced);
+        let last = out.last().unwrap();
+        let r = (last[0].powi(2) + last[1].powi(2)).sqrt();
+        assert!(r <= 3.0 && r > 2.85, "stopped at radius {r}");
+        verify(&out, &from, &alpha, &mut geo, &mut net);
+    }
+
+    #[test]
+    fn extend_from_an_enclosed_state_is_trapped() {
+        let (mut geo, mut net) = toy(1);
+        let from = [0.25, 0.25];
+        let to = [0.0, 0.0];
+        let alpha = solved_alpha(&mut net, &from);
+        let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
+        let mut out = ExtendPath::new(2, net.n_nodes());
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Trapped);
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn extend_stops_in_the_goal_and_respects_the_step_bound() {
+        let (mut geo, mut net) = toy(1);
+        net.range = 100.0;
+        let from = [1.0, 1.0];
+        let to = [1.0, 9.0];
+        let alpha = solved_alpha(&mut net, &from);
+        let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
+        let mut out = ExtendPath::new(2, net.n_nodes());
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |x| (x[1] - 3.0).abs() < 0.05, &mut out);
+        assert_eq!(status, ExtendStatus::GoalReached);
+        assert!((out.last().unwrap()[1] - 3.0).abs() < 0.05);
+
+        let mut ext = Extender::new(2, ExtendSettings { max_extend_m: Some(1.5), ..settings(RoutingUpdate::Lazy) });
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Reached);
+        assert!((out.last().unwrap()[1] - 2.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,544 @@
+//! The predicted goal configuration X̃_g of Alg. 3 (Sec. III-B).
+//!
+//! 1. γ: an obstacle-free shortest path for one robot from the base x_0 to the leader's goal
+//!    x_ℓ,g, by A* ([`astar`]) on the map rasterised and inflated by the robot radius
+//!    (8-connected, no corner cutting, octile heuristic), then shortened by string pulling
+//!    over free cells ([`shorten`]).
+//! 2. γ is split into N−1 segments γ_k of equal length ([`split_polyline`]).
+//! 3. The non-leader robots are assigned to segments, k(i), minimising
+//!    `Σ_{i≠0,ℓ} ‖γ_k(i)(s/2) − x_i,0‖` (distance to the segment's arc-length midpoint), by
+//!    the Hungarian method ([`hungarian`]): optimal, not greedy.
+//! 4. X̃_i,g = { x : min_s ‖x − γ_k(i)(s)‖ < d̃_g }, X̃_ℓ,g = { x : ‖x − x_ℓ,g‖ < δ }, and
+//!    X̃_g = Π_i X̃_i,g ([`PredictedGoal`]).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use super::{GoalRegion, PredictedGoal};
+use crate::Point;
+use crate::world::OccupancyGrid;
+
+/// A grid cell (column, row).
+pub type Cell = (usize, usize);
+
+#[derive(Clone, Copy, PartialEq)]
+struct Open {
+    f: f64,
+    g: f64,
+    idx: usize,
+}
+
+impl Eq for Open {}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on f, then larger g (deeper first), then index: a total, deterministic order.
+        other
+            .f
+            .total_cmp(&self.f)
+            .then_with(|| self.g.total_cmp(&other.g))
+            .then_with(|| other.idx.cmp(&self.idx))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// True when cell (c, r) is an obstacle.
+#[inline]
+fn occ(grid: &OccupancyGrid, c: usize, r: usize) -> bool {
+    grid.occupied[r * grid.width + c]
+}
+
+fn octile(a: Cell, b: Cell) -> f64 {
+    let dx = a.0.abs_diff(b.0) as f64;
+    let dy = a.1.abs_diff(b.1) as f64;
+    dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy)
+}
+
+/// The 8-neighbourhood moves that do not cut a blocked corner, with their costs (in cells).
+fn neighbours(grid: &OccupancyGrid, (c, r): Cell) -> impl Iterator<Item = (Cell, f64)> + '_ {
+    const MOVES: [(i64, i64); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
+    let (w, h) = (grid.width as i64, grid.height as i64);
+    let free = move |c: i64, r: i64| c >= 0 && r >= 0 && c < w && r < h && !occ(grid, c as usize, r as usize);
+    MOVES.iter().filter_map(move |&(dc, dr)| {
+        let (nc, nr) = (c as i64 + dc, r as i64 + dr);
+        if !free(nc, nr) {
+            return None;
+        }
+        if dc != 0 && dr != 0 && !(free(c as i64 + dc, r as i64) && free(c as i64, r as i64 + dr)) {
+            return None;
+        }
+        let cost = if dc != 0 && dr != 0 { std::f64::consts::SQRT_2 } else { 1.0 };
+        Some(((nc as usize, nr as usize), cost))
+    })
+}
+
+/// A* on `grid` from `start` to `goal` (both must be free). Returns the cells of a
+/// shortest 8-connected path (no corner cutting) and its length in cells, or `None`.
+pub fn astar(grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>, f64)> {
+    let w = grid.width;
+    let idx = |(c, r): Cell| r * w + c;
+    if occ(grid, start.0, start.1) || occ(grid, goal.0, goal.1) {
+        return None;
+    }
+    let n = grid.width * grid.height;
+    let mut g = vec![f64::INFINITY; n];
+    let mut parent = vec![usize::MAX; n];
+    let mut closed = vec![false; n];
+    let mut open = BinaryHeap::new();
+    g[idx(start)] = 0.0;
+    open.push(Open { f: octile(start, goal), g: 0.0, idx: idx(start) });
+    while let Some(Open { g: gc, idx: i, .. }) = open.pop() {
+        if closed[i] {
+            continue;
+        }
+        closed[i] = true;
+        let cell = (i % w, i / w);
+        if cell == goal {
+            let mut path = vec![cell];
+            let mut k = i;
+            while parent[k] != usize::MAX {
+                k = parent[k];
+                path.push((k % w, k / w));
+            }
+            path.reverse();
+            return Some((path, gc));
+        }
+        for (nb, cost) in neighbours(grid, cell) {
+            let j = idx(nb);
+            let cand = gc + cost;
+            if !closed[j] && cand < g[j] {
+                g[j] = cand;
+                parent[j] = i;
+                open.push(Open { f: cand + octile(nb, goal), g: cand, idx: j });
+            }
+        }
+    }
+    None
+}
+
+/// The free cell nearest (in steps of a breadth-first search) to `from`, within
+/// `max_steps` rings; `from` itself when free.
+pub fn nearest_free_cell(grid: &OccupancyGrid, from: Cell, max_steps: usize) -> Option<Cell> {
+    if !occ(grid, from.0, from.1) {
+        return Some(from);
+    }
+    let (w, h) = (grid.width as i64, grid.height as i64);
+    let mut seen = std::collections::BTreeSet::new();
+    let mut frontier = vec![from];
+    seen.insert(from);
+    for _ in 0..max_steps {
+        let mut next = Vec::new();
+        for &(c, r) in &frontier {
+            for (dc, dr) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let (nc, nr) = (c as i64 + dc, r as i64 + dr);
+                if nc < 0 || nr < 0 || nc >= w || nr >= h {
+                    continue;
+                }
+                let cell = (nc as usize, nr as usize);
+                if seen.insert(cell) {
+                    if !occ(grid, cell.0, cell.1) {
+                        return Some(cell);
+                    }
+                    next.push(cell);
+                }
+            }
+        }
+        frontier = next;
+    }
+    None
+}
+
+/// True when every cell the segment a–b touches (a supercover traversal, in cell units
+/// with cell centres at integer + ½) is free.
+pub fn grid_line_is_free(grid: &OccupancyGrid, a: Point, b: Point) -> bool {
+    let res = grid.resolution_m;
+    let to_cell = |p: Point| ((p.x - grid.origin.x) / res, (p.y - grid.origin.y) / res);
+    let (ax, ay) = to_cell(a);
+    let (bx, by) = to_cell(b);
+    let len = ((bx - ax).powi(2) + (by - ay).powi(2)).sqrt();
+    // Sample at a quarter cell and test the cells around each sample point, conservative
+    // enough on a grid that is already inflated.
+    let n = (len * 4.0).ceil().max(1.0) as usize;
+    for k in 0..=n {
+        let t = k as f64 / n as f64;
+        let (x, y) = (ax + t * (bx - ax), ay + t * (by - ay));
+        for (ox, oy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+            let (cx, cy) = ((x + ox).floor(), (y + oy).floor());
+            if cx < 0.0 || cy < 0.0 || cx >= grid.width as f64 || cy >= grid.height as f64 {
+                return false;
+            }
+            if occ(grid, cx as usize, cy as usize) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// String pulling: keeps a vertex only when the straight line from the last kept vertex
+/// to the next one would cross a blocked cell.
+pub fn shorten(grid: &OccupancyGrid, points: &[Point]) -> Vec<Point> {
+    if points.len() <= 2 {
+        return points.to_vec();
+    }
+    let mut out = vec![points[0]];
+    let mut anchor = 0;
+    let mut i = 1;
+    while i < points.len() {
+        // Find the farthest vertex visible from the anchor.
+        let mut j = i;
+        while j + 1 < points.len() && grid_line_is_free(grid, points[anchor], points[j + 1]) {
+            j += 1;
+        }
+        out.push(points[j]);
+        anchor = j;
+        i = j + 1;
+    }
+    out
+}
+
+/// Length of a polyline, metres.
+pub fn polyline_length(points: &[Point]) -> f64 {
+    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// The point at arc length `s` along the polyline (clamped to its ends).
+pub fn point_at(points: &[Point], s: f64) -> Point {
+    let mut left = s.max(0.0);
+    for w in points.windows(2) {
+        let l = (w[1] - w[0]).norm();
+        if left <= l {
+            return if l > 0.0 { w[0] + (w[1] - w[0]) * (left / l) } else { w[0] };
+        }
+        left -= l;
+    }
+    *points.last().expect("non-empty polyline")
+}
+
+/// Splits a polyline into `k ≥ 1` pieces of equal arc length; each piece is a polyline
+/// from its start cut point through the original vertices inside it to its end cut point.
+pub fn split_polyline(points: &[Point], k: usize) -> Vec<Vec<Point>> {
+    assert!(k >= 1 && !points.is_empty(), "need a polyline and k ≥ 1");
+    let total = polyline_length(points);
+    // Cumulative arc length at each vertex.
+    let mut cum = Vec::with_capacity(points.len());
+    let mut acc = 0.0;
+    cum.push(0.0);
+    for w in points.windows(2) {
+        acc += (w[1] - w[0]).norm();
+        cum.push(acc);
+    }
+    (0..k)
+        .map(|p| {
+            let (s0, s1) = (total * p as f64 / k as f64, total * (p + 1) as f64 / k as f64);
+            let mut piece = vec![point_at(points, s0)];
+            for (v, &c) in points.iter().zip(&cum) {
+                if c > s0 && c < s1 {
+                    piece.push(*v);
+                }
+            }
+            piece.push(point_at(points, s1));
+            piece
+        })
+        .collect()
+}
+
+/// Distance from `p` to the polyline (a single point counts as a degenerate polyline).
+pub fn distance_to_polyline(points: &[Point], p: Point) -> f64 {
+    if points.len() == 1 {
+        return (p - points[0]).norm();
+    }
+    points
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let ab = b - a;
+            let l2 = ab.norm_squared();
+            let t = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            (p - (a + ab * t)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Optimal assignment (Hungarian method, O(n³), potentials on rows and columns):
+/// `cost` is row-major n×n; returns `col[row]` minimising `Σ cost[row][col[row]]`.
+pub fn hungarian(cost: &[f64], n: usize) -> Vec<usize> {
+    assert_eq!(cost.len(), n * n, "cost must be n×n");
+    if n == 0 {
+        return Vec::new();
+    }
+    // 1-based arrays as in the classic formulation; p[j] = row matched to column j.
+    let inf = f64::INFINITY;
+    let mut u = vec![0.0; n + 1];
+    let mut v = vec![0.0; n + 1];
+    let mut p = vec![0usize; n + 1];
+    let mut way = vec![0usize; n + 1];
+    for i in 1..=n {
+        p[0] = i;
+        let mut j0 = 0;
+        let mut minv = vec![inf; n + 1];
+        let mut used = vec![false; n + 1];
+        loop {
+            used[j0] = true;
+            let i0 = p[j0];
+            let mut delta = inf;
+            let mut j1 = 0;
+            for j in 1..=n {
+                if !used[j] {
+                    let cur = cost[(i0 - 1) * n + (j - 1)] - u[i0] - v[j];
+                    if cur < minv[j] {
+                        minv[j] = cur;
+                        way[j] = j0;
+                    }
+                    if minv[j] < delta {
+                        delta = minv[j];
+                        j1 = j;
+                    }
+                }
+            }
+            for j in 0..=n {
+                if used[j] {
+                    u[p[j]] += delta;
+                    v[j] -= delta;
+                } else {
+                    minv[j] -= delta;
+                }
+            }
+            j0 = j1;
+            if p[j0] == 0 {
+                break;
+            }
+        }
+        loop {
+            let j1 = way[j0];
+            p[j0] = p[j1];
+            j0 = j1;
+            if j0 == 0 {
+                break;
+            }
+        }
+    }
+    let mut col = vec![0; n];
+    for j in 1..=n {
+        if p[j] > 0 {
+            col[p[j] - 1] = j - 1;
+        }
+    }
+    col
+}
+
+/// Builds X̃_g (Alg. 3, lines 1–3) from a path γ from the base to the leader's goal.
+///
+/// `robots` are the current positions x_i,0 (index 0 is node 1), `leader` is 1-based.
+pub fn predicted_goal(
+    gamma: Vec<Point>,
+    robots: &[Point],
+    leader: usize,
+    goal: Point,
+    enlarge_m: f64,
+    goal_tolerance_m: f64,
+) -> PredictedGoal {
+    let n = robots.len();
+    let others: Vec<usize> = (1..=n).filter(|&i| i != leader).collect();
+    let mut regions = Vec::with_capacity(n);
+    if !others.is_empty() {
+        let segments = split_polyline(&gamma, others.len());
+        let m = others.len();
+        let mids: Vec<Point> = segments.iter().map(|s| point_at(s, polyline_length(s) / 2.0)).collect();
+        let mut cost = vec![0.0; m * m];
+        for (r, &i) in others.iter().enumerate() {
+            for (c, mid) in mids.iter().enumerate() {
+                cost[r * m + c] = (robots[i - 1] - mid).norm();
+            }
+        }
+        let assignment = hungarian(&cost, m);
+        for (r, &i) in others.iter().enumerate() {
+            regions.push(GoalRegion { node: i, segment: segments[assignment[r]].clone(), radius_m: enlarge_m });
+        }
+    }
+    regions.push(GoalRegion { node: leader, segment: vec![goal], radius_m: goal_tolerance_m });
+    regions.sort_by_key(|r| r.node);
+    PredictedGoal { gamma, regions }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid_from(rows: &[&str]) -> OccupancyGrid {
+        // rows[0] is the top row; row 0 of the grid is the bottom.
+        let h = rows.len();
+        let w = rows[0].len();
+        let mut g = OccupancyGrid { width: w, height: h, resolution_m: 1.0, origin: Point::origin(), occupied: vec![false; w * h] };
+        for (k, line) in rows.iter().enumerate() {
+            for (c, ch) in line.chars().enumerate() {
+                set(&mut g, c, h - 1 - k, ch == '#');
+            }
+        }
+        g
+    }
+
+    fn set(g: &mut OccupancyGrid, c: usize, r: usize, v: bool) {
+        let w = g.width;
+        g.occupied[r * w + c] = v;
+    }
+
+    /// Dijkstra without heuristic, the reference for A*.
+    fn dijkstra(grid: &OccupancyGrid, s: Cell, t: Cell) -> Option<f64> {
+        let w = grid.width;
+        let n = w * grid.height;
+        let mut dist = vec![f64::INFINITY; n];
+        let mut done = vec![false; n];
+        dist[s.1 * w + s.0] = 0.0;
+        loop {
+            let mut best = None;
+            for i in 0..n {
+                if !done[i] && dist[i].is_finite() && best.is_none_or(|b: usize| dist[i] < dist[b]) {
+                    best = Some(i);
+                }
+            }
+            let i = best?;
+            done[i] = true;
+            if i == t.1 * w + t.0 {
+                return Some(dist[i]);
+            }
+            for (nb, c) in neighbours(grid, (i % w, i / w)) {
+                let j = nb.1 * w + nb.0;
+                dist[j] = dist[j].min(dist[i] + c);
+            }
+        }
+    }
+
+    #[test]
+    fn astar_is_obstacle_free_and_as_short_as_dijkstra() {
+        let g = grid_from(&[
+            "..........", //
+            ".######...",
+            "......#...",
+            "..#...#.#.",
+            "..#.###.#.",
+            "..#.....#.",
+            "..#######.",
+            "..........",
+        ]);
+        for (s, t) in [((0, 0), (9, 7)), ((3, 2), (7, 5)), ((0, 7), (9, 0)), ((5, 4), (5, 4))] {
+            let (path, len) = astar(&g, s, t).expect("reachable");
+            assert_eq!(path[0], s);
+            assert_eq!(*path.last().unwrap(), t);
+            for w in path.windows(2) {
+                assert!(!occ(&g, w[1].0, w[1].1));
+                assert!(w[0].0.abs_diff(w[1].0) <= 1 && w[0].1.abs_diff(w[1].1) <= 1);
+            }
+            let reference = dijkstra(&g, s, t).unwrap();
+            assert!((len - reference).abs() < 1e-9, "A* {len} vs Dijkstra {reference}");
+        }
+        // A walled-in cell is unreachable.
+        let boxed = grid_from(&["#####", "#...#", "#.#.#", "#...#", "#####"]);
+        let mut closed = boxed.clone();
+        set(&mut closed, 2, 1, true);
+        set(&mut closed, 2, 3, true);
+        set(&mut closed, 1, 2, true);
+        set(&mut closed, 3, 2, true);
+        set(&mut closed, 2, 2, false);
+        assert!(astar(&closed, (1, 1), (2, 2)).is_none());
+    }
+
+    #[test]
+    fn shortened_path_stays_free_and_is_not_longer() {
+        let g = grid_from(&["..........", "..........", "....##....", "....##....", "..........", ".........."]);
+        let (cells, _) = astar(&g, (0, 0), (9, 5)).unwrap();
+        let pts: Vec<Point> = cells.iter().map(|&(c, r)| Point::new(c as f64 + 0.5, r as f64 + 0.5)).collect();
+        let short = shorten(&g, &pts);
+        assert!(polyline_length(&short) <= polyline_length(&pts) + 1e-9);
+        assert!(short.len() < pts.len());
+        for w in short.windows(2) {
+            assert!(grid_line_is_free(&g, w[0], w[1]));
+        }
+    }
+
+    #[test]
+    fn split_pieces_have_equal_length_and_cover_the_path() {
+        let path = vec![Point::new(0.0, 0.0), Point::new(3.0, 0.0), Point::new(3.0, 4.0), Point::new(10.0, 4.0)];
+        let total = polyline_length(&path);
+        for k in 1..=7 {
+            let pieces = split_polyline(&path, k);
+            assert_eq!(pieces.len(), k);
+            for p in &pieces {
+                assert!((polyline_length(p) - total / k as f64).abs() < 1e-9);
+            }
+            assert_eq!(pieces[0][0], path[0]);
+            assert!((pieces[k - 1].last().unwrap() - path[3]).norm() < 1e-12);
+            for w in pieces.windows(2) {
+                assert!((w[0].last().unwrap() - w[1][0]).norm() < 1e-12);
+            }
+        }
+    }
+
+    fn brute_force(cost: &[f64], n: usize) -> f64 {
+        fn rec(cost: &[f64], n: usize, row: usize, used: &mut Vec<bool>) -> f64 {
+            if row == n {
+                return 0.0;
+            }
+            let mut best = f64::INFINITY;
+            for c in 0..n {
+                if !used[c] {
+                    used[c] = true;
+                    best = best.min(cost[row * n + c] + rec(cost, n, row + 1, used));
+                    used[c] = false;
+                }
+            }
+            best
+        }
+        rec(cost, n, 0, &mut vec![false; n])
+    }
+
+    #[test]
+    fn hungarian_is_optimal_against_brute_force() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for trial in 0..300 {
+            let n = 1 + trial % 7;
+            // Integer costs make ties frequent, which is where greedy choices go wrong.
+            let cost: Vec<f64> = (0..n * n).map(|_| rng.random_range(0..10) as f64).collect();
+            let col = hungarian(&cost, n);
+            let mut seen = vec![false; n];
+            for &c in &col {
+                assert!(!seen[c], "not a permutation");
+                seen[c] = true;
+            }
+            let total: f64 = (0..n).map(|r| cost[r * n + col[r]]).sum();
+            assert!((total - brute_force(&cost, n)).abs() < 1e-9, "trial {trial}");
+        }
+        assert!(hungarian(&[], 0).is_empty());
+    }
+
+    #[test]
+    fn hungarian_beats_greedy_on_a_known_instance() {
+        // Greedy row by row takes (0,0)=1 then (1,1)=100: 101. Optimal: 2 + 3 = 5.
+        let cost = [1.0, 2.0, 3.0, 100.0];
+        assert_eq!(hungarian(&cost, 2), vec![1, 0]);
+    }
+
+    #[test]
+    fn predicted_goal_assigns_every_relay_once() {
+        let gamma = vec![Point::new(0.0, 0.0), Point::new(9.0, 0.0)];
+        let robots = [Point::new(8.0, 1.0), Point::new(1.0, 1.0), Point::new(0.0, 0.0), Point::new(4.0, -1.0)];
+        let pg = predicted_goal(gamma, &robots, 3, Point::new(9.0, 0.0), 0.5, 0.3);
+        assert_eq!(pg.regions.len(), 4);
+        let seg_mid = |node: usize| {
+            let r = &pg.regions[node - 1];
+            point_at(&r.segment, polyline_length(&r.segment) / 2.0)
+        };
+        // Segments [0,3], [3,6], [6,9]: robot 2 (x=1) → first, robot 4 (x=4) → middle, robot 1 (x=8) → last.
+        assert!((seg_mid(2).x - 1.5).abs() < 1e-9);
+        assert!((seg_mid(4).x - 4.5).abs() < 1e-9);
+        assert!((seg_mid(1).x - 7.5).abs() < 1e-9);
+        assert_eq!(pg.regions[2].segment, vec![Point::new(9.0, 0.0)]);
+        assert_eq!(pg.regions[2].radius_m, 0.3);
+    }
+}

@@ -1,0 +1,285 @@
+//! The RRT of Alg. 1 over the joint space, with EXTEND of Alg. 2.
+//!
+//! Every tree node stores its configuration x and the α valid there (Sec. III-A: "we
+//! store the full state (α, x) for every node"); an edge parent → child is traversed under
+//! the parent's α. EXTEND's switch states become nodes, so the α changes along a walk are
+//! explicit in the tree and in every path extracted from it.
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rand::rngs::StdRng;
+
+use super::extend::{ExtendPath, ExtendStatus, Extender};
+use super::nn::FlatPoints;
+use super::sampler::StateSampler;
+use super::validity::{GeometryChecker, NetworkOracle};
+
+/// The search tree T.
+#[derive(Clone, Debug)]
+pub struct Tree {
+    points: FlatPoints,
+    parent: Vec<usize>,
+    alpha_of: Vec<usize>,
+    alphas: Vec<DMatrix<f64>>,
+}
+
+/// Parent of the root.
+pub const NO_PARENT: usize = usize::MAX;
+
+impl Tree {
+    /// T.init(x_init) with the α solved at x_init.
+    pub fn new(root: &[f64], alpha: DMatrix<f64>) -> Self {
+        let mut points = FlatPoints::new(root.len());
+        points.push(root);
+        Self { points, parent: vec![NO_PARENT], alpha_of: vec![0], alphas: vec![alpha] }
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.parent.len()
+    }
+
+    /// Always false: a tree has its root.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Configuration of node `i`.
+    pub fn x(&self, i: usize) -> &[f64] {
+        self.points.get(i)
+    }
+
+    /// α of node `i`.
+    pub fn alpha(&self, i: usize) -> &DMatrix<f64> {
+        &self.alphas[self.alpha_of[i]]
+    }
+
+    /// Parent of node `i` ([`NO_PARENT`] for the root).
+    pub fn parent(&self, i: usize) -> usize {
+        self.parent[i]
+    }
+
+    /// Distinct α stored.
+    pub fn n_alphas(&self) -> usize {
+        self.alphas.len()
+    }
+
+    /// NEAREST(T, x̂): the node closest in the Euclidean joint norm.
+    pub fn nearest(&self, q: &[f64]) -> usize {
+        self.points.nearest(q).map(|(i, _)| i).unwrap_or(0)
+    }
+
+    /// Adds EXTEND's states as a chain below `from`; returns the last node added.
+    pub fn add_path(&mut self, from: usize, path: &ExtendPath) -> usize {
+        let mut parent = from;
+        let mut alpha = self.alpha_of[from];
+        let mut last_slot = None;
+        for k in 0..path.len() {
+            if let Some(slot) = path.alpha_slot(k)
+                && last_slot != Some(slot)
+            {
+                self.alphas.push(path.alpha(k).expect("slot has an α").clone());
+                alpha = self.alphas.len() - 1;
+                last_slot = Some(slot);
+            }
+            self.points.push(path.state(k));
+            self.parent.push(parent);
+            self.alpha_of.push(alpha);
+            parent = self.parent.len() - 1;
+        }
+        parent
+    }
+
+    /// Node indices from the root to `node`.
+    pub fn path_to(&self, node: usize) -> Vec<usize> {
+        let mut out = vec![node];
+        let mut k = node;
+        while self.parent[k] != NO_PARENT {
+            k = self.parent[k];
+            out.push(k);
+        }
+        out.reverse();
+        out
+    }
+}
+
+/// When to stop growing (OMPL's PlannerTerminationCondition).
+#[derive(Clone, Copy, Debug)]
+pub struct Termination {
+    /// Wall-clock deadline.
+    pub deadline: Option<Instant>,
+    /// Iteration budget.
+    pub max_iterations: Option<u64>,
+}
+
+impl Termination {
+    /// True when the budget is spent after `iterations` iterations.
+    pub fn reached(&self, iterations: u64) -> bool {
+        self.max_iterations.is_some_and(|m| iterations >= m) || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+}
+
+/// How the growth ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RrtStatus {
+    /// A node in X_g was added: its index.
+    Solved(usize),
+    /// The budget ran out.
+    Exhausted,
+}
+
+/// Counters of the RRT loop.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RrtCounters {
+    /// Iterations (samples drawn).
+    pub iterations: u64,
+    /// Time drawing samples, seconds.
+    pub sampling_secs: f64,
+    /// Time in NEAREST, seconds.
+    pub nn_secs: f64,
+}
+
+/// The reusable RRT workspace.
+pub struct Rrt {
+    sample: Vec<f64>,
+    path: ExtendPath,
+    /// Counters since construction.
+    pub counters: RrtCounters,
+}
+
+impl Rrt {
+    /// A workspace for dimension `dim` and α of size `n_nodes`².
+    pub fn new(dim: usize, n_nodes: usize) -> Self {
+        Self { sample: vec![0.0; dim], path: ExtendPath::new(dim, n_nodes), counters: RrtCounters::default() }
+    }
+
+    /// Alg. 1: grows `tree` until a node satisfies `goal` or `termination` fires.
+    #[allow(clippy::too_many_arguments)]
+    pub fn grow<G, N, S, F>(
+        &mut self,
+        tree: &mut Tree,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+        goal: F,
+        rng: &mut StdRng,
+        termination: &Termination,
+    ) -> RrtStatus
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+        F: Fn(&[f64]) -> bool,
+    {
+        let mut iterations = 0u64;
+        loop {
+            if termination.reached(iterations) {
+                return RrtStatus::Exhausted;
+            }
+            iterations += 1;
+            self.counters.iterations += 1;
+            let t0 = Instant::now();
+            sampler.sample(rng, &mut self.sample);
+            let t1 = Instant::now();
+            let near = tree.nearest(&self.sample);
+            let t2 = Instant::now();
+            self.counters.sampling_secs += (t1 - t0).as_secs_f64();
+            self.counters.nn_secs += (t2 - t1).as_secs_f64();
+            let status =
+                extender.extend(geometry, network, tree.x(near), tree.alpha(near), &self.sample, &goal, &mut self.path);
+            if status == ExtendStatus::Trapped {
+                continue;
+            }
+            let last = tree.add_path(near, &self.path);
+            if status == ExtendStatus::GoalReached {
+                return RrtStatus::Solved(last);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+    use crate::planner::RoutingUpdate;
+    use crate::planner::extend::ExtendSettings;
+    use crate::planner::extend::tests::toy;
+    use crate::planner::sampler::{GoalBiasedSampler, UniformSampler};
+    use crate::world::Bounds;
+    use crate::{Point, planner::extend::max_robot_distance};
+
+    fn solve_toy(seed: u64) -> (Tree, RrtStatus, u64) {
+        let n = 2;
+        let (mut geo, mut net) = toy(n);
+        net.range = 7.0;
+        let start = [1.0, 1.0, 2.0, 2.0];
+        let goal = Point::new(8.5, 8.5);
+        let mut alpha = DMatrix::zeros(net.n_nodes(), net.n_nodes());
+        net.load(&start);
+        assert!(net.solve(&mut alpha) >= 0.0);
+        let mut tree = Tree::new(&start, alpha);
+        let mut ext =
+            Extender::new(2 * n, ExtendSettings { resolution_m: 0.1, max_extend_m: None, update: RoutingUpdate::Lazy });
+        let bounds = Bounds { min: Point::new(0.0, 0.0), max: Point::new(10.0, 10.0) };
+        let mut sampler = GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.3);
+        let mut rrt = Rrt::new(2 * n, net.n_nodes());
+        let mut rng = StdRng::seed_from_u64(seed);
+        let term = Termination { deadline: None, max_iterations: Some(20_000) };
+        let status = rrt.grow(
+            &mut tree,
+            &mut ext,
+            &mut geo,
+            &mut net,
+            &mut sampler,
+            |x| (Point::new(x[2], x[3]) - goal).norm() < 0.3,
+            &mut rng,
+            &term,
+        );
+        (tree, status, net.solves as u64)
+    }
+
+    #[test]
+    fn rrt_solves_the_toy_around_the_obstacle_with_valid_edges() {
+        let (tree, status, _) = solve_toy(11);
+        let RrtStatus::Solved(last) = status else { panic!("no solution") };
+        let (mut geo, mut net) = toy(2);
+        net.range = 7.0;
+        let path = tree.path_to(last);
+        assert_eq!(path[0], 0);
+        let x = tree.x(last);
+        assert!((Point::new(x[2], x[3]) - Point::new(8.5, 8.5)).norm() < 0.3);
+        for w in path.windows(2) {
+            let (a, b) = (tree.x(w[0]), tree.x(w[1]));
+            assert!(geo.motion_is_free(a, b));
+            // The parent's α certifies the edge at Δx resolution.
+            let steps = ((max_robot_distance(a, b) / 0.1).ceil() as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let y: Vec<f64> = a.iter().zip(b).map(|(p, q)| p + t * (q - p)).collect();
+                net.load(&y);
+                assert!(net.margin_of(tree.alpha(w[0])) >= -1e-9, "edge {w:?} at t = {t}");
+            }
+            net.load(b);
+            assert!(net.margin_of(tree.alpha(w[1])) >= 0.0);
+        }
+    }
+
+    #[test]
+    fn rrt_is_deterministic_for_a_seed_and_differs_across_seeds() {
+        let (a, sa, _) = solve_toy(5);
+        let (b, sb, _) = solve_toy(5);
+        let (c, _, _) = solve_toy(6);
+        assert_eq!(sa, sb);
+        assert_eq!(a.len(), b.len());
+        for i in 0..a.len() {
+            assert_eq!(a.x(i), b.x(i));
+            assert_eq!(a.parent(i), b.parent(i));
+        }
+        let same = a.len() == c.len() && (0..a.len()).all(|i| a.x(i) == c.x(i));
+        assert!(!same, "different seeds grew identical trees");
+    }
+}

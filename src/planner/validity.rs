@@ -1,0 +1,368 @@
+//! State and motion validity: the two halves of `X_free = (Y_free)^N \ X_inf` (eq. 8).
+//!
+//! The planner sees the world through two small interfaces, as OMPL splits a problem into
+//! a `StateValidityChecker` and a `MotionValidator`:
+//!
+//! - [`GeometryChecker`]: the obstacle part `X_obs` plus robot–robot separation. A motion
+//!   (a straight joint-space segment) is checked as one swept disk per robot
+//!   ([`Map::capsule_is_free`]), so no step tunnels through a thin wall, and robot pairs
+//!   are checked exactly along the segment (their relative motion is linear).
+//! - [`NetworkOracle`]: the network part `X_inf` (eq. 6). It loads the rate moments
+//!   `R̄_ij(x)`, `R̃_ij(x)` of a configuration, evaluates the robust margin of a fixed α in
+//!   closed form, and solves eq. (5).
+//!
+//! Both are traits so that the RRT and EXTEND can be tested on toy problems; [`MapGeometry`]
+//! and [`WorldNetwork`] are the implementations on a real [`World`].
+//!
+//! Configurations are flat slices `[x_1, y_1, x_2, y_2, .., x_N, y_N]` (the base x_0 is
+//! fixed and not part of the state).
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+
+use crate::Point;
+use crate::radio::RadioModel;
+use crate::routing::{RoutingMethod, RoutingProblem, RoutingSettings};
+use crate::world::{Map, World};
+
+/// Position of robot `i` (0-based) in a flat configuration.
+#[inline]
+pub fn robot(x: &[f64], i: usize) -> Point {
+    Point::new(x[2 * i], x[2 * i + 1])
+}
+
+/// The obstacle and separation half of validity.
+pub trait GeometryChecker {
+    /// True when every robot's disk is free and every pair is at least the separation apart.
+    fn state_is_free(&mut self, x: &[f64]) -> bool;
+    /// True when the straight motion from `a` to `b` is free: swept disks and separation
+    /// along the whole segment, endpoints included.
+    fn motion_is_free(&mut self, a: &[f64], b: &[f64]) -> bool;
+    /// Why `x` is not free (`None` when it is), for reports.
+    fn explain_state(&mut self, x: &[f64]) -> Option<String> {
+        (!self.state_is_free(x)).then(|| "configuration not collision free".to_string())
+    }
+}
+
+/// The network half of validity: `x ∉ X_inf` iff some α has robust margin ≥ 0.
+///
+/// The margin of α at x is `min_i (ā_i − a_i,min − κ √ã_i)` with `κ = Φ⁻¹(ε)`; it is ≥ 0 iff
+/// `min_i P[a_i(α, x) ≥ a_i,min] ≥ ε` under the Gaussian model, so it is the closed-form
+/// reliability test of Alg. 2 (line 5) without evaluating Φ.
+pub trait NetworkOracle {
+    /// Loads the rate moments of configuration `x`.
+    fn load(&mut self, x: &[f64]);
+    /// Robust margin of `alpha` at the loaded configuration (≥ 0 means reliable).
+    fn margin(&mut self, alpha: &DMatrix<f64>) -> f64;
+    /// Solves eq. (5) at the loaded configuration, writing α; returns a_Δ (the margin of
+    /// the written α; −∞ when the solver failed outright).
+    fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64;
+    /// Number of network nodes N+1 (α is (N+1)×(N+1)).
+    fn n_nodes(&self) -> usize;
+}
+
+/// Exact minimum over t ∈ [0, 1] of `|d0 + t (d1 − d0)|`: the closest approach of two
+/// robots moving linearly with relative positions d0 (start) and d1 (end).
+#[inline]
+pub fn min_relative_distance(d0x: f64, d0y: f64, d1x: f64, d1y: f64) -> f64 {
+    let (ex, ey) = (d1x - d0x, d1y - d0y);
+    let ee = ex * ex + ey * ey;
+    let t = if ee > 0.0 { (-(d0x * ex + d0y * ey) / ee).clamp(0.0, 1.0) } else { 0.0 };
+    let (px, py) = (d0x + t * ex, d0y + t * ey);
+    (px * px + py * py).sqrt()
+}
+
+/// Exact pairwise separation check along the straight motion a → b (flat configurations).
+pub fn motion_keeps_separation(a: &[f64], b: &[f64], separation_m: f64) -> bool {
+    let n = a.len() / 2;
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = min_relative_distance(
+                a[2 * i] - a[2 * j],
+                a[2 * i + 1] - a[2 * j + 1],
+                b[2 * i] - b[2 * j],
+                b[2 * i + 1] - b[2 * j + 1],
+            );
+            if d < separation_m {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Counters and timers of the geometry checks.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GeometryCounters {
+    /// Disk or capsule queries against the map.
+    pub queries: u64,
+    /// Time spent in them (and the separation checks), seconds.
+    pub secs: f64,
+}
+
+/// [`GeometryChecker`] on a [`Map`]: disks of `radius_m`, separation `2·radius_m`.
+pub struct MapGeometry<'m> {
+    map: &'m Map,
+    radius_m: f64,
+    separation_m: f64,
+    /// Counters since construction (or the last reset).
+    pub counters: GeometryCounters,
+}
+
+impl<'m> MapGeometry<'m> {
+    /// Robots of radius `radius_m` on `map`, at least `2·radius_m` apart.
+    pub fn new(map: &'m Map, radius_m: f64) -> Self {
+        Self { map, radius_m, separation_m: 2.0 * radius_m, counters: GeometryCounters::default() }
+    }
+}
+
+impl GeometryChecker for MapGeometry<'_> {
+    fn state_is_free(&mut self, x: &[f64]) -> bool {
+        let t0 = Instant::now();
+        let n = x.len() / 2;
+        let mut free = true;
+        for i in 0..n {
+            self.counters.queries += 1;
+            if !self.map.disk_is_free(robot(x, i), self.radius_m) {
+                free = false;
+                break;
+            }
+        }
+        free = free && motion_keeps_separation(x, x, self.separation_m);
+        self.counters.secs += t0.elapsed().as_secs_f64();
+        free
+    }
+
+    fn motion_is_free(&mut self, a: &[f64], b: &[f64]) -> bool {
+        let t0 = Instant::now();
+        // Separation first: it needs no map query.
+        let mut free = motion_keeps_separation(a, b, self.separation_m);
+        let n = a.len() / 2;
+        for i in 0..n {
+            if !free {
+                break;
+            }
+            self.counters.queries += 1;
+            let (pa, pb) = (robot(a, i), robot(b, i));
+            free = if pa == pb {
+                self.map.disk_is_free(pa, self.radius_m)
+            } else {
+                self.map.capsule_is_free(pa, pb, self.radius_m)
+            };
+        }
+        self.counters.secs += t0.elapsed().as_secs_f64();
+        free
+    }
+
+    fn explain_state(&mut self, x: &[f64]) -> Option<String> {
+        let n = x.len() / 2;
+        for i in 0..n {
+            let p = robot(x, i);
+            if !self.map.disk_is_free(p, self.radius_m) {
+                return Some(format!(
+                    "robot {} at ({:.3}, {:.3}) overlaps an obstacle or leaves the bounds (radius {} m)",
+                    i + 1,
+                    p.x,
+                    p.y,
+                    self.radius_m
+                ));
+            }
+        }
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let d = (robot(x, i) - robot(x, j)).norm();
+                if d < self.separation_m {
+                    return Some(format!(
+                        "robots {} and {} are {d:.3} m apart, closer than {} m",
+                        i + 1,
+                        j + 1,
+                        self.separation_m
+                    ));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Counters and timers of the network oracle.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NetworkCounters {
+    /// Rate-matrix fills (one per loaded configuration).
+    pub rate_fills: u64,
+    /// Line-of-sight queries those fills made (N(N+1)/2 each).
+    pub los_queries: u64,
+    /// Time in the fills, seconds.
+    pub rate_secs: f64,
+    /// Closed-form margin (reliability) checks.
+    pub reliability_checks: u64,
+    /// Time in them, seconds.
+    pub reliability_secs: f64,
+    /// Solves of eq. (5).
+    pub socp_solves: u64,
+    /// Time in them, seconds.
+    pub socp_secs: f64,
+}
+
+/// [`NetworkOracle`] on a [`World`]: the radio model of eq. (4) and the routing of eq. (5).
+///
+/// Rate matrices, moments and the routing workspace are allocated once and reused.
+pub struct WorldNetwork<'w> {
+    map: &'w Map,
+    radio: RadioModel,
+    routing: RoutingProblem,
+    method: RoutingMethod,
+    a_min: Vec<f64>,
+    eps: f64,
+    kappa: f64,
+    nodes: Vec<Point>,
+    rbar: DMatrix<f64>,
+    rvar: DMatrix<f64>,
+    abar: Vec<f64>,
+    avar: Vec<f64>,
+    /// Counters since construction (or the last reset).
+    pub counters: NetworkCounters,
+}
+
+impl<'w> WorldNetwork<'w> {
+    /// The oracle of `world` with routing `method` and solver `settings`.
+    pub fn new(world: &'w World, method: RoutingMethod, settings: RoutingSettings) -> Self {
+        let n = world.n_robots();
+        let n1 = n + 1;
+        let mut nodes = vec![world.team.base; n1];
+        nodes[1..].copy_from_slice(&world.team.robots);
+        let eps = world.requirements.confidence;
+        Self {
+            map: &world.map,
+            radio: RadioModel::new(world.radio.clone()),
+            routing: RoutingProblem::new(n, settings),
+            method,
+            a_min: world.a_min(),
+            eps,
+            kappa: crate::stats::norm_ppf(eps),
+            nodes,
+            rbar: DMatrix::zeros(n1, n1),
+            rvar: DMatrix::zeros(n1, n1),
+            abar: vec![0.0; n1],
+            avar: vec![0.0; n1],
+            counters: NetworkCounters::default(),
+        }
+    }
+
+    /// The loaded R̄.
+    pub fn rbar(&self) -> &DMatrix<f64> {
+        &self.rbar
+    }
+
+    /// The loaded R̃.
+    pub fn rvar(&self) -> &DMatrix<f64> {
+        &self.rvar
+    }
+
+    /// Requirements a_i,min (nodes 0..=N).
+    pub fn a_min(&self) -> &[f64] {
+        &self.a_min
+    }
+
+    /// The routing method in use.
+    pub fn method(&self) -> RoutingMethod {
+        self.method
+    }
+
+    /// (ā_i, ã_i) of `alpha` at the loaded configuration (nodes 0..=N).
+    pub fn moments(&mut self, alpha: &DMatrix<f64>) -> (&[f64], &[f64]) {
+        crate::routing::end_to_end_moments(alpha, &self.rbar, &self.rvar, &mut self.abar, &mut self.avar);
+        (&self.abar, &self.avar)
+    }
+}
+
+impl NetworkOracle for WorldNetwork<'_> {
+    fn load(&mut self, x: &[f64]) {
+        let t0 = Instant::now();
+        for (i, node) in self.nodes.iter_mut().skip(1).enumerate() {
+            *node = robot(x, i);
+        }
+        self.radio.fill_matrices(self.map, &self.nodes, &mut self.rbar, &mut self.rvar);
+        let n1 = self.nodes.len() as u64;
+        self.counters.rate_fills += 1;
+        self.counters.los_queries += n1 * (n1 - 1) / 2;
+        self.counters.rate_secs += t0.elapsed().as_secs_f64();
+    }
+
+    fn margin(&mut self, alpha: &DMatrix<f64>) -> f64 {
+        let t0 = Instant::now();
+        crate::routing::end_to_end_moments(alpha, &self.rbar, &self.rvar, &mut self.abar, &mut self.avar);
+        let m = (1..self.abar.len())
+            .map(|i| self.abar[i] - self.a_min[i] - self.kappa * self.avar[i].sqrt())
+            .fold(f64::INFINITY, f64::min);
+        self.counters.reliability_checks += 1;
+        self.counters.reliability_secs += t0.elapsed().as_secs_f64();
+        m
+    }
+
+    fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64 {
+        let t0 = Instant::now();
+        let ok = match self.routing.solve(&self.rbar, &self.rvar, &self.a_min, self.eps) {
+            Ok(sol) => {
+                alpha.copy_from(&sol.alpha);
+                true
+            }
+            // The inputs come from the radio model and a validated world: an error here is
+            // a numerical accident, treated as "no routing found".
+            Err(_) => false,
+        };
+        self.counters.socp_solves += 1;
+        self.counters.socp_secs += t0.elapsed().as_secs_f64();
+        // The certificate is the margin of the returned α itself, whatever the solver
+        // status said: that is what EXTEND and execution rely on.
+        if ok { self.margin_uncounted(alpha) } else { f64::NEG_INFINITY }
+    }
+
+    fn n_nodes(&self) -> usize {
+        self.nodes.len()
+    }
+}
+
+impl WorldNetwork<'_> {
+    fn margin_uncounted(&mut self, alpha: &DMatrix<f64>) -> f64 {
+        crate::routing::end_to_end_moments(alpha, &self.rbar, &self.rvar, &mut self.abar, &mut self.avar);
+        (1..self.abar.len())
+            .map(|i| self.abar[i] - self.a_min[i] - self.kappa * self.avar[i].sqrt())
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closest_approach_of_crossing_robots_is_zero() {
+        // Robot 1 goes (0,0)→(2,0), robot 2 goes (2,0)→(0,0): they meet at t = 1/2.
+        let a = [0.0, 0.0, 2.0, 0.0];
+        let b = [2.0, 0.0, 0.0, 0.0];
+        assert!(!motion_keeps_separation(&a, &b, 0.1));
+        // Parallel motion keeps the distance.
+        let b2 = [0.0, 1.0, 2.0, 1.0];
+        assert!(motion_keeps_separation(&a, &b2, 1.99));
+        assert!(!motion_keeps_separation(&a, &b2, 2.01));
+    }
+
+    #[test]
+    fn closest_approach_matches_dense_sampling() {
+        let cases = [(1.0, 2.0, -3.0, 0.5), (0.3, -0.2, 0.3, -0.2), (5.0, 5.0, 4.0, 6.0)];
+        for (ax, ay, bx, by) in cases {
+            let exact = min_relative_distance(ax, ay, bx, by);
+            let dense = (0..=10_000)
+                .map(|k| {
+                    let t = k as f64 / 10_000.0;
+                    let (x, y) = (ax + t * (bx - ax), ay + t * (by - ay));
+                    (x * x + y * y).sqrt()
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!((exact - dense).abs() < 1e-3, "{exact} vs {dense}");
+            assert!(exact <= dense + 1e-12);
+        }
+    }
+}
