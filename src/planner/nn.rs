@@ -1,11 +1,18 @@
-//! NEAREST(T, x̂) in the joint space R^{2N}: a brute-force scan over a flat array.
+//! NEAREST(T, x̂) in the joint space R^{2N}, Euclidean norm.
 //!
-//! `benches/nn.rs` measures this scan against a k-d tree (`kiddo` 5) for 10³–10⁵ nodes at
-//! 2N = 6..16. The scan is kept because the trees the planner grows are small (10²–10⁴
-//! nodes, where the scan is as fast or faster and has no build or rebalancing cost), the
-//! dimension changes at run time (a k-d tree crate with a const dimension would need one
-//! instantiation per team size), and a query costs far less than one EXTEND step.
-//! The figures are in the bench's output and the planner report.
+//! `benches/nn.rs` measures a brute-force scan over a flat array ([`FlatPoints`]) against
+//! an incremental k-d tree (`kiddo` 5) for 10³–10⁵ nodes at 2N = 6..16. On this machine
+//! (2 shared cores, medians of criterion runs) the k-d tree won everywhere except at
+//! 10³ nodes and 2N = 16, where they tied (24 µs each):
+//!
+//! | 2N | 10³ scan / kd | 10⁴ scan / kd | 10⁵ scan / kd |
+//! |---|---|---|---|
+//! | 6  | 20 µs / 1.4 µs | 87 µs / 4.3 µs | 0.92 ms / 12 µs |
+//! | 10 | 12 µs / 8.8 µs | 150 µs / 27 µs | 2.9 ms / 0.14 ms |
+//! | 16 | 24 µs / 24 µs | 270 µs / 135 µs | 6.9 ms / 2.1 ms |
+//!
+//! So [`NearestIndex`] is a kiddo tree for 2N ≤ 16 (N ≤ 8, one instantiation per even
+//! dimension, chosen at run time) and the scan beyond.
 
 /// Points of dimension `dim` stored contiguously.
 #[derive(Clone, Debug, Default)]
@@ -72,6 +79,68 @@ impl FlatPoints {
     }
 }
 
+/// kiddo's incremental k-d tree with its default bucket size (32).
+type Kd<const K: usize> = kiddo::KdTree<f64, K>;
+
+macro_rules! kd_index {
+    ($($variant:ident = $k:literal),*) => {
+        /// A nearest-neighbour index over `dim`-dimensional points with `usize` ids.
+        ///
+        /// Ids are returned as given; ties go to whichever the index finds first, which is
+        /// deterministic for a given insertion order.
+        pub enum NearestIndex {
+            /// The scan, for dimensions without a k-d tree instantiation.
+            Scan(FlatPoints, Vec<usize>),
+            $(
+                #[doc = concat!("A k-d tree in dimension ", stringify!($k), ".")]
+                $variant(Box<Kd<$k>>),
+            )*
+        }
+
+        impl NearestIndex {
+            /// An empty index for dimension `dim`.
+            pub fn new(dim: usize) -> Self {
+                match dim {
+                    $($k => NearestIndex::$variant(Box::new(Kd::<$k>::new())),)*
+                    _ => NearestIndex::Scan(FlatPoints::new(dim), Vec::new()),
+                }
+            }
+
+            /// Adds point `x` with id `id`. Callers must not add many points sharing one
+            /// exact coordinate (kiddo panics beyond its bucket size of 32); the RRT adds
+            /// no exact duplicates.
+            pub fn add(&mut self, x: &[f64], id: usize) {
+                match self {
+                    NearestIndex::Scan(points, ids) => {
+                        points.push(x);
+                        ids.push(id);
+                    }
+                    $(NearestIndex::$variant(tree) => {
+                        let p: &[f64; $k] = x.try_into().expect("point of the index's dimension");
+                        tree.add(p, id as u64);
+                    })*
+                }
+            }
+
+            /// Id of the point nearest to `q`, `None` when empty.
+            pub fn nearest(&self, q: &[f64]) -> Option<usize> {
+                match self {
+                    NearestIndex::Scan(points, ids) => points.nearest(q).map(|(i, _)| ids[i]),
+                    $(NearestIndex::$variant(tree) => {
+                        if tree.size() == 0 {
+                            return None;
+                        }
+                        let p: &[f64; $k] = q.try_into().expect("query of the index's dimension");
+                        Some(tree.nearest_one::<kiddo::SquaredEuclidean>(p).item as usize)
+                    })*
+                }
+            }
+        }
+    };
+}
+
+kd_index!(Kd2 = 2, Kd4 = 4, Kd6 = 6, Kd8 = 8, Kd10 = 10, Kd12 = 12, Kd14 = 14, Kd16 = 16);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -99,5 +168,29 @@ mod tests {
             assert_eq!(pts.get(i), &all[i]);
         }
         assert!(FlatPoints::new(2).nearest(&[0.0, 0.0]).is_none());
+    }
+
+    #[test]
+    fn kd_index_agrees_with_the_scan_in_every_dimension() {
+        let mut s = 3u64;
+        let mut next = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for dim in [2, 4, 6, 8, 10, 12, 14, 16, 18] {
+            let mut index = NearestIndex::new(dim);
+            let mut flat = FlatPoints::new(dim);
+            assert!(index.nearest(&vec![0.0; dim]).is_none());
+            for i in 0..500 {
+                let x: Vec<f64> = (0..dim).map(|_| next()).collect();
+                index.add(&x, i);
+                flat.push(&x);
+            }
+            for _ in 0..50 {
+                let q: Vec<f64> = (0..dim).map(|_| next()).collect();
+                let (i, _) = flat.nearest(&q).unwrap();
+                assert_eq!(index.nearest(&q), Some(i), "dim {dim}");
+            }
+        }
     }
 }

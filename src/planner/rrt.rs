@@ -11,14 +11,14 @@ use nalgebra::DMatrix;
 use rand::rngs::StdRng;
 
 use super::extend::{ExtendPath, ExtendStatus, Extender};
-use super::nn::FlatPoints;
+use super::nn::{FlatPoints, NearestIndex};
 use super::sampler::StateSampler;
 use super::validity::{GeometryChecker, NetworkOracle};
 
 /// The search tree T.
-#[derive(Clone, Debug)]
 pub struct Tree {
     points: FlatPoints,
+    index: NearestIndex,
     parent: Vec<usize>,
     alpha_of: Vec<usize>,
     alphas: Vec<DMatrix<f64>>,
@@ -32,7 +32,9 @@ impl Tree {
     pub fn new(root: &[f64], alpha: DMatrix<f64>) -> Self {
         let mut points = FlatPoints::new(root.len());
         points.push(root);
-        Self { points, parent: vec![NO_PARENT], alpha_of: vec![0], alphas: vec![alpha] }
+        let mut index = NearestIndex::new(root.len());
+        index.add(root, 0);
+        Self { points, index, parent: vec![NO_PARENT], alpha_of: vec![0], alphas: vec![alpha] }
     }
 
     /// Number of nodes.
@@ -67,7 +69,7 @@ impl Tree {
 
     /// NEAREST(T, x̂): the node closest in the Euclidean joint norm.
     pub fn nearest(&self, q: &[f64]) -> usize {
-        self.points.nearest(q).map(|(i, _)| i).unwrap_or(0)
+        self.index.nearest(q).unwrap_or(0)
     }
 
     /// Adds EXTEND's states as a chain below `from`; returns the last node added.
@@ -83,10 +85,16 @@ impl Tree {
                 alpha = self.alphas.len() - 1;
                 last_slot = Some(slot);
             }
-            self.points.push(path.state(k));
+            let id = self.points.push(path.state(k));
+            // A switch state at the parent's very position (α changed on the first step)
+            // stays out of the index: NEAREST finds the parent there, and kiddo must not
+            // see many exact duplicates.
+            if self.points.get(parent) != path.state(k) {
+                self.index.add(path.state(k), id);
+            }
             self.parent.push(parent);
             self.alpha_of.push(alpha);
-            parent = self.parent.len() - 1;
+            parent = id;
         }
         parent
     }

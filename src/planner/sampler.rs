@@ -145,9 +145,10 @@ impl Tube {
                 return p;
             }
         }
-        // Practically unreachable (a tube fills a good share of its box): a point on γ_k.
-        let k = rng.random_range(0..self.segment.len());
-        self.segment[k]
+        // Practically unreachable (a tube fills a good share of its box): a uniform point
+        // of γ_k by arc length (never a fixed vertex, so no exact duplicates).
+        let len = super::goal::polyline_length(&self.segment);
+        super::goal::point_at(&self.segment, len * rng.random::<f64>())
     }
 }
 
