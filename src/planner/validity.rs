@@ -23,7 +23,7 @@ use nalgebra::DMatrix;
 
 use crate::Point;
 use crate::radio::RadioModel;
-use crate::routing::{RoutingMethod, RoutingProblem, RoutingSettings};
+use crate::routing::{RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, robust_margin};
 use crate::world::{Map, World};
 
 /// Position of robot `i` (0-based) in a flat configuration.
@@ -47,7 +47,8 @@ pub trait GeometryChecker {
 
 /// The network half of validity: `x ∉ X_inf` iff some α has robust margin ≥ 0.
 ///
-/// The margin of α at x is `min_i (ā_i − a_i,min − κ √ã_i)` with `κ = Φ⁻¹(ε)`; it is ≥ 0 iff
+/// The margin of α at x is `min_i (ā_i − a_i,min − κ √ã_i)` with `κ = Φ⁻¹(ε)`
+/// ([`robust_margin`]); it is ≥ 0 iff
 /// `min_i P[a_i(α, x) ≥ a_i,min] ≥ ε` under the Gaussian model, so it is the closed-form
 /// reliability test of Alg. 2 (line 5) without evaluating Φ.
 pub trait NetworkOracle {
@@ -221,6 +222,7 @@ pub struct WorldNetwork<'w> {
     rvar: DMatrix<f64>,
     abar: Vec<f64>,
     avar: Vec<f64>,
+    solution: RoutingSolution,
     /// Counters since construction (or the last reset).
     pub counters: NetworkCounters,
 }
@@ -246,6 +248,7 @@ impl<'w> WorldNetwork<'w> {
             rvar: DMatrix::zeros(n1, n1),
             abar: vec![0.0; n1],
             avar: vec![0.0; n1],
+            solution: RoutingSolution::empty(n),
             counters: NetworkCounters::default(),
         }
     }
@@ -292,10 +295,7 @@ impl NetworkOracle for WorldNetwork<'_> {
 
     fn margin(&mut self, alpha: &DMatrix<f64>) -> f64 {
         let t0 = Instant::now();
-        crate::routing::end_to_end_moments(alpha, &self.rbar, &self.rvar, &mut self.abar, &mut self.avar);
-        let m = (1..self.abar.len())
-            .map(|i| self.abar[i] - self.a_min[i] - self.kappa * self.avar[i].sqrt())
-            .fold(f64::INFINITY, f64::min);
+        let m = robust_margin(alpha, &self.rbar, &self.rvar, &self.a_min, self.kappa);
         self.counters.reliability_checks += 1;
         self.counters.reliability_secs += t0.elapsed().as_secs_f64();
         m
@@ -303,33 +303,29 @@ impl NetworkOracle for WorldNetwork<'_> {
 
     fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64 {
         let t0 = Instant::now();
-        let ok = match self.routing.solve(&self.rbar, &self.rvar, &self.a_min, self.eps) {
-            Ok(sol) => {
-                alpha.copy_from(&sol.alpha);
-                true
-            }
-            // The inputs come from the radio model and a validated world: an error here is
-            // a numerical accident, treated as "no routing found".
-            Err(_) => false,
-        };
+        let solved = self.routing.solve_into(
+            self.method,
+            &self.rbar,
+            &self.rvar,
+            &self.a_min,
+            self.eps,
+            &mut self.solution,
+        );
+        // The inputs come from the radio model and a validated world: an error here is a
+        // numerical accident, treated as "no routing found".
+        let ok = solved.is_ok();
+        if ok {
+            alpha.copy_from(&self.solution.alpha);
+        }
         self.counters.socp_solves += 1;
         self.counters.socp_secs += t0.elapsed().as_secs_f64();
         // The certificate is the margin of the returned α itself, whatever the solver
         // status said: that is what EXTEND and execution rely on.
-        if ok { self.margin_uncounted(alpha) } else { f64::NEG_INFINITY }
+        if ok { robust_margin(alpha, &self.rbar, &self.rvar, &self.a_min, self.kappa) } else { f64::NEG_INFINITY }
     }
 
     fn n_nodes(&self) -> usize {
         self.nodes.len()
-    }
-}
-
-impl WorldNetwork<'_> {
-    fn margin_uncounted(&mut self, alpha: &DMatrix<f64>) -> f64 {
-        crate::routing::end_to_end_moments(alpha, &self.rbar, &self.rvar, &mut self.abar, &mut self.avar);
-        (1..self.abar.len())
-            .map(|i| self.abar[i] - self.a_min[i] - self.kappa * self.avar[i].sqrt())
-            .fold(f64::INFINITY, f64::min)
     }
 }
 
