@@ -12,12 +12,17 @@ use rand::{RngExt, SeedableRng};
 use relaynet::planner::nn::FlatPoints;
 
 fn points<const K: usize>(rng: &mut StdRng, n: usize) -> Vec<[f64; K]> {
-    (0..n).map(|_| std::array::from_fn(|_| 50.0 * rng.random::<f64>())).collect()
+    (0..n)
+        .map(|_| std::array::from_fn(|_| 50.0 * rng.random::<f64>()))
+        .collect()
 }
 
 fn bench_dim<const K: usize>(c: &mut Criterion) {
     let mut group = c.benchmark_group(format!("nearest_2N={K}"));
-    group.sample_size(20).measurement_time(std::time::Duration::from_millis(800)).warm_up_time(std::time::Duration::from_millis(200));
+    group
+        .sample_size(20)
+        .measurement_time(std::time::Duration::from_millis(800))
+        .warm_up_time(std::time::Duration::from_millis(200));
     for &n in &[1_000usize, 10_000, 100_000] {
         let mut rng = StdRng::seed_from_u64(K as u64 * 1_000 + n as u64);
         let data = points::<K>(&mut rng, n);
@@ -32,7 +37,11 @@ fn bench_dim<const K: usize>(c: &mut Criterion) {
         for q in &queries[..16] {
             let (i, d) = flat.nearest(q).expect("non-empty");
             let nn = tree.nearest_one::<SquaredEuclidean>(q);
-            assert!((nn.distance - d).abs() <= 1e-9 * d.max(1.0), "kiddo {} vs scan {d}", nn.distance);
+            assert!(
+                (nn.distance - d).abs() <= 1e-9 * d.max(1.0),
+                "kiddo {} vs scan {d}",
+                nn.distance
+            );
             assert_eq!(flat.get(nn.item as usize), flat.get(i));
         }
         let mut k = 0;

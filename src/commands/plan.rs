@@ -27,11 +27,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let seed = args.seed.unwrap_or(world.seed);
     let plan = plan_mission(&world, seed);
     let mut out = std::io::stdout().lock();
-    writeln!(out, "world {} ({} robots), seed {seed}", world.name, world.n_robots())?;
+    writeln!(
+        out,
+        "world {} ({} robots), seed {seed}",
+        world.name,
+        world.n_robots()
+    )?;
     writeln!(
         out,
         "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>17} {:>15}",
-        "wp", "goal", "outcome", "time_s", "nodes", "socp", "samples", "length_m raw→sm", "duration_s"
+        "wp",
+        "goal",
+        "outcome",
+        "time_s",
+        "nodes",
+        "socp",
+        "samples",
+        "length_m raw→sm",
+        "duration_s"
     )?;
     for s in &plan.subtasks {
         let goal = world.mission.waypoints[s.waypoint];
@@ -57,11 +70,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             st.path_duration_raw_secs,
             st.path_duration_secs,
         )?;
-        if let SubtaskOutcome::InvalidStart(why) | SubtaskOutcome::UnreachableGoal(why) = &s.outcome {
+        if let SubtaskOutcome::InvalidStart(why) | SubtaskOutcome::UnreachableGoal(why) = &s.outcome
+        {
             writeln!(out, "    {why}")?;
         }
     }
-    let total = |f: fn(&relaynet::planner::PlanStats) -> f64| plan.subtasks.iter().map(|s| f(&s.stats)).sum::<f64>();
+    let total = |f: fn(&relaynet::planner::PlanStats) -> f64| {
+        plan.subtasks.iter().map(|s| f(&s.stats)).sum::<f64>()
+    };
     let time = plan.planning_time_secs.max(f64::MIN_POSITIVE);
     writeln!(
         out,
@@ -76,11 +92,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         100.0 * total(|s| s.smoothing_secs) / time,
     )?;
     if let Some(path) = &args.out {
-        let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file =
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut w = std::io::BufWriter::new(file);
-        serde_json::to_writer(&mut w, &plan).with_context(|| format!("writing {}", path.display()))?;
-        w.flush().with_context(|| format!("writing {}", path.display()))?;
+        serde_json::to_writer(&mut w, &plan)
+            .with_context(|| format!("writing {}", path.display()))?;
+        w.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
         writeln!(out, "plan written to {}", path.display())?;
     }
-    Ok(if plan.solved { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if plan.solved {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

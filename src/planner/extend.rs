@@ -85,7 +85,13 @@ const FROM: usize = usize::MAX;
 impl ExtendPath {
     /// Empty path for configurations of dimension `dim` and α of size `n_nodes`².
     pub fn new(dim: usize, n_nodes: usize) -> Self {
-        Self { dim, xs: Vec::new(), slots: Vec::new(), pool: vec![DMatrix::zeros(n_nodes, n_nodes)], used: 0 }
+        Self {
+            dim,
+            xs: Vec::new(),
+            slots: Vec::new(),
+            pool: vec![DMatrix::zeros(n_nodes, n_nodes)],
+            used: 0,
+        }
     }
 
     /// Number of states.
@@ -163,7 +169,11 @@ pub fn max_robot_distance(a: &[f64], b: &[f64]) -> f64 {
 
 /// Euclidean joint-space distance.
 pub fn joint_distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q) * (p - q))
+        .sum::<f64>()
+        .sqrt()
 }
 
 impl Extender {
@@ -241,7 +251,11 @@ impl Extender {
             network.load(&self.next);
             let keep = match self.settings.update {
                 RoutingUpdate::Lazy => {
-                    let alpha = if cur == FROM { from_alpha } else { &out.pool[cur] };
+                    let alpha = if cur == FROM {
+                        from_alpha
+                    } else {
+                        &out.pool[cur]
+                    };
                     network.margin(alpha) >= 0.0
                 }
                 RoutingUpdate::Always => false,
@@ -335,7 +349,13 @@ pub(crate) mod tests {
 
     impl FakeNetwork {
         pub fn new(n: usize, range: f64, tolerance: f64) -> Self {
-            Self { range, tolerance, x: vec![0.0; 2 * n], solves: 0, checks: 0 }
+            Self {
+                range,
+                tolerance,
+                x: vec![0.0; 2 * n],
+                solves: 0,
+                checks: 0,
+            }
         }
         fn chain_slack(&self) -> f64 {
             let n = self.x.len() / 2;
@@ -355,7 +375,8 @@ pub(crate) mod tests {
             let mut drift: f64 = 0.0;
             for i in 0..n {
                 let (sx, sy) = (alpha[(1, 2 * i)], alpha[(1, 2 * i + 1)]);
-                drift = drift.max(((self.x[2 * i] - sx).powi(2) + (self.x[2 * i + 1] - sy).powi(2)).sqrt());
+                drift = drift
+                    .max(((self.x[2 * i] - sx).powi(2) + (self.x[2 * i + 1] - sy).powi(2)).sqrt());
             }
             (self.tolerance - drift).min(self.chain_slack())
         }
@@ -383,11 +404,22 @@ pub(crate) mod tests {
     }
 
     pub fn toy(n: usize) -> (ToyGeometry, FakeNetwork) {
-        (ToyGeometry { center: (5.0, 5.0), obstacle_r: 1.0, r: 0.2 }, FakeNetwork::new(n, 4.0, 0.5))
+        (
+            ToyGeometry {
+                center: (5.0, 5.0),
+                obstacle_r: 1.0,
+                r: 0.2,
+            },
+            FakeNetwork::new(n, 4.0, 0.5),
+        )
     }
 
     fn settings(update: RoutingUpdate) -> ExtendSettings {
-        ExtendSettings { resolution_m: 0.1, max_extend_m: None, update }
+        ExtendSettings {
+            resolution_m: 0.1,
+            max_extend_m: None,
+            update,
+        }
     }
 
     fn solved_alpha(net: &mut FakeNetwork, x: &[f64]) -> DMatrix<f64> {
@@ -398,7 +430,13 @@ pub(crate) mod tests {
     }
 
     /// Re-checks every output segment at 10× the resolution with the fake's own margin.
-    fn verify(out: &ExtendPath, from: &[f64], from_alpha: &DMatrix<f64>, geo: &mut ToyGeometry, net: &mut FakeNetwork) {
+    fn verify(
+        out: &ExtendPath,
+        from: &[f64],
+        from_alpha: &DMatrix<f64>,
+        geo: &mut ToyGeometry,
+        net: &mut FakeNetwork,
+    ) {
         let mut prev = from.to_vec();
         let mut alpha = from_alpha.clone();
         for k in 0..out.len() {
@@ -410,13 +448,19 @@ pub(crate) mod tests {
                 let y: Vec<f64> = prev.iter().zip(x).map(|(a, b)| a + t * (b - a)).collect();
                 net.load(&y);
                 // Between checks the fake's margin is 1-Lipschitz: allow one Δx of slack.
-                assert!(net.margin_of(&alpha) >= -0.1 - 1e-9, "segment {k} fails at t = {t}");
+                assert!(
+                    net.margin_of(&alpha) >= -0.1 - 1e-9,
+                    "segment {k} fails at t = {t}"
+                );
             }
             net.load(x);
             assert!(net.margin_of(&alpha) >= 0.0);
             if let Some(a) = out.alpha(k) {
                 alpha = a.clone();
-                assert!(net.margin_of(&alpha) >= 0.0, "switch state {k} not certified by its α");
+                assert!(
+                    net.margin_of(&alpha) >= 0.0,
+                    "switch state {k} not certified by its α"
+                );
             }
             prev = x.to_vec();
         }
@@ -461,7 +505,11 @@ pub(crate) mod tests {
         assert_eq!(status, ExtendStatus::Advanced);
         let last = out.last().unwrap();
         // Obstacle surface at x = 4 − r = 3.8; the last valid 0.1 m step ends before it.
-        assert!(last[0] <= 3.8 + 1e-9 && last[0] > 3.65, "stopped at {}", last[0]);
+        assert!(
+            last[0] <= 3.8 + 1e-9 && last[0] > 3.65,
+            "stopped at {}",
+            last[0]
+        );
         for k in 0..out.len() {
             assert!(geo.state_is_free(out.state(k)));
         }
@@ -507,11 +555,25 @@ pub(crate) mod tests {
         let alpha = solved_alpha(&mut net, &from);
         let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
         let mut out = ExtendPath::new(2, net.n_nodes());
-        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |x| (x[1] - 3.0).abs() < 0.05, &mut out);
+        let status = ext.extend(
+            &mut geo,
+            &mut net,
+            &from,
+            &alpha,
+            &to,
+            |x| (x[1] - 3.0).abs() < 0.05,
+            &mut out,
+        );
         assert_eq!(status, ExtendStatus::GoalReached);
         assert!((out.last().unwrap()[1] - 3.0).abs() < 0.05);
 
-        let mut ext = Extender::new(2, ExtendSettings { max_extend_m: Some(1.5), ..settings(RoutingUpdate::Lazy) });
+        let mut ext = Extender::new(
+            2,
+            ExtendSettings {
+                max_extend_m: Some(1.5),
+                ..settings(RoutingUpdate::Lazy)
+            },
+        );
         let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
         assert_eq!(status, ExtendStatus::Reached);
         assert!((out.last().unwrap()[1] - 2.5).abs() < 1e-12);

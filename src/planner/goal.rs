@@ -61,9 +61,20 @@ fn octile(a: Cell, b: Cell) -> f64 {
 
 /// The 8-neighbourhood moves that do not cut a blocked corner, with their costs (in cells).
 fn neighbours(grid: &OccupancyGrid, (c, r): Cell) -> impl Iterator<Item = (Cell, f64)> + '_ {
-    const MOVES: [(i64, i64); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
+    const MOVES: [(i64, i64); 8] = [
+        (1, 0),
+        (-1, 0),
+        (0, 1),
+        (0, -1),
+        (1, 1),
+        (1, -1),
+        (-1, 1),
+        (-1, -1),
+    ];
     let (w, h) = (grid.width as i64, grid.height as i64);
-    let free = move |c: i64, r: i64| c >= 0 && r >= 0 && c < w && r < h && !occ(grid, c as usize, r as usize);
+    let free = move |c: i64, r: i64| {
+        c >= 0 && r >= 0 && c < w && r < h && !occ(grid, c as usize, r as usize)
+    };
     MOVES.iter().filter_map(move |&(dc, dr)| {
         let (nc, nr) = (c as i64 + dc, r as i64 + dr);
         if !free(nc, nr) {
@@ -72,7 +83,11 @@ fn neighbours(grid: &OccupancyGrid, (c, r): Cell) -> impl Iterator<Item = (Cell,
         if dc != 0 && dr != 0 && !(free(c as i64 + dc, r as i64) && free(c as i64, r as i64 + dr)) {
             return None;
         }
-        let cost = if dc != 0 && dr != 0 { std::f64::consts::SQRT_2 } else { 1.0 };
+        let cost = if dc != 0 && dr != 0 {
+            std::f64::consts::SQRT_2
+        } else {
+            1.0
+        };
         Some(((nc as usize, nr as usize), cost))
     })
 }
@@ -91,7 +106,11 @@ pub fn astar(grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>
     let mut closed = vec![false; n];
     let mut open = BinaryHeap::new();
     g[idx(start)] = 0.0;
-    open.push(Open { f: octile(start, goal), g: 0.0, idx: idx(start) });
+    open.push(Open {
+        f: octile(start, goal),
+        g: 0.0,
+        idx: idx(start),
+    });
     while let Some(Open { g: gc, idx: i, .. }) = open.pop() {
         if closed[i] {
             continue;
@@ -114,7 +133,11 @@ pub fn astar(grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>
             if !closed[j] && cand < g[j] {
                 g[j] = cand;
                 parent[j] = i;
-                open.push(Open { f: cand + octile(nb, goal), g: cand, idx: j });
+                open.push(Open {
+                    f: cand + octile(nb, goal),
+                    g: cand,
+                    idx: j,
+                });
             }
         }
     }
@@ -213,7 +236,11 @@ pub fn point_at(points: &[Point], s: f64) -> Point {
     for w in points.windows(2) {
         let l = (w[1] - w[0]).norm();
         if left <= l {
-            return if l > 0.0 { w[0] + (w[1] - w[0]) * (left / l) } else { w[0] };
+            return if l > 0.0 {
+                w[0] + (w[1] - w[0]) * (left / l)
+            } else {
+                w[0]
+            };
         }
         left -= l;
     }
@@ -235,7 +262,10 @@ pub fn split_polyline(points: &[Point], k: usize) -> Vec<Vec<Point>> {
     }
     (0..k)
         .map(|p| {
-            let (s0, s1) = (total * p as f64 / k as f64, total * (p + 1) as f64 / k as f64);
+            let (s0, s1) = (
+                total * p as f64 / k as f64,
+                total * (p + 1) as f64 / k as f64,
+            );
             let mut piece = vec![point_at(points, s0)];
             for (v, &c) in points.iter().zip(&cum) {
                 if c > s0 && c < s1 {
@@ -259,7 +289,11 @@ pub fn distance_to_polyline(points: &[Point], p: Point) -> f64 {
             let (a, b) = (w[0], w[1]);
             let ab = b - a;
             let l2 = ab.norm_squared();
-            let t = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if l2 > 0.0 {
+                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             (p - (a + ab * t)).norm()
         })
         .fold(f64::INFINITY, f64::min)
@@ -349,7 +383,10 @@ pub fn predicted_goal(
     if !others.is_empty() {
         let segments = split_polyline(&gamma, others.len());
         let m = others.len();
-        let mids: Vec<Point> = segments.iter().map(|s| point_at(s, polyline_length(s) / 2.0)).collect();
+        let mids: Vec<Point> = segments
+            .iter()
+            .map(|s| point_at(s, polyline_length(s) / 2.0))
+            .collect();
         let mut cost = vec![0.0; m * m];
         for (r, &i) in others.iter().enumerate() {
             for (c, mid) in mids.iter().enumerate() {
@@ -358,10 +395,18 @@ pub fn predicted_goal(
         }
         let assignment = hungarian(&cost, m);
         for (r, &i) in others.iter().enumerate() {
-            regions.push(GoalRegion { node: i, segment: segments[assignment[r]].clone(), radius_m: enlarge_m });
+            regions.push(GoalRegion {
+                node: i,
+                segment: segments[assignment[r]].clone(),
+                radius_m: enlarge_m,
+            });
         }
     }
-    regions.push(GoalRegion { node: leader, segment: vec![goal], radius_m: goal_tolerance_m });
+    regions.push(GoalRegion {
+        node: leader,
+        segment: vec![goal],
+        radius_m: goal_tolerance_m,
+    });
     regions.sort_by_key(|r| r.node);
     PredictedGoal { gamma, regions }
 }
@@ -374,7 +419,13 @@ mod tests {
         // rows[0] is the top row; row 0 of the grid is the bottom.
         let h = rows.len();
         let w = rows[0].len();
-        let mut g = OccupancyGrid { width: w, height: h, resolution_m: 1.0, origin: Point::origin(), occupied: vec![false; w * h] };
+        let mut g = OccupancyGrid {
+            width: w,
+            height: h,
+            resolution_m: 1.0,
+            origin: Point::origin(),
+            occupied: vec![false; w * h],
+        };
         for (k, line) in rows.iter().enumerate() {
             for (c, ch) in line.chars().enumerate() {
                 set(&mut g, c, h - 1 - k, ch == '#');
@@ -398,7 +449,8 @@ mod tests {
         loop {
             let mut best = None;
             for i in 0..n {
-                if !done[i] && dist[i].is_finite() && best.is_none_or(|b: usize| dist[i] < dist[b]) {
+                if !done[i] && dist[i].is_finite() && best.is_none_or(|b: usize| dist[i] < dist[b])
+                {
                     best = Some(i);
                 }
             }
@@ -426,7 +478,12 @@ mod tests {
             "..#######.",
             "..........",
         ]);
-        for (s, t) in [((0, 0), (9, 7)), ((3, 2), (7, 5)), ((0, 7), (9, 0)), ((5, 4), (5, 4))] {
+        for (s, t) in [
+            ((0, 0), (9, 7)),
+            ((3, 2), (7, 5)),
+            ((0, 7), (9, 0)),
+            ((5, 4), (5, 4)),
+        ] {
             let (path, len) = astar(&g, s, t).expect("reachable");
             assert_eq!(path[0], s);
             assert_eq!(*path.last().unwrap(), t);
@@ -435,7 +492,10 @@ mod tests {
                 assert!(w[0].0.abs_diff(w[1].0) <= 1 && w[0].1.abs_diff(w[1].1) <= 1);
             }
             let reference = dijkstra(&g, s, t).unwrap();
-            assert!((len - reference).abs() < 1e-9, "A* {len} vs Dijkstra {reference}");
+            assert!(
+                (len - reference).abs() < 1e-9,
+                "A* {len} vs Dijkstra {reference}"
+            );
         }
         // A walled-in cell is unreachable.
         let boxed = grid_from(&["#####", "#...#", "#.#.#", "#...#", "#####"]);
@@ -450,9 +510,19 @@ mod tests {
 
     #[test]
     fn shortened_path_stays_free_and_is_not_longer() {
-        let g = grid_from(&["..........", "..........", "....##....", "....##....", "..........", ".........."]);
+        let g = grid_from(&[
+            "..........",
+            "..........",
+            "....##....",
+            "....##....",
+            "..........",
+            "..........",
+        ]);
         let (cells, _) = astar(&g, (0, 0), (9, 5)).unwrap();
-        let pts: Vec<Point> = cells.iter().map(|&(c, r)| Point::new(c as f64 + 0.5, r as f64 + 0.5)).collect();
+        let pts: Vec<Point> = cells
+            .iter()
+            .map(|&(c, r)| Point::new(c as f64 + 0.5, r as f64 + 0.5))
+            .collect();
         let short = shorten(&g, &pts);
         assert!(polyline_length(&short) <= polyline_length(&pts) + 1e-9);
         assert!(short.len() < pts.len());
@@ -463,7 +533,12 @@ mod tests {
 
     #[test]
     fn split_pieces_have_equal_length_and_cover_the_path() {
-        let path = vec![Point::new(0.0, 0.0), Point::new(3.0, 0.0), Point::new(3.0, 4.0), Point::new(10.0, 4.0)];
+        let path = vec![
+            Point::new(0.0, 0.0),
+            Point::new(3.0, 0.0),
+            Point::new(3.0, 4.0),
+            Point::new(10.0, 4.0),
+        ];
         let total = polyline_length(&path);
         for k in 1..=7 {
             let pieces = split_polyline(&path, k);
@@ -512,7 +587,10 @@ mod tests {
                 seen[c] = true;
             }
             let total: f64 = (0..n).map(|r| cost[r * n + col[r]]).sum();
-            assert!((total - brute_force(&cost, n)).abs() < 1e-9, "trial {trial}");
+            assert!(
+                (total - brute_force(&cost, n)).abs() < 1e-9,
+                "trial {trial}"
+            );
         }
         assert!(hungarian(&[], 0).is_empty());
     }
@@ -527,7 +605,12 @@ mod tests {
     #[test]
     fn predicted_goal_assigns_every_relay_once() {
         let gamma = vec![Point::new(0.0, 0.0), Point::new(9.0, 0.0)];
-        let robots = [Point::new(8.0, 1.0), Point::new(1.0, 1.0), Point::new(0.0, 0.0), Point::new(4.0, -1.0)];
+        let robots = [
+            Point::new(8.0, 1.0),
+            Point::new(1.0, 1.0),
+            Point::new(0.0, 0.0),
+            Point::new(4.0, -1.0),
+        ];
         let pg = predicted_goal(gamma, &robots, 3, Point::new(9.0, 0.0), 0.5, 0.3);
         assert_eq!(pg.regions.len(), 4);
         let seg_mid = |node: usize| {

@@ -139,13 +139,22 @@ impl PlannerSettings {
         let err = |key, problem: String| Err(PlannerSettingsError { key, problem });
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(self.resolution_m) {
-            return err("resolution_m", format!("{} must be a positive length", self.resolution_m));
+            return err(
+                "resolution_m",
+                format!("{} must be a positive length", self.resolution_m),
+            );
         }
         if !(0.0..=1.0).contains(&self.goal_bias) {
-            return err("goal_bias", format!("{} must be a probability in [0, 1]", self.goal_bias));
+            return err(
+                "goal_bias",
+                format!("{} must be a probability in [0, 1]", self.goal_bias),
+            );
         }
         if !(self.goal_region_m.is_finite() && self.goal_region_m >= 0.0) {
-            return err("goal_region_m", format!("{} must be ≥ 0", self.goal_region_m));
+            return err(
+                "goal_region_m",
+                format!("{} must be ≥ 0", self.goal_region_m),
+            );
         }
         if let Some(m) = self.max_extend_m
             && !positive(m)
@@ -153,7 +162,10 @@ impl PlannerSettings {
             return err("max_extend_m", format!("{m} must be a positive length"));
         }
         if !positive(self.grid_resolution_m) {
-            return err("grid_resolution_m", format!("{} must be a positive length", self.grid_resolution_m));
+            return err(
+                "grid_resolution_m",
+                format!("{} must be a positive length", self.grid_resolution_m),
+            );
         }
         Ok(())
     }
@@ -321,7 +333,12 @@ pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
     let mut solved = true;
     for waypoint in 0..world.mission.waypoints.len() {
         let mut rng = StdRng::seed_from_u64(subtask_seed(seed, waypoint));
-        let plan = planner.plan_subtask(&start, waypoint, &mut rng, world.mission.subtask_timeout_secs);
+        let plan = planner.plan_subtask(
+            &start,
+            waypoint,
+            &mut rng,
+            world.mission.subtask_timeout_secs,
+        );
         let ok = plan.outcome == SubtaskOutcome::Solved;
         if let Some(last) = plan.states.last() {
             start = last.robots.clone();
@@ -429,20 +446,29 @@ impl<'w> Planner<'w> {
         let res = self.settings.grid_resolution_m;
         let radius = self.world.team.radius_m;
         let map = &self.world.map;
-        let grids = self.grids.get_or_insert_with(|| [map.rasterize(res, radius), map.rasterize(res, 0.0)]);
+        let grids = self
+            .grids
+            .get_or_insert_with(|| [map.rasterize(res, radius), map.rasterize(res, 0.0)]);
         let snap = ((2.0 * radius / res).ceil() as usize) + 2;
         for grid in grids.iter() {
             let cell = |p: Point| {
-                let c = ((p.x - grid.origin.x) / grid.resolution_m).floor().clamp(0.0, (grid.width - 1) as f64);
-                let r = ((p.y - grid.origin.y) / grid.resolution_m).floor().clamp(0.0, (grid.height - 1) as f64);
+                let c = ((p.x - grid.origin.x) / grid.resolution_m)
+                    .floor()
+                    .clamp(0.0, (grid.width - 1) as f64);
+                let r = ((p.y - grid.origin.y) / grid.resolution_m)
+                    .floor()
+                    .clamp(0.0, (grid.height - 1) as f64);
                 (c as usize, r as usize)
             };
-            let (Some(s), Some(t)) =
-                (goal::nearest_free_cell(grid, cell(from), snap), goal::nearest_free_cell(grid, cell(to), snap))
-            else {
+            let (Some(s), Some(t)) = (
+                goal::nearest_free_cell(grid, cell(from), snap),
+                goal::nearest_free_cell(grid, cell(to), snap),
+            ) else {
                 continue;
             };
-            let Some((cells, _)) = goal::astar(grid, s, t) else { continue };
+            let Some((cells, _)) = goal::astar(grid, s, t) else {
+                continue;
+            };
             let center = |(c, r): goal::Cell| {
                 Point::new(
                     grid.origin.x + (c as f64 + 0.5) * grid.resolution_m,
@@ -475,7 +501,13 @@ impl<'w> Planner<'w> {
     /// Plans the subtask that takes the leader from configuration `start` (x_1..x_N) to
     /// waypoint `waypoint` (0-based) within `timeout_secs` of wall time. Deterministic for a
     /// given `rng` state (the timeout aside).
-    pub fn plan_subtask(&mut self, start: &[Point], waypoint: usize, rng: &mut StdRng, timeout_secs: f64) -> SubtaskPlan {
+    pub fn plan_subtask(
+        &mut self,
+        start: &[Point],
+        waypoint: usize,
+        rng: &mut StdRng,
+        timeout_secs: f64,
+    ) -> SubtaskPlan {
         let t0 = Instant::now();
         self.reset_counters();
         let mut plan = SubtaskPlan {
@@ -490,10 +522,18 @@ impl<'w> Planner<'w> {
         let mut smoothing_secs = 0.0;
         let mut shortcuts = 0;
         let mut raw = (0.0, 0.0);
-        let outcome = self.plan_inner(start, waypoint, rng, t0, timeout_secs, &mut plan, |stage, secs| match stage {
-            Stage::Prediction => prediction_secs += secs,
-            Stage::Smoothing => smoothing_secs += secs,
-        });
+        let outcome = self.plan_inner(
+            start,
+            waypoint,
+            rng,
+            t0,
+            timeout_secs,
+            &mut plan,
+            |stage, secs| match stage {
+                Stage::Prediction => prediction_secs += secs,
+                Stage::Smoothing => smoothing_secs += secs,
+            },
+        );
         if let Ok(out) = &outcome {
             shortcuts = out.shortcuts;
             raw = out.raw;
@@ -502,14 +542,23 @@ impl<'w> Planner<'w> {
             Ok(o) => o.outcome,
             Err(o) => o,
         };
-        let (g, n, e, r) = (self.geometry.counters, self.network.counters, self.extender.counters, self.rrt.counters);
+        let (g, n, e, r) = (
+            self.geometry.counters,
+            self.network.counters,
+            self.extender.counters,
+            self.rrt.counters,
+        );
         let s = &mut plan.stats;
         s.planning_time_secs = t0.elapsed().as_secs_f64();
         s.socp_solves = n.socp_solves as usize;
         s.samples = r.iterations as usize;
         s.path_length_raw_m = raw.0;
         s.path_duration_raw_secs = raw.1;
-        let path: StatePath = plan.states.iter().map(|st| (flatten(&st.robots), DMatrix::zeros(0, 0))).collect();
+        let path: StatePath = plan
+            .states
+            .iter()
+            .map(|st| (flatten(&st.robots), DMatrix::zeros(0, 0)))
+            .collect();
         s.path_length_m = smoothing::path_length(&path);
         s.path_duration_secs = smoothing::path_duration_secs(&path, self.world.team.max_speed_mps);
         s.extend_calls = e.calls;
@@ -547,10 +596,15 @@ impl<'w> Planner<'w> {
         let n = world.n_robots();
         let radius = world.team.radius_m;
         if start.len() != n {
-            return Err(SubtaskOutcome::InvalidStart(format!("{} robot positions given, the team has {n}", start.len())));
+            return Err(SubtaskOutcome::InvalidStart(format!(
+                "{} robot positions given, the team has {n}",
+                start.len()
+            )));
         }
         if start.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
-            return Err(SubtaskOutcome::InvalidStart("a robot position is not finite".into()));
+            return Err(SubtaskOutcome::InvalidStart(
+                "a robot position is not finite".into(),
+            ));
         }
         let Some(&goal) = world.mission.waypoints.get(waypoint) else {
             return Err(SubtaskOutcome::UnreachableGoal(format!(
@@ -579,14 +633,19 @@ impl<'w> Planner<'w> {
         }
         let leader = world.team.leader - 1;
         let tol = world.mission.goal_tolerance_m;
-        let in_goal = move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < tol;
+        let in_goal =
+            move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < tol;
 
         let uniform = UniformSampler::new(world.map.bounds(), radius);
         let mut sampler = match self.settings.sampler {
             SamplerKind::Uniform => AnySampler::Uniform(uniform),
-            SamplerKind::Goal => {
-                AnySampler::Goal(GoalBiasedSampler::new(uniform, world.team.leader, goal, tol, self.settings.goal_bias))
-            }
+            SamplerKind::Goal => AnySampler::Goal(GoalBiasedSampler::new(
+                uniform,
+                world.team.leader,
+                goal,
+                tol,
+                self.settings.goal_bias,
+            )),
             SamplerKind::Predicted => {
                 let tp = Instant::now();
                 let predicted = self.predict_goal(start, goal);
@@ -597,7 +656,12 @@ impl<'w> Planner<'w> {
                         goal.x, goal.y
                     )));
                 };
-                let s = PredictedGoalSampler::new(uniform, &predicted, world.team.leader, self.settings.goal_bias);
+                let s = PredictedGoalSampler::new(
+                    uniform,
+                    &predicted,
+                    world.team.leader,
+                    self.settings.goal_bias,
+                );
                 plan.predicted_goal = Some(predicted);
                 AnySampler::Predicted(s)
             }
@@ -607,9 +671,12 @@ impl<'w> Planner<'w> {
         let status = if in_goal(&x0) {
             RrtStatus::Solved(0)
         } else {
-            let deadline =
-                (timeout_secs.is_finite() && timeout_secs >= 0.0).then(|| t0 + Duration::from_secs_f64(timeout_secs));
-            let termination = Termination { deadline, max_iterations: self.settings.max_iterations };
+            let deadline = (timeout_secs.is_finite() && timeout_secs >= 0.0)
+                .then(|| t0 + Duration::from_secs_f64(timeout_secs));
+            let termination = Termination {
+                deadline,
+                max_iterations: self.settings.max_iterations,
+            };
             self.rrt.grow(
                 &mut tree,
                 &mut self.extender,
@@ -624,15 +691,29 @@ impl<'w> Planner<'w> {
         plan.tree_edges = (1..tree.len())
             .map(|i| {
                 let (p, c) = (tree.x(tree.parent(i)), tree.x(i));
-                [Point::new(p[2 * leader], p[2 * leader + 1]), Point::new(c[2 * leader], c[2 * leader + 1])]
+                [
+                    Point::new(p[2 * leader], p[2 * leader + 1]),
+                    Point::new(c[2 * leader], c[2 * leader + 1]),
+                ]
             })
             .collect();
         plan.stats.tree_nodes = tree.len();
         let RrtStatus::Solved(last) = status else {
-            return Ok(Solved { outcome: SubtaskOutcome::Timeout, shortcuts: 0, raw: (0.0, 0.0) });
+            return Ok(Solved {
+                outcome: SubtaskOutcome::Timeout,
+                shortcuts: 0,
+                raw: (0.0, 0.0),
+            });
         };
-        let mut path: StatePath = tree.path_to(last).into_iter().map(|i| (tree.x(i).to_vec(), tree.alpha(i).clone())).collect();
-        let raw = (smoothing::path_length(&path), smoothing::path_duration_secs(&path, world.team.max_speed_mps));
+        let mut path: StatePath = tree
+            .path_to(last)
+            .into_iter()
+            .map(|i| (tree.x(i).to_vec(), tree.alpha(i).clone()))
+            .collect();
+        let raw = (
+            smoothing::path_length(&path),
+            smoothing::path_duration_secs(&path, world.team.max_speed_mps),
+        );
         let mut shortcuts = 0;
         if self.settings.smoothing {
             let ts = Instant::now();
@@ -653,10 +734,19 @@ impl<'w> Planner<'w> {
                 self.network.load(&x);
                 let (abar, avar) = self.network.moments(&alpha);
                 let (abar, avar) = (abar.to_vec(), avar.to_vec());
-                PlanState { robots: unflatten(&x), alpha, abar, avar }
+                PlanState {
+                    robots: unflatten(&x),
+                    alpha,
+                    abar,
+                    avar,
+                }
             })
             .collect();
-        Ok(Solved { outcome: SubtaskOutcome::Solved, shortcuts, raw })
+        Ok(Solved {
+            outcome: SubtaskOutcome::Solved,
+            shortcuts,
+            raw,
+        })
     }
 }
 
@@ -687,6 +777,9 @@ mod ser {
     }
 
     pub fn matrix<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_seq(m.row_iter().map(|r| r.iter().copied().collect::<Vec<f64>>()))
+        s.collect_seq(
+            m.row_iter()
+                .map(|r| r.iter().copied().collect::<Vec<f64>>()),
+        )
     }
 }

@@ -25,7 +25,10 @@ impl FlatPoints {
     /// An empty set of `dim`-dimensional points.
     pub fn new(dim: usize) -> Self {
         assert!(dim > 0, "dimension must be positive");
-        Self { dim, data: Vec::new() }
+        Self {
+            dim,
+            data: Vec::new(),
+        }
     }
 
     /// Dimension.
@@ -139,7 +142,16 @@ macro_rules! kd_index {
     };
 }
 
-kd_index!(Kd2 = 2, Kd4 = 4, Kd6 = 6, Kd8 = 8, Kd10 = 10, Kd12 = 12, Kd14 = 14, Kd16 = 16);
+kd_index!(
+    Kd2 = 2,
+    Kd4 = 4,
+    Kd6 = 6,
+    Kd8 = 8,
+    Kd10 = 10,
+    Kd12 = 12,
+    Kd14 = 14,
+    Kd16 = 16
+);
 
 #[cfg(test)]
 mod tests {
@@ -150,7 +162,9 @@ mod tests {
         let mut pts = FlatPoints::new(3);
         let mut s = 1u64;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let all: Vec<[f64; 3]> = (0..200).map(|_| [next(), next(), next()]).collect();
@@ -162,7 +176,12 @@ mod tests {
             let (i, d) = pts.nearest(&q).unwrap();
             let naive = all
                 .iter()
-                .map(|p| p.iter().zip(&q).map(|(a, b)| (a - b) * (a - b)).sum::<f64>())
+                .map(|p| {
+                    p.iter()
+                        .zip(&q)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f64>()
+                })
                 .fold(f64::INFINITY, f64::min);
             assert_eq!(d, naive);
             assert_eq!(pts.get(i), &all[i]);
@@ -174,7 +193,9 @@ mod tests {
     fn kd_index_agrees_with_the_scan_in_every_dimension() {
         let mut s = 3u64;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for dim in [2, 4, 6, 8, 10, 12, 14, 16, 18] {

@@ -34,7 +34,13 @@ impl Tree {
         points.push(root);
         let mut index = NearestIndex::new(root.len());
         index.add(root, 0);
-        Self { points, index, parent: vec![NO_PARENT], alpha_of: vec![0], alphas: vec![alpha] }
+        Self {
+            points,
+            index,
+            parent: vec![NO_PARENT],
+            alpha_of: vec![0],
+            alphas: vec![alpha],
+        }
     }
 
     /// Number of nodes.
@@ -81,7 +87,8 @@ impl Tree {
             if let Some(slot) = path.alpha_slot(k)
                 && last_slot != Some(slot)
             {
-                self.alphas.push(path.alpha(k).expect("slot has an α").clone());
+                self.alphas
+                    .push(path.alpha(k).expect("slot has an α").clone());
                 alpha = self.alphas.len() - 1;
                 last_slot = Some(slot);
             }
@@ -124,7 +131,8 @@ pub struct Termination {
 impl Termination {
     /// True when the budget is spent after `iterations` iterations.
     pub fn reached(&self, iterations: u64) -> bool {
-        self.max_iterations.is_some_and(|m| iterations >= m) || self.deadline.is_some_and(|d| Instant::now() >= d)
+        self.max_iterations.is_some_and(|m| iterations >= m)
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
     }
 }
 
@@ -159,7 +167,11 @@ pub struct Rrt {
 impl Rrt {
     /// A workspace for dimension `dim` and α of size `n_nodes`².
     pub fn new(dim: usize, n_nodes: usize) -> Self {
-        Self { sample: vec![0.0; dim], path: ExtendPath::new(dim, n_nodes), counters: RrtCounters::default() }
+        Self {
+            sample: vec![0.0; dim],
+            path: ExtendPath::new(dim, n_nodes),
+            counters: RrtCounters::default(),
+        }
     }
 
     /// Alg. 1: grows `tree` until a node satisfies `goal` or `termination` fires.
@@ -195,8 +207,15 @@ impl Rrt {
             let t2 = Instant::now();
             self.counters.sampling_secs += (t1 - t0).as_secs_f64();
             self.counters.nn_secs += (t2 - t1).as_secs_f64();
-            let status =
-                extender.extend(geometry, network, tree.x(near), tree.alpha(near), &self.sample, &goal, &mut self.path);
+            let status = extender.extend(
+                geometry,
+                network,
+                tree.x(near),
+                tree.alpha(near),
+                &self.sample,
+                &goal,
+                &mut self.path,
+            );
             if status == ExtendStatus::Trapped {
                 continue;
             }
@@ -230,13 +249,26 @@ mod tests {
         net.load(&start);
         assert!(net.solve(&mut alpha) >= 0.0);
         let mut tree = Tree::new(&start, alpha);
-        let mut ext =
-            Extender::new(2 * n, ExtendSettings { resolution_m: 0.1, max_extend_m: None, update: RoutingUpdate::Lazy });
-        let bounds = Bounds { min: Point::new(0.0, 0.0), max: Point::new(10.0, 10.0) };
-        let mut sampler = GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.3);
+        let mut ext = Extender::new(
+            2 * n,
+            ExtendSettings {
+                resolution_m: 0.1,
+                max_extend_m: None,
+                update: RoutingUpdate::Lazy,
+            },
+        );
+        let bounds = Bounds {
+            min: Point::new(0.0, 0.0),
+            max: Point::new(10.0, 10.0),
+        };
+        let mut sampler =
+            GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.3);
         let mut rrt = Rrt::new(2 * n, net.n_nodes());
         let mut rng = StdRng::seed_from_u64(seed);
-        let term = Termination { deadline: None, max_iterations: Some(20_000) };
+        let term = Termination {
+            deadline: None,
+            max_iterations: Some(20_000),
+        };
         let status = rrt.grow(
             &mut tree,
             &mut ext,
@@ -253,7 +285,9 @@ mod tests {
     #[test]
     fn rrt_solves_the_toy_around_the_obstacle_with_valid_edges() {
         let (tree, status, _) = solve_toy(11);
-        let RrtStatus::Solved(last) = status else { panic!("no solution") };
+        let RrtStatus::Solved(last) = status else {
+            panic!("no solution")
+        };
         let (mut geo, mut net) = toy(2);
         net.range = 7.0;
         let path = tree.path_to(last);
@@ -269,7 +303,10 @@ mod tests {
                 let t = s as f64 / steps as f64;
                 let y: Vec<f64> = a.iter().zip(b).map(|(p, q)| p + t * (q - p)).collect();
                 net.load(&y);
-                assert!(net.margin_of(tree.alpha(w[0])) >= -1e-9, "edge {w:?} at t = {t}");
+                assert!(
+                    net.margin_of(tree.alpha(w[0])) >= -1e-9,
+                    "edge {w:?} at t = {t}"
+                );
             }
             net.load(b);
             assert!(net.margin_of(tree.alpha(w[1])) >= 0.0);

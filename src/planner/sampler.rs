@@ -43,10 +43,19 @@ impl UniformSampler {
     /// Uniform over `bounds` shrunk by `radius_m` (robots whose disk leaves the bounds are
     /// never valid, so drawing them is wasted).
     pub fn new(bounds: Bounds, radius_m: f64) -> Self {
-        let shrink = |lo: f64, hi: f64| if hi - lo > 2.0 * radius_m { (lo + radius_m, hi - radius_m) } else { (lo, hi) };
+        let shrink = |lo: f64, hi: f64| {
+            if hi - lo > 2.0 * radius_m {
+                (lo + radius_m, hi - radius_m)
+            } else {
+                (lo, hi)
+            }
+        };
         let (x0, x1) = shrink(bounds.min.x, bounds.max.x);
         let (y0, y1) = shrink(bounds.min.y, bounds.max.y);
-        Self { min: Point::new(x0, y0), max: Point::new(x1, y1) }
+        Self {
+            min: Point::new(x0, y0),
+            max: Point::new(x1, y1),
+        }
     }
 
     fn point(&self, rng: &mut StdRng) -> Point {
@@ -82,8 +91,20 @@ pub struct GoalBiasedSampler {
 
 impl GoalBiasedSampler {
     /// `leader` is 1-based.
-    pub fn new(uniform: UniformSampler, leader: usize, goal: Point, tolerance_m: f64, p_goal: f64) -> Self {
-        Self { uniform, leader, goal, tolerance_m, p_goal }
+    pub fn new(
+        uniform: UniformSampler,
+        leader: usize,
+        goal: Point,
+        tolerance_m: f64,
+        p_goal: f64,
+    ) -> Self {
+        Self {
+            uniform,
+            leader,
+            goal,
+            tolerance_m,
+            p_goal,
+        }
     }
 }
 
@@ -124,7 +145,12 @@ impl Tube {
             lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
             hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
         }
-        Self { segment: region.segment.clone(), radius_m: r, lo: lo - nalgebra::Vector2::new(r, r), hi: hi + nalgebra::Vector2::new(r, r) }
+        Self {
+            segment: region.segment.clone(),
+            radius_m: r,
+            lo: lo - nalgebra::Vector2::new(r, r),
+            hi: hi + nalgebra::Vector2::new(r, r),
+        }
     }
 
     fn contains(&self, p: Point) -> bool {
@@ -171,11 +197,18 @@ impl PredictedGoalSampler {
         let tubes: Vec<Tube> = regions.iter().map(|r| Tube::new(r)).collect();
         let mut order: Vec<usize> = (0..tubes.len()).collect();
         order.sort_by_key(|&i| i + 1 != leader);
-        Self { uniform, tubes, order, p_goal }
+        Self {
+            uniform,
+            tubes,
+            order,
+            p_goal,
+        }
     }
 
     fn in_region(&self, x: &[f64]) -> bool {
-        self.order.iter().all(|&i| self.tubes[i].contains(Point::new(x[2 * i], x[2 * i + 1])))
+        self.order
+            .iter()
+            .all(|&i| self.tubes[i].contains(Point::new(x[2 * i], x[2 * i + 1])))
     }
 }
 
@@ -204,7 +237,10 @@ mod tests {
     use rand::SeedableRng;
 
     fn bounds() -> Bounds {
-        Bounds { min: Point::new(0.0, 0.0), max: Point::new(10.0, 10.0) }
+        Bounds {
+            min: Point::new(0.0, 0.0),
+            max: Point::new(10.0, 10.0),
+        }
     }
 
     #[test]
@@ -221,7 +257,10 @@ mod tests {
         }
         mean /= n as f64;
         // Uniform on [0.5, 9.5]: sd 9/√12 ≈ 2.6, standard error ≈ 0.018; allow 4 s.e.
-        assert!((mean - 5.0).abs() < 4.0 * 2.6 / (n as f64).sqrt(), "mean {mean}");
+        assert!(
+            (mean - 5.0).abs() < 4.0 * 2.6 / (n as f64).sqrt(),
+            "mean {mean}"
+        );
     }
 
     #[test]
@@ -240,7 +279,10 @@ mod tests {
         }
         let p = hits as f64 / n as f64;
         // Binomial(n, 0.3): s.e. ≈ 0.0032; allow 4 s.e.
-        assert!((p - 0.3).abs() < 4.0 * (0.3f64 * 0.7 / n as f64).sqrt(), "p = {p}");
+        assert!(
+            (p - 0.3).abs() < 4.0 * (0.3f64 * 0.7 / n as f64).sqrt(),
+            "p = {p}"
+        );
     }
 
     #[test]
@@ -248,8 +290,16 @@ mod tests {
         let pg = PredictedGoal {
             gamma: vec![Point::new(1.0, 1.0), Point::new(9.0, 1.0)],
             regions: vec![
-                GoalRegion { node: 1, segment: vec![Point::new(1.0, 1.0), Point::new(5.0, 1.0)], radius_m: 0.4 },
-                GoalRegion { node: 2, segment: vec![Point::new(9.0, 1.0)], radius_m: 0.2 },
+                GoalRegion {
+                    node: 1,
+                    segment: vec![Point::new(1.0, 1.0), Point::new(5.0, 1.0)],
+                    radius_m: 0.4,
+                },
+                GoalRegion {
+                    node: 2,
+                    segment: vec![Point::new(9.0, 1.0)],
+                    radius_m: 0.2,
+                },
             ],
         };
         let mut s = PredictedGoalSampler::new(UniformSampler::new(bounds(), 0.0), &pg, 2, 1.0);

@@ -19,13 +19,18 @@ pub type StatePath = Vec<(Vec<f64>, DMatrix<f64>)>;
 
 /// Euclidean joint-space length of a path, metres.
 pub fn path_length(path: &StatePath) -> f64 {
-    path.windows(2).map(|w| joint_distance(&w[0].0, &w[1].0)).sum()
+    path.windows(2)
+        .map(|w| joint_distance(&w[0].0, &w[1].0))
+        .sum()
 }
 
 /// Execution time of a path when every segment is driven synchronously at `max_speed_mps`
 /// (the robot with the longest displacement sets the pace), seconds.
 pub fn path_duration_secs(path: &StatePath, max_speed_mps: f64) -> f64 {
-    path.windows(2).map(|w| super::extend::max_robot_distance(&w[0].0, &w[1].0)).sum::<f64>() / max_speed_mps
+    path.windows(2)
+        .map(|w| super::extend::max_robot_distance(&w[0].0, &w[1].0))
+        .sum::<f64>()
+        / max_speed_mps
 }
 
 /// Tries `iterations` random shortcuts; returns how many were kept.
@@ -50,13 +55,22 @@ where
         }
         let i = rng.random_range(0..len - 2);
         let j = rng.random_range(i + 2..len);
-        let old: f64 = (i..j).map(|k| joint_distance(&path[k].0, &path[k + 1].0)).sum();
+        let old: f64 = (i..j)
+            .map(|k| joint_distance(&path[k].0, &path[k + 1].0))
+            .sum();
         let new = joint_distance(&path[i].0, &path[j].0);
         if new >= old - 1e-9 {
             continue;
         }
-        let status =
-            extender.extend(geometry, network, &path[i].0, &path[i].1, &path[j].0, |_| false, scratch);
+        let status = extender.extend(
+            geometry,
+            network,
+            &path[i].0,
+            &path[i].1,
+            &path[j].0,
+            |_| false,
+            scratch,
+        );
         if status != ExtendStatus::Reached {
             continue;
         }
@@ -93,14 +107,35 @@ mod tests {
         net.load(&[1.0, 1.0]);
         assert!(net.solve(&mut alpha) >= 0.0);
         // A zig-zag in the free lower strip.
-        let pts = [[1.0, 1.0], [2.0, 2.0], [3.0, 1.0], [4.0, 2.0], [5.0, 1.0], [6.0, 2.0]];
+        let pts = [
+            [1.0, 1.0],
+            [2.0, 2.0],
+            [3.0, 1.0],
+            [4.0, 2.0],
+            [5.0, 1.0],
+            [6.0, 2.0],
+        ];
         let mut path: StatePath = pts.iter().map(|p| (p.to_vec(), alpha.clone())).collect();
         let before = path_length(&path);
-        let mut ext =
-            Extender::new(2, ExtendSettings { resolution_m: 0.1, max_extend_m: None, update: RoutingUpdate::Lazy });
+        let mut ext = Extender::new(
+            2,
+            ExtendSettings {
+                resolution_m: 0.1,
+                max_extend_m: None,
+                update: RoutingUpdate::Lazy,
+            },
+        );
         let mut scratch = ExtendPath::new(2, net.n_nodes());
         let mut rng = StdRng::seed_from_u64(1);
-        let kept = shortcut(&mut path, &mut ext, &mut geo, &mut net, &mut rng, 50, &mut scratch);
+        let kept = shortcut(
+            &mut path,
+            &mut ext,
+            &mut geo,
+            &mut net,
+            &mut rng,
+            50,
+            &mut scratch,
+        );
         assert!(kept > 0);
         let after = path_length(&path);
         assert!(after < before, "{after} vs {before}");
@@ -122,11 +157,25 @@ mod tests {
         // Around the disk at (5, 5): the straight cut 0 → 2 goes through it.
         let pts = [[3.0, 5.0], [5.0, 7.0], [7.0, 5.0]];
         let mut path: StatePath = pts.iter().map(|p| (p.to_vec(), alpha.clone())).collect();
-        let mut ext =
-            Extender::new(2, ExtendSettings { resolution_m: 0.1, max_extend_m: None, update: RoutingUpdate::Lazy });
+        let mut ext = Extender::new(
+            2,
+            ExtendSettings {
+                resolution_m: 0.1,
+                max_extend_m: None,
+                update: RoutingUpdate::Lazy,
+            },
+        );
         let mut scratch = ExtendPath::new(2, net.n_nodes());
         let mut rng = StdRng::seed_from_u64(1);
-        let kept = shortcut(&mut path, &mut ext, &mut geo, &mut net, &mut rng, 20, &mut scratch);
+        let kept = shortcut(
+            &mut path,
+            &mut ext,
+            &mut geo,
+            &mut net,
+            &mut rng,
+            20,
+            &mut scratch,
+        );
         assert_eq!(kept, 0);
         assert_eq!(path.len(), 3);
     }

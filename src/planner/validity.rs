@@ -23,7 +23,9 @@ use nalgebra::DMatrix;
 
 use crate::Point;
 use crate::radio::RadioModel;
-use crate::routing::{RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, robust_margin};
+use crate::routing::{
+    RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, robust_margin,
+};
 use crate::world::{Map, World};
 
 /// Position of robot `i` (0-based) in a flat configuration.
@@ -69,7 +71,11 @@ pub trait NetworkOracle {
 pub fn min_relative_distance(d0x: f64, d0y: f64, d1x: f64, d1y: f64) -> f64 {
     let (ex, ey) = (d1x - d0x, d1y - d0y);
     let ee = ex * ex + ey * ey;
-    let t = if ee > 0.0 { (-(d0x * ex + d0y * ey) / ee).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if ee > 0.0 {
+        (-(d0x * ex + d0y * ey) / ee).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let (px, py) = (d0x + t * ex, d0y + t * ey);
     (px * px + py * py).sqrt()
 }
@@ -114,7 +120,12 @@ pub struct MapGeometry<'m> {
 impl<'m> MapGeometry<'m> {
     /// Robots of radius `radius_m` on `map`, at least `2·radius_m` apart.
     pub fn new(map: &'m Map, radius_m: f64) -> Self {
-        Self { map, radius_m, separation_m: 2.0 * radius_m, counters: GeometryCounters::default() }
+        Self {
+            map,
+            radius_m,
+            separation_m: 2.0 * radius_m,
+            counters: GeometryCounters::default(),
+        }
     }
 }
 
@@ -275,7 +286,13 @@ impl<'w> WorldNetwork<'w> {
 
     /// (ā_i, ã_i) of `alpha` at the loaded configuration (nodes 0..=N).
     pub fn moments(&mut self, alpha: &DMatrix<f64>) -> (&[f64], &[f64]) {
-        crate::routing::end_to_end_moments(alpha, &self.rbar, &self.rvar, &mut self.abar, &mut self.avar);
+        crate::routing::end_to_end_moments(
+            alpha,
+            &self.rbar,
+            &self.rvar,
+            &mut self.abar,
+            &mut self.avar,
+        );
         (&self.abar, &self.avar)
     }
 }
@@ -286,7 +303,8 @@ impl NetworkOracle for WorldNetwork<'_> {
         for (i, node) in self.nodes.iter_mut().skip(1).enumerate() {
             *node = robot(x, i);
         }
-        self.radio.fill_matrices(self.map, &self.nodes, &mut self.rbar, &mut self.rvar);
+        self.radio
+            .fill_matrices(self.map, &self.nodes, &mut self.rbar, &mut self.rvar);
         let n1 = self.nodes.len() as u64;
         self.counters.rate_fills += 1;
         self.counters.los_queries += n1 * (n1 - 1) / 2;
@@ -321,7 +339,11 @@ impl NetworkOracle for WorldNetwork<'_> {
         self.counters.socp_secs += t0.elapsed().as_secs_f64();
         // The certificate is the margin of the returned α itself, whatever the solver
         // status said: that is what EXTEND and execution rely on.
-        if ok { robust_margin(alpha, &self.rbar, &self.rvar, &self.a_min, self.kappa) } else { f64::NEG_INFINITY }
+        if ok {
+            robust_margin(alpha, &self.rbar, &self.rvar, &self.a_min, self.kappa)
+        } else {
+            f64::NEG_INFINITY
+        }
     }
 
     fn n_nodes(&self) -> usize {
@@ -347,7 +369,11 @@ mod tests {
 
     #[test]
     fn closest_approach_matches_dense_sampling() {
-        let cases = [(1.0, 2.0, -3.0, 0.5), (0.3, -0.2, 0.3, -0.2), (5.0, 5.0, 4.0, 6.0)];
+        let cases = [
+            (1.0, 2.0, -3.0, 0.5),
+            (0.3, -0.2, 0.3, -0.2),
+            (5.0, 5.0, 4.0, 6.0),
+        ];
         for (ax, ay, bx, by) in cases {
             let exact = min_relative_distance(ax, ay, bx, by);
             let dense = (0..=10_000)
