@@ -328,3 +328,158 @@ mod tests {
         assert!(!same, "different seeds grew identical trees");
     }
 }
+
+#[cfg(test)]
+mod real_network_tests {
+    //! The RRT with the real radio model and SOCP, on an open field (every link in line of
+    //! sight), before any map exists.
+
+    use nalgebra::DMatrix;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    use super::*;
+    use crate::Point;
+    use crate::planner::RoutingUpdate;
+    use crate::planner::extend::ExtendSettings;
+    use crate::planner::goal::predicted_goal;
+    use crate::planner::sampler::{PredictedGoalSampler, UniformSampler};
+    use crate::planner::validity::{GeometryChecker, RadioNetwork, motion_keeps_separation, robot};
+    use crate::radio::{FreeSpace, RadioModel, RadioParams};
+    use crate::routing::{RoutingMethod, RoutingSettings, reliability};
+    use crate::world::Bounds;
+
+    /// Robots of radius 0.2 in a box, nothing else.
+    struct BoxGeometry {
+        w: f64,
+        h: f64,
+    }
+
+    impl GeometryChecker for BoxGeometry {
+        fn state_is_free(&mut self, x: &[f64]) -> bool {
+            self.motion_is_free(x, x)
+        }
+        fn motion_is_free(&mut self, a: &[f64], b: &[f64]) -> bool {
+            let inside = |x: &[f64]| {
+                (0..x.len() / 2).all(|i| {
+                    let p = robot(x, i);
+                    p.x >= 0.2 && p.y >= 0.2 && p.x <= self.w - 0.2 && p.y <= self.h - 0.2
+                })
+            };
+            inside(a) && inside(b) && motion_keeps_separation(a, b, 0.4)
+        }
+    }
+
+    fn run(n: usize, update: RoutingUpdate, seed: u64) -> (usize, u64, u64, f64, Vec<Vec<f64>>) {
+        let base = Point::new(1.0, 6.0);
+        let goal = Point::new(24.0, 6.0);
+        let leader = n;
+        let mut a_min = vec![0.0; n + 1];
+        a_min[leader] = 0.25;
+        let eps = 0.75;
+        let mut net = RadioNetwork::from_parts(
+            &FreeSpace,
+            RadioModel::new(RadioParams::default()),
+            base,
+            n,
+            a_min.clone(),
+            eps,
+            RoutingMethod::Robust,
+            RoutingSettings::default(),
+        );
+        let mut geo = BoxGeometry { w: 30.0, h: 12.0 };
+        let robots: Vec<Point> = (0..n)
+            .map(|i| Point::new(2.0 + 0.5 * i as f64, 6.0))
+            .collect();
+        let x0: Vec<f64> = robots.iter().flat_map(|p| [p.x, p.y]).collect();
+        let mut alpha = DMatrix::zeros(n + 1, n + 1);
+        net.load(&x0);
+        assert!(net.solve(&mut alpha) >= 0.0, "start infeasible");
+        let mut tree = Tree::new(&x0, alpha);
+        let mut ext = Extender::new(
+            2 * n,
+            ExtendSettings {
+                resolution_m: 0.1,
+                max_extend_m: None,
+                update,
+            },
+        );
+        let bounds = Bounds {
+            min: Point::new(0.0, 0.0),
+            max: Point::new(30.0, 12.0),
+        };
+        let pg = predicted_goal(vec![base, goal], &robots, leader, goal, 1.0, 0.5);
+        let mut sampler =
+            PredictedGoalSampler::new(UniformSampler::new(bounds, 0.2), &pg, leader, 0.5);
+        let mut rrt = Rrt::new(2 * n, n + 1);
+        let mut rng = StdRng::seed_from_u64(seed);
+        let term = Termination {
+            deadline: None,
+            max_iterations: Some(5_000),
+        };
+        let l = leader - 1;
+        let t0 = std::time::Instant::now();
+        let status = rrt.grow(
+            &mut tree,
+            &mut ext,
+            &mut geo,
+            &mut net,
+            &mut sampler,
+            |x| (Point::new(x[2 * l], x[2 * l + 1]) - goal).norm() < 0.5,
+            &mut rng,
+            &term,
+        );
+        let secs = t0.elapsed().as_secs_f64();
+        let RrtStatus::Solved(last) = status else {
+            panic!("not solved in 5000 iterations")
+        };
+        // Independent check at Δx/10 with the Φ form on fresh rates.
+        let radio = RadioModel::new(RadioParams::default());
+        let (mut rbar, mut rvar) = (DMatrix::zeros(n + 1, n + 1), DMatrix::zeros(n + 1, n + 1));
+        let mut rel = vec![0.0; n + 1];
+        let path = tree.path_to(last);
+        for w in path.windows(2) {
+            let (a, b) = (tree.x(w[0]), tree.x(w[1]));
+            let d = crate::planner::extend::max_robot_distance(a, b);
+            let steps = ((d / 0.01).ceil() as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let mut nodes = vec![base];
+                nodes.extend((0..n).map(|i| robot(a, i) + (robot(b, i) - robot(a, i)) * t));
+                radio.fill_matrices_in(&FreeSpace, &nodes, &mut rbar, &mut rvar);
+                reliability(tree.alpha(w[0]), &rbar, &rvar, &a_min, &mut rel);
+                let worst = rel[1..].iter().copied().fold(f64::INFINITY, f64::min);
+                let tol = if s == 0 || s == steps { 1e-6 } else { 0.01 };
+                assert!(
+                    worst >= eps - tol,
+                    "edge {w:?} t = {t}: reliability {worst}"
+                );
+            }
+        }
+        let states = path.iter().map(|&i| tree.x(i).to_vec()).collect();
+        (
+            tree.len(),
+            net.counters.socp_solves,
+            net.counters.rate_fills,
+            secs,
+            states,
+        )
+    }
+
+    #[test]
+    fn real_socp_open_field_lazy_vs_always() {
+        for n in [3, 5] {
+            let (nodes, solves, fills, secs, _) = run(n, RoutingUpdate::Lazy, 1);
+            let (a_nodes, a_solves, _, a_secs, _) = run(n, RoutingUpdate::Always, 1);
+            eprintln!(
+                "N = {n}: lazy {nodes} nodes, {solves} SOCP, {fills} fills, {secs:.3} s; always {a_nodes} nodes, {a_solves} SOCP, {a_secs:.3} s"
+            );
+            assert!(3 * solves < a_solves, "lazy {solves} vs always {a_solves}");
+        }
+        // Deterministic for a seed.
+        assert_eq!(
+            run(3, RoutingUpdate::Lazy, 4).4,
+            run(3, RoutingUpdate::Lazy, 4).4
+        );
+    }
+}

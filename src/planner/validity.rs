@@ -22,7 +22,7 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 
 use crate::Point;
-use crate::radio::RadioModel;
+use crate::radio::{LinkGeometry, RadioModel};
 use crate::routing::{
     RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, robust_margin,
 };
@@ -217,11 +217,12 @@ pub struct NetworkCounters {
     pub socp_secs: f64,
 }
 
-/// [`NetworkOracle`] on a [`World`]: the radio model of eq. (4) and the routing of eq. (5).
+/// [`NetworkOracle`] from the radio model of eq. (4) and the routing of eq. (5), with line
+/// of sight from any [`LinkGeometry`] (the map, or open space in tests).
 ///
 /// Rate matrices, moments and the routing workspace are allocated once and reused.
-pub struct WorldNetwork<'w> {
-    map: &'w Map,
+pub struct RadioNetwork<'g, L: LinkGeometry + ?Sized> {
+    links: &'g L,
     radio: RadioModel,
     routing: RoutingProblem,
     method: RoutingMethod,
@@ -238,20 +239,47 @@ pub struct WorldNetwork<'w> {
     pub counters: NetworkCounters,
 }
 
-impl<'w> WorldNetwork<'w> {
+/// The network oracle of a [`World`].
+pub type WorldNetwork<'w> = RadioNetwork<'w, Map>;
+
+impl<'w> RadioNetwork<'w, Map> {
     /// The oracle of `world` with routing `method` and solver `settings`.
     pub fn new(world: &'w World, method: RoutingMethod, settings: RoutingSettings) -> Self {
-        let n = world.n_robots();
+        Self::from_parts(
+            &world.map,
+            RadioModel::new(world.radio.clone()),
+            world.team.base,
+            world.n_robots(),
+            world.a_min(),
+            world.requirements.confidence,
+            method,
+            settings,
+        )
+    }
+}
+
+impl<'g, L: LinkGeometry + ?Sized> RadioNetwork<'g, L> {
+    /// An oracle for `n` robots and the base at `base`, requirements `a_min` (nodes 0..=N)
+    /// and confidence `eps`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        links: &'g L,
+        radio: RadioModel,
+        base: Point,
+        n: usize,
+        a_min: Vec<f64>,
+        eps: f64,
+        method: RoutingMethod,
+        settings: RoutingSettings,
+    ) -> Self {
         let n1 = n + 1;
-        let mut nodes = vec![world.team.base; n1];
-        nodes[1..].copy_from_slice(&world.team.robots);
-        let eps = world.requirements.confidence;
+        let nodes = vec![base; n1];
         Self {
-            map: &world.map,
-            radio: RadioModel::new(world.radio.clone()),
+            links,
+            radio,
             routing: RoutingProblem::new(n, settings),
             method,
-            a_min: world.a_min(),
+            a_min,
             eps,
             kappa: crate::stats::norm_ppf(eps),
             nodes,
@@ -297,14 +325,14 @@ impl<'w> WorldNetwork<'w> {
     }
 }
 
-impl NetworkOracle for WorldNetwork<'_> {
+impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
     fn load(&mut self, x: &[f64]) {
         let t0 = Instant::now();
         for (i, node) in self.nodes.iter_mut().skip(1).enumerate() {
             *node = robot(x, i);
         }
         self.radio
-            .fill_matrices(self.map, &self.nodes, &mut self.rbar, &mut self.rvar);
+            .fill_matrices_in(self.links, &self.nodes, &mut self.rbar, &mut self.rvar);
         let n1 = self.nodes.len() as u64;
         self.counters.rate_fills += 1;
         self.counters.los_queries += n1 * (n1 - 1) / 2;
