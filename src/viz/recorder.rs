@@ -1,0 +1,830 @@
+//! The [`Recorder`]: a [`sim::Observer`](crate::sim::Observer) that writes what a mission
+//! does to a Rerun stream.
+
+use std::path::{Path, PathBuf};
+
+use rerun::{
+    Clear, EntityPath, Image, LineStrips2D, Points2D, Radius, RecordingStream, Scalars,
+    SeriesLines, TextLog, Transform3D,
+};
+
+use super::shapes::{grid_rgba, polyline_capsules, xy};
+use super::{VizError, blueprint, paths};
+use crate::Point;
+use crate::planner::{SubtaskOutcome, SubtaskPlan};
+use crate::sim::{ChannelSample, Contact, Observer, SimEvent};
+use crate::world::{OccupancyGrid, World};
+
+/// How much the recorder writes. Every field has a default that keeps a mission's
+/// recording cost well below its simulation cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecorderSettings {
+    /// Also record the RRT of each subtask (`world/tree`). Default false: it can be large.
+    pub record_tree: bool,
+    /// Robot positions are logged at most this often, in simulated seconds (the first and
+    /// last step are always logged). Default 0.1 (10 Hz, every 5th step at 50 Hz physics).
+    pub robot_period_secs: f64,
+    /// A trail point is kept when the robot moved at least this far from the last one,
+    /// metres. Default 0.1.
+    pub trail_spacing_m: f64,
+    /// The recent part of a trail is re-logged at most this often, simulated seconds.
+    /// Default 0.5.
+    pub trail_period_secs: f64,
+    /// Trail points per frozen block: the older part of a trail is re-logged only when this
+    /// many new points have piled up, which keeps trail cost near linear. Default 256.
+    pub trail_block: usize,
+    /// Link line radius per unit of expected flow α_ij R̄_ij, metres; `None` uses the
+    /// robot radius (a link carrying the full normalised rate 1 is a robot wide). Default
+    /// `None`.
+    pub link_radius_per_rate_m: Option<f64>,
+    /// Links whose expected flow is below this are not drawn. Default 1e-3.
+    pub min_link_flow: f64,
+}
+
+impl Default for RecorderSettings {
+    fn default() -> Self {
+        Self {
+            record_tree: false,
+            robot_period_secs: 0.1,
+            trail_spacing_m: 0.1,
+            trail_period_secs: 0.5,
+            trail_block: 256,
+            link_radius_per_rate_m: None,
+            min_link_flow: 1e-3,
+        }
+    }
+}
+
+/// The map as the recorder draws it.
+#[derive(Clone, Copy, Debug)]
+pub enum MapGeometry<'a> {
+    /// Vector walls, drawn as line strips.
+    Walls(&'a [[Point; 2]]),
+    /// An occupancy grid, drawn as an image placed by its origin and resolution.
+    Grid(&'a OccupancyGrid),
+}
+
+/// The static part of a mission: what [`Observer::world`] records, in a form that tests and
+/// tools can build without a world file.
+#[derive(Clone, Debug)]
+pub struct Scene<'a> {
+    /// Mission name (the recording's name).
+    pub name: &'a str,
+    /// The map.
+    pub map: MapGeometry<'a>,
+    /// x_0, the operating center.
+    pub base: Point,
+    /// Initial robot positions x_1..x_N.
+    pub robots: &'a [Point],
+    /// Node index of the leader ℓ (1..=N).
+    pub leader: usize,
+    /// Robot disk radius, metres.
+    pub radius_m: f64,
+    /// The leader's waypoints.
+    pub waypoints: &'a [Point],
+    /// δ, the goal tolerance, metres (drawn around each waypoint).
+    pub goal_tolerance_m: f64,
+    /// ε of eq. (2).
+    pub confidence: f64,
+    /// a_i,min for nodes 0..=N.
+    pub a_min: Vec<f64>,
+}
+
+impl<'a> Scene<'a> {
+    /// The scene of a validated world.
+    pub fn of_world(world: &'a World) -> Self {
+        let map = match (world.map.walls(), world.map.grid()) {
+            (Some(walls), _) => MapGeometry::Walls(walls),
+            (None, Some(grid)) => MapGeometry::Grid(grid),
+            (None, None) => MapGeometry::Walls(&[]),
+        };
+        Self {
+            name: &world.name,
+            map,
+            base: world.team.base,
+            robots: &world.team.robots,
+            leader: world.team.leader,
+            radius_m: world.team.radius_m,
+            waypoints: &world.mission.waypoints,
+            goal_tolerance_m: world.mission.goal_tolerance_m,
+            confidence: world.requirements.confidence,
+            a_min: world.a_min(),
+        }
+    }
+}
+
+/// One robot's trail, split so that re-logging it stays cheap: `frozen` holds whole blocks
+/// (re-logged only when a block fills), `recent` the points since (re-logged often).
+#[derive(Debug, Default)]
+struct Trail {
+    frozen: Vec<[f32; 2]>,
+    recent: Vec<[f32; 2]>,
+    last: Option<Point>,
+    /// Points added since the last log.
+    dirty: bool,
+}
+
+/// Per-node entity paths, built once so that the hot hooks do not format strings.
+#[derive(Debug)]
+struct NodePaths {
+    robot: EntityPath,
+    trail: EntityPath,
+    trail_recent: EntityPath,
+    predicted: EntityPath,
+    band: EntityPath,
+    measured: EntityPath,
+    threshold: EntityPath,
+}
+
+/// Records a mission to Rerun. Implements [`Observer`]; the stream (and so the `.rrd`
+/// file's footer) is finished when the recorder is dropped or [`finish`](Self::finish)ed.
+///
+/// Entity paths (fixed; users' scripts query them): `world/map`, `world/base`,
+/// `world/waypoints`, `world/robots/<id>` (with `trail` and `trail/recent` below),
+/// `world/links`, `world/predicted/{gamma,regions}`, `world/plan`, `world/tree`,
+/// `rates/<id>/{predicted,band,measured,threshold}` and `events`. Timelines: `sim_time`
+/// (seconds) and `step`.
+///
+/// Cost: robot positions are logged every [`RecorderSettings::robot_period_secs`] of
+/// simulated time, not every physics step; rates are logged at every channel sample (one
+/// `rates/<id>/measured` row per sample).
+pub struct Recorder {
+    rec: RecordingStream,
+    settings: RecorderSettings,
+    path: Option<PathBuf>,
+    /// The first logging error; later ones are dropped (handled once, in `finish`).
+    error: Option<VizError>,
+    nodes: Vec<NodePaths>,
+    trails: Vec<Trail>,
+    leader: usize,
+    z_eps: f64,
+    link_radius_per_rate_m: f64,
+    t_secs: f64,
+    step: u64,
+    last_robot_log_secs: Option<f64>,
+    last_trail_log_secs: f64,
+    /// Latest positions not yet logged (the tail of the mission).
+    pending_robots: Vec<Point>,
+    pending: bool,
+    below: Vec<bool>,
+    base: Option<[f32; 2]>,
+    finished: bool,
+    channel_samples: u64,
+    // Scratch buffers of the link drawing, reused at every sample.
+    link_strips: Vec<[[f32; 2]; 2]>,
+    link_radii: Vec<Radius>,
+    node_xy: Vec<[f32; 2]>,
+}
+
+const DRAW_MAP: f32 = 5.0;
+const DRAW_TREE: f32 = 6.0;
+const DRAW_PLAN: f32 = 7.0;
+const DRAW_PREDICTED: f32 = 8.0;
+const DRAW_TRAIL: f32 = 10.0;
+const DRAW_LINKS: f32 = 20.0;
+const DRAW_WAYPOINTS: f32 = 25.0;
+const DRAW_ROBOTS: f32 = 30.0;
+
+const WALL_COLOR: [u8; 4] = [60, 60, 60, 255];
+const BASE_COLOR: [u8; 4] = [20, 20, 20, 255];
+const WAYPOINT_COLOR: [u8; 4] = [120, 40, 160, 255];
+const LINK_COLOR: [u8; 4] = [25, 25, 25, 200];
+const GAMMA_COLOR: [u8; 4] = [230, 159, 0, 255];
+const TREE_COLOR: [u8; 4] = [150, 150, 150, 110];
+const LEADER_COLOR: [u8; 4] = [213, 60, 0, 255];
+/// Okabe–Ito colours for the relays (colour-blind safe).
+const RELAY_COLORS: [[u8; 4]; 6] = [
+    [0, 114, 178, 255],
+    [0, 158, 115, 255],
+    [204, 121, 167, 255],
+    [86, 180, 233, 255],
+    [230, 159, 0, 255],
+    [120, 120, 120, 255],
+];
+const PREDICTED_COLOR: [u8; 4] = [0, 90, 200, 255];
+const BAND_COLOR: [u8; 4] = [120, 170, 235, 255];
+const MEASURED_COLOR: [u8; 4] = [0, 0, 0, 255];
+const THRESHOLD_COLOR: [u8; 4] = [220, 30, 30, 255];
+
+impl Recorder {
+    /// Wraps an open stream. `path` is the `.rrd` file it writes, if any (for messages).
+    pub fn new(rec: RecordingStream, settings: RecorderSettings, path: Option<PathBuf>) -> Self {
+        Self {
+            rec,
+            settings,
+            path,
+            error: None,
+            nodes: Vec::new(),
+            trails: Vec::new(),
+            leader: 0,
+            z_eps: 0.0,
+            link_radius_per_rate_m: 0.0,
+            t_secs: 0.0,
+            step: 0,
+            last_robot_log_secs: None,
+            last_trail_log_secs: f64::NEG_INFINITY,
+            pending_robots: Vec::new(),
+            pending: false,
+            below: Vec::new(),
+            base: None,
+            finished: false,
+            channel_samples: 0,
+            link_strips: Vec::new(),
+            link_radii: Vec::new(),
+            node_xy: Vec::new(),
+        }
+    }
+
+    /// A recorder that writes `path` (its folder is created).
+    pub fn to_file(path: impl AsRef<Path>, settings: RecorderSettings) -> Result<Self, VizError> {
+        let path = path.as_ref();
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| VizError::CreateDir {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        }
+        let sink = rerun::sink::FileSink::new(path).map_err(|source| VizError::CreateFile {
+            path: path.to_path_buf(),
+            source: Box::new(source),
+        })?;
+        let rec = super::args::builder().set_sinks((sink,))?;
+        Ok(Self::new(rec, settings, Some(path.to_path_buf())))
+    }
+
+    /// The `.rrd` file being written, if any.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// The underlying stream, to log more (e.g. from a command).
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    /// Channel samples recorded so far (rows of each `rates/<id>/measured`).
+    pub fn channel_samples(&self) -> u64 {
+        self.channel_samples
+    }
+
+    /// Logs the tail of the mission and closes the stream, which writes the file's footer.
+    /// Returns the file written, if any, or the first logging error.
+    pub fn finish(mut self) -> Result<Option<PathBuf>, VizError> {
+        self.flush_tail();
+        let error = self.error.take();
+        let path = self.path.take();
+        drop(self);
+        match error {
+            Some(err) => Err(err),
+            None => Ok(path),
+        }
+    }
+
+    /// Records the static scene (map, base, waypoints, per-node styles) and sends the
+    /// viewer layout. [`Observer::world`] calls this with [`Scene::of_world`].
+    pub fn scene(&mut self, scene: &Scene<'_>) {
+        let n = scene.robots.len();
+        self.leader = scene.leader;
+        self.z_eps = crate::stats::norm_ppf(scene.confidence);
+        self.link_radius_per_rate_m = self
+            .settings
+            .link_radius_per_rate_m
+            .unwrap_or(scene.radius_m);
+        self.nodes = (1..=n).map(NodePaths::new).collect();
+        self.trails = (0..n).map(|_| Trail::default()).collect();
+        self.below = vec![false; n + 1];
+        self.base = Some(xy(scene.base));
+        self.pending_robots = scene.robots.to_vec();
+        self.node_xy = Vec::with_capacity(n + 1);
+        let result = self.log_scene(scene);
+        self.keep(result);
+        let result = blueprint::layout(n).send(
+            &self.rec,
+            rerun::blueprint::BlueprintActivation {
+                make_active: true,
+                make_default: true,
+            },
+        );
+        self.keep(result.map_err(VizError::from));
+        // The initial configuration, at t = 0.
+        self.set_time(0.0, 0);
+        self.log_robots_now(0.0);
+    }
+
+    fn log_scene(&mut self, scene: &Scene<'_>) -> Result<(), VizError> {
+        let rec = &self.rec;
+        // The map view draws +y down; flipping `world` makes the world frame read as a map
+        // (x right, y up) while every logged coordinate stays in world metres.
+        rec.log_static(paths::WORLD, &Transform3D::from_scale([1.0, -1.0, 1.0]))?;
+        match scene.map {
+            MapGeometry::Walls(walls) => {
+                rec.log_static(
+                    paths::MAP,
+                    &LineStrips2D::new(walls.iter().map(|w| [xy(w[0]), xy(w[1])]))
+                        .with_colors([WALL_COLOR])
+                        .with_radii([Radius::new_ui_points(1.5)])
+                        .with_draw_order(DRAW_MAP),
+                )?;
+            }
+            MapGeometry::Grid(grid) => {
+                let size = [grid.width as u32, grid.height as u32];
+                rec.log_static(
+                    paths::MAP,
+                    &Transform3D::from_translation_scale(
+                        [grid.origin.x as f32, grid.origin.y as f32, 0.0],
+                        [grid.resolution_m as f32, grid.resolution_m as f32, 1.0],
+                    ),
+                )?;
+                rec.log_static(
+                    paths::MAP,
+                    &Image::from_rgba32(grid_rgba(grid), size).with_draw_order(DRAW_MAP),
+                )?;
+            }
+        }
+        rec.log_static(
+            paths::BASE,
+            &Points2D::new([xy(scene.base)])
+                .with_radii([Radius::new_scene_units(1.5 * scene.radius_m as f32)])
+                .with_colors([BASE_COLOR])
+                .with_labels(["base (node 0)"])
+                .with_draw_order(DRAW_ROBOTS),
+        )?;
+        rec.log_static(
+            paths::WAYPOINTS,
+            &Points2D::new(scene.waypoints.iter().map(|&w| xy(w)))
+                .with_radii([Radius::new_scene_units(
+                    scene.goal_tolerance_m.max(scene.radius_m) as f32,
+                )])
+                .with_colors([[WAYPOINT_COLOR[0], WAYPOINT_COLOR[1], WAYPOINT_COLOR[2], 110]])
+                .with_labels((1..=scene.waypoints.len()).map(|k| format!("waypoint {k}")))
+                .with_show_labels(true)
+                .with_draw_order(DRAW_WAYPOINTS),
+        )?;
+        rec.log_static(
+            paths::LINKS,
+            &LineStrips2D::update_fields()
+                .with_colors([LINK_COLOR])
+                .with_draw_order(DRAW_LINKS),
+        )?;
+        let eps = scene.confidence;
+        for (k, node) in self.nodes.iter().enumerate() {
+            let id = k + 1;
+            let leader = id == scene.leader;
+            let color = node_color(id, scene.leader);
+            let label = if leader {
+                format!("{id} (leader)")
+            } else {
+                id.to_string()
+            };
+            rec.log_static(
+                node.robot.clone(),
+                &Points2D::update_fields()
+                    .with_radii([Radius::new_scene_units(scene.radius_m as f32)])
+                    .with_colors([color])
+                    .with_labels([label])
+                    .with_show_labels(true)
+                    .with_draw_order(DRAW_ROBOTS),
+            )?;
+            let faded = [color[0], color[1], color[2], 150];
+            for trail in [&node.trail, &node.trail_recent] {
+                rec.log_static(
+                    trail.clone(),
+                    &LineStrips2D::update_fields()
+                        .with_colors([faded])
+                        .with_radii([Radius::new_ui_points(1.5)])
+                        .with_draw_order(DRAW_TRAIL),
+                )?;
+            }
+            rec.log_static(
+                node.predicted.clone(),
+                &SeriesLines::new()
+                    .with_colors([PREDICTED_COLOR])
+                    .with_names(["ā (predicted)"])
+                    .with_widths([2.0]),
+            )?;
+            rec.log_static(
+                node.band.clone(),
+                &SeriesLines::new()
+                    .with_colors([BAND_COLOR, BAND_COLOR])
+                    .with_names([format!("ā − Φ⁻¹({eps})√ã"), format!("ā + Φ⁻¹({eps})√ã")])
+                    .with_widths([1.0, 1.0]),
+            )?;
+            rec.log_static(
+                node.measured.clone(),
+                &SeriesLines::new()
+                    .with_colors([MEASURED_COLOR])
+                    .with_names(["â (measured)"])
+                    .with_widths([1.0]),
+            )?;
+            rec.log_static(
+                node.threshold.clone(),
+                &SeriesLines::new()
+                    .with_colors([THRESHOLD_COLOR])
+                    .with_names(["a_min"])
+                    .with_widths([1.5]),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn keep(&mut self, result: Result<(), VizError>) {
+        if let Err(err) = result
+            && self.error.is_none()
+        {
+            self.error = Some(err);
+        }
+    }
+
+    fn set_time(&mut self, t_secs: f64, step: u64) {
+        self.t_secs = t_secs;
+        self.step = step;
+        self.rec.set_duration_secs(paths::SIM_TIME, t_secs);
+        self.rec.set_time_sequence(paths::STEP, step as i64);
+    }
+
+    /// Logs `pending_robots` at the current time, extends the trails, and re-logs them when
+    /// due.
+    fn log_robots_now(&mut self, t_secs: f64) {
+        let result = self.try_log_robots(t_secs);
+        self.keep(result);
+    }
+
+    fn try_log_robots(&mut self, t_secs: f64) -> Result<(), VizError> {
+        self.last_robot_log_secs = Some(t_secs);
+        self.pending = false;
+        let spacing = self.settings.trail_spacing_m;
+        for ((node, trail), &p) in self
+            .nodes
+            .iter()
+            .zip(&mut self.trails)
+            .zip(&self.pending_robots)
+        {
+            self.rec.log(
+                node.robot.clone(),
+                &Points2D::update_fields().with_positions([xy(p)]),
+            )?;
+            if trail.last.is_none_or(|last| (p - last).norm() >= spacing) {
+                trail.recent.push(xy(p));
+                trail.last = Some(p);
+                trail.dirty = true;
+            }
+        }
+        if t_secs - self.last_trail_log_secs >= self.settings.trail_period_secs - 1e-9 {
+            self.last_trail_log_secs = t_secs;
+            self.log_trails(false)?;
+        }
+        Ok(())
+    }
+
+    /// Re-logs the trails that changed. The recent part is always re-logged; the frozen
+    /// part only when a block of recent points moved into it.
+    fn log_trails(&mut self, force: bool) -> Result<(), VizError> {
+        let block = self.settings.trail_block.max(2);
+        for (node, trail) in self.nodes.iter().zip(&mut self.trails) {
+            if !(trail.dirty || force) {
+                continue;
+            }
+            trail.dirty = false;
+            if trail.recent.len() >= block {
+                // The frozen part ends where the recent part starts, so the two join up.
+                let tail = trail.recent.last().copied();
+                trail.frozen.append(&mut trail.recent);
+                trail.recent.extend(tail);
+                self.rec.log(
+                    node.trail.clone(),
+                    &LineStrips2D::update_fields().with_strips([trail.frozen.as_slice()]),
+                )?;
+            }
+            let recent = match trail.frozen.last() {
+                // Join the recent part to the frozen one.
+                Some(&joint) if trail.recent.first() != Some(&joint) => {
+                    let mut strip = Vec::with_capacity(trail.recent.len() + 1);
+                    strip.push(joint);
+                    strip.extend_from_slice(&trail.recent);
+                    strip
+                }
+                _ => trail.recent.clone(),
+            };
+            self.rec.log(
+                node.trail_recent.clone(),
+                &LineStrips2D::update_fields().with_strips([recent]),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Logs what is pending at the end of a mission: the last positions and full trails.
+    fn flush_tail(&mut self) {
+        if self.nodes.is_empty() || self.finished {
+            return;
+        }
+        self.finished = true;
+        if self.pending {
+            let t = self.t_secs;
+            let result = self.try_log_robots(t);
+            self.keep(result);
+        }
+        let result = self.log_trails(true);
+        self.keep(result);
+    }
+
+    fn try_channel_sample(&mut self, sample: &ChannelSample<'_>) -> Result<(), VizError> {
+        let n = self.nodes.len();
+        // Links: one strip per pair {i, j} carrying traffic, radius ∝ α_ij R̄_ij + α_ji R̄_ji.
+        self.node_xy.clear();
+        if let Some(base) = self.base_xy() {
+            self.node_xy.push(base);
+        }
+        self.node_xy.extend(sample.robots.iter().map(|&p| xy(p)));
+        self.link_strips.clear();
+        self.link_radii.clear();
+        let size = (n + 1)
+            .min(sample.alpha.nrows())
+            .min(sample.rbar.nrows())
+            .min(self.node_xy.len());
+        for i in 0..size {
+            for j in (i + 1)..size {
+                let flow = sample.alpha[(i, j)] * sample.rbar[(i, j)]
+                    + sample.alpha[(j, i)] * sample.rbar[(j, i)];
+                if flow.is_finite() && flow >= self.settings.min_link_flow {
+                    self.link_strips.push([self.node_xy[i], self.node_xy[j]]);
+                    self.link_radii.push(Radius::new_scene_units(
+                        (self.link_radius_per_rate_m * flow) as f32,
+                    ));
+                }
+            }
+        }
+        self.rec.log(
+            paths::LINKS,
+            &LineStrips2D::update_fields()
+                .with_strips(self.link_strips.iter().copied())
+                .with_radii(self.link_radii.iter().copied()),
+        )?;
+        let z = self.z_eps;
+        for (k, node) in self.nodes.iter().enumerate() {
+            let i = k + 1;
+            let (Some(&abar), Some(&avar), Some(&a_hat), Some(&a_min)) = (
+                sample.abar.get(i),
+                sample.avar.get(i),
+                sample.a_hat.get(i),
+                sample.a_min.get(i),
+            ) else {
+                continue;
+            };
+            let half = z * avar.max(0.0).sqrt();
+            self.rec
+                .log(node.predicted.clone(), &Scalars::single(abar))?;
+            self.rec
+                .log(node.band.clone(), &Scalars::new([abar - half, abar + half]))?;
+            self.rec
+                .log(node.measured.clone(), &Scalars::single(a_hat))?;
+            self.rec
+                .log(node.threshold.clone(), &Scalars::single(a_min))?;
+        }
+        Ok(())
+    }
+
+    /// The base position, kept as the first static point (`world/base`).
+    fn base_xy(&self) -> Option<[f32; 2]> {
+        self.base
+    }
+
+    fn try_subtask(&mut self, plan: &SubtaskPlan) -> Result<(), VizError> {
+        let rec = &self.rec;
+        match &plan.predicted_goal {
+            Some(goal) => {
+                rec.log(
+                    paths::GAMMA,
+                    &LineStrips2D::new([goal.gamma.iter().map(|&p| xy(p)).collect::<Vec<_>>()])
+                        .with_colors([GAMMA_COLOR])
+                        .with_radii([Radius::new_ui_points(2.0)])
+                        .with_labels([format!("γ (waypoint {})", plan.waypoint + 1)])
+                        .with_draw_order(DRAW_PREDICTED),
+                )?;
+                let mut strips = Vec::new();
+                let mut colors = Vec::new();
+                let mut labels = Vec::new();
+                for region in &goal.regions {
+                    let color = node_color(region.node, self.leader);
+                    for outline in polyline_capsules(&region.segment, region.radius_m) {
+                        strips.push(outline);
+                        colors.push(color);
+                        labels.push(format!("X̃{}", region.node));
+                    }
+                }
+                rec.log(
+                    paths::REGIONS,
+                    &LineStrips2D::new(strips)
+                        .with_colors(colors)
+                        .with_labels(labels)
+                        .with_show_labels(false)
+                        .with_radii([Radius::new_ui_points(1.0)])
+                        .with_draw_order(DRAW_PREDICTED),
+                )?;
+            }
+            None => rec.log(paths::PREDICTED, &Clear::recursive())?,
+        }
+        if plan.states.is_empty() {
+            rec.log(paths::PLAN, &Clear::flat())?;
+        } else {
+            let n = self.nodes.len();
+            let strips: Vec<Vec<[f32; 2]>> = (0..n)
+                .map(|k| {
+                    plan.states
+                        .iter()
+                        .filter_map(|s| s.robots.get(k).map(|&p| xy(p)))
+                        .collect()
+                })
+                .collect();
+            let colors: Vec<[u8; 4]> = (1..=n)
+                .map(|id| {
+                    let c = node_color(id, self.leader);
+                    [c[0], c[1], c[2], 90]
+                })
+                .collect();
+            rec.log(
+                paths::PLAN,
+                &LineStrips2D::new(strips)
+                    .with_colors(colors)
+                    .with_radii([Radius::new_ui_points(1.0)])
+                    .with_draw_order(DRAW_PLAN),
+            )?;
+        }
+        if self.settings.record_tree {
+            rec.log(
+                paths::TREE,
+                &LineStrips2D::new(plan.tree_edges.iter().map(|e| [xy(e[0]), xy(e[1])]))
+                    .with_colors([TREE_COLOR])
+                    .with_radii([Radius::new_ui_points(0.5)])
+                    .with_draw_order(DRAW_TREE),
+            )?;
+        }
+        let outcome = match &plan.outcome {
+            SubtaskOutcome::Solved => "solved".to_owned(),
+            SubtaskOutcome::Timeout => "timeout".to_owned(),
+            SubtaskOutcome::InvalidStart(why) => format!("invalid start: {why}"),
+            SubtaskOutcome::UnreachableGoal(why) => format!("unreachable goal: {why}"),
+        };
+        let level = if plan.outcome == SubtaskOutcome::Solved {
+            "INFO"
+        } else {
+            "ERROR"
+        };
+        rec.log(
+            paths::EVENTS,
+            &TextLog::new(format!(
+                "subtask {} planned: {outcome}; {} states, {} tree nodes, {} SOCP solves, {:.3} s",
+                plan.waypoint + 1,
+                plan.states.len(),
+                plan.stats.tree_nodes,
+                plan.stats.socp_solves,
+                plan.stats.planning_time_secs
+            ))
+            .with_level(level),
+        )?;
+        Ok(())
+    }
+
+    fn try_event(&mut self, event: &SimEvent) -> Result<(), VizError> {
+        let (level, text) = describe(event);
+        if let SimEvent::BelowThreshold { node, start } = event
+            && let Some(flag) = self.below.get_mut(*node)
+        {
+            *flag = *start;
+        }
+        self.rec
+            .log(paths::EVENTS, &TextLog::new(text).with_level(level))?;
+        if let SimEvent::Collision { position, .. } = event {
+            self.rec.log(
+                paths::COLLISIONS,
+                &Points2D::new([[position[0] as f32, position[1] as f32]])
+                    .with_colors([THRESHOLD_COLOR])
+                    .with_radii([Radius::new_ui_points(6.0)])
+                    .with_draw_order(DRAW_ROBOTS + 1.0),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The text-log level and message of an event. Waypoint and node numbers are 1-based,
+/// as in the entity paths and labels.
+pub fn describe(event: &SimEvent) -> (&'static str, String) {
+    match event {
+        SimEvent::WaypointReached { index } => {
+            ("INFO", format!("leader reached waypoint {}", index + 1))
+        }
+        SimEvent::SubtaskFailed { index, reason } => (
+            "ERROR",
+            format!("subtask {} failed: {reason}; the mission stops", index + 1),
+        ),
+        SimEvent::RoutingChanged { subtask, state } => (
+            "DEBUG",
+            format!(
+                "routing recomputed: subtask {}, plan state {state}",
+                subtask + 1
+            ),
+        ),
+        SimEvent::BelowThreshold { node, start: true } => {
+            ("WARN", format!("node {node} below its threshold a_min"))
+        }
+        SimEvent::BelowThreshold { node, start: false } => (
+            "INFO",
+            format!("node {node} back above its threshold a_min"),
+        ),
+        SimEvent::Collision {
+            node,
+            with,
+            position,
+        } => {
+            let what = match with {
+                Contact::Wall => "a wall".to_owned(),
+                Contact::Robot(other) => format!("robot {other}"),
+            };
+            (
+                "ERROR",
+                format!(
+                    "collision: robot {node} hit {what} at ({:.2}, {:.2})",
+                    position[0], position[1]
+                ),
+            )
+        }
+        SimEvent::Replanned { subtask } => (
+            "WARN",
+            format!(
+                "subtask {} re-planned: measured reliability fell short",
+                subtask + 1
+            ),
+        ),
+    }
+}
+
+/// The colour of node `id`: the leader stands out, relays cycle through a palette.
+pub fn node_color(id: usize, leader: usize) -> [u8; 4] {
+    if id == leader {
+        LEADER_COLOR
+    } else {
+        RELAY_COLORS[id.saturating_sub(1) % RELAY_COLORS.len()]
+    }
+}
+
+impl NodePaths {
+    fn new(id: usize) -> Self {
+        Self {
+            robot: paths::robot(id),
+            trail: paths::robot(id).join(&EntityPath::from_single_string("trail")),
+            trail_recent: paths::robot(id).join(&EntityPath::from("trail/recent")),
+            predicted: paths::rate(id, "predicted"),
+            band: paths::rate(id, "band"),
+            measured: paths::rate(id, "measured"),
+            threshold: paths::rate(id, "threshold"),
+        }
+    }
+}
+
+impl Observer for Recorder {
+    fn world(&mut self, world: &World) {
+        self.scene(&Scene::of_world(world));
+    }
+
+    fn subtask_planned(&mut self, plan: &SubtaskPlan) {
+        let result = self.try_subtask(plan);
+        self.keep(result);
+    }
+
+    fn step(&mut self, t_secs: f64, step: u64, robots: &[Point]) {
+        self.t_secs = t_secs;
+        self.step = step;
+        self.pending_robots.clear();
+        self.pending_robots.extend_from_slice(robots);
+        self.pending = true;
+        let due = self
+            .last_robot_log_secs
+            .is_none_or(|last| t_secs - last >= self.settings.robot_period_secs - 1e-9);
+        if due {
+            self.set_time(t_secs, step);
+            self.log_robots_now(t_secs);
+        }
+    }
+
+    fn channel_sample(&mut self, t_secs: f64, step: u64, sample: &ChannelSample<'_>) {
+        self.set_time(t_secs, step);
+        self.channel_samples += 1;
+        let result = self.try_channel_sample(sample);
+        self.keep(result);
+    }
+
+    fn event(&mut self, t_secs: f64, step: u64, event: &SimEvent) {
+        self.set_time(t_secs, step);
+        let result = self.try_event(event);
+        self.keep(result);
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // Finish the picture even on an early exit; the stream itself is dropped after
+        // this, which writes the footer.
+        self.flush_tail();
+    }
+}

@@ -1,0 +1,110 @@
+//! Geometry turned into drawable primitives: capsule outlines of the enlarged goal regions
+//! and the occupancy grid as an RGBA image.
+
+use crate::Point;
+use crate::world::OccupancyGrid;
+
+/// Segments of a half circle in a capsule outline.
+const ARC_SEGMENTS: usize = 12;
+
+/// The outline of the set of points within `radius_m` of the segment a–b (a capsule), as
+/// one closed strip. A zero-length segment gives a circle.
+pub fn capsule_outline(a: Point, b: Point, radius_m: f64) -> Vec<[f32; 2]> {
+    let d = b - a;
+    let len = d.norm();
+    // Direction of the segment; any direction for a point.
+    let angle = if len > 1e-12 { d.y.atan2(d.x) } else { 0.0 };
+    let mut strip = Vec::with_capacity(2 * ARC_SEGMENTS + 3);
+    // Half circle around b from angle − π/2 to angle + π/2, then around a from angle + π/2
+    // to angle + 3π/2; the straight sides join the arcs.
+    for (center, start) in [
+        (b, angle - std::f64::consts::FRAC_PI_2),
+        (a, angle + std::f64::consts::FRAC_PI_2),
+    ] {
+        for k in 0..=ARC_SEGMENTS {
+            let phi = start + std::f64::consts::PI * k as f64 / ARC_SEGMENTS as f64;
+            strip.push(xy(
+                center + radius_m * nalgebra::Vector2::new(phi.cos(), phi.sin())
+            ));
+        }
+    }
+    strip.push(strip[0]);
+    strip
+}
+
+/// The outline of a region around a polyline: one capsule per segment (a single point
+/// gives one circle).
+pub fn polyline_capsules(polyline: &[Point], radius_m: f64) -> Vec<Vec<[f32; 2]>> {
+    match polyline {
+        [] => Vec::new(),
+        [p] => vec![capsule_outline(*p, *p, radius_m)],
+        _ => polyline
+            .windows(2)
+            .map(|w| capsule_outline(w[0], w[1], radius_m))
+            .collect(),
+    }
+}
+
+/// The occupancy grid as RGBA8 pixels, `width × height`, occupied cells dark and free cells
+/// transparent. Image row 0 is grid row 0 (the bottom of the map): the map view flips y
+/// (see `Recorder`), so the picture comes out upright.
+pub fn grid_rgba(grid: &OccupancyGrid) -> Vec<u8> {
+    const OCCUPIED: [u8; 4] = [70, 70, 70, 255];
+    const FREE: [u8; 4] = [255, 255, 255, 0];
+    grid.occupied
+        .iter()
+        .flat_map(|&occ| if occ { OCCUPIED } else { FREE })
+        .collect()
+}
+
+/// A point as rerun's `[x, y]`.
+#[inline]
+pub fn xy(p: Point) -> [f32; 2] {
+    [p.x as f32, p.y as f32]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn capsule_outline_keeps_its_distance_from_the_segment() {
+        let a = Point::new(1.0, 2.0);
+        let b = Point::new(4.0, 6.0);
+        let strip = capsule_outline(a, b, 0.5);
+        assert_eq!(strip.first(), strip.last(), "closed");
+        for p in &strip {
+            let p = Point::new(f64::from(p[0]), f64::from(p[1]));
+            // Distance to the segment a–b.
+            let t = ((p - a).dot(&(b - a)) / (b - a).norm_squared()).clamp(0.0, 1.0);
+            let dist = (p - (a + t * (b - a))).norm();
+            assert!((dist - 0.5).abs() < 1e-5, "{dist}");
+        }
+    }
+
+    #[test]
+    fn point_region_is_a_circle() {
+        let c = Point::new(-3.0, 0.5);
+        let regions = polyline_capsules(&[c], 2.0);
+        assert_eq!(regions.len(), 1);
+        for p in &regions[0] {
+            let r = (Point::new(f64::from(p[0]), f64::from(p[1])) - c).norm();
+            assert!((r - 2.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn grid_pixels_follow_cells() {
+        let grid = OccupancyGrid {
+            width: 2,
+            height: 1,
+            resolution_m: 0.5,
+            origin: Point::new(0.0, 0.0),
+            occupied: vec![true, false],
+        };
+        let px = grid_rgba(&grid);
+        assert_eq!(px.len(), 8);
+        assert_eq!(px[3], 255);
+        assert_eq!(px[7], 0);
+    }
+}

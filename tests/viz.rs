@@ -1,0 +1,449 @@
+//! Rerun recordings read back by a real reader: the `rerun-sdk` Python package of the same
+//! version as the crate (set up in `.venv-rerun/` by `scripts/ci-setup.sh`), through
+//! `scripts/read_rrd.py` and the package's `rerun rrd verify`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use nalgebra::DMatrix;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use relaynet::Point;
+use relaynet::planner::{
+    GoalRegion, PlanState, PlanStats, PredictedGoal, SubtaskOutcome, SubtaskPlan,
+};
+use relaynet::sim::{ChannelSample, Contact, Observer, SimEvent};
+use relaynet::viz::{MapGeometry, Recorder, RecorderSettings, Scene};
+use serde_json::Value;
+
+const N: usize = 3;
+const LEADER: usize = 3;
+const DT_SECS: f64 = 0.02;
+/// Physics steps per channel sample (5 Hz at 50 Hz physics).
+const STEPS_PER_SAMPLE: u64 = 10;
+
+fn venv_bin(name: &str) -> PathBuf {
+    let bin = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(".venv-rerun/bin")
+        .join(name);
+    assert!(
+        bin.exists(),
+        "{} is missing: run scripts/ci-setup.sh (it installs rerun-sdk=={} into .venv-rerun/)",
+        bin.display(),
+        relaynet::viz::RERUN_VERSION
+    );
+    bin
+}
+
+/// `rerun rrd verify FILE` from the pip package: a complete file, footer included.
+fn assert_verifies(rrd: &Path) {
+    let out = Command::new(venv_bin("rerun"))
+        .args(["rrd", "verify"])
+        .arg(rrd)
+        .output()
+        .expect("run rerun rrd verify");
+    assert!(
+        out.status.success(),
+        "rerun rrd verify {} failed:\n{}\n{}",
+        rrd.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The summary of `scripts/read_rrd.py`.
+fn read_back(rrd: &Path, rows: &[&str]) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/read_rrd.py");
+    let mut cmd = Command::new(venv_bin("python"));
+    cmd.arg(script).arg(rrd);
+    for r in rows {
+        cmd.args(["--rows", r]);
+    }
+    let out = cmd.output().expect("run scripts/read_rrd.py");
+    assert!(
+        out.status.success(),
+        "read_rrd.py failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("read_rrd.py prints JSON")
+}
+
+/// A 20 m × 10 m room with one interior wall.
+fn walls() -> Vec<[Point; 2]> {
+    let p = Point::new;
+    vec![
+        [p(0.0, 0.0), p(20.0, 0.0)],
+        [p(20.0, 0.0), p(20.0, 10.0)],
+        [p(20.0, 10.0), p(0.0, 10.0)],
+        [p(0.0, 10.0), p(0.0, 0.0)],
+        [p(10.0, 0.0), p(10.0, 6.0)],
+    ]
+}
+
+/// What a synthetic mission handed the observer, to compare with the read-back.
+struct Counts {
+    channel_samples: u64,
+    steps: u64,
+}
+
+/// Drives `obs` through a synthetic 3-robot mission: the robots walk right, the channel is
+/// sampled at 5 Hz with seeded noise, and a few events happen. `fail_at` stops it early
+/// with an error, as a failing simulation would.
+fn synthetic_mission(
+    obs: &mut Recorder,
+    seed: u64,
+    steps: u64,
+    fail_at: Option<u64>,
+) -> Result<Counts, String> {
+    let walls = walls();
+    let base = Point::new(1.0, 1.0);
+    let start = [
+        Point::new(2.0, 2.0),
+        Point::new(3.0, 2.0),
+        Point::new(4.0, 2.0),
+    ];
+    let waypoints = [Point::new(15.0, 8.0), Point::new(18.0, 2.0)];
+    let a_min = vec![0.0, 0.0, 0.0, 0.25];
+    obs.scene(&Scene {
+        name: "synthetic",
+        map: MapGeometry::Walls(&walls),
+        base,
+        robots: &start,
+        leader: LEADER,
+        radius_m: 0.3,
+        waypoints: &waypoints,
+        goal_tolerance_m: 0.5,
+        confidence: 0.75,
+        a_min: a_min.clone(),
+    });
+    let alpha = {
+        // A chain 3 → 2 → 1 → 0.
+        let mut a = DMatrix::zeros(N + 1, N + 1);
+        a[(3, 2)] = 0.6;
+        a[(2, 1)] = 0.7;
+        a[(1, 0)] = 0.8;
+        a
+    };
+    obs.subtask_planned(&SubtaskPlan {
+        waypoint: 0,
+        outcome: SubtaskOutcome::Solved,
+        states: (0..4)
+            .map(|k| PlanState {
+                robots: start
+                    .iter()
+                    .map(|p| p + nalgebra::Vector2::new(k as f64, 0.5 * k as f64))
+                    .collect(),
+                alpha: alpha.clone(),
+                abar: vec![0.0, 0.5, 0.4, 0.3],
+                avar: vec![0.0, 0.01, 0.01, 0.02],
+            })
+            .collect(),
+        predicted_goal: Some(PredictedGoal {
+            gamma: vec![base, Point::new(10.0, 8.0), waypoints[0]],
+            regions: vec![
+                GoalRegion {
+                    node: 1,
+                    segment: vec![base, Point::new(5.0, 4.0)],
+                    radius_m: 1.0,
+                },
+                GoalRegion {
+                    node: 2,
+                    segment: vec![Point::new(5.0, 4.0), Point::new(10.0, 8.0)],
+                    radius_m: 1.0,
+                },
+                GoalRegion {
+                    node: 3,
+                    segment: vec![waypoints[0]],
+                    radius_m: 0.5,
+                },
+            ],
+        }),
+        tree_edges: vec![
+            [start[2], Point::new(5.0, 3.0)],
+            [Point::new(5.0, 3.0), Point::new(6.0, 5.0)],
+        ],
+        stats: PlanStats {
+            tree_nodes: 3,
+            socp_solves: 7,
+            ..Default::default()
+        },
+    });
+
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut robots = start.to_vec();
+    let mut rbar = DMatrix::zeros(N + 1, N + 1);
+    let mut rhat = DMatrix::zeros(N + 1, N + 1);
+    let (mut abar, mut avar, mut a_hat) = (vec![0.0; N + 1], vec![0.0; N + 1], vec![0.0; N + 1]);
+    let mut counts = Counts {
+        channel_samples: 0,
+        steps: 0,
+    };
+    let mut below = false;
+    for step in 0..steps {
+        if fail_at == Some(step) {
+            return Err(format!("synthetic failure at step {step}"));
+        }
+        let t = step as f64 * DT_SECS;
+        for (k, p) in robots.iter_mut().enumerate() {
+            p.x += DT_SECS * 0.5 * (k + 1) as f64;
+            p.y += DT_SECS * 0.2 * (t * 0.5).sin();
+        }
+        obs.step(t, step, &robots);
+        counts.steps += 1;
+        if step % STEPS_PER_SAMPLE == 0 {
+            let nodes: Vec<Point> = std::iter::once(base)
+                .chain(robots.iter().copied())
+                .collect();
+            for i in 0..=N {
+                for j in 0..=N {
+                    let d = (nodes[i] - nodes[j]).norm().max(0.1);
+                    rbar[(i, j)] = if i == j {
+                        0.0
+                    } else {
+                        (1.0 - d / 25.0).clamp(0.0, 1.0)
+                    };
+                    rhat[(i, j)] =
+                        (rbar[(i, j)] + 0.1 * (rng.random::<f64>() - 0.5)).clamp(0.0, 1.0);
+                }
+            }
+            for i in 1..=N {
+                let flow = |m: &DMatrix<f64>| {
+                    (0..=N).map(|j| alpha[(i, j)] * m[(i, j)]).sum::<f64>()
+                        - (1..=N).map(|j| alpha[(j, i)] * m[(j, i)]).sum::<f64>()
+                };
+                abar[i] = flow(&rbar);
+                a_hat[i] = flow(&rhat);
+                avar[i] = 0.002 * i as f64;
+            }
+            obs.channel_sample(
+                t,
+                step,
+                &ChannelSample {
+                    robots: &robots,
+                    alpha: &alpha,
+                    rbar: &rbar,
+                    rhat: &rhat,
+                    abar: &abar,
+                    avar: &avar,
+                    a_hat: &a_hat,
+                    a_min: &a_min,
+                },
+            );
+            counts.channel_samples += 1;
+            let now_below = a_hat[LEADER] < a_min[LEADER];
+            if now_below != below {
+                below = now_below;
+                obs.event(
+                    t,
+                    step,
+                    &SimEvent::BelowThreshold {
+                        node: LEADER,
+                        start: below,
+                    },
+                );
+            }
+        }
+        if step == 40 {
+            obs.event(
+                t,
+                step,
+                &SimEvent::RoutingChanged {
+                    subtask: 0,
+                    state: 1,
+                },
+            );
+        }
+        if step == 60 {
+            obs.event(
+                t,
+                step,
+                &SimEvent::Collision {
+                    node: 2,
+                    with: Contact::Wall,
+                    position: [robots[1].x, robots[1].y],
+                },
+            );
+        }
+        if step == steps - 1 {
+            obs.event(t, step, &SimEvent::WaypointReached { index: 0 });
+        }
+    }
+    Ok(counts)
+}
+
+fn record(path: &Path, seed: u64, steps: u64) -> Counts {
+    let settings = RecorderSettings {
+        record_tree: true,
+        ..Default::default()
+    };
+    let mut rec = Recorder::to_file(path, settings).expect("open recording");
+    let counts = synthetic_mission(&mut rec, seed, steps, None).expect("synthetic mission");
+    assert_eq!(rec.channel_samples(), counts.channel_samples);
+    rec.finish().expect("finish recording");
+    counts
+}
+
+fn entity<'a>(summary: &'a Value, path: &str) -> &'a Value {
+    summary["entities"].get(path).unwrap_or_else(|| {
+        panic!(
+            "entity {path} missing; have {:?}",
+            summary["entities"]
+                .as_object()
+                .map(|o| o.keys().collect::<Vec<_>>())
+        )
+    })
+}
+
+#[test]
+fn short_mission_reads_back_with_expected_paths_and_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("runs/synthetic-seed7/recording.rrd");
+    let counts = record(&rrd, 7, 300);
+    assert_verifies(&rrd);
+    let summary = read_back(&rrd, &["rates/3/band"]);
+    assert_eq!(summary["version"], relaynet::viz::RERUN_VERSION);
+    assert_eq!(summary["recordings"], 1);
+    assert_eq!(
+        summary["blueprints"], 1,
+        "the layout is sent with the recording"
+    );
+
+    for path in ["/world/map", "/world/base", "/world/waypoints"] {
+        let e = entity(&summary, path);
+        assert!(
+            e["static_rows"].as_u64().unwrap() >= 1,
+            "{path} is static: {e}"
+        );
+        assert_eq!(e["rows"], 0, "{path} is static only: {e}");
+    }
+    for path in [
+        "/world/links",
+        "/world/predicted/gamma",
+        "/world/predicted/regions",
+        "/world/plan",
+        "/world/tree",
+        "/events",
+    ] {
+        assert!(
+            entity(&summary, path)["rows"].as_u64().unwrap() >= 1,
+            "{path} has rows"
+        );
+    }
+    assert!(
+        entity(&summary, "/events")["components"]
+            .to_string()
+            .contains("TextLog")
+    );
+    for id in 1..=N {
+        let robot = entity(&summary, &format!("/world/robots/{id}"));
+        let timelines = robot["timelines"].to_string();
+        assert!(
+            timelines.contains("sim_time") && timelines.contains("step"),
+            "{robot}"
+        );
+        // Logged every 0.1 s of simulated time, not every step, plus the initial pose.
+        let rows = robot["rows"].as_u64().unwrap();
+        assert!(rows > 1 && rows < counts.steps, "robot rows {rows}");
+        assert!(
+            entity(&summary, &format!("/world/robots/{id}/trail/recent"))["rows"]
+                .as_u64()
+                .unwrap()
+                >= 1
+        );
+        for series in ["predicted", "band", "measured", "threshold"] {
+            let e = entity(&summary, &format!("/rates/{id}/{series}"));
+            assert_eq!(
+                e["rows"].as_u64().unwrap(),
+                counts.channel_samples,
+                "one rates/{id}/{series} row per channel sample"
+            );
+            assert!(
+                e["static_rows"].as_u64().unwrap() >= 1,
+                "series style of rates/{id}/{series}"
+            );
+        }
+    }
+    // The band holds the two series ā ∓ Φ⁻¹(ε)√ã around the prediction.
+    let band = summary["rows"]["/rates/3/band"].as_array().unwrap();
+    assert_eq!(band.len() as u64, counts.channel_samples);
+    let first = band[0].as_object().unwrap();
+    let scalars = first
+        .iter()
+        .find(|(k, _)| k.contains("scalars"))
+        .map(|(_, v)| v.as_array().unwrap().clone())
+        .expect("band row has scalars");
+    assert_eq!(scalars.len(), 2);
+    let lo: f64 = scalars[0].as_str().unwrap().parse().unwrap();
+    let hi: f64 = scalars[1].as_str().unwrap().parse().unwrap();
+    let half = relaynet::stats::norm_ppf(0.75) * (0.002f64 * 3.0).sqrt();
+    assert!(
+        ((hi - lo) - 2.0 * half).abs() < 1e-9,
+        "band width {} vs {}",
+        hi - lo,
+        2.0 * half
+    );
+}
+
+#[test]
+fn recording_is_deterministic_in_content_for_a_fixed_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let digest = |name: &str, seed: u64| {
+        let rrd = dir.path().join(name);
+        record(&rrd, seed, 200);
+        read_back(&rrd, &[])["digest"].as_str().unwrap().to_owned()
+    };
+    let a = digest("a.rrd", 11);
+    let b = digest("b.rrd", 11);
+    let c = digest("c.rrd", 12);
+    assert_eq!(a, b, "same seed, same content");
+    assert_ne!(a, c, "the digest sees the seeded channel noise");
+}
+
+#[test]
+fn error_path_leaves_a_complete_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("failed.rrd");
+    // As `relaynet run` does: the recorder lives in the function that fails, so `?` drops it.
+    let run = || -> Result<(), String> {
+        let mut rec =
+            Recorder::to_file(&rrd, RecorderSettings::default()).map_err(|e| e.to_string())?;
+        synthetic_mission(&mut rec, 3, 300, Some(123))?;
+        unreachable!("the mission fails first")
+    };
+    assert!(run().is_err());
+    assert_verifies(&rrd);
+    let summary = read_back(&rrd, &[]);
+    // Steps 0..=120 sampled every 10 steps: 13 samples before the failure.
+    assert_eq!(entity(&summary, "/rates/1/measured")["rows"], 13);
+}
+
+#[test]
+fn panic_path_leaves_a_complete_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("panicked.rrd");
+    let result = std::panic::catch_unwind(|| {
+        let mut rec = Recorder::to_file(&rrd, RecorderSettings::default()).unwrap();
+        synthetic_mission(&mut rec, 3, 100, None).unwrap();
+        panic!("a bug after recording");
+    });
+    assert!(result.is_err());
+    assert_verifies(&rrd);
+}
+
+#[test]
+fn versions_agree_between_crate_venv_and_scripts() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lock = std::fs::read_to_string(root.join("Cargo.lock")).unwrap();
+    let locked = lock
+        .split("[[package]]")
+        .find(|p| p.contains("\nname = \"rerun\"\n"))
+        .and_then(|p| p.lines().find_map(|l| l.strip_prefix("version = \"")))
+        .map(|v| v.trim_end_matches('"').to_owned())
+        .expect("rerun in Cargo.lock");
+    assert_eq!(locked, relaynet::viz::RERUN_VERSION);
+    let setup = std::fs::read_to_string(root.join("scripts/ci-setup.sh")).unwrap();
+    assert!(
+        setup.contains(&format!("RERUN_VERSION=\"{locked}\"")),
+        "scripts/ci-setup.sh pins {locked}"
+    );
+}
