@@ -93,19 +93,7 @@ mod tests {
 
     #[test]
     fn ppf_inverts_cdf() {
-        for &p in &[
-            1e-10,
-            1e-4,
-            0.01,
-            0.1,
-            0.25,
-            0.5,
-            0.75,
-            0.8,
-            0.9,
-            0.99,
-            1.0 - 1e-9,
-        ] {
+        for &p in &[1e-10, 1e-4, 0.01, 0.1, 0.25, 0.5, 0.75, 0.8, 0.9, 0.99, 1.0 - 1e-9] {
             let x = norm_ppf(p);
             assert!((norm_cdf(x) - p).abs() < 1e-14 * p.max(1e-3), "p = {p}");
         }

@@ -18,16 +18,10 @@ pub struct MergeArgs {
 
 /// Runs the sweep.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!(
-        "relaynet bench is not implemented yet ({})",
-        args.world.display()
-    )
+    anyhow::bail!("relaynet bench is not implemented yet ({})", args.world.display())
 }
 
 /// Merges shards.
 pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!(
-        "relaynet bench-merge is not implemented yet ({} files)",
-        args.files.len()
-    )
+    anyhow::bail!("relaynet bench-merge is not implemented yet ({} files)", args.files.len())
 }

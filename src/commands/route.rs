@@ -11,8 +11,5 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!(
-        "relaynet route is not implemented yet ({})",
-        args.file.display()
-    )
+    anyhow::bail!("relaynet route is not implemented yet ({})", args.file.display())
 }

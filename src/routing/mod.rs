@@ -63,10 +63,7 @@ pub struct RoutingSettings {
 
 impl Default for RoutingSettings {
     fn default() -> Self {
-        Self {
-            r_min: 0.01,
-            half_duplex: false,
-        }
+        Self { r_min: 0.01, half_duplex: false }
     }
 }
 

@@ -16,10 +16,7 @@ pub struct SimSettings {
 
 impl Default for SimSettings {
     fn default() -> Self {
-        Self {
-            dt_secs: 0.02,
-            channel_period_secs: 0.2,
-        }
+        Self { dt_secs: 0.02, channel_period_secs: 0.2 }
     }
 }
 
