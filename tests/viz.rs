@@ -300,6 +300,11 @@ fn short_mission_reads_back_with_expected_paths_and_rows() {
     let rrd = dir.path().join("runs/synthetic-seed7/recording.rrd");
     let counts = record(&rrd, 7, 300);
     assert_verifies(&rrd);
+    // To look at it: VIZ_TEST_KEEP=dir cargo test --release --test viz short_mission
+    if let Some(keep) = std::env::var_os("VIZ_TEST_KEEP") {
+        std::fs::create_dir_all(&keep).unwrap();
+        std::fs::copy(&rrd, Path::new(&keep).join("synthetic.rrd")).unwrap();
+    }
     let summary = read_back(&rrd, &["rates/3/band"]);
     assert_eq!(summary["version"], relaynet::viz::RERUN_VERSION);
     assert_eq!(summary["recordings"], 1);

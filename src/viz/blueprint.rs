@@ -1,9 +1,10 @@
 //! The viewer layout sent with every recording: the map beside one rate plot per robot
 //! (the paper's Figs. 6 and 7), and the event log under the map.
 
+use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, TextLogView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView,
+    TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
 use super::paths;
@@ -11,7 +12,9 @@ use super::paths;
 /// Rate plots stack in one column up to this many robots, then go to a two-column grid.
 const ONE_COLUMN_MAX: usize = 6;
 
-/// The layout for a team of `n` robots.
+/// The layout for a team of `n` robots. The viewer opens following the latest data, so a
+/// finished recording opens on the whole mission (trails and full rate plots); rewind or
+/// press play to watch it.
 pub fn layout(n: usize) -> Blueprint {
     let map = Spatial2DView::new("map")
         .with_origin("/")
@@ -31,5 +34,12 @@ pub fn layout(n: usize) -> Blueprint {
         Grid::new(plots).with_grid_columns(2).into()
     };
     Blueprint::new(Horizontal::new([left.into(), right]).with_column_shares([3.0, 2.0]))
-        .with_time_panel(TimePanel::new().with_timeline(paths::SIM_TIME))
+        .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new()
+                .with_state(PanelState::Collapsed)
+                .with_timeline(paths::SIM_TIME)
+                .with_play_state(PlayState::Following),
+        )
 }

@@ -185,12 +185,13 @@ const DRAW_LINKS: f32 = 20.0;
 const DRAW_WAYPOINTS: f32 = 25.0;
 const DRAW_ROBOTS: f32 = 30.0;
 
-const WALL_COLOR: [u8; 4] = [60, 60, 60, 255];
-const BASE_COLOR: [u8; 4] = [20, 20, 20, 255];
-const WAYPOINT_COLOR: [u8; 4] = [120, 40, 160, 255];
-const LINK_COLOR: [u8; 4] = [25, 25, 25, 200];
+// The viewer's map background is dark: light walls, white base and links.
+const WALL_COLOR: [u8; 4] = [200, 200, 200, 255];
+const BASE_COLOR: [u8; 4] = [255, 255, 255, 255];
+const WAYPOINT_COLOR: [u8; 4] = [190, 120, 255, 255];
+const LINK_COLOR: [u8; 4] = [255, 255, 255, 190];
 const GAMMA_COLOR: [u8; 4] = [230, 159, 0, 255];
-const TREE_COLOR: [u8; 4] = [150, 150, 150, 110];
+const TREE_COLOR: [u8; 4] = [150, 150, 150, 90];
 const LEADER_COLOR: [u8; 4] = [213, 60, 0, 255];
 /// Okabe–Ito colours for the relays (colour-blind safe).
 const RELAY_COLORS: [[u8; 4]; 6] = [
@@ -201,10 +202,10 @@ const RELAY_COLORS: [[u8; 4]; 6] = [
     [230, 159, 0, 255],
     [120, 120, 120, 255],
 ];
-const PREDICTED_COLOR: [u8; 4] = [0, 90, 200, 255];
-const BAND_COLOR: [u8; 4] = [120, 170, 235, 255];
-const MEASURED_COLOR: [u8; 4] = [0, 0, 0, 255];
-const THRESHOLD_COLOR: [u8; 4] = [220, 30, 30, 255];
+const PREDICTED_COLOR: [u8; 4] = [40, 140, 255, 255];
+const BAND_COLOR: [u8; 4] = [40, 140, 255, 130];
+const MEASURED_COLOR: [u8; 4] = [235, 235, 235, 255];
+const THRESHOLD_COLOR: [u8; 4] = [255, 60, 60, 255];
 
 impl Recorder {
     /// Wraps an open stream. `path` is the `.rrd` file it writes, if any (for messages).

@@ -45,11 +45,11 @@ pub fn polyline_capsules(polyline: &[Point], radius_m: f64) -> Vec<Vec<[f32; 2]>
     }
 }
 
-/// The occupancy grid as RGBA8 pixels, `width × height`, occupied cells dark and free cells
+/// The occupancy grid as RGBA8 pixels, `width × height`, occupied cells light grey and free cells
 /// transparent. Image row 0 is grid row 0 (the bottom of the map): the map view flips y
 /// (see `Recorder`), so the picture comes out upright.
 pub fn grid_rgba(grid: &OccupancyGrid) -> Vec<u8> {
-    const OCCUPIED: [u8; 4] = [70, 70, 70, 255];
+    const OCCUPIED: [u8; 4] = [170, 170, 170, 255];
     const FREE: [u8; 4] = [255, 255, 255, 0];
     grid.occupied
         .iter()
