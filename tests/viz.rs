@@ -80,6 +80,88 @@ fn walls() -> Vec<[Point; 2]> {
     ]
 }
 
+const BASE: Point = Point::new(1.0, 1.0);
+const START: [Point; N] = [
+    Point::new(2.0, 2.0),
+    Point::new(3.0, 2.0),
+    Point::new(4.0, 2.0),
+];
+const WAYPOINTS: [Point; 2] = [Point::new(15.0, 8.0), Point::new(18.0, 2.0)];
+const A_MIN: [f64; N + 1] = [0.0, 0.0, 0.0, 0.25];
+
+fn scene(walls: &[[Point; 2]]) -> Scene<'_> {
+    Scene {
+        name: "synthetic",
+        map: MapGeometry::Walls(walls),
+        base: BASE,
+        robots: &START,
+        leader: LEADER,
+        radius_m: 0.3,
+        max_speed_mps: 1.0,
+        waypoints: &WAYPOINTS,
+        goal_tolerance_m: 0.5,
+        confidence: 0.75,
+        a_min: A_MIN.to_vec(),
+    }
+}
+
+/// A chain 3 → 2 → 1 → 0.
+fn chain_alpha() -> DMatrix<f64> {
+    let mut a = DMatrix::zeros(N + 1, N + 1);
+    a[(3, 2)] = 0.6;
+    a[(2, 1)] = 0.7;
+    a[(1, 0)] = 0.8;
+    a
+}
+
+/// A solved subtask of four states with a predicted goal and a tiny tree.
+fn synthetic_plan() -> SubtaskPlan {
+    SubtaskPlan {
+        waypoint: 0,
+        outcome: SubtaskOutcome::Solved,
+        states: (0..4)
+            .map(|k| PlanState {
+                robots: START
+                    .iter()
+                    .map(|p| p + nalgebra::Vector2::new(k as f64, 0.5 * k as f64))
+                    .collect(),
+                alpha: chain_alpha(),
+                abar: vec![0.0, 0.5, 0.4, 0.3],
+                avar: vec![0.0, 0.01, 0.01, 0.02],
+            })
+            .collect(),
+        predicted_goal: Some(PredictedGoal {
+            gamma: vec![BASE, Point::new(10.0, 8.0), WAYPOINTS[0]],
+            regions: vec![
+                GoalRegion {
+                    node: 1,
+                    segment: vec![BASE, Point::new(5.0, 4.0)],
+                    radius_m: 1.0,
+                },
+                GoalRegion {
+                    node: 2,
+                    segment: vec![Point::new(5.0, 4.0), Point::new(10.0, 8.0)],
+                    radius_m: 1.0,
+                },
+                GoalRegion {
+                    node: 3,
+                    segment: vec![WAYPOINTS[0]],
+                    radius_m: 0.5,
+                },
+            ],
+        }),
+        tree_edges: vec![
+            [START[2], Point::new(5.0, 3.0)],
+            [Point::new(5.0, 3.0), Point::new(6.0, 5.0)],
+        ],
+        stats: PlanStats {
+            tree_nodes: 3,
+            socp_solves: 7,
+            ..Default::default()
+        },
+    }
+}
+
 /// What a synthetic mission handed the observer, to compare with the read-back.
 struct Counts {
     channel_samples: u64,
@@ -96,78 +178,11 @@ fn synthetic_mission(
     fail_at: Option<u64>,
 ) -> Result<Counts, String> {
     let walls = walls();
-    let base = Point::new(1.0, 1.0);
-    let start = [
-        Point::new(2.0, 2.0),
-        Point::new(3.0, 2.0),
-        Point::new(4.0, 2.0),
-    ];
-    let waypoints = [Point::new(15.0, 8.0), Point::new(18.0, 2.0)];
-    let a_min = vec![0.0, 0.0, 0.0, 0.25];
-    obs.scene(&Scene {
-        name: "synthetic",
-        map: MapGeometry::Walls(&walls),
-        base,
-        robots: &start,
-        leader: LEADER,
-        radius_m: 0.3,
-        waypoints: &waypoints,
-        goal_tolerance_m: 0.5,
-        confidence: 0.75,
-        a_min: a_min.clone(),
-    });
-    let alpha = {
-        // A chain 3 → 2 → 1 → 0.
-        let mut a = DMatrix::zeros(N + 1, N + 1);
-        a[(3, 2)] = 0.6;
-        a[(2, 1)] = 0.7;
-        a[(1, 0)] = 0.8;
-        a
-    };
-    obs.subtask_planned(&SubtaskPlan {
-        waypoint: 0,
-        outcome: SubtaskOutcome::Solved,
-        states: (0..4)
-            .map(|k| PlanState {
-                robots: start
-                    .iter()
-                    .map(|p| p + nalgebra::Vector2::new(k as f64, 0.5 * k as f64))
-                    .collect(),
-                alpha: alpha.clone(),
-                abar: vec![0.0, 0.5, 0.4, 0.3],
-                avar: vec![0.0, 0.01, 0.01, 0.02],
-            })
-            .collect(),
-        predicted_goal: Some(PredictedGoal {
-            gamma: vec![base, Point::new(10.0, 8.0), waypoints[0]],
-            regions: vec![
-                GoalRegion {
-                    node: 1,
-                    segment: vec![base, Point::new(5.0, 4.0)],
-                    radius_m: 1.0,
-                },
-                GoalRegion {
-                    node: 2,
-                    segment: vec![Point::new(5.0, 4.0), Point::new(10.0, 8.0)],
-                    radius_m: 1.0,
-                },
-                GoalRegion {
-                    node: 3,
-                    segment: vec![waypoints[0]],
-                    radius_m: 0.5,
-                },
-            ],
-        }),
-        tree_edges: vec![
-            [start[2], Point::new(5.0, 3.0)],
-            [Point::new(5.0, 3.0), Point::new(6.0, 5.0)],
-        ],
-        stats: PlanStats {
-            tree_nodes: 3,
-            socp_solves: 7,
-            ..Default::default()
-        },
-    });
+    let (base, start) = (BASE, START);
+    let a_min = A_MIN.to_vec();
+    obs.scene(&scene(&walls));
+    let alpha = chain_alpha();
+    obs.subtask_planned(&synthetic_plan());
 
     let mut rng = StdRng::seed_from_u64(seed);
     let mut robots = start.to_vec();
@@ -451,4 +466,66 @@ fn versions_agree_between_crate_venv_and_scripts() {
         setup.contains(&format!("RERUN_VERSION=\"{locked}\"")),
         "scripts/ci-setup.sh pins {locked}"
     );
+}
+
+/// The recorder's cost on a 300 s synthetic mission (15 000 steps, 1 500 channel samples),
+/// printed, not asserted: `cargo test --release --test viz cost -- --ignored --nocapture`.
+#[test]
+#[ignore = "a measurement, not a check"]
+fn cost_of_recording_a_long_mission() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("long.rrd");
+    let start = std::time::Instant::now();
+    let counts = record(&rrd, 1, 15_000);
+    let secs = start.elapsed().as_secs_f64();
+    let bytes = std::fs::metadata(&rrd).unwrap().len();
+    println!(
+        "recorded {} steps, {} channel samples in {secs:.3} s ({:.2} µs/step), {} KiB",
+        counts.steps,
+        counts.channel_samples,
+        1e6 * secs / counts.steps as f64,
+        bytes / 1024
+    );
+}
+
+#[test]
+fn plan_playback_logs_one_prediction_per_state_and_no_measurement() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("plan.rrd");
+    let walls = walls();
+    let mut rec = Recorder::to_file(&rrd, RecorderSettings::default()).unwrap();
+    rec.scene(&scene(&walls));
+    let plan = synthetic_plan();
+    rec.subtask_planned(&plan);
+    rec.play_plan(&plan);
+    rec.finish().unwrap();
+    assert_verifies(&rrd);
+    let summary = read_back(&rrd, &["rates/1/predicted"]);
+    let states = plan.states.len() as u64;
+    for id in 1..=N {
+        assert_eq!(
+            entity(&summary, &format!("/rates/{id}/predicted"))["rows"],
+            states
+        );
+        assert_eq!(
+            entity(&summary, &format!("/rates/{id}/band"))["rows"],
+            states
+        );
+        assert_eq!(
+            entity(&summary, &format!("/rates/{id}/measured"))["rows"],
+            0
+        );
+    }
+    // Each unit step of the plan moves every robot by √1.25 m: at 1 m/s, √1.25 s apart.
+    let rows = summary["rows"]["/rates/1/predicted"].as_array().unwrap();
+    let times: Vec<i64> = rows
+        .iter()
+        .map(|r| r["sim_time"].as_i64().unwrap())
+        .collect();
+    let expected: Vec<i64> = (0..states)
+        .map(|k| (k as f64 * 1.25f64.sqrt() * 1e9).round() as i64)
+        .collect();
+    for (t, e) in times.iter().zip(&expected) {
+        assert!((t - e).abs() <= 1, "sim_time {times:?} vs {expected:?}");
+    }
 }

@@ -80,6 +80,8 @@ pub struct Scene<'a> {
     pub leader: usize,
     /// Robot disk radius, metres.
     pub radius_m: f64,
+    /// Maximum robot speed, metres per second (paces [`Recorder::play_plan`]).
+    pub max_speed_mps: f64,
     /// The leader's waypoints.
     pub waypoints: &'a [Point],
     /// δ, the goal tolerance, metres (drawn around each waypoint).
@@ -105,6 +107,7 @@ impl<'a> Scene<'a> {
             robots: &world.team.robots,
             leader: world.team.leader,
             radius_m: world.team.radius_m,
+            max_speed_mps: world.team.max_speed_mps,
             waypoints: &world.mission.waypoints,
             goal_tolerance_m: world.mission.goal_tolerance_m,
             confidence: world.requirements.confidence,
@@ -170,6 +173,10 @@ pub struct Recorder {
     base: Option<[f32; 2]>,
     finished: bool,
     channel_samples: u64,
+    max_speed_mps: f64,
+    a_min: Vec<f64>,
+    /// Playback clock of [`Recorder::play_plan`]: (simulated seconds, state counter).
+    playback: (f64, u64),
     // Scratch buffers of the link drawing, reused at every sample.
     link_strips: Vec<[[f32; 2]; 2]>,
     link_radii: Vec<Radius>,
@@ -230,6 +237,9 @@ impl Recorder {
             base: None,
             finished: false,
             channel_samples: 0,
+            max_speed_mps: 1.0,
+            a_min: Vec::new(),
+            playback: (0.0, 0),
             link_strips: Vec::new(),
             link_radii: Vec::new(),
             node_xy: Vec::new(),
@@ -295,6 +305,12 @@ impl Recorder {
         self.trails = (0..n).map(|_| Trail::default()).collect();
         self.below = vec![false; n + 1];
         self.base = Some(xy(scene.base));
+        self.a_min = scene.a_min.clone();
+        self.max_speed_mps = if scene.max_speed_mps > 0.0 {
+            scene.max_speed_mps
+        } else {
+            1.0
+        };
         self.pending_robots = scene.robots.to_vec();
         self.node_xy = Vec::with_capacity(n + 1);
         let result = self.log_scene(scene);
@@ -310,6 +326,55 @@ impl Recorder {
         // The initial configuration, at t = 0.
         self.set_time(0.0, 0);
         self.log_robots_now(0.0);
+    }
+
+    /// Plays a plan back without a simulation (for `relaynet plan`): the robots move
+    /// through the plan's states on the `sim_time` timeline, each straight segment taking
+    /// the time the farthest-moving robot needs at full speed, and the predicted `ā_i`, its
+    /// band and `a_i,min` are logged at every state (there is no measured `â_i`, and no
+    /// link lines: a plan holds α but not R̄). Successive plans continue the same clock;
+    /// `step` counts plan states.
+    pub fn play_plan(&mut self, plan: &SubtaskPlan) {
+        let result = self.try_play_plan(plan);
+        self.keep(result);
+    }
+
+    fn try_play_plan(&mut self, plan: &SubtaskPlan) -> Result<(), VizError> {
+        let (mut t, mut k) = self.playback;
+        let mut previous: Option<&[Point]> = None;
+        for state in &plan.states {
+            if let Some(prev) = previous {
+                let farthest = prev
+                    .iter()
+                    .zip(&state.robots)
+                    .map(|(a, b)| (b - a).norm())
+                    .fold(0.0, f64::max);
+                t += farthest / self.max_speed_mps;
+                k += 1;
+            }
+            previous = Some(&state.robots);
+            self.set_time(t, k);
+            self.pending_robots.clear();
+            self.pending_robots.extend_from_slice(&state.robots);
+            self.try_log_robots(t)?;
+            let z = self.z_eps;
+            for (i, node) in self.nodes.iter().enumerate().map(|(k, n)| (k + 1, n)) {
+                let (Some(&abar), Some(&avar)) = (state.abar.get(i), state.avar.get(i)) else {
+                    continue;
+                };
+                let half = z * avar.max(0.0).sqrt();
+                self.rec
+                    .log(node.predicted.clone(), &Scalars::single(abar))?;
+                self.rec
+                    .log(node.band.clone(), &Scalars::new([abar - half, abar + half]))?;
+                if let Some(&a_min) = self.a_min.get(i) {
+                    self.rec
+                        .log(node.threshold.clone(), &Scalars::single(a_min))?;
+                }
+            }
+        }
+        self.playback = (t, k);
+        self.log_trails(true)
     }
 
     fn log_scene(&mut self, scene: &Scene<'_>) -> Result<(), VizError> {
