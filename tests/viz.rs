@@ -529,3 +529,45 @@ fn plan_playback_logs_one_prediction_per_state_and_no_measurement() {
         assert!((t - e).abs() <= 1, "sim_time {times:?} vs {expected:?}");
     }
 }
+
+#[test]
+fn occupancy_grid_is_an_image_placed_by_origin_and_resolution() {
+    use relaynet::world::OccupancyGrid;
+    // 40 × 20 cells of 0.5 m from (−2, −1): a block in the bottom-left corner (rows 0..4).
+    let (width, height) = (40, 20);
+    let occupied = (0..width * height)
+        .map(|c| c % width < 6 && c / width < 4)
+        .collect();
+    let grid = OccupancyGrid {
+        width,
+        height,
+        resolution_m: 0.5,
+        origin: Point::new(-2.0, -1.0),
+        occupied,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("grid.rrd");
+    let walls = walls();
+    let mut rec = Recorder::to_file(&rrd, RecorderSettings::default()).unwrap();
+    rec.scene(&Scene {
+        map: MapGeometry::Grid(&grid),
+        ..scene(&walls)
+    });
+    rec.finish().unwrap();
+    assert_verifies(&rrd);
+    if let Some(keep) = std::env::var_os("VIZ_TEST_KEEP") {
+        std::fs::create_dir_all(&keep).unwrap();
+        std::fs::copy(&rrd, Path::new(&keep).join("grid.rrd")).unwrap();
+    }
+    let summary = read_back(&rrd, &[]);
+    let map = entity(&summary, "/world/map");
+    let components = map["components"].to_string();
+    assert!(
+        components.contains("Image:buffer") && components.contains("Image:format"),
+        "{components}"
+    );
+    assert!(
+        components.contains("Transform3D:translation") && components.contains("Transform3D:scale"),
+        "{components}"
+    );
+}

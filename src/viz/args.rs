@@ -102,7 +102,7 @@ impl VizArgs {
                     })?));
                 }
                 if spawn {
-                    sinks.push(Box::new(grpc_sink(&spawn_viewer()?)?));
+                    sinks.push(Box::new(grpc_sink(&spawn_viewer(find_viewer())?)?));
                 }
                 if let Some(url) = &connect {
                     sinks.push(Box::new(grpc_sink(url)?));
@@ -188,10 +188,10 @@ fn is_executable(path: &Path) -> bool {
     }
 }
 
-/// Starts a viewer (or reuses one already listening on the default port) and returns the
-/// URL to stream to.
-fn spawn_viewer() -> Result<String, VizError> {
-    let executable = find_viewer().ok_or_else(|| VizError::ViewerNotFound {
+/// Starts the viewer `executable` (or reuses one already listening on the default port)
+/// and returns the URL to stream to; `None` (none found) is [`VizError::ViewerNotFound`].
+fn spawn_viewer(executable: Option<PathBuf>) -> Result<String, VizError> {
+    let executable = executable.ok_or_else(|| VizError::ViewerNotFound {
         hint: install_hint(),
     })?;
     let opts = rerun::SpawnOptions {
@@ -283,6 +283,18 @@ mod tests {
     fn bad_connect_url_is_an_error_not_a_panic() {
         let args = parse(&["--connect", "not a url"]).unwrap();
         assert!(matches!(args.open(None), Err(VizError::BadUrl { .. })));
+    }
+
+    #[test]
+    fn spawn_without_a_viewer_says_how_to_install_one() {
+        let err = spawn_viewer(None).unwrap_err();
+        let msg = err.to_string();
+        assert!(matches!(err, VizError::ViewerNotFound { .. }), "{msg}");
+        assert!(
+            msg.contains(&format!("pip install rerun-sdk=={RERUN_VERSION}")),
+            "{msg}"
+        );
+        assert!(msg.contains("scripts/view.sh"), "{msg}");
     }
 
     #[test]
