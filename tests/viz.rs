@@ -571,3 +571,73 @@ fn occupancy_grid_is_an_image_placed_by_origin_and_resolution() {
         "{components}"
     );
 }
+
+#[test]
+fn trail_blocks_join_up_and_end_at_the_robot() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("trail.rrd");
+    let settings = RecorderSettings {
+        trail_block: 16,
+        ..Default::default()
+    };
+    let spacing = settings.trail_spacing_m;
+    let mut rec = Recorder::to_file(&rrd, settings).unwrap();
+    synthetic_mission(&mut rec, 5, 400, None).unwrap();
+    rec.finish().unwrap();
+    let id = LEADER;
+    let frozen_path = format!("/world/robots/{id}/trail");
+    let recent_path = format!("/world/robots/{id}/trail/recent");
+    let robot_path = format!("/world/robots/{id}");
+    let summary = read_back(&rrd, &[&frozen_path, &recent_path, &robot_path]);
+    let strip = |path: &str| -> Vec<[f64; 2]> {
+        let rows = summary["rows"][path].as_array().unwrap();
+        let last = rows.last().unwrap();
+        let (_, strips) = last
+            .as_object()
+            .unwrap()
+            .iter()
+            .find(|(k, _)| k.contains("strips"))
+            .unwrap();
+        strips[0]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| {
+                [
+                    p[0].as_str().unwrap().parse().unwrap(),
+                    p[1].as_str().unwrap().parse().unwrap(),
+                ]
+            })
+            .collect()
+    };
+    let frozen = strip(&frozen_path);
+    let recent = strip(&recent_path);
+    assert!(frozen.len() >= 16, "a block was frozen: {}", frozen.len());
+    assert_eq!(frozen.last(), recent.first(), "the two parts join");
+    let whole: Vec<[f64; 2]> = frozen.iter().chain(&recent[1..]).copied().collect();
+    let start = START[id - 1];
+    assert!((whole[0][0] - start.x).abs() < 1e-6 && (whole[0][1] - start.y).abs() < 1e-6);
+    for w in whole.windows(2) {
+        let d = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
+        assert!(
+            d >= spacing - 1e-5,
+            "points at least {spacing} m apart: {d}"
+        );
+    }
+    let robot = summary["rows"][robot_path.as_str()]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap();
+    assert_eq!(robot["step"], 399, "the last step is logged");
+    let p = &robot["Points2D:positions"][0];
+    let (x, y): (f64, f64) = (
+        p[0].as_str().unwrap().parse().unwrap(),
+        p[1].as_str().unwrap().parse().unwrap(),
+    );
+    let end = whole.last().unwrap();
+    assert!(
+        ((end[0] - x).powi(2) + (end[1] - y).powi(2)).sqrt() < spacing + 1e-6,
+        "the trail ends at the robot"
+    );
+}

@@ -554,7 +554,10 @@ impl Recorder {
             if trail.recent.len() >= block {
                 // The frozen part ends where the recent part starts, so the two join up.
                 let tail = trail.recent.last().copied();
-                trail.frozen.append(&mut trail.recent);
+                // After the first block, `recent` starts with the joint `frozen` ends on.
+                let skip = usize::from(trail.frozen.last() == trail.recent.first());
+                trail.frozen.extend_from_slice(&trail.recent[skip..]);
+                trail.recent.clear();
                 trail.recent.extend(tail);
                 self.rec.log(
                     node.trail.clone(),
