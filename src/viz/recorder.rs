@@ -857,6 +857,8 @@ impl Observer for Recorder {
     }
 
     fn subtask_planned(&mut self, plan: &SubtaskPlan) {
+        // The latest step seen, even if its positions were not logged yet.
+        self.set_time(self.t_secs, self.step);
         let result = self.try_subtask(plan);
         self.keep(result);
     }
