@@ -120,6 +120,26 @@ impl VizArgs {
     }
 }
 
+/// The default recording of `relaynet run`: `runs/<world file stem>-seed<S>/recording.rrd`.
+pub fn default_recording_path(world_file: &Path, seed: u64) -> PathBuf {
+    let stem = world_file
+        .file_stem()
+        .map_or_else(|| "world".into(), |s| s.to_string_lossy());
+    PathBuf::from("runs")
+        .join(format!("{stem}-seed{seed}"))
+        .join("recording.rrd")
+}
+
+/// How to open a recording, for commands to print.
+pub fn open_hint(path: &Path) -> String {
+    format!(
+        "recording: {} (open it with `scripts/view.sh {}`, or `rerun {}` with rerun-sdk=={RERUN_VERSION})",
+        path.display(),
+        path.display(),
+        path.display()
+    )
+}
+
 /// The stream builder every sink shares. Enabled explicitly: the flags, not the `RERUN`
 /// environment variable, decide.
 pub(crate) fn builder() -> rerun::RecordingStreamBuilder {
@@ -253,6 +273,14 @@ mod tests {
                 spawn: true,
                 connect: None
             }
+        );
+    }
+
+    #[test]
+    fn default_recording_sits_in_runs_by_world_and_seed() {
+        assert_eq!(
+            default_recording_path(Path::new("worlds/levine.toml"), 7),
+            Path::new("runs/levine-seed7/recording.rrd")
         );
     }
 

@@ -39,7 +39,9 @@ pub mod paths;
 mod recorder;
 pub mod shapes;
 
-pub use args::{DEFAULT_CONNECT_URL, SinkPlan, VizArgs, find_viewer};
+pub use args::{
+    DEFAULT_CONNECT_URL, SinkPlan, VizArgs, default_recording_path, find_viewer, open_hint,
+};
 pub use recorder::{MapGeometry, Recorder, RecorderSettings, Scene, describe, node_color};
 
 use std::path::PathBuf;

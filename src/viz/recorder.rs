@@ -899,3 +899,33 @@ impl Drop for Recorder {
         self.flush_tail();
     }
 }
+
+/// Lets a command pass its optional recorder straight to the simulator: `None` observes
+/// nothing (`--no-viz`).
+impl Observer for Option<Recorder> {
+    fn world(&mut self, world: &World) {
+        if let Some(r) = self {
+            r.world(world);
+        }
+    }
+    fn subtask_planned(&mut self, plan: &SubtaskPlan) {
+        if let Some(r) = self {
+            r.subtask_planned(plan);
+        }
+    }
+    fn step(&mut self, t_secs: f64, step: u64, robots: &[Point]) {
+        if let Some(r) = self {
+            r.step(t_secs, step, robots);
+        }
+    }
+    fn channel_sample(&mut self, t_secs: f64, step: u64, sample: &ChannelSample<'_>) {
+        if let Some(r) = self {
+            r.channel_sample(t_secs, step, sample);
+        }
+    }
+    fn event(&mut self, t_secs: f64, step: u64, event: &SimEvent) {
+        if let Some(r) = self {
+            r.event(t_secs, step, event);
+        }
+    }
+}
