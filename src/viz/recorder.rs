@@ -8,7 +8,7 @@ use rerun::{
     SeriesLines, TextLog, Transform3D,
 };
 
-use super::shapes::{grid_rgba, polyline_capsules, xy};
+use super::shapes::{free_window, grid_rgba, polyline_capsules, xy};
 use super::{VizError, blueprint, paths};
 use crate::Point;
 use crate::planner::{SubtaskOutcome, SubtaskPlan};
@@ -182,6 +182,9 @@ pub struct Recorder {
     link_radii: Vec<Radius>,
     node_xy: Vec<[f32; 2]>,
 }
+
+/// Occupied cells kept around the free space of a grid map.
+const GRID_MARGIN_CELLS: usize = 10;
 
 const DRAW_MAP: f32 = 5.0;
 const DRAW_TREE: f32 = 6.0;
@@ -393,17 +396,24 @@ impl Recorder {
                 )?;
             }
             MapGeometry::Grid(grid) => {
-                let size = [grid.width as u32, grid.height as u32];
+                let window = free_window(grid, GRID_MARGIN_CELLS);
+                let res = grid.resolution_m;
+                let corner = [
+                    (grid.origin.x + window.col as f64 * res) as f32,
+                    (grid.origin.y + window.row as f64 * res) as f32,
+                    0.0,
+                ];
                 rec.log_static(
                     paths::MAP,
-                    &Transform3D::from_translation_scale(
-                        [grid.origin.x as f32, grid.origin.y as f32, 0.0],
-                        [grid.resolution_m as f32, grid.resolution_m as f32, 1.0],
-                    ),
+                    &Transform3D::from_translation_scale(corner, [res as f32, res as f32, 1.0]),
                 )?;
                 rec.log_static(
                     paths::MAP,
-                    &Image::from_rgba32(grid_rgba(grid), size).with_draw_order(DRAW_MAP),
+                    &Image::from_rgba32(
+                        grid_rgba(grid, window),
+                        [window.width as u32, window.height as u32],
+                    )
+                    .with_draw_order(DRAW_MAP),
                 )?;
             }
         }

@@ -45,16 +45,73 @@ pub fn polyline_capsules(polyline: &[Point], radius_m: f64) -> Vec<Vec<[f32; 2]>
     }
 }
 
-/// The occupancy grid as RGBA8 pixels, `width × height`, occupied cells light grey and free cells
-/// transparent. Image row 0 is grid row 0 (the bottom of the map): the map view flips y
-/// (see `Recorder`), so the picture comes out upright.
-pub fn grid_rgba(grid: &OccupancyGrid) -> Vec<u8> {
-    const OCCUPIED: [u8; 4] = [170, 170, 170, 255];
-    const FREE: [u8; 4] = [255, 255, 255, 0];
-    grid.occupied
-        .iter()
-        .flat_map(|&occ| if occ { OCCUPIED } else { FREE })
-        .collect()
+/// A window of grid cells: columns `col..col + width`, rows `row..row + height`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CellWindow {
+    /// First column.
+    pub col: usize,
+    /// First row (row 0 is the bottom).
+    pub row: usize,
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+}
+
+/// The free cells' bounding box grown by `margin` cells (clamped to the grid), or the whole
+/// grid when no cell is free. Scanned maps are mostly unknown (occupied) space around the
+/// building: drawing only this window keeps the picture, and the view's framing, on the
+/// part the robots can use.
+pub fn free_window(grid: &OccupancyGrid, margin: usize) -> CellWindow {
+    let (mut c0, mut r0, mut c1, mut r1) = (usize::MAX, usize::MAX, 0, 0);
+    for (k, &occ) in grid.occupied.iter().enumerate() {
+        if !occ {
+            let (c, r) = (k % grid.width.max(1), k / grid.width.max(1));
+            c0 = c0.min(c);
+            c1 = c1.max(c);
+            r0 = r0.min(r);
+            r1 = r1.max(r);
+        }
+    }
+    if c0 == usize::MAX {
+        return CellWindow {
+            col: 0,
+            row: 0,
+            width: grid.width,
+            height: grid.height,
+        };
+    }
+    let col = c0.saturating_sub(margin);
+    let row = r0.saturating_sub(margin);
+    let end_col = (c1 + margin + 1).min(grid.width);
+    let end_row = (r1 + margin + 1).min(grid.height);
+    CellWindow {
+        col,
+        row,
+        width: end_col - col,
+        height: end_row - row,
+    }
+}
+
+/// The cells of `window` as RGBA8 pixels, `window.width × window.height`, occupied cells
+/// grey and free cells transparent. Image row 0 is the window's bottom row (the lowest
+/// y): the map view flips y (see `Recorder`), so the picture comes out upright.
+pub fn grid_rgba(grid: &OccupancyGrid, window: CellWindow) -> Vec<u8> {
+    const OCCUPIED: [u8; 4] = [95, 95, 100, 255];
+    const FREE: [u8; 4] = [0, 0, 0, 0];
+    let mut px = Vec::with_capacity(4 * window.width * window.height);
+    for r in window.row..window.row + window.height {
+        let start = r * grid.width + window.col;
+        let row = grid
+            .occupied
+            .get(start..start + window.width)
+            .unwrap_or(&[]);
+        px.extend(
+            row.iter()
+                .flat_map(|&occ| if occ { OCCUPIED } else { FREE }),
+        );
+    }
+    px
 }
 
 /// A point as rerun's `[x, y]`.
@@ -102,9 +159,67 @@ mod tests {
             origin: Point::new(0.0, 0.0),
             occupied: vec![true, false],
         };
-        let px = grid_rgba(&grid);
+        let whole = CellWindow {
+            col: 0,
+            row: 0,
+            width: 2,
+            height: 1,
+        };
+        let px = grid_rgba(&grid, whole);
         assert_eq!(px.len(), 8);
         assert_eq!(px[3], 255);
         assert_eq!(px[7], 0);
+    }
+
+    #[test]
+    fn free_window_frames_the_free_cells_with_a_margin() {
+        // 10 × 8, free cells at columns 3..=5, rows 2..=3.
+        let (width, height) = (10, 8);
+        let occupied = (0..width * height)
+            .map(|k| !((3..=5).contains(&(k % width)) && (2..=3).contains(&(k / width))))
+            .collect();
+        let grid = OccupancyGrid {
+            width,
+            height,
+            resolution_m: 1.0,
+            origin: Point::origin(),
+            occupied,
+        };
+        assert_eq!(
+            free_window(&grid, 1),
+            CellWindow {
+                col: 2,
+                row: 1,
+                width: 5,
+                height: 4
+            }
+        );
+        assert_eq!(
+            free_window(&grid, 5),
+            CellWindow {
+                col: 0,
+                row: 0,
+                width: 10,
+                height: 8
+            }
+        );
+        let px = grid_rgba(&grid, free_window(&grid, 0));
+        assert_eq!(px.len(), 4 * 3 * 2);
+        assert!(px.chunks(4).all(|p| p[3] == 0), "all free");
+        let full = OccupancyGrid {
+            occupied: vec![true; 4],
+            width: 2,
+            height: 2,
+            ..grid
+        };
+        assert_eq!(
+            free_window(&full, 3),
+            CellWindow {
+                col: 0,
+                row: 0,
+                width: 2,
+                height: 2
+            }
+        );
     }
 }
