@@ -169,7 +169,7 @@ pub struct Recorder {
     /// Latest positions not yet logged (the tail of the mission).
     pending_robots: Vec<Point>,
     pending: bool,
-    below: Vec<bool>,
+    /// x_0, the first node of every link.
     base: Option<[f32; 2]>,
     finished: bool,
     channel_samples: u64,
@@ -236,7 +236,6 @@ impl Recorder {
             last_trail_log_secs: f64::NEG_INFINITY,
             pending_robots: Vec::new(),
             pending: false,
-            below: Vec::new(),
             base: None,
             finished: false,
             channel_samples: 0,
@@ -306,7 +305,6 @@ impl Recorder {
             .unwrap_or(scene.radius_m);
         self.nodes = (1..=n).map(NodePaths::new).collect();
         self.trails = (0..n).map(|_| Trail::default()).collect();
-        self.below = vec![false; n + 1];
         self.base = Some(xy(scene.base));
         self.a_min = scene.a_min.clone();
         self.max_speed_mps = if scene.max_speed_mps > 0.0 {
@@ -316,6 +314,8 @@ impl Recorder {
         };
         self.pending_robots = scene.robots.to_vec();
         self.node_xy = Vec::with_capacity(n + 1);
+        let result = self.rec.send_recording_name(scene.name).map_err(VizError::from);
+        self.keep(result);
         let result = self.log_scene(scene);
         self.keep(result);
         let result = blueprint::layout(n).send(
@@ -611,7 +611,7 @@ impl Recorder {
         let n = self.nodes.len();
         // Links: one strip per pair {i, j} carrying traffic, radius ∝ α_ij R̄_ij + α_ji R̄_ji.
         self.node_xy.clear();
-        if let Some(base) = self.base_xy() {
+        if let Some(base) = self.base {
             self.node_xy.push(base);
         }
         self.node_xy.extend(sample.robots.iter().map(|&p| xy(p)));
@@ -661,11 +661,6 @@ impl Recorder {
                 .log(node.threshold.clone(), &Scalars::single(a_min))?;
         }
         Ok(())
-    }
-
-    /// The base position, kept as the first static point (`world/base`).
-    fn base_xy(&self) -> Option<[f32; 2]> {
-        self.base
     }
 
     fn try_subtask(&mut self, plan: &SubtaskPlan) -> Result<(), VizError> {
@@ -766,11 +761,6 @@ impl Recorder {
 
     fn try_event(&mut self, event: &SimEvent) -> Result<(), VizError> {
         let (level, text) = describe(event);
-        if let SimEvent::BelowThreshold { node, start } = event
-            && let Some(flag) = self.below.get_mut(*node)
-        {
-            *flag = *start;
-        }
         self.rec
             .log(paths::EVENTS, &TextLog::new(text).with_level(level))?;
         if let SimEvent::Collision { position, .. } = event {
