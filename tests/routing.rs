@@ -21,10 +21,11 @@ fn tight() -> RoutingSettings {
     }
 }
 
-/// One random instance: robots uniform in a 60 m square, the sink at a corner, eq. (4)
-/// path loss (L0 = −51 dBm, n = 2.1, 7.6 dB for a random 30% of non-line-of-sight links)
-/// with σ_F² = 32 dB² fading over a −85 dBm noise floor, and R = erf(√SNR); the moments
-/// come from 64 fading samples per link.
+/// One random instance: robots uniform in a 30 m square, the sink at a corner, eq. (4)
+/// path loss (L0 = −51 dBm, n = 2.1) with 7.6 dB of shadowing per wall (0 to 4 walls per
+/// pair, none for 40% of pairs), σ_F² = 32 dB² fading over a −70 dBm noise floor, and
+/// R = erf(√SNR) (the foundation issue's defaults). The channel is reciprocal, so the
+/// moments (from 64 fading samples per pair) are symmetric.
 struct Instance {
     rbar: DMatrix<f64>,
     rvar: DMatrix<f64>,
@@ -39,34 +40,35 @@ fn radio_instance(rng: &mut StdRng, n: usize) -> Instance {
             if i == 0 {
                 (0.0, 0.0)
             } else {
-                (rng.random_range(0.0..60.0), rng.random_range(0.0..60.0))
+                (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0))
             }
         })
         .collect();
     let mut rbar = DMatrix::zeros(n1, n1);
     let mut rvar = DMatrix::zeros(n1, n1);
     for i in 0..n1 {
-        for j in 0..n1 {
-            if i == j {
-                continue;
-            }
+        for j in 0..i {
             let d = ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2))
                 .sqrt()
                 .max(0.5);
-            let shadow = if rng.random::<f64>() < 0.3 { 7.6 } else { 0.0 };
-            let mean_dbm = -51.0 - 21.0 * d.log10() - shadow;
+            let walls = if rng.random::<f64>() < 0.4 {
+                0.0
+            } else {
+                f64::from(rng.random_range(1..=4u8))
+            };
+            let mean_dbm = -51.0 - 21.0 * d.log10() - 7.6 * walls;
             let (mut s1, mut s2) = (0.0, 0.0);
             const K: usize = 64;
             for _ in 0..K {
                 let z: f64 = rng.sample(StandardNormal);
-                let snr = 10f64.powf((mean_dbm - 32f64.sqrt() * z + 85.0) / 10.0);
+                let snr = 10f64.powf((mean_dbm - 32f64.sqrt() * z + 70.0) / 10.0);
                 let r = erf(snr.sqrt());
                 s1 += r;
                 s2 += r * r;
             }
             let m = s1 / K as f64;
-            rbar[(i, j)] = m;
-            rvar[(i, j)] = (s2 / K as f64 - m * m).max(0.0);
+            let v = (s2 / K as f64 - m * m).max(0.0);
+            (rbar[(i, j)], rbar[(j, i)], rvar[(i, j)], rvar[(j, i)]) = (m, m, v, v);
         }
     }
     let mut a_min = vec![0.0; n1];
@@ -172,45 +174,74 @@ fn random_instances_satisfy_every_constraint_and_match_the_solver() {
 #[test]
 fn workspace_reuse_and_rebuild_agree_with_a_fresh_solve() {
     let insts = instances(2, 120);
-    let mut warm: Vec<RoutingProblem> = (0..=10).map(|n| RoutingProblem::new(n, tight())).collect();
-    let mut rebuild: Vec<RoutingProblem> = (0..=10)
-        .map(|n| {
-            RoutingProblem::new(
-                n,
-                RoutingSettings {
-                    reuse_solver: false,
-                    ..tight()
-                },
-            )
-        })
-        .collect();
-    // Revisit every instance, so that patterns and solvers are reused with other values.
-    for pass in 0..2 {
-        for (k, inst) in insts.iter().enumerate() {
-            let n = inst.rbar.nrows() - 1;
-            let fresh = RoutingProblem::new(n, tight())
-                .solve(&inst.rbar, &inst.rvar, &inst.a_min, inst.eps)
-                .unwrap();
-            let w = warm[n]
-                .solve(&inst.rbar, &inst.rvar, &inst.a_min, inst.eps)
-                .unwrap();
-            let r = rebuild[n]
-                .solve(&inst.rbar, &inst.rvar, &inst.a_min, inst.eps)
-                .unwrap();
-            assert!(
-                (w.a_delta - fresh.a_delta).abs() < 1e-6,
-                "pass {pass} instance {k}: {} vs {}",
-                w.a_delta,
-                fresh.a_delta
-            );
-            assert!(
-                (r.a_delta - fresh.a_delta).abs() < 1e-9,
-                "pass {pass} instance {k}"
-            );
+    for equilibrate in [false, true] {
+        let base = RoutingSettings {
+            equilibrate,
+            ..tight()
+        };
+        let ws = |s: RoutingSettings| -> Vec<RoutingProblem> {
+            (0..=10)
+                .map(|n| RoutingProblem::new(n, s.clone()))
+                .collect()
+        };
+        let mut warm = ws(base.clone());
+        let mut rebuild = ws(RoutingSettings {
+            reuse_solver: false,
+            ..base.clone()
+        });
+        let mut stale = ws(RoutingSettings {
+            reequilibrate: false,
+            ..base.clone()
+        });
+        let mut iters = (0u64, 0u64);
+        // Revisit every instance, so that patterns and solvers are reused with other values.
+        for pass in 0..2 {
+            for (k, inst) in insts.iter().enumerate() {
+                let n = inst.rbar.nrows() - 1;
+                let (rbar, rvar, a_min, eps) = (&inst.rbar, &inst.rvar, &inst.a_min, inst.eps);
+                let mut fresh_ws = RoutingProblem::new(n, base.clone());
+                let fresh = fresh_ws.solve(rbar, rvar, a_min, eps).unwrap();
+                let w = warm[n].solve(rbar, rvar, a_min, eps).unwrap();
+                let r = rebuild[n].solve(rbar, rvar, a_min, eps).unwrap();
+                let s = stale[n].solve(rbar, rvar, a_min, eps).unwrap();
+                let at = format!("equilibrate {equilibrate} pass {pass} instance {k}");
+                // Re-equilibrated updates replay a fresh solver's iterations, up to the
+                // rounding of scaling the data in one product instead of Ruiz's sequence.
+                let (iw, i_fresh) = (
+                    warm[n].stats().last_iterations,
+                    fresh_ws.stats().last_iterations,
+                );
+                assert!(
+                    iw.abs_diff(i_fresh) <= 3,
+                    "{at}: {iw} vs {i_fresh} iterations"
+                );
+                iters.0 += u64::from(iw);
+                iters.1 += u64::from(i_fresh);
+                assert!(
+                    (w.a_delta - fresh.a_delta).abs() < TOL,
+                    "{at}: {} vs {}",
+                    w.a_delta,
+                    fresh.a_delta
+                );
+                assert!((r.a_delta - fresh.a_delta).abs() < 1e-12, "{at}");
+                assert!(
+                    (s.a_delta - fresh.a_delta).abs() < 1e-6,
+                    "{at}: stale scaling {} vs {}",
+                    s.a_delta,
+                    fresh.a_delta
+                );
+            }
         }
+        eprintln!("iterations warm {} fresh {}", iters.0, iters.1);
+        assert!(
+            iters.0.abs_diff(iters.1) * 50 <= iters.1,
+            "iterations warm {} vs fresh {}",
+            iters.0,
+            iters.1
+        );
+        let st = warm[5].stats();
+        assert!(st.solver_builds < st.solves, "{st:?}");
     }
-    let st = warm[5].stats();
-    assert!(st.solver_builds < st.solves, "{st:?}");
 }
 
 #[test]
@@ -322,7 +353,23 @@ fn half_duplex_holds_its_budget_and_costs_slack() {
 
 #[test]
 fn pruning_threshold_removes_links_and_only_lowers_slack() {
-    for (k, inst) in instances(6, 60).iter().enumerate() {
+    let insts = instances(6, 60);
+    // The radio-like instances do have links below the default threshold.
+    let default_r_min = RoutingSettings::default().r_min;
+    let weak = insts
+        .iter()
+        .filter(|x| {
+            x.rbar
+                .iter()
+                .enumerate()
+                .any(|(k, &r)| k % (x.rbar.nrows() + 1) != 0 && r < default_r_min)
+        })
+        .count();
+    assert!(
+        weak * 5 > insts.len(),
+        "only {weak} instances have prunable links"
+    );
+    for (k, inst) in insts.iter().enumerate() {
         let n = inst.rbar.nrows() - 1;
         let all = RoutingProblem::new(
             n,
@@ -408,7 +455,7 @@ fn cli_route_prints_one_line_per_instance_matching_the_library() {
     let out = relaynet(&[
         one.as_os_str(),
         "--method".as_ref(),
-        "single-route".as_ref(),
+        "single_route".as_ref(),
     ]);
     assert!(
         out.status.success(),

@@ -41,22 +41,67 @@
 //!   `single_route.rs` for the exact rule). Closed form, no solver.
 //!
 //! # Performance
-//! A [`RoutingProblem`] is a workspace for one N. The conic structure depends only on the
-//! kept link set, so it is cached by pruning mask (LRU, [`RoutingSettings::max_patterns`])
-//! together with the Clarabel solver built on it; a new instance with the same mask
-//! rewrites the nonzero values of `A` and `b` in place and re-solves that solver
-//! (`update_A`, `update_b`), skipping Clarabel's setup (copy, equilibration, KKT
-//! assembly, ordering and symbolic factorisation). See `README.md` for measured figures.
+//! A [`RoutingProblem`] is a workspace for one N. The conic structure (`pattern.rs`)
+//! depends only on the kept link set, so it is cached by pruning mask (LRU,
+//! [`RoutingSettings::max_patterns`]) together with the Clarabel solver built on it. A new
+//! instance with a cached mask rewrites the nonzero values of `A` and `b` in place and
+//! re-solves that solver (`update_A`, `update_b`), which skips Clarabel's setup (data copy,
+//! KKT assembly, AMD ordering, symbolic factorisation). The cone rows are divided by the
+//! largest kept R̄, so the data are O(1) in any rate unit, and Clarabel's Ruiz
+//! equilibration is off by default ([`RoutingSettings::equilibrate`]).
 //! [`reliability`] and [`end_to_end_moments`] evaluate a fixed α in closed form and
-//! allocate nothing.
+//! allocate nothing; [`RoutingProblem::solve_into`] reuses the caller's α.
+//!
+//! Measured with `scripts/compare_solvers.py --count 100`: 100 instances per N, from a
+//! random walk of the team, on a 2-core machine that other builds were loading (load
+//! average about 5). The figures are median ms per solve. The a_Δ of all three ways agreed
+//! to 7e-9.
+//!
+//! | N  | cvxpy | Clarabel-py solve | relaynet cold | warm  | planning tol | setup (cold) | iterations py / ours / planning |
+//! |----|-------|-------------------|---------------|-------|--------------|--------------|---------------------------------|
+//! | 3  | 8.25  | 0.142             | 0.133         | 0.128 | 0.099        | 12.6 %       | 11 / 13 / 11                    |
+//! | 5  | 11.07 | 0.407             | 0.351         | 0.304 | 0.243        | 12.1 %       | 14 / 12 / 10                    |
+//! | 8  | 15.60 | 1.072             | 0.880         | 0.763 | 0.667        | 12.0 %       | 16 / 14 / 12                    |
+//! | 10 | 18.93 | 1.739             | 1.476         | 1.356 | 1.180        | 10.7 %       | 17 / 15 / 13                    |
+//!
+//! "cold" builds a fresh workspace per instance, so its time includes the pattern build
+//! and Clarabel's full setup. "warm" is one workspace per N. At N = 8 the cold solve takes
+//! 0.82× Clarabel's own solve time from Python and is 18× faster than cvxpy (23× with
+//! planning tolerances). Setup (mask, pattern, value fill and solver construction) is
+//! 12% of the cold solve. What each choice bought (iterations are stable under load,
+//! times are not):
+//!
+//! - **Equilibration off, rows scaled to the largest rate**: 12% fewer iterations over
+//!   the test suite's random instances (3364 vs 3810 at tolerance 1e-10). In the bench's
+//!   walk, iterations fell from 17.5 to 13.2 at N = 8 and from 17.4 to 13.6 at N = 10.
+//!   At N = 3 it costs 1 to 2 more iterations.
+//! - **Structure reuse**: a warm solve was 4% to 13% faster than a cold one. Of the setup
+//!   only the data update remains. With equilibration on, the workspace recomputes the
+//!   scaling for the new values ([`RoutingSettings::reequilibrate`]). Clarabel's own
+//!   `update_*` keeps the first instance's scaling, which cost 7 more iterations
+//!   (22 vs 15) at N = 8 on an earlier set of instances.
+//! - **Planning tolerances** ([`RoutingSettings::planning`], 1e-6): 2 fewer iterations
+//!   (13.2 to 11.4 at N = 8 in the bench), 13% to 23% less time. a_Δ drops by at most
+//!   6e-7.
+//! - **Pruning** (`r_min`): the effect depends on the instances. On the compare script's
+//!   instances, the default 0.01 removes few links and gives no measurable speed-up, yet
+//!   it lowers a_Δ by up to 1.2e-3 at N = 10 (weak but steady links carry some flow). In
+//!   the bench's walk, where many pairs have 3 or 4 walls, r_min = 0.1 halves the N = 8
+//!   solve (0.75 vs 1.43 ms, 12.0 vs 13.2 iterations). On the compare instances it costs
+//!   up to 1.7e-2 of a_Δ. A high r_min also changes the mask more often along a motion:
+//!   at N = 10, 266 of 3348 solves had to build a new pattern.
+//!
+//! `cargo bench --bench routing` gives the same comparisons per N under criterion.
 
 mod eval;
 mod pattern;
 mod single_route;
 
+use clarabel::solver::traits::ProblemData;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 pub use eval::{end_to_end_moments, reliability, robust_margin};
 use pattern::{Pattern, link_bit, mask_words, set_bit};
@@ -191,6 +236,14 @@ pub struct RoutingSettings {
     /// Keep the Clarabel solver of each cached pattern and only update its values.
     /// Default true; false rebuilds the solver at every solve (for measurements).
     pub reuse_solver: bool,
+    /// Clarabel's Ruiz equilibration. Default false: the cone rows are already scaled to
+    /// the largest kept R̄ (rates and α are then O(1)), and on the radio-like instances
+    /// of the tests equilibration cost 2 to 3 more iterations at N = 8 to 10.
+    pub equilibrate: bool,
+    /// With `equilibrate`, on a value update, recompute Clarabel's equilibration from the new values (as a
+    /// fresh solver would) instead of reusing the scaling of the first values. Default
+    /// true.
+    pub reequilibrate: bool,
     /// How many pruning patterns (with their solvers) to keep, least recently used
     /// evicted first. Default 8.
     pub max_patterns: usize,
@@ -208,12 +261,28 @@ impl Default for RoutingSettings {
             tol_feas: 1e-8,
             max_iter: 100,
             reuse_solver: true,
+            equilibrate: false,
+            reequilibrate: true,
             max_patterns: 8,
         }
     }
 }
 
 impl RoutingSettings {
+    /// Settings for planning: gap and feasibility tolerances 1e-6 instead of 1e-8, which
+    /// saved about 2 of 11 to 15 interior-point iterations on the radio-like instances
+    /// for an a_Δ at most 6e-7 below the tight optimum. The reported a_Δ is the exact
+    /// margin of the returned α, so a loose tolerance can only under-report the slack,
+    /// never certify an infeasible configuration.
+    pub fn planning() -> Self {
+        Self {
+            tol_gap_abs: 1e-6,
+            tol_gap_rel: 1e-6,
+            tol_feas: 1e-6,
+            ..Self::default()
+        }
+    }
+
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), RoutingError> {
         let bad = |m: String| Err(RoutingError::Settings(m));
@@ -260,6 +329,11 @@ pub struct RoutingStats {
     /// The solver's own a_Δ (its last iterate) of the last conic solve, before α is
     /// projected onto the constraints; NaN when no solver ran.
     pub last_solver_a_delta: f64,
+    /// Wall time of the last conic solve spent before Clarabel's iterations: pruning
+    /// mask, pattern lookup or build, value fill, and solver setup or value update.
+    pub last_setup_secs: f64,
+    /// Wall time of Clarabel's `solve()` in the last conic solve.
+    pub last_iterate_secs: f64,
 }
 
 /// Cached patterns of one formulation (SOCP or LP).
@@ -408,6 +482,8 @@ impl RoutingProblem {
         self.stats.solves += 1;
         self.stats.last_iterations = 0;
         self.stats.last_solver_a_delta = f64::NAN;
+        self.stats.last_setup_secs = 0.0;
+        self.stats.last_iterate_secs = 0.0;
         out.status = match method {
             RoutingMethod::SingleRoute => {
                 single_route_alpha(
@@ -454,6 +530,7 @@ impl RoutingProblem {
         kappa: f64,
         alpha: &mut DMatrix<f64>,
     ) -> RoutingStatus {
+        let t0 = Instant::now();
         let n1 = self.n_robots + 1;
         let r_min = self.settings.r_min;
         self.mask.fill(0);
@@ -481,13 +558,20 @@ impl RoutingProblem {
             &mut self.stats,
         );
         let pat = &mut cache.entries[idx];
-        pat.fill(rates, rvar, a_min, kappa);
+        let unit = pat.fill(rates, rvar, a_min, kappa);
 
         let mut updated = false;
         if self.settings.reuse_solver
             && let Some(solver) = pat.solver.as_mut()
         {
-            updated = solver.update_A(&pat.a.nzval).is_ok() && solver.update_b(&pat.b).is_ok();
+            updated = update_solver(
+                solver,
+                &pat.a.nzval,
+                &pat.b,
+                &pat.q,
+                &self.clarabel,
+                self.settings.equilibrate && self.settings.reequilibrate,
+            );
         }
         if !updated {
             match DefaultSolver::new(
@@ -512,11 +596,14 @@ impl RoutingProblem {
         let Some(solver) = pat.solver.as_mut() else {
             return RoutingStatus::SolverFailed;
         };
+        let t1 = Instant::now();
         solver.solve();
+        self.stats.last_setup_secs = (t1 - t0).as_secs_f64();
+        self.stats.last_iterate_secs = t1.elapsed().as_secs_f64();
         let sol = &solver.solution;
         self.stats.last_iterations = sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);
-        self.stats.last_solver_a_delta = sol.x.last().copied().unwrap_or(f64::NAN);
+        self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
         let status = match sol.status {
             SolverStatus::Solved => RoutingStatus::Optimal,
             SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
@@ -540,6 +627,35 @@ impl RoutingProblem {
         }
         status
     }
+}
+
+/// Loads the pattern's current values into a solver built on the same pattern, keeping its
+/// KKT ordering and symbolic factorisation. With `reequilibrate`, the Ruiz equilibration
+/// is recomputed from the new values exactly as `DefaultSolver::new` does, so the
+/// iterations are those of a fresh solver; without it Clarabel reapplies the scaling of
+/// the values it was built with, which can cost iterations when the rates have moved.
+fn update_solver(
+    solver: &mut DefaultSolver<f64>,
+    a_nzval: &Vec<f64>,
+    b: &Vec<f64>,
+    q: &Vec<f64>,
+    settings: &DefaultSettings<f64>,
+    reequilibrate: bool,
+) -> bool {
+    if reequilibrate {
+        let eq = &mut solver.data.equilibration;
+        eq.d.fill(1.0);
+        eq.dinv.fill(1.0);
+        eq.e.fill(1.0);
+        eq.einv.fill(1.0);
+        eq.c = 1.0;
+        solver.data.A.nzval.copy_from_slice(a_nzval);
+        solver.data.b.copy_from_slice(b);
+        solver.data.q.copy_from_slice(q);
+        solver.data.equilibrate(&solver.cones, settings);
+    }
+    // These reapply the (new) scaling to the raw values and refresh the KKT matrix.
+    solver.update_A(a_nzval).is_ok() && solver.update_b(b).is_ok() && solver.update_q(q).is_ok()
 }
 
 /// Scales α down uniformly so that every time budget holds exactly (the interior-point
@@ -574,6 +690,7 @@ fn clarabel_settings(s: &RoutingSettings) -> DefaultSettings<f64> {
         // Presolve and zero-dropping would change the structure and forbid value updates.
         presolve_enable: false,
         input_sparse_dropzeros: false,
+        equilibrate_enable: s.equilibrate,
         ..DefaultSettings::default()
     }
 }
