@@ -13,8 +13,9 @@ Output (one JSON object on stdout):
                between runs), sorted, so
                two recordings of the same mission have the same digest however the SDK
                cut them into chunks
-  rows         with --rows ENTITY: that entity's temporal rows as lists of
-               {column: value}, sorted by the `step` timeline then by content
+  rows         with --rows ENTITY: that entity's temporal rows (static ones with
+               --static) as lists of {column: value}, sorted by the `step` timeline then
+               by content
 
 Set up the package with scripts/ci-setup.sh.
 """
@@ -62,6 +63,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("rrd")
     parser.add_argument("--rows", action="append", default=[], metavar="ENTITY")
+    parser.add_argument(
+        "--static", action="store_true", help="with --rows: the static rows instead"
+    )
     args = parser.parse_args()
 
     reader = RrdReader(args.rrd)
@@ -117,7 +121,7 @@ def main():
         selected = {}
         for p in args.rows:
             key = p if p.startswith("/") else "/" + p
-            rows = [r for r in rows_by_entity.get(key, []) if not r["static"]]
+            rows = [r for r in rows_by_entity.get(key, []) if r["static"] == args.static]
             rows.sort(key=lambda r: (r.get("step", -1), json.dumps(r, sort_keys=True)))
             selected[key] = rows
         summary["rows"] = selected

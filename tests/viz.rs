@@ -641,3 +641,66 @@ fn trail_blocks_join_up_and_end_at_the_robot() {
         "the trail ends at the robot"
     );
 }
+
+#[test]
+fn levine_world_records_its_walls_base_and_numbered_waypoints() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let world = relaynet::world::World::load(root.join("worlds/levine.toml")).unwrap();
+    let walls = world.map.walls().expect("a vector map").len();
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("levine-static.rrd");
+    let mut rec = Recorder::to_file(&rrd, RecorderSettings::default()).unwrap();
+    rec.world(&world);
+    rec.finish().unwrap();
+    assert_verifies(&rrd);
+    let summary = read_back(&rrd, &[]);
+    let _ = entity(&summary, "/world/map");
+    let rows = |path: &str| {
+        let script = root.join("scripts/read_rrd.py");
+        let out = Command::new(venv_bin("python"))
+            .arg(&script)
+            .arg(&rrd)
+            .args(["--rows", path, "--static"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["rows"][path].as_array().unwrap().clone()
+    };
+    let map = rows("/world/map");
+    let strips = map
+        .iter()
+        .find_map(|r| r.get("LineStrips2D:strips"))
+        .expect("walls as strips");
+    assert_eq!(
+        strips.as_array().unwrap().len(),
+        walls,
+        "one strip per wall segment"
+    );
+    let waypoints = rows("/world/waypoints");
+    let labels = waypoints
+        .iter()
+        .find_map(|r| r.get("Points2D:labels"))
+        .unwrap();
+    let expected: Vec<String> = (1..=world.mission.waypoints.len())
+        .map(|k| format!("waypoint {k}"))
+        .collect();
+    assert_eq!(labels, &serde_json::json!(expected));
+    for id in 1..=world.n_robots() {
+        let robot = rows(&format!("/world/robots/{id}"));
+        let labels = robot
+            .iter()
+            .find_map(|r| r.get("Points2D:labels"))
+            .unwrap()
+            .to_string();
+        assert_eq!(
+            labels.contains("leader"),
+            id == world.team.leader,
+            "{id}: {labels}"
+        );
+    }
+}
