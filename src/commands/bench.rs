@@ -1,27 +1,239 @@
-//! `relaynet bench` and `relaynet bench-merge`. SKELETON: filled in by its owner.
+//! `relaynet bench` and `relaynet bench-merge`: the Fig. 5 sweep (Sec. IV-B).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use relaynet::bench::{
+    self, OutputPaths, PlannerRunner, Shard, SweepConfig, Variant, format_table,
+    format_variant_table, median_subtask_secs, target_misses,
+};
+use relaynet::world::World;
+
+/// The paper's grid: N = 3..8, a_min = 0.11..0.61, 10 trials, 300 s per subtask.
+const FULL: (&str, &str, usize, f64) = ("3..8", "0.11,0.21,0.31,0.41,0.51,0.61", 10, 300.0);
+/// `--quick`: a grid that finishes in about a minute on two cores.
+const QUICK: (&str, &str, usize, f64) = ("3..4", "0.11,0.31", 2, 10.0);
 
 /// Arguments of `relaynet bench`.
+///
+/// A team of N uses the world's first N robot starts with the leader as node N; the
+/// leader must keep a_min, the relays the world's relay rate, each with probability
+/// `--confidence`. Every finished trial is appended to `--out` at once; `--resume`
+/// continues an interrupted sweep. Next to the CSV go `*.summary.csv` and SVG plots.
 #[derive(clap::Args)]
 pub struct Args {
-    /// World file.
-    pub world: std::path::PathBuf,
+    /// World file (e.g. worlds/benchmark.toml).
+    pub world: PathBuf,
+    /// Team sizes: `A..B` (inclusive), `A` or `A,B,C`. Default 3..8 (quick: 3..4).
+    #[arg(long)]
+    pub robots: Option<String>,
+    /// Leader rates a_min, comma-separated. Default 0.11,0.21,...,0.61 (quick: 0.11,0.31).
+    #[arg(long)]
+    pub rates: Option<String>,
+    /// Trials per (N, a_min) cell. Default 10 (quick: 2).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// ε of eq. (2).
+    #[arg(long, default_value_t = 0.8)]
+    pub confidence: f64,
+    /// Planning budget per subtask, seconds. Default 300 (quick: 10).
+    #[arg(long)]
+    pub timeout_secs: Option<f64>,
+    /// Worker threads. Default: the available parallelism.
+    #[arg(long, short)]
+    pub jobs: Option<usize>,
+    /// Per-trial results CSV.
+    #[arg(long, short, default_value = "results.csv")]
+    pub out: PathBuf,
+    /// Continue the sweep in `--out`, skipping the trials it already holds.
+    #[arg(long)]
+    pub resume: bool,
+    /// Also simulate each solved mission and record the reliability metrics.
+    #[arg(long)]
+    pub simulate: bool,
+    /// Run each cell under the world's planner settings and each single switch changed.
+    #[arg(long)]
+    pub ablation: bool,
+    /// Run only shard I of M (trials whose global index is I mod M), e.g. `0/4`.
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// A small sweep for CI and first-time users (about a minute).
+    #[arg(long)]
+    pub quick: bool,
+    /// Base seed of the per-trial seeds. Default: the world's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// a_min of the Fig. 5c spread plot. Default 0.61, or the largest rate with a solved
+    /// trial.
+    #[arg(long)]
+    pub spread_rate: Option<f64>,
 }
 
 /// Arguments of `relaynet bench-merge`.
 #[derive(clap::Args)]
 pub struct MergeArgs {
-    /// Shard CSVs.
-    pub files: Vec<std::path::PathBuf>,
+    /// Shard CSVs written by `relaynet bench --shard I/M`.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Merged CSV; the summary and plots go next to it.
+    #[arg(long, short, default_value = "merged.csv")]
+    pub out: PathBuf,
+    /// a_min of the Fig. 5c spread plot (default as in `bench`).
+    #[arg(long)]
+    pub spread_rate: Option<f64>,
+}
+
+fn progress_bar(len: usize) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr());
+    let style = ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:30}] {pos}/{len} trials · {msg} · ETA {eta}",
+    )
+    .map(|s| s.progress_chars("=> "))
+    .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.enable_steady_tick(Duration::from_millis(500));
+    bar
+}
+
+/// The spread plot's rate: the argument, else 0.61 if swept, else the largest with a
+/// solved trial (chosen by the plot module).
+fn spread_rate(arg: Option<f64>, rows: &[bench::Row]) -> Option<f64> {
+    arg.or_else(|| {
+        rows.iter()
+            .any(|r| bench::rate_key(r.a_min) == bench::rate_key(0.61))
+            .then_some(0.61)
+    })
+}
+
+fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyhow::Result<()> {
+    let out = bench::write_outputs(paths, rows, spread_rate(spread, rows))?;
+    println!("{}", format_table(&out.cells));
+    if out.variants.len() > 1 {
+        println!("{}", format_variant_table(&out.variants));
+    }
+    match median_subtask_secs(
+        rows.iter()
+            .filter(|r| r.variant == "default")
+            .cloned()
+            .collect::<Vec<_>>()
+            .as_slice(),
+    ) {
+        Some(m) => println!("median planning time per subtask over solved trials: {m:.3} s"),
+        None => println!("no trial solved"),
+    }
+    let misses = target_misses(&out.cells);
+    if !misses.is_empty() {
+        let list: Vec<String> = misses
+            .iter()
+            .map(|c| {
+                format!(
+                    "N = {} a_min = {} ({}/{})",
+                    c.n_robots, c.a_min, c.solved, c.trials
+                )
+            })
+            .collect();
+        println!(
+            "cells below 90 % solved where a team of N or fewer solved some trial: {}",
+            list.join(", ")
+        );
+    }
+    for p in &out.written {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }
 
 /// Runs the sweep.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("relaynet bench is not implemented yet ({})", args.world.display())
+    let defaults = if args.quick { QUICK } else { FULL };
+    let world = World::load(&args.world)?;
+    let robots = bench::parse_robots(args.robots.as_deref().unwrap_or(defaults.0))?;
+    let rates = bench::parse_rates(args.rates.as_deref().unwrap_or(defaults.1))?;
+    let variants = if args.ablation {
+        Variant::ablation_set(&world.planner)
+    } else {
+        vec![Variant::default_of(&world.planner)]
+    };
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let config = SweepConfig {
+        trials: args.trials.unwrap_or(defaults.2),
+        timeout_secs: args.timeout_secs.unwrap_or(defaults.3),
+        base_seed: args.seed.unwrap_or(world.seed),
+        confidence: args.confidence,
+        simulate: args.simulate,
+        shard: args.shard.unwrap_or(Shard::ALL),
+        jobs,
+        variants,
+        robots,
+        rates,
+    };
+    config.validate()?;
+    let max_n = config.robots.iter().copied().max().unwrap_or(0);
+    let runner = PlannerRunner::new(
+        &world,
+        max_n,
+        config.confidence,
+        config.timeout_secs,
+        config.simulate,
+    )?;
+    let paths = OutputPaths::new(&args.out);
+    let shard_len = config.shard_trials().len();
+    eprintln!(
+        "bench {}: N {:?} × a_min {:?} × {} trials × {} variant(s), shard {}/{} = {} trials, \
+         {} s per subtask, ε = {}, base seed {}, {} job(s) -> {}",
+        world.name,
+        config.robots,
+        config.rates,
+        config.trials,
+        config.variants.len(),
+        config.shard.index,
+        config.shard.count,
+        shard_len,
+        config.timeout_secs,
+        config.confidence,
+        config.base_seed,
+        config.jobs,
+        paths.rows.display()
+    );
+    let bar = progress_bar(shard_len);
+    let outcome = bench::run_sweep(&config, &runner, &paths.rows, args.resume, &bar);
+    bar.finish_and_clear();
+    let outcome = outcome.with_context(|| format!("sweep into {}", paths.rows.display()))?;
+    if outcome.dropped_partial {
+        eprintln!("dropped a partial last line left by an interrupted run");
+    }
+    eprintln!(
+        "ran {} trial(s), skipped {} already in {}",
+        outcome.ran,
+        outcome.skipped,
+        paths.rows.display()
+    );
+    report(&paths, &outcome.rows, args.spread_rate)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Merges shards.
 pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("relaynet bench-merge is not implemented yet ({} files)", args.files.len())
+    let (rows, duplicates) = bench::merge_files(&args.files)?;
+    if duplicates > 0 {
+        eprintln!("{duplicates} trial(s) appeared in more than one file; kept the first");
+    }
+    let paths = OutputPaths::new(&args.out);
+    bench::write_rows_atomic(&paths.rows, &rows)?;
+    eprintln!(
+        "merged {} rows from {} file(s) into {}",
+        rows.len(),
+        args.files.len(),
+        paths.rows.display()
+    );
+    report(&paths, &rows, args.spread_rate)?;
+    Ok(ExitCode::SUCCESS)
 }

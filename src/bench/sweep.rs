@@ -1,0 +1,233 @@
+//! The sweep driver: a pool of worker threads pulls trials from a shared queue, runs
+//! them, and appends each row to the CSV as soon as the trial finishes.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use indicatif::ProgressBar;
+
+use super::rows::{CsvAppender, Row, RowKey, read_rows};
+use super::{BenchError, SweepConfig, TrialRunner, TrialSpec, rate_key};
+
+/// What a sweep did.
+#[derive(Clone, Debug)]
+pub struct SweepOutcome {
+    /// Every row of the results file after the sweep: the earlier ones (kept on
+    /// `--resume`) followed by this run's, in the order they finished.
+    pub rows: Vec<Row>,
+    /// Trials run now.
+    pub ran: usize,
+    /// Trials of this shard skipped because the file already had them.
+    pub skipped: usize,
+    /// Whether a partial last line of an interrupted run was dropped.
+    pub dropped_partial: bool,
+}
+
+fn spec_key(t: &TrialSpec) -> RowKey {
+    (
+        t.variant.label.clone(),
+        t.n_robots,
+        rate_key(t.a_min),
+        t.trial,
+    )
+}
+
+type CellKey = (String, usize, i64);
+
+/// Checks that rows kept on `--resume` come from the same experiment as `config`.
+fn check_resumable(config: &SweepConfig, row: &Row, spec: &TrialSpec) -> Result<(), BenchError> {
+    let what = if row.seed != spec.seed {
+        Some(format!(
+            "seed {} (this sweep: {}; another --seed?)",
+            row.seed, spec.seed
+        ))
+    } else if row.confidence != config.confidence {
+        Some(format!(
+            "confidence {} (this sweep: {})",
+            row.confidence, config.confidence
+        ))
+    } else if row.timeout_secs != config.timeout_secs {
+        Some(format!(
+            "timeout {} s (this sweep: {} s)",
+            row.timeout_secs, config.timeout_secs
+        ))
+    } else if config.simulate && row.solved && !row.simulated {
+        Some("no simulator metrics (this sweep has --simulate)".to_owned())
+    } else {
+        None
+    };
+    match what {
+        Some(w) => Err(BenchError::Inconsistent(format!(
+            "cannot resume: the row of N = {}, a_min = {}, trial {}, variant {} has {w}",
+            row.n_robots, row.a_min, row.trial, row.variant
+        ))),
+        None => Ok(()),
+    }
+}
+
+struct Shared {
+    appender: CsvAppender,
+    rows: Vec<Row>,
+    cells_left: BTreeMap<CellKey, usize>,
+    cells_done: usize,
+    cells_total: usize,
+    solved: usize,
+    finished: usize,
+    error: Option<BenchError>,
+    panics: Vec<String>,
+}
+
+impl Shared {
+    fn message(&self) -> String {
+        format!(
+            "cells {}/{} · solved {}/{}",
+            self.cells_done, self.cells_total, self.solved, self.finished
+        )
+    }
+}
+
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "non-string panic".to_owned())
+}
+
+/// Runs the trials of `config`'s shard with `runner`, appending one row per finished
+/// trial to `out`.
+///
+/// Without `resume`, `out` must not hold rows yet (an existing results file is never
+/// overwritten). With `resume`, its rows are kept, a partial last line is cut, and the
+/// trials it already holds are skipped. A trial that panics writes no row (so that a
+/// later `--resume` retries it); the sweep finishes the other trials and then returns
+/// [`BenchError::Panicked`]. `progress` counts the trials of this run; its message shows
+/// cells done and trials solved.
+pub fn run_sweep(
+    config: &SweepConfig,
+    runner: &dyn TrialRunner,
+    out: &Path,
+    resume: bool,
+    progress: &ProgressBar,
+) -> Result<SweepOutcome, BenchError> {
+    config.validate()?;
+    let existing = read_rows(out)?;
+    if !resume && existing.valid_len > 0 {
+        return Err(BenchError::Config(format!(
+            "{} already exists: pass --resume to continue it, or choose another --out",
+            out.display()
+        )));
+    }
+    let shard = config.shard_trials();
+    let by_key: BTreeMap<RowKey, &TrialSpec> = shard.iter().map(|t| (spec_key(t), t)).collect();
+    let mut done: BTreeSet<RowKey> = BTreeSet::new();
+    for row in &existing.rows {
+        let key = row.key();
+        if let Some(spec) = by_key.get(&key) {
+            check_resumable(config, row, spec)?;
+            done.insert(key);
+        }
+    }
+    let todo: Vec<&TrialSpec> = shard
+        .iter()
+        .filter(|t| !done.contains(&spec_key(t)))
+        .collect();
+
+    let mut cells_left: BTreeMap<CellKey, usize> = BTreeMap::new();
+    for t in &todo {
+        *cells_left
+            .entry((t.variant.label.clone(), t.n_robots, rate_key(t.a_min)))
+            .or_default() += 1;
+    }
+    let cells_total: BTreeSet<CellKey> = shard
+        .iter()
+        .map(|t| (t.variant.label.clone(), t.n_robots, rate_key(t.a_min)))
+        .collect();
+    let appender = CsvAppender::open(out, existing.valid_len)?;
+    let shared = Mutex::new(Shared {
+        appender,
+        rows: Vec::with_capacity(todo.len()),
+        cells_done: cells_total.len() - cells_left.len(),
+        cells_total: cells_total.len(),
+        cells_left,
+        solved: 0,
+        finished: 0,
+        error: None,
+        panics: Vec::new(),
+    });
+    progress.set_length(todo.len() as u64);
+    if let Ok(s) = shared.lock() {
+        progress.set_message(s.message());
+    }
+
+    let next = AtomicUsize::new(0);
+    let abort = AtomicBool::new(false);
+    let jobs = config.jobs.min(todo.len()).max(1);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| {
+                while !abort.load(Ordering::Relaxed) {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(spec) = todo.get(i) else { break };
+                    let result = catch_unwind(AssertUnwindSafe(|| runner.run_trial(spec)));
+                    // A panic in another worker while holding the lock is impossible (the
+                    // runner runs outside it), so a poisoned lock is still consistent.
+                    let mut s = shared.lock().unwrap_or_else(|p| p.into_inner());
+                    match result {
+                        Ok(result) => {
+                            let row =
+                                Row::new(spec, &result, config.confidence, config.timeout_secs);
+                            if let Err(e) = s.appender.append(&row) {
+                                s.error.get_or_insert(e);
+                                abort.store(true, Ordering::Relaxed);
+                                break;
+                            }
+                            s.finished += 1;
+                            s.solved += usize::from(row.solved);
+                            let cell = (row.variant.clone(), row.n_robots, rate_key(row.a_min));
+                            if let Some(left) = s.cells_left.get_mut(&cell) {
+                                *left -= 1;
+                                if *left == 0 {
+                                    s.cells_left.remove(&cell);
+                                    s.cells_done += 1;
+                                }
+                            }
+                            s.rows.push(row);
+                        }
+                        Err(p) => s.panics.push(format!(
+                            "N = {}, a_min = {}, trial {}, variant {}: {}",
+                            spec.n_robots,
+                            spec.a_min,
+                            spec.trial,
+                            spec.variant.label,
+                            panic_message(&*p)
+                        )),
+                    }
+                    progress.set_message(s.message());
+                    progress.inc(1);
+                }
+            });
+        }
+    });
+    let shared = shared.into_inner().unwrap_or_else(|p| p.into_inner());
+    if let Some(e) = shared.error {
+        return Err(e);
+    }
+    if let Some(first) = shared.panics.first() {
+        return Err(BenchError::Panicked {
+            count: shared.panics.len(),
+            first: first.clone(),
+        });
+    }
+    let ran = shared.rows.len();
+    let mut rows = existing.rows;
+    rows.extend(shared.rows);
+    Ok(SweepOutcome {
+        rows,
+        ran,
+        skipped: done.len(),
+        dropped_partial: existing.dropped_partial,
+    })
+}

@@ -1,0 +1,314 @@
+//! The benchmark sweep: CSV appending, resume, seeds, shards and merge, with a fake trial
+//! runner (deterministic in the seed) and through the `relaynet` binary.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use indicatif::ProgressBar;
+use rand::rngs::StdRng;
+use rand::{RngExt as _, SeedableRng};
+
+use relaynet::bench::{
+    self, BenchError, OutputPaths, Row, Shard, SimMetrics, SweepConfig, TrialOutcome, TrialResult,
+    TrialSpec, Variant,
+};
+use relaynet::planner::PlannerSettings;
+
+/// A fake trial: everything is drawn from the trial's seed, so equal seeds give equal
+/// rows whatever the thread or order. It sleeps a little to shuffle finishing order.
+fn fake(spec: &TrialSpec) -> TrialResult {
+    let mut rng = StdRng::seed_from_u64(spec.seed);
+    std::thread::sleep(std::time::Duration::from_micros(rng.random_range(0..2000)));
+    let p_solve = (1.2 - spec.a_min * spec.n_robots as f64 / 3.0).clamp(0.0, 1.0);
+    let solved = rng.random_bool(p_solve);
+    let subtasks = 8;
+    let attempted = if solved {
+        subtasks
+    } else {
+        rng.random_range(1..=subtasks)
+    };
+    let subtask_secs: Vec<f64> = (0..attempted)
+        .map(|_| rng.random_range(0.01..2.0))
+        .collect();
+    let sim = solved.then(|| SimMetrics {
+        fraction_below: (0..spec.n_robots)
+            .map(|_| rng.random_range(0.0..0.2))
+            .collect(),
+        union_fraction_below: rng.random_range(0.0..0.3),
+    });
+    TrialResult {
+        outcome: if solved {
+            TrialOutcome::Solved
+        } else {
+            TrialOutcome::Timeout
+        },
+        subtasks,
+        subtask_secs,
+        tree_nodes: rng.random_range(10..100_000),
+        socp_solves: rng.random_range(10..10_000),
+        samples: rng.random_range(10..100_000),
+        sim,
+    }
+}
+
+fn config(jobs: usize) -> SweepConfig {
+    SweepConfig {
+        robots: vec![3, 4, 5],
+        rates: vec![0.11, 0.31, 0.61],
+        trials: 3,
+        variants: vec![Variant::default_of(&PlannerSettings::default())],
+        base_seed: 42,
+        confidence: 0.8,
+        timeout_secs: 300.0,
+        simulate: true,
+        shard: Shard::ALL,
+        jobs,
+    }
+}
+
+fn sweep(cfg: &SweepConfig, out: &Path, resume: bool) -> Result<bench::SweepOutcome, BenchError> {
+    bench::run_sweep(cfg, &fake, out, resume, &ProgressBar::hidden())
+}
+
+/// The file's rows keyed by trial; fails on a duplicate.
+fn keyed(path: &Path) -> BTreeMap<(String, usize, i64, usize), Row> {
+    let read = bench::read_rows(path).unwrap();
+    assert!(
+        !read.dropped_partial,
+        "{} ends in a partial line",
+        path.display()
+    );
+    let mut map = BTreeMap::new();
+    for row in read.rows {
+        let key = (
+            row.variant.clone(),
+            row.n_robots,
+            bench::rate_key(row.a_min),
+            row.trial,
+        );
+        assert!(
+            map.insert(key.clone(), row).is_none(),
+            "duplicate row {key:?}"
+        );
+    }
+    map
+}
+
+fn expected_keys(cfg: &SweepConfig) -> Vec<(String, usize, i64, usize)> {
+    cfg.trial_list()
+        .into_iter()
+        .map(|t| {
+            (
+                t.variant.label,
+                t.n_robots,
+                bench::rate_key(t.a_min),
+                t.trial,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn every_trial_is_written_exactly_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    let cfg = config(2);
+    let outcome = sweep(&cfg, &out, false).unwrap();
+    assert_eq!(outcome.ran, 27);
+    let rows = keyed(&out);
+    assert_eq!(
+        rows.keys().cloned().collect::<Vec<_>>(),
+        expected_keys(&cfg)
+    );
+    for row in rows.values() {
+        assert_eq!(row.subtasks_solved == row.subtasks, row.solved);
+        assert_eq!(row.simulated, row.solved);
+        assert_eq!(
+            row.seed,
+            bench::trial_seed(42, row.n_robots, row.a_min, row.trial)
+        );
+    }
+}
+
+#[test]
+fn an_existing_file_is_not_overwritten_without_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    sweep(&config(1), &out, false).unwrap();
+    let before = std::fs::read(&out).unwrap();
+    assert!(matches!(
+        sweep(&config(1), &out, false),
+        Err(BenchError::Config(_))
+    ));
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+}
+
+#[test]
+fn seeds_do_not_depend_on_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+    sweep(&config(1), &a, false).unwrap();
+    sweep(&config(3), &b, false).unwrap();
+    assert_eq!(keyed(&a), keyed(&b));
+}
+
+#[test]
+fn resume_after_a_cut_file_completes_the_same_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.csv");
+    let cfg = config(2);
+    sweep(&cfg, &full, false).unwrap();
+    let reference = keyed(&full);
+    let bytes = std::fs::read(&full).unwrap();
+    // Cuts: inside the header, right after it, mid-row (a partial last line), exactly at
+    // a line end, and one byte short of the end.
+    let header_end = bytes.iter().position(|&b| b == b'\n').unwrap() + 1;
+    let mid = bytes.len() / 2;
+    let line_end = mid + bytes[mid..].iter().position(|&b| b == b'\n').unwrap() + 1;
+    for cut in [5, header_end, mid, line_end, bytes.len() - 1] {
+        let path = dir.path().join(format!("cut{cut}.csv"));
+        std::fs::write(&path, &bytes[..cut]).unwrap();
+        let kept = bench::read_rows(&path).unwrap().rows.len();
+        let outcome = sweep(&cfg, &path, true).unwrap();
+        assert_eq!(outcome.skipped, kept, "cut at {cut}");
+        assert_eq!(outcome.ran, 27 - kept, "cut at {cut}");
+        assert_eq!(keyed(&path), reference, "cut at {cut}");
+        // A second resume has nothing left to do.
+        assert_eq!(sweep(&cfg, &path, true).unwrap().ran, 0);
+        assert_eq!(keyed(&path), reference);
+    }
+}
+
+#[test]
+fn panicking_trials_write_no_row_and_are_retried_on_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    let cfg = config(2);
+    let flaky = |spec: &TrialSpec| {
+        if spec.global_index % 5 == 1 {
+            panic!("fake failure in trial {}", spec.global_index);
+        }
+        fake(spec)
+    };
+    let err = bench::run_sweep(&cfg, &flaky, &out, false, &ProgressBar::hidden()).unwrap_err();
+    assert!(
+        matches!(err, BenchError::Panicked { count: 6, .. }),
+        "{err}"
+    );
+    assert_eq!(keyed(&out).len(), 21);
+    let outcome = sweep(&cfg, &out, true).unwrap();
+    assert_eq!((outcome.ran, outcome.skipped), (6, 21));
+    assert_eq!(
+        keyed(&out).keys().cloned().collect::<Vec<_>>(),
+        expected_keys(&cfg)
+    );
+}
+
+#[test]
+fn resume_refuses_rows_of_another_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    sweep(&config(1), &out, false).unwrap();
+    let mut other = config(1);
+    other.base_seed = 43;
+    assert!(matches!(
+        sweep(&other, &out, true),
+        Err(BenchError::Inconsistent(_))
+    ));
+}
+
+fn ablation_config(shard: Shard) -> SweepConfig {
+    let settings = PlannerSettings::default();
+    SweepConfig {
+        robots: vec![3, 4],
+        rates: vec![0.21, 0.61],
+        trials: 3,
+        variants: Variant::ablation_set(&settings),
+        shard,
+        ..config(2)
+    }
+}
+
+/// Summary CSV and merged rows of `files`, with the plots, into `out`.
+fn merged_outputs(files: &[PathBuf], out: &Path) -> (Vec<Row>, String, String) {
+    let (rows, duplicates) = bench::merge_files(files).unwrap();
+    assert_eq!(duplicates, 0);
+    let paths = OutputPaths::new(out);
+    let outputs = bench::write_outputs(&paths, &rows, Some(0.61)).unwrap();
+    for p in &outputs.written {
+        assert!(p.exists(), "{} not written", p.display());
+    }
+    let svg = std::fs::read_to_string(&paths.fig5c).unwrap();
+    assert!(svg.contains("<svg"));
+    (
+        rows,
+        std::fs::read_to_string(&paths.summary).unwrap(),
+        std::fs::read_to_string(&paths.variants).unwrap(),
+    )
+}
+
+#[test]
+fn merging_two_shards_equals_the_unsharded_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.csv");
+    sweep(&ablation_config(Shard::ALL), &full, false).unwrap();
+    let shards: Vec<PathBuf> = (0..2)
+        .map(|i| {
+            let path = dir.path().join(format!("shard{i}.csv"));
+            sweep(&ablation_config(Shard { index: i, count: 2 }), &path, false).unwrap();
+            path
+        })
+        .collect();
+    let n0 = keyed(&shards[0]).len();
+    let n1 = keyed(&shards[1]).len();
+    assert_eq!((n0, n1), (36, 36));
+    let one = merged_outputs(std::slice::from_ref(&full), &dir.path().join("one.csv"));
+    let two = merged_outputs(&shards, &dir.path().join("two.csv"));
+    assert_eq!(one.0, two.0);
+    assert_eq!(one.1, two.1);
+    assert_eq!(one.2, two.2);
+    // One summary line per (variant, N, a_min) cell, and the ablation table per variant.
+    assert_eq!(one.1.lines().count(), 1 + 6 * 2 * 2);
+    assert_eq!(one.2.lines().count(), 1 + 6);
+}
+
+#[test]
+fn bench_merge_command_writes_the_merged_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let shards: Vec<PathBuf> = (0..3)
+        .map(|i| {
+            let path = dir.path().join(format!("s{i}.csv"));
+            sweep(&ablation_config(Shard { index: i, count: 3 }), &path, false).unwrap();
+            path
+        })
+        .collect();
+    let out = dir.path().join("merged.csv");
+    let status = Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .arg("bench-merge")
+        .args(&shards)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&status.stdout);
+    assert!(stdout.contains("sampler=uniform"), "{stdout}");
+    let (rows, _) = bench::merge_files(&shards).unwrap();
+    assert_eq!(bench::read_rows(&out).unwrap().rows, rows);
+    let paths = OutputPaths::new(&out);
+    for p in [
+        paths.summary,
+        paths.variants,
+        paths.fig5b,
+        paths.fig5c,
+        paths.solved,
+        paths.ablation,
+    ] {
+        assert!(p.exists(), "{} not written", p.display());
+    }
+}
