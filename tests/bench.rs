@@ -48,6 +48,11 @@ fn fake(spec: &TrialSpec) -> TrialResult {
         tree_nodes: rng.random_range(10..100_000),
         socp_solves: rng.random_range(10..10_000),
         samples: rng.random_range(10..100_000),
+        time_split: bench::TimeSplit {
+            socp_secs: rng.random_range(0.0..1.0),
+            nn_secs: rng.random_range(0.0..1.0),
+            ..Default::default()
+        },
         sim,
     }
 }

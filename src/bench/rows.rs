@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    BenchError, SimMetrics, TrialOutcome, TrialResult, TrialSpec, Variant, enum_name, parse_enum,
-    rate_key,
+    BenchError, SimMetrics, TimeSplit, TrialOutcome, TrialResult, TrialSpec, Variant, enum_name,
+    parse_enum, rate_key,
 };
 
 /// One finished trial, as a CSV record. Columns in this order; times are planning wall
@@ -56,6 +56,22 @@ pub struct Row {
     pub socp_solves: usize,
     /// Random states drawn over the attempted subtasks.
     pub samples: usize,
+    /// Time in SOCP solves (eq. 5).
+    pub socp_secs: f64,
+    /// Time filling rate matrices (radio model, line of sight).
+    pub rates_secs: f64,
+    /// Time in reliability checks.
+    pub reliability_secs: f64,
+    /// Time in geometry checks.
+    pub geometry_secs: f64,
+    /// Time in NEAREST.
+    pub nn_secs: f64,
+    /// Time drawing samples.
+    pub sampling_secs: f64,
+    /// Time building the predicted goal (Alg. 3).
+    pub prediction_secs: f64,
+    /// Time smoothing.
+    pub smoothing_secs: f64,
     /// Each attempted subtask's planning time, `;`-separated.
     pub subtask_secs: String,
     /// Whether the mission was simulated (only solved missions are).
@@ -69,7 +85,7 @@ pub struct Row {
 }
 
 /// The CSV header, in column order.
-pub const HEADER: [&str; 24] = [
+pub const HEADER: [&str; 32] = [
     "variant",
     "sampler",
     "routing_update",
@@ -89,6 +105,14 @@ pub const HEADER: [&str; 24] = [
     "tree_nodes",
     "socp_solves",
     "samples",
+    "socp_secs",
+    "rates_secs",
+    "reliability_secs",
+    "geometry_secs",
+    "nn_secs",
+    "sampling_secs",
+    "prediction_secs",
+    "smoothing_secs",
     "subtask_secs",
     "simulated",
     "union_fraction_below",
@@ -144,6 +168,14 @@ impl Row {
             tree_nodes: result.tree_nodes,
             socp_solves: result.socp_solves,
             samples: result.samples,
+            socp_secs: result.time_split.socp_secs,
+            rates_secs: result.time_split.rates_secs,
+            reliability_secs: result.time_split.reliability_secs,
+            geometry_secs: result.time_split.geometry_secs,
+            nn_secs: result.time_split.nn_secs,
+            sampling_secs: result.time_split.sampling_secs,
+            prediction_secs: result.time_split.prediction_secs,
+            smoothing_secs: result.time_split.smoothing_secs,
             subtask_secs: join(&result.subtask_secs),
             simulated: sim.is_some(),
             union_fraction_below: sim.map(|s| s.union_fraction_below),
@@ -172,6 +204,20 @@ impl Row {
         split(&self.fraction_below).unwrap_or_default()
     }
 
+    /// Where the planning time went.
+    pub fn time_split(&self) -> TimeSplit {
+        TimeSplit {
+            socp_secs: self.socp_secs,
+            rates_secs: self.rates_secs,
+            reliability_secs: self.reliability_secs,
+            geometry_secs: self.geometry_secs,
+            nn_secs: self.nn_secs,
+            sampling_secs: self.sampling_secs,
+            prediction_secs: self.prediction_secs,
+            smoothing_secs: self.smoothing_secs,
+        }
+    }
+
     /// The variant's switches, if its names parse.
     pub fn variant(&self) -> Option<Variant> {
         Some(Variant {
@@ -191,6 +237,7 @@ impl Row {
             tree_nodes: self.tree_nodes,
             socp_solves: self.socp_solves,
             samples: self.samples,
+            time_split: self.time_split(),
             sim: self.simulated.then(|| SimMetrics {
                 fraction_below: self.fractions_below(),
                 union_fraction_below: self.union_fraction_below.unwrap_or(f64::NAN),
@@ -431,6 +478,11 @@ mod tests {
             tree_nodes: 1234,
             socp_solves: 99,
             samples: 5000,
+            time_split: TimeSplit {
+                socp_secs: 0.25,
+                smoothing_secs: 1e-3,
+                ..Default::default()
+            },
             sim: sim.then(|| SimMetrics {
                 fraction_below: vec![0.092, 0.008, 0.003, 0.0],
                 union_fraction_below: 0.1,
@@ -458,6 +510,14 @@ mod tests {
         assert_eq!(back.rows[0].subtasks_solved, 3);
         assert_eq!(back.rows[0].sum_fraction_below, Some(0.092 + 0.008 + 0.003));
         assert_eq!(back.rows[1].union_fraction_below, None);
+    }
+
+    #[test]
+    fn header_matches_the_row_fields() {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(sample_row(0, true)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), HEADER.join(","));
     }
 
     #[test]

@@ -83,6 +83,7 @@ impl TrialRunner for PlannerRunner<'_> {
             tree_nodes: 0,
             socp_solves: 0,
             samples: 0,
+            time_split: Default::default(),
             sim: None,
         };
         for waypoint in 0..world.mission.waypoints.len() {

@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::rows::{Row, write_atomic};
-use super::{BenchError, rate_key};
+use super::{BenchError, TimeSplit, rate_key};
 
 /// Mean, median, sample standard deviation and range of a sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -87,6 +87,9 @@ pub struct CellSummary {
     pub mean_tree_nodes: f64,
     /// Mean SOCP solves over all trials.
     pub mean_socp_solves: f64,
+    /// Mean time per part of the planner over all trials, seconds, in the order of
+    /// [`TimeSplit::NAMES`].
+    pub mean_time_split: [f64; 8],
     /// Trials simulated.
     pub simulated: usize,
     /// Mean union fraction below threshold over the simulated trials.
@@ -179,6 +182,9 @@ pub fn summarize(rows: &[Row]) -> Vec<CellSummary> {
                 median_subtask_secs: SampleStats::of(&subtask).map(|s| s.median),
                 mean_tree_nodes: mean(rs.iter().map(|r| r.tree_nodes as f64)).unwrap_or(0.0),
                 mean_socp_solves: mean(rs.iter().map(|r| r.socp_solves as f64)).unwrap_or(0.0),
+                mean_time_split: std::array::from_fn(|k| {
+                    mean(rs.iter().map(|r| r.time_split().values()[k])).unwrap_or(0.0)
+                }),
                 simulated: sim.len(),
                 mean_union_fraction_below: mean(sim.iter().filter_map(|r| r.union_fraction_below)),
                 mean_sum_fraction_below: mean(sim.iter().filter_map(|r| r.sum_fraction_below)),
@@ -263,8 +269,12 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
         "variant,sampler,routing_update,routing,n_robots,a_min,trials,solved,solved_fraction,\
          mean_secs,median_secs,std_secs,min_secs,max_secs,median_subtask_secs,\
          mean_tree_nodes,mean_socp_solves,simulated,mean_union_fraction_below,\
-         mean_sum_fraction_below,mean_fraction_below\n",
+         mean_sum_fraction_below,mean_fraction_below",
     );
+    for name in TimeSplit::NAMES {
+        let _ = write!(s, ",mean_{name}");
+    }
+    s.push('\n');
     for c in cells {
         let t = c.time;
         let nodes: Vec<String> = c
@@ -297,6 +307,11 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
             opt(c.mean_sum_fraction_below),
             nodes.join(";"),
         );
+        s.pop();
+        for v in c.mean_time_split {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
     }
     write_atomic(path, s.as_bytes())
 }
