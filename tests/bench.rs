@@ -185,25 +185,36 @@ fn resume_after_a_cut_file_completes_the_same_rows() {
     }
 }
 
+/// Fails trial 1 mod 5 with an error and trial 3 mod 5 with a panic.
+struct Flaky;
+
+impl bench::TrialRunner for Flaky {
+    fn run_trial(&self, spec: &TrialSpec) -> Result<TrialResult, bench::TrialError> {
+        match spec.global_index % 5 {
+            1 => Err(bench::TrialError(format!(
+                "fake error in trial {}",
+                spec.global_index
+            ))),
+            3 => panic!("fake panic in trial {}", spec.global_index),
+            _ => Ok(fake(spec)),
+        }
+    }
+}
+
 #[test]
-fn panicking_trials_write_no_row_and_are_retried_on_resume() {
+fn failing_trials_write_no_row_and_are_retried_on_resume() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r.csv");
     let cfg = config(2);
-    let flaky = |spec: &TrialSpec| {
-        if spec.global_index % 5 == 1 {
-            panic!("fake failure in trial {}", spec.global_index);
-        }
-        fake(spec)
-    };
-    let err = bench::run_sweep(&cfg, &flaky, &out, false, &ProgressBar::hidden()).unwrap_err();
+    let err = bench::run_sweep(&cfg, &Flaky, &out, false, &ProgressBar::hidden()).unwrap_err();
+    // 27 trials: indices 1, 6, .., 26 err (6) and 3, 8, .., 23 panic (5).
     assert!(
-        matches!(err, BenchError::Panicked { count: 6, .. }),
+        matches!(err, BenchError::TrialsFailed { count: 11, .. }),
         "{err}"
     );
-    assert_eq!(keyed(&out).len(), 21);
+    assert_eq!(keyed(&out).len(), 16);
     let outcome = sweep(&cfg, &out, true).unwrap();
-    assert_eq!((outcome.ran, outcome.skipped), (6, 21));
+    assert_eq!((outcome.ran, outcome.skipped), (11, 16));
     assert_eq!(
         keyed(&out).keys().cloned().collect::<Vec<_>>(),
         expected_keys(&cfg)

@@ -85,9 +85,10 @@ pub enum BenchError {
     /// A bad sweep configuration.
     #[error("{0}")]
     Config(String),
-    /// Some trials panicked; their rows were not written, so `--resume` retries them.
-    #[error("{count} trial(s) panicked; first: {first}")]
-    Panicked {
+    /// Some trials failed (an error or a panic); their rows were not written, so
+    /// `--resume` retries them.
+    #[error("{count} trial(s) failed; first: {first}")]
+    TrialsFailed {
         /// How many.
         count: usize,
         /// The first panic's trial and message.
@@ -366,19 +367,25 @@ impl TimeSplit {
     }
 }
 
-/// Runs one trial. Implemented by closures, so that the sweep machinery can be tested
-/// with a fake; the real one is [`PlannerRunner`].
+/// A trial that could not be run (e.g. the simulator refused a plan). Not an outcome:
+/// the sweep writes no row for it and reports it at the end.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct TrialError(pub String);
+
+/// Runs one trial. Implemented by closures `Fn(&TrialSpec) -> TrialResult`, so that the
+/// sweep machinery can be tested with a fake; the real one is [`PlannerRunner`].
 pub trait TrialRunner: Sync {
     /// Runs `spec` to completion.
-    fn run_trial(&self, spec: &TrialSpec) -> TrialResult;
+    fn run_trial(&self, spec: &TrialSpec) -> Result<TrialResult, TrialError>;
 }
 
 impl<F> TrialRunner for F
 where
     F: Fn(&TrialSpec) -> TrialResult + Sync,
 {
-    fn run_trial(&self, spec: &TrialSpec) -> TrialResult {
-        self(spec)
+    fn run_trial(&self, spec: &TrialSpec) -> Result<TrialResult, TrialError> {
+        Ok(self(spec))
     }
 }
 

@@ -4,7 +4,7 @@
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-use super::{BenchError, TrialOutcome, TrialResult, TrialRunner, TrialSpec};
+use super::{BenchError, TrialError, TrialOutcome, TrialResult, TrialRunner, TrialSpec};
 use crate::planner::{Planner, SubtaskOutcome};
 use crate::world::World;
 
@@ -71,7 +71,7 @@ impl<'w> PlannerRunner<'w> {
 }
 
 impl TrialRunner for PlannerRunner<'_> {
-    fn run_trial(&self, spec: &TrialSpec) -> TrialResult {
+    fn run_trial(&self, spec: &TrialSpec) -> Result<TrialResult, TrialError> {
         let world = self.trial_world(spec);
         let mut planner = Planner::new(&world);
         let mut rng = StdRng::seed_from_u64(spec.seed);
@@ -113,6 +113,6 @@ impl TrialRunner for PlannerRunner<'_> {
             }
         }
         let _ = self.simulate;
-        result
+        Ok(result)
     }
 }

@@ -77,7 +77,7 @@ struct Shared {
     solved: usize,
     finished: usize,
     error: Option<BenchError>,
-    panics: Vec<String>,
+    failures: Vec<String>,
 }
 
 impl Shared {
@@ -101,9 +101,9 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 ///
 /// Without `resume`, `out` must not hold rows yet (an existing results file is never
 /// overwritten). With `resume`, its rows are kept, a partial last line is cut, and the
-/// trials it already holds are skipped. A trial that panics writes no row (so that a
+/// trials it already holds are skipped. A trial that fails or panics writes no row (so that a
 /// later `--resume` retries it); the sweep finishes the other trials and then returns
-/// [`BenchError::Panicked`]. `progress` counts the trials of this run; its message shows
+/// [`BenchError::TrialsFailed`]. `progress` counts the trials of this run; its message shows
 /// cells done and trials solved.
 pub fn run_sweep(
     config: &SweepConfig,
@@ -155,7 +155,7 @@ pub fn run_sweep(
         solved: 0,
         finished: 0,
         error: None,
-        panics: Vec::new(),
+        failures: Vec::new(),
     });
     progress.set_length(todo.len() as u64);
     if let Ok(s) = shared.lock() {
@@ -171,7 +171,9 @@ pub fn run_sweep(
                 while !abort.load(Ordering::Relaxed) {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = todo.get(i) else { break };
-                    let result = catch_unwind(AssertUnwindSafe(|| runner.run_trial(spec)));
+                    let result = catch_unwind(AssertUnwindSafe(|| runner.run_trial(spec)))
+                        .map_err(|p| format!("panicked: {}", panic_message(&*p)))
+                        .and_then(|r| r.map_err(|e| e.to_string()));
                     // A panic in another worker while holding the lock is impossible (the
                     // runner runs outside it), so a poisoned lock is still consistent.
                     let mut s = shared.lock().unwrap_or_else(|p| p.into_inner());
@@ -196,13 +198,9 @@ pub fn run_sweep(
                             }
                             s.rows.push(row);
                         }
-                        Err(p) => s.panics.push(format!(
-                            "N = {}, a_min = {}, trial {}, variant {}: {}",
-                            spec.n_robots,
-                            spec.a_min,
-                            spec.trial,
-                            spec.variant.label,
-                            panic_message(&*p)
+                        Err(why) => s.failures.push(format!(
+                            "N = {}, a_min = {}, trial {}, variant {}: {why}",
+                            spec.n_robots, spec.a_min, spec.trial, spec.variant.label,
                         )),
                     }
                     progress.set_message(s.message());
@@ -215,9 +213,9 @@ pub fn run_sweep(
     if let Some(e) = shared.error {
         return Err(e);
     }
-    if let Some(first) = shared.panics.first() {
-        return Err(BenchError::Panicked {
-            count: shared.panics.len(),
+    if let Some(first) = shared.failures.first() {
+        return Err(BenchError::TrialsFailed {
+            count: shared.failures.len(),
             first: first.clone(),
         });
     }
