@@ -33,7 +33,7 @@
 //! | [`planner`] | Sec. III, Alg. 1–3 | RRT, EXTEND, biased sampling, goal prediction |
 //! | [`sim`] | Sec. IV, eq. 9 | Rapier world, 5 Hz channel, reliability metrics |
 //! | [`viz`] | Figs. 4, 6, 7 | Rerun recordings |
-//! | [`bench`] | Sec. IV-B, Fig. 5 | the planning-time sweep and its plots |
+//! | [`bench`](mod@bench) | Sec. IV-B, Fig. 5 | the planning-time sweep and its plots |
 
 #![warn(missing_docs)]
 
