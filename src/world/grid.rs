@@ -249,3 +249,31 @@ pub(crate) fn capsule_is_free(g: &OccupancyGrid, a: Point, b: Point, radius_m: f
     }
     true
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn start_cell_follows_the_direction() {
+        assert_eq!(start_cell(2.5, 1), 2);
+        assert_eq!(start_cell(2.0, 1), 2);
+        assert_eq!(start_cell(2.0, -1), 1);
+        assert_eq!(start_cell(2.5, -1), 2);
+    }
+
+    #[test]
+    fn clip_to_the_grid_box() {
+        assert_eq!(clip((-1.0, 1.0), (4.0, 0.0), 2.0, 2.0), Some((0.25, 0.75)));
+        assert_eq!(clip((-1.0, 3.0), (4.0, 0.0), 2.0, 2.0), None);
+        assert_eq!(clip((0.5, 0.5), (0.0, 0.0), 2.0, 2.0), Some((0.0, 1.0)));
+    }
+
+    #[test]
+    fn cell_distances() {
+        assert_eq!(point_cell_dist2((0.5, 0.5), 0, 0), 0.0);
+        assert_eq!(point_cell_dist2((3.0, 0.5), 0, 0), 4.0);
+        assert_eq!(segment_cell_dist2((-1.0, 0.5), (3.0, 0.5), 1, 0), 0.0);
+        assert_eq!(segment_cell_dist2((-1.0, 3.0), (3.0, 3.0), 1, 0), 4.0);
+    }
+}

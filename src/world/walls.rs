@@ -303,3 +303,77 @@ impl WallMap {
         count
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(x: f64, y: f64) -> Point {
+        Point::new(x, y)
+    }
+
+    #[test]
+    fn segment_predicates() {
+        assert!(segments_intersect(
+            p(0.0, 0.0),
+            p(2.0, 2.0),
+            p(0.0, 2.0),
+            p(2.0, 0.0)
+        ));
+        assert!(!segments_intersect(
+            p(0.0, 0.0),
+            p(1.0, 0.0),
+            p(0.0, 1.0),
+            p(1.0, 1.0)
+        ));
+        // Touching at an end, collinear overlap, collinear disjoint.
+        assert!(segments_intersect(
+            p(0.0, 0.0),
+            p(1.0, 0.0),
+            p(1.0, 0.0),
+            p(1.0, 1.0)
+        ));
+        assert!(segments_intersect(
+            p(0.0, 0.0),
+            p(2.0, 0.0),
+            p(1.0, 0.0),
+            p(3.0, 0.0)
+        ));
+        assert!(segments_intersect(
+            p(1.0, 0.0),
+            p(2.0, 0.0),
+            p(0.0, 0.0),
+            p(3.0, 0.0)
+        ));
+        assert!(!segments_intersect(
+            p(0.0, 0.0),
+            p(1.0, 0.0),
+            p(2.0, 0.0),
+            p(3.0, 0.0)
+        ));
+        assert_eq!(
+            segment_segment_dist2(p(0.0, 0.0), p(1.0, 0.0), p(0.0, 2.0), p(1.0, 2.0)),
+            4.0
+        );
+        assert_eq!(
+            segment_segment_dist2(p(0.0, 0.0), p(1.0, 0.0), p(2.0, 1.0), p(2.0, 5.0)),
+            2.0
+        );
+        assert_eq!(
+            point_segment_dist2(p(0.5, 3.0), p(0.0, 0.0), p(1.0, 0.0)),
+            9.0
+        );
+    }
+
+    #[test]
+    fn polylines_mark_shared_vertices() {
+        let w = WallMap::new(&[
+            vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 0.0), p(1.0, 1.0)],
+            vec![p(0.0, 0.0), p(1.0, 0.0), p(0.5, 1.0), p(0.0, 0.0)],
+        ]);
+        // The repeated point is dropped; the closed triangle's first segment has a
+        // predecessor.
+        assert_eq!(w.segments().len(), 5);
+        assert_eq!(w.has_pred, vec![false, true, true, true, true]);
+    }
+}
