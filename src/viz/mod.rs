@@ -35,6 +35,7 @@
 
 mod args;
 pub mod blueprint;
+mod columns;
 pub mod paths;
 mod recorder;
 pub mod shapes;

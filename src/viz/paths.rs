@@ -42,6 +42,16 @@ pub fn robot(id: usize) -> EntityPath {
     EntityPath::from(format!("{ROBOTS}/{id}"))
 }
 
+/// `world/robots/<id>/trail`: the older, rarely re-logged part of a robot's trail.
+pub fn trail(id: usize) -> EntityPath {
+    EntityPath::from(format!("{ROBOTS}/{id}/trail"))
+}
+
+/// `world/robots/<id>/trail/recent`: the trail since the last frozen block.
+pub fn trail_recent(id: usize) -> EntityPath {
+    EntityPath::from(format!("{ROBOTS}/{id}/trail/recent"))
+}
+
 /// `rates/<id>`.
 pub fn rates(id: usize) -> EntityPath {
     EntityPath::from(format!("{RATES}/{id}"))

@@ -4,10 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use rerun::{
-    Clear, EntityPath, Image, LineStrips2D, Points2D, Radius, RecordingStream, Scalars,
-    SeriesLines, TextLog, Transform3D,
+    Clear, EntityPath, Image, LineStrips2D, Points2D, Radius, RecordingStream, SeriesLines,
+    TextLog, Transform3D,
 };
 
+use super::columns::Columns;
 use super::shapes::{free_window, grid_rgba, polyline_capsules, xy};
 use super::{VizError, blueprint, paths};
 use crate::Point;
@@ -177,14 +178,22 @@ pub struct Recorder {
     a_min: Vec<f64>,
     /// Playback clock of [`Recorder::play_plan`]: (simulated seconds, state counter).
     playback: (f64, u64),
+    /// Rows waiting to be sent as columns.
+    columns: Columns,
+    last_send: std::time::Instant,
     // Scratch buffers of the link drawing, reused at every sample.
     link_strips: Vec<[[f32; 2]; 2]>,
-    link_radii: Vec<Radius>,
+    link_radii: Vec<f32>,
     node_xy: Vec<[f32; 2]>,
 }
 
 /// Occupied cells kept around the free space of a grid map.
 const GRID_MARGIN_CELLS: usize = 10;
+
+/// Buffered rows are sent once this many piled up in a buffer...
+const SEND_ROWS: usize = 512;
+/// ... or once this much wall time passed, so that a live viewer keeps up.
+const SEND_PERIOD: std::time::Duration = std::time::Duration::from_millis(250);
 
 const DRAW_MAP: f32 = 5.0;
 const DRAW_TREE: f32 = 6.0;
@@ -242,6 +251,8 @@ impl Recorder {
             max_speed_mps: 1.0,
             a_min: Vec::new(),
             playback: (0.0, 0),
+            columns: Columns::default(),
+            last_send: std::time::Instant::now(),
             link_strips: Vec::new(),
             link_radii: Vec::new(),
             node_xy: Vec::new(),
@@ -304,6 +315,7 @@ impl Recorder {
             .link_radius_per_rate_m
             .unwrap_or(scene.radius_m);
         self.nodes = (1..=n).map(NodePaths::new).collect();
+        self.columns = Columns::new(n);
         self.trails = (0..n).map(|_| Trail::default()).collect();
         self.base = Some(xy(scene.base));
         self.a_min = scene.a_min.clone();
@@ -314,7 +326,10 @@ impl Recorder {
         };
         self.pending_robots = scene.robots.to_vec();
         self.node_xy = Vec::with_capacity(n + 1);
-        let result = self.rec.send_recording_name(scene.name).map_err(VizError::from);
+        let result = self
+            .rec
+            .send_recording_name(scene.name)
+            .map_err(VizError::from);
         self.keep(result);
         let result = self.log_scene(scene);
         self.keep(result);
@@ -356,28 +371,37 @@ impl Recorder {
                 k += 1;
             }
             previous = Some(&state.robots);
-            self.set_time(t, k);
+            self.t_secs = t;
+            self.step = k;
             self.pending_robots.clear();
             self.pending_robots.extend_from_slice(&state.robots);
             self.try_log_robots(t)?;
             let z = self.z_eps;
-            for (i, node) in self.nodes.iter().enumerate().map(|(k, n)| (k + 1, n)) {
-                let (Some(&abar), Some(&avar)) = (state.abar.get(i), state.avar.get(i)) else {
-                    continue;
-                };
-                let half = z * avar.max(0.0).sqrt();
-                self.rec
-                    .log(node.predicted.clone(), &Scalars::single(abar))?;
-                self.rec
-                    .log(node.band.clone(), &Scalars::new([abar - half, abar + half]))?;
-                if let Some(&a_min) = self.a_min.get(i) {
-                    self.rec
-                        .log(node.threshold.clone(), &Scalars::single(a_min))?;
-                }
+            self.columns.rate_times.push(t, k);
+            for (i, node) in self
+                .columns
+                .nodes
+                .iter_mut()
+                .enumerate()
+                .map(|(k, n)| (k + 1, n))
+            {
+                let abar = state.abar.get(i).copied().unwrap_or(f64::NAN);
+                let half = z * state
+                    .avar
+                    .get(i)
+                    .copied()
+                    .unwrap_or(f64::NAN)
+                    .max(0.0)
+                    .sqrt();
+                node.predicted.push(&[abar]);
+                node.band.push(&[abar - half, abar + half]);
+                node.threshold
+                    .push(&[self.a_min.get(i).copied().unwrap_or(f64::NAN)]);
             }
         }
         self.playback = (t, k);
-        self.log_trails(true)
+        self.log_trails(true)?;
+        self.send_columns()
     }
 
     fn log_scene(&mut self, scene: &Scene<'_>) -> Result<(), VizError> {
@@ -529,16 +553,15 @@ impl Recorder {
         self.last_robot_log_secs = Some(t_secs);
         self.pending = false;
         let spacing = self.settings.trail_spacing_m;
+        self.columns.robot_times.push(t_secs, self.step);
         for ((node, trail), &p) in self
+            .columns
             .nodes
-            .iter()
+            .iter_mut()
             .zip(&mut self.trails)
             .zip(&self.pending_robots)
         {
-            self.rec.log(
-                node.robot.clone(),
-                &Points2D::update_fields().with_positions([xy(p)]),
-            )?;
+            node.robot.push(xy(p));
             if trail.last.is_none_or(|last| (p - last).norm() >= spacing) {
                 trail.recent.push(xy(p));
                 trail.last = Some(p);
@@ -556,38 +579,34 @@ impl Recorder {
     /// part only when a block of recent points moved into it.
     fn log_trails(&mut self, force: bool) -> Result<(), VizError> {
         let block = self.settings.trail_block.max(2);
-        for (node, trail) in self.nodes.iter().zip(&mut self.trails) {
+        let (t, step) = (self.t_secs, self.step);
+        for ((node, columns), trail) in self
+            .nodes
+            .iter()
+            .zip(&mut self.columns.nodes)
+            .zip(&mut self.trails)
+        {
             if !(trail.dirty || force) {
                 continue;
             }
             trail.dirty = false;
             if trail.recent.len() >= block {
-                // The frozen part ends where the recent part starts, so the two join up.
+                // The frozen part ends on the point the recent part starts from, so the two
+                // join up.
                 let tail = trail.recent.last().copied();
-                // After the first block, `recent` starts with the joint `frozen` ends on.
                 let skip = usize::from(trail.frozen.last() == trail.recent.first());
                 trail.frozen.extend_from_slice(&trail.recent[skip..]);
                 trail.recent.clear();
                 trail.recent.extend(tail);
+                self.rec.set_duration_secs(paths::SIM_TIME, t);
+                self.rec.set_time_sequence(paths::STEP, step as i64);
                 self.rec.log(
                     node.trail.clone(),
                     &LineStrips2D::update_fields().with_strips([trail.frozen.as_slice()]),
                 )?;
             }
-            let recent = match trail.frozen.last() {
-                // Join the recent part to the frozen one.
-                Some(&joint) if trail.recent.first() != Some(&joint) => {
-                    let mut strip = Vec::with_capacity(trail.recent.len() + 1);
-                    strip.push(joint);
-                    strip.extend_from_slice(&trail.recent);
-                    strip
-                }
-                _ => trail.recent.clone(),
-            };
-            self.rec.log(
-                node.trail_recent.clone(),
-                &LineStrips2D::update_fields().with_strips([recent]),
-            )?;
+            columns.trail_recent.begin_row(t, step);
+            columns.trail_recent.push_strip(&trail.recent, 0.0);
         }
         Ok(())
     }
@@ -605,6 +624,23 @@ impl Recorder {
         }
         let result = self.log_trails(true);
         self.keep(result);
+        let result = self.send_columns();
+        self.keep(result);
+    }
+
+    /// Sends the buffered rows.
+    fn send_columns(&mut self) -> Result<(), VizError> {
+        self.last_send = std::time::Instant::now();
+        Ok(self.columns.send(&self.rec)?)
+    }
+
+    /// Sends the buffered rows when enough piled up, or when a live viewer has waited long
+    /// enough (wall clock; it changes only how rows are cut into chunks, not what they say).
+    fn maybe_send_columns(&mut self) {
+        if self.columns.pending_rows() >= SEND_ROWS || self.last_send.elapsed() >= SEND_PERIOD {
+            let result = self.send_columns();
+            self.keep(result);
+        }
     }
 
     fn try_channel_sample(&mut self, sample: &ChannelSample<'_>) -> Result<(), VizError> {
@@ -627,38 +663,29 @@ impl Recorder {
                     + sample.alpha[(j, i)] * sample.rbar[(j, i)];
                 if flow.is_finite() && flow >= self.settings.min_link_flow {
                     self.link_strips.push([self.node_xy[i], self.node_xy[j]]);
-                    self.link_radii.push(Radius::new_scene_units(
-                        (self.link_radius_per_rate_m * flow) as f32,
-                    ));
+                    self.link_radii
+                        .push((self.link_radius_per_rate_m * flow) as f32);
                 }
             }
         }
-        self.rec.log(
-            paths::LINKS,
-            &LineStrips2D::update_fields()
-                .with_strips(self.link_strips.iter().copied())
-                .with_radii(self.link_radii.iter().copied()),
-        )?;
+        if let Some(links) = &mut self.columns.links {
+            links.begin_row(self.t_secs, self.step);
+            for (strip, radius) in self.link_strips.iter().zip(&self.link_radii) {
+                links.push_strip(strip, *radius);
+            }
+        }
         let z = self.z_eps;
-        for (k, node) in self.nodes.iter().enumerate() {
+        let value = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+        self.columns.rate_times.push(self.t_secs, self.step);
+        self.columns.measured_times.push(self.t_secs, self.step);
+        for (k, node) in self.columns.nodes.iter_mut().enumerate() {
             let i = k + 1;
-            let (Some(&abar), Some(&avar), Some(&a_hat), Some(&a_min)) = (
-                sample.abar.get(i),
-                sample.avar.get(i),
-                sample.a_hat.get(i),
-                sample.a_min.get(i),
-            ) else {
-                continue;
-            };
-            let half = z * avar.max(0.0).sqrt();
-            self.rec
-                .log(node.predicted.clone(), &Scalars::single(abar))?;
-            self.rec
-                .log(node.band.clone(), &Scalars::new([abar - half, abar + half]))?;
-            self.rec
-                .log(node.measured.clone(), &Scalars::single(a_hat))?;
-            self.rec
-                .log(node.threshold.clone(), &Scalars::single(a_min))?;
+            let abar = value(sample.abar, i);
+            let half = z * value(sample.avar, i).max(0.0).sqrt();
+            node.predicted.push(&[abar]);
+            node.band.push(&[abar - half, abar + half]);
+            node.measured.push(&[value(sample.a_hat, i)]);
+            node.threshold.push(&[value(sample.a_min, i)]);
         }
         Ok(())
     }
@@ -841,8 +868,8 @@ impl NodePaths {
     fn new(id: usize) -> Self {
         Self {
             robot: paths::robot(id),
-            trail: paths::robot(id).join(&EntityPath::from_single_string("trail")),
-            trail_recent: paths::robot(id).join(&EntityPath::from("trail/recent")),
+            trail: paths::trail(id),
+            trail_recent: paths::trail_recent(id),
             predicted: paths::rate(id, "predicted"),
             band: paths::rate(id, "band"),
             measured: paths::rate(id, "measured"),
@@ -873,16 +900,18 @@ impl Observer for Recorder {
             .last_robot_log_secs
             .is_none_or(|last| t_secs - last >= self.settings.robot_period_secs - 1e-9);
         if due {
-            self.set_time(t_secs, step);
             self.log_robots_now(t_secs);
+            self.maybe_send_columns();
         }
     }
 
     fn channel_sample(&mut self, t_secs: f64, step: u64, sample: &ChannelSample<'_>) {
-        self.set_time(t_secs, step);
+        self.t_secs = t_secs;
+        self.step = step;
         self.channel_samples += 1;
         let result = self.try_channel_sample(sample);
         self.keep(result);
+        self.maybe_send_columns();
     }
 
     fn event(&mut self, t_secs: f64, step: u64, event: &SimEvent) {
