@@ -1,0 +1,485 @@
+//! The RRT of Alg. 1 over the joint space, with EXTEND of Alg. 2.
+//!
+//! Every tree node stores its configuration x and the α valid there (Sec. III-A: "we
+//! store the full state (α, x) for every node"); an edge parent → child is traversed under
+//! the parent's α. EXTEND's switch states become nodes, so the α changes along a walk are
+//! explicit in the tree and in every path extracted from it.
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rand::rngs::StdRng;
+
+use super::extend::{ExtendPath, ExtendStatus, Extender};
+use super::nn::{FlatPoints, NearestIndex};
+use super::sampler::StateSampler;
+use super::validity::{GeometryChecker, NetworkOracle};
+
+/// The search tree T.
+pub struct Tree {
+    points: FlatPoints,
+    index: NearestIndex,
+    parent: Vec<usize>,
+    alpha_of: Vec<usize>,
+    alphas: Vec<DMatrix<f64>>,
+}
+
+/// Parent of the root.
+pub const NO_PARENT: usize = usize::MAX;
+
+impl Tree {
+    /// T.init(x_init) with the α solved at x_init.
+    pub fn new(root: &[f64], alpha: DMatrix<f64>) -> Self {
+        let mut points = FlatPoints::new(root.len());
+        points.push(root);
+        let mut index = NearestIndex::new(root.len());
+        index.add(root, 0);
+        Self {
+            points,
+            index,
+            parent: vec![NO_PARENT],
+            alpha_of: vec![0],
+            alphas: vec![alpha],
+        }
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.parent.len()
+    }
+
+    /// Always false: a tree has its root.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Configuration of node `i`.
+    pub fn x(&self, i: usize) -> &[f64] {
+        self.points.get(i)
+    }
+
+    /// α of node `i`.
+    pub fn alpha(&self, i: usize) -> &DMatrix<f64> {
+        &self.alphas[self.alpha_of[i]]
+    }
+
+    /// Parent of node `i` ([`NO_PARENT`] for the root).
+    pub fn parent(&self, i: usize) -> usize {
+        self.parent[i]
+    }
+
+    /// Distinct α stored.
+    pub fn n_alphas(&self) -> usize {
+        self.alphas.len()
+    }
+
+    /// NEAREST(T, x̂): the node closest in the Euclidean joint norm.
+    pub fn nearest(&self, q: &[f64]) -> usize {
+        self.index.nearest(q).unwrap_or(0)
+    }
+
+    /// Adds EXTEND's states as a chain below `from`; returns the last node added.
+    pub fn add_path(&mut self, from: usize, path: &ExtendPath) -> usize {
+        let mut parent = from;
+        let mut alpha = self.alpha_of[from];
+        let mut last_slot = None;
+        for k in 0..path.len() {
+            if let Some(slot) = path.alpha_slot(k)
+                && last_slot != Some(slot)
+            {
+                self.alphas
+                    .push(path.alpha(k).expect("slot has an α").clone());
+                alpha = self.alphas.len() - 1;
+                last_slot = Some(slot);
+            }
+            let id = self.points.push(path.state(k));
+            // A switch state at the parent's very position (α changed on the first step)
+            // stays out of the index: NEAREST finds the parent there, and kiddo must not
+            // see many exact duplicates.
+            if self.points.get(parent) != path.state(k) {
+                self.index.add(path.state(k), id);
+            }
+            self.parent.push(parent);
+            self.alpha_of.push(alpha);
+            parent = id;
+        }
+        parent
+    }
+
+    /// Node indices from the root to `node`.
+    pub fn path_to(&self, node: usize) -> Vec<usize> {
+        let mut out = vec![node];
+        let mut k = node;
+        while self.parent[k] != NO_PARENT {
+            k = self.parent[k];
+            out.push(k);
+        }
+        out.reverse();
+        out
+    }
+}
+
+/// When to stop growing (OMPL's PlannerTerminationCondition).
+#[derive(Clone, Copy, Debug)]
+pub struct Termination {
+    /// Wall-clock deadline.
+    pub deadline: Option<Instant>,
+    /// Iteration budget.
+    pub max_iterations: Option<u64>,
+}
+
+impl Termination {
+    /// True when the budget is spent after `iterations` iterations.
+    pub fn reached(&self, iterations: u64) -> bool {
+        self.max_iterations.is_some_and(|m| iterations >= m)
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+}
+
+/// How the growth ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RrtStatus {
+    /// A node in X_g was added: its index.
+    Solved(usize),
+    /// The budget ran out.
+    Exhausted,
+}
+
+/// Counters of the RRT loop.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RrtCounters {
+    /// Iterations (samples drawn).
+    pub iterations: u64,
+    /// Time drawing samples, seconds.
+    pub sampling_secs: f64,
+    /// Time in NEAREST, seconds.
+    pub nn_secs: f64,
+}
+
+/// The reusable RRT workspace.
+pub struct Rrt {
+    sample: Vec<f64>,
+    path: ExtendPath,
+    /// Counters since construction.
+    pub counters: RrtCounters,
+}
+
+impl Rrt {
+    /// A workspace for dimension `dim` and α of size `n_nodes`².
+    pub fn new(dim: usize, n_nodes: usize) -> Self {
+        Self {
+            sample: vec![0.0; dim],
+            path: ExtendPath::new(dim, n_nodes),
+            counters: RrtCounters::default(),
+        }
+    }
+
+    /// Alg. 1: grows `tree` until a node satisfies `goal` or `termination` fires.
+    #[allow(clippy::too_many_arguments)]
+    pub fn grow<G, N, S, F>(
+        &mut self,
+        tree: &mut Tree,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+        goal: F,
+        rng: &mut StdRng,
+        termination: &Termination,
+    ) -> RrtStatus
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+        F: Fn(&[f64]) -> bool,
+    {
+        let mut iterations = 0u64;
+        loop {
+            if termination.reached(iterations) {
+                return RrtStatus::Exhausted;
+            }
+            iterations += 1;
+            self.counters.iterations += 1;
+            let t0 = Instant::now();
+            sampler.sample(rng, &mut self.sample);
+            let t1 = Instant::now();
+            let near = tree.nearest(&self.sample);
+            let t2 = Instant::now();
+            self.counters.sampling_secs += (t1 - t0).as_secs_f64();
+            self.counters.nn_secs += (t2 - t1).as_secs_f64();
+            let status = extender.extend(
+                geometry,
+                network,
+                tree.x(near),
+                tree.alpha(near),
+                &self.sample,
+                &goal,
+                &mut self.path,
+            );
+            if status == ExtendStatus::Trapped {
+                continue;
+            }
+            let last = tree.add_path(near, &self.path);
+            if status == ExtendStatus::GoalReached {
+                return RrtStatus::Solved(last);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+    use crate::planner::RoutingUpdate;
+    use crate::planner::extend::ExtendSettings;
+    use crate::planner::extend::tests::toy;
+    use crate::planner::sampler::{GoalBiasedSampler, UniformSampler};
+    use crate::world::Bounds;
+    use crate::{Point, planner::extend::max_robot_distance};
+
+    fn solve_toy(seed: u64) -> (Tree, RrtStatus, u64) {
+        let n = 2;
+        let (mut geo, mut net) = toy(n);
+        net.range = 7.0;
+        let start = [1.0, 1.0, 2.0, 2.0];
+        let goal = Point::new(8.5, 8.5);
+        let mut alpha = DMatrix::zeros(net.n_nodes(), net.n_nodes());
+        net.load(&start);
+        assert!(net.solve(&mut alpha) >= 0.0);
+        let mut tree = Tree::new(&start, alpha);
+        let mut ext = Extender::new(
+            2 * n,
+            ExtendSettings {
+                resolution_m: 0.1,
+                max_extend_m: None,
+                update: RoutingUpdate::Lazy,
+            },
+        );
+        let bounds = Bounds {
+            min: Point::new(0.0, 0.0),
+            max: Point::new(10.0, 10.0),
+        };
+        let mut sampler =
+            GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.3);
+        let mut rrt = Rrt::new(2 * n, net.n_nodes());
+        let mut rng = StdRng::seed_from_u64(seed);
+        let term = Termination {
+            deadline: None,
+            max_iterations: Some(20_000),
+        };
+        let status = rrt.grow(
+            &mut tree,
+            &mut ext,
+            &mut geo,
+            &mut net,
+            &mut sampler,
+            |x| (Point::new(x[2], x[3]) - goal).norm() < 0.3,
+            &mut rng,
+            &term,
+        );
+        (tree, status, net.solves as u64)
+    }
+
+    #[test]
+    fn rrt_solves_the_toy_around_the_obstacle_with_valid_edges() {
+        let (tree, status, _) = solve_toy(11);
+        let RrtStatus::Solved(last) = status else {
+            panic!("no solution")
+        };
+        let (mut geo, mut net) = toy(2);
+        net.range = 7.0;
+        let path = tree.path_to(last);
+        assert_eq!(path[0], 0);
+        let x = tree.x(last);
+        assert!((Point::new(x[2], x[3]) - Point::new(8.5, 8.5)).norm() < 0.3);
+        for w in path.windows(2) {
+            let (a, b) = (tree.x(w[0]), tree.x(w[1]));
+            assert!(geo.motion_is_free(a, b));
+            // The parent's α certifies the edge at Δx resolution.
+            let steps = ((max_robot_distance(a, b) / 0.1).ceil() as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let y: Vec<f64> = a.iter().zip(b).map(|(p, q)| p + t * (q - p)).collect();
+                net.load(&y);
+                assert!(
+                    net.margin_of(tree.alpha(w[0])) >= -1e-9,
+                    "edge {w:?} at t = {t}"
+                );
+            }
+            net.load(b);
+            assert!(net.margin_of(tree.alpha(w[1])) >= 0.0);
+        }
+    }
+
+    #[test]
+    fn rrt_is_deterministic_for_a_seed_and_differs_across_seeds() {
+        let (a, sa, _) = solve_toy(5);
+        let (b, sb, _) = solve_toy(5);
+        let (c, _, _) = solve_toy(6);
+        assert_eq!(sa, sb);
+        assert_eq!(a.len(), b.len());
+        for i in 0..a.len() {
+            assert_eq!(a.x(i), b.x(i));
+            assert_eq!(a.parent(i), b.parent(i));
+        }
+        let same = a.len() == c.len() && (0..a.len()).all(|i| a.x(i) == c.x(i));
+        assert!(!same, "different seeds grew identical trees");
+    }
+}
+
+#[cfg(test)]
+mod real_network_tests {
+    //! The RRT with the real radio model and SOCP, on an open field (every link in line of
+    //! sight), before any map exists.
+
+    use nalgebra::DMatrix;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    use super::*;
+    use crate::Point;
+    use crate::planner::RoutingUpdate;
+    use crate::planner::extend::ExtendSettings;
+    use crate::planner::goal::predicted_goal;
+    use crate::planner::sampler::{PredictedGoalSampler, UniformSampler};
+    use crate::planner::validity::{GeometryChecker, RadioNetwork, motion_keeps_separation, robot};
+    use crate::radio::{FreeSpace, RadioModel, RadioParams};
+    use crate::routing::{RoutingMethod, RoutingSettings, reliability};
+    use crate::world::Bounds;
+
+    /// Robots of radius 0.2 in a box, nothing else.
+    struct BoxGeometry {
+        w: f64,
+        h: f64,
+    }
+
+    impl GeometryChecker for BoxGeometry {
+        fn state_is_free(&mut self, x: &[f64]) -> bool {
+            self.motion_is_free(x, x)
+        }
+        fn motion_is_free(&mut self, a: &[f64], b: &[f64]) -> bool {
+            let inside = |x: &[f64]| {
+                (0..x.len() / 2).all(|i| {
+                    let p = robot(x, i);
+                    p.x >= 0.2 && p.y >= 0.2 && p.x <= self.w - 0.2 && p.y <= self.h - 0.2
+                })
+            };
+            inside(a) && inside(b) && motion_keeps_separation(a, b, 0.4)
+        }
+    }
+
+    fn run(n: usize, update: RoutingUpdate, seed: u64) -> (usize, u64, u64, f64, Vec<Vec<f64>>) {
+        let base = Point::new(1.0, 6.0);
+        let goal = Point::new(24.0, 6.0);
+        let leader = n;
+        let mut a_min = vec![0.0; n + 1];
+        a_min[leader] = 0.25;
+        let eps = 0.75;
+        let mut net = RadioNetwork::from_parts(
+            &FreeSpace,
+            RadioModel::new(RadioParams::default()),
+            base,
+            n,
+            a_min.clone(),
+            eps,
+            RoutingMethod::Robust,
+            RoutingSettings::default(),
+        );
+        let mut geo = BoxGeometry { w: 30.0, h: 12.0 };
+        let robots: Vec<Point> = (0..n)
+            .map(|i| Point::new(2.0 + 0.5 * i as f64, 6.0))
+            .collect();
+        let x0: Vec<f64> = robots.iter().flat_map(|p| [p.x, p.y]).collect();
+        let mut alpha = DMatrix::zeros(n + 1, n + 1);
+        net.load(&x0);
+        assert!(net.solve(&mut alpha) >= 0.0, "start infeasible");
+        let mut tree = Tree::new(&x0, alpha);
+        let mut ext = Extender::new(
+            2 * n,
+            ExtendSettings {
+                resolution_m: 0.1,
+                max_extend_m: None,
+                update,
+            },
+        );
+        let bounds = Bounds {
+            min: Point::new(0.0, 0.0),
+            max: Point::new(30.0, 12.0),
+        };
+        let pg = predicted_goal(vec![base, goal], &robots, leader, goal, 1.0, 0.5);
+        let mut sampler =
+            PredictedGoalSampler::new(UniformSampler::new(bounds, 0.2), &pg, leader, 0.5);
+        let mut rrt = Rrt::new(2 * n, n + 1);
+        let mut rng = StdRng::seed_from_u64(seed);
+        let term = Termination {
+            deadline: None,
+            max_iterations: Some(5_000),
+        };
+        let l = leader - 1;
+        let t0 = std::time::Instant::now();
+        let status = rrt.grow(
+            &mut tree,
+            &mut ext,
+            &mut geo,
+            &mut net,
+            &mut sampler,
+            |x| (Point::new(x[2 * l], x[2 * l + 1]) - goal).norm() < 0.5,
+            &mut rng,
+            &term,
+        );
+        let secs = t0.elapsed().as_secs_f64();
+        let RrtStatus::Solved(last) = status else {
+            panic!("not solved in 5000 iterations")
+        };
+        // Independent check at Δx/10 with the Φ form on fresh rates.
+        let radio = RadioModel::new(RadioParams::default());
+        let (mut rbar, mut rvar) = (DMatrix::zeros(n + 1, n + 1), DMatrix::zeros(n + 1, n + 1));
+        let mut rel = vec![0.0; n + 1];
+        let path = tree.path_to(last);
+        for w in path.windows(2) {
+            let (a, b) = (tree.x(w[0]), tree.x(w[1]));
+            let d = crate::planner::extend::max_robot_distance(a, b);
+            let steps = ((d / 0.01).ceil() as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let mut nodes = vec![base];
+                nodes.extend((0..n).map(|i| robot(a, i) + (robot(b, i) - robot(a, i)) * t));
+                radio.fill_matrices_in(&FreeSpace, &nodes, &mut rbar, &mut rvar);
+                reliability(tree.alpha(w[0]), &rbar, &rvar, &a_min, &mut rel);
+                let worst = rel[1..].iter().copied().fold(f64::INFINITY, f64::min);
+                let tol = if s == 0 || s == steps { 1e-6 } else { 0.01 };
+                assert!(
+                    worst >= eps - tol,
+                    "edge {w:?} t = {t}: reliability {worst}"
+                );
+            }
+        }
+        let states = path.iter().map(|&i| tree.x(i).to_vec()).collect();
+        (
+            tree.len(),
+            net.counters.socp_solves,
+            net.counters.rate_fills,
+            secs,
+            states,
+        )
+    }
+
+    #[test]
+    fn real_socp_open_field_lazy_vs_always() {
+        for n in [3, 5] {
+            let (nodes, solves, fills, secs, _) = run(n, RoutingUpdate::Lazy, 1);
+            let (a_nodes, a_solves, _, a_secs, _) = run(n, RoutingUpdate::Always, 1);
+            eprintln!(
+                "N = {n}: lazy {nodes} nodes, {solves} SOCP, {fills} fills, {secs:.3} s; always {a_nodes} nodes, {a_solves} SOCP, {a_secs:.3} s"
+            );
+            assert!(3 * solves < a_solves, "lazy {solves} vs always {a_solves}");
+        }
+        // Deterministic for a seed.
+        assert_eq!(
+            run(3, RoutingUpdate::Lazy, 4).4,
+            run(3, RoutingUpdate::Lazy, 4).4
+        );
+    }
+}
