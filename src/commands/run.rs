@@ -22,7 +22,7 @@ pub struct Args {
     /// derived from it.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write the JSON report here (atomically).
+    /// Write the JSON report here, atomically [default: runs/WORLD-seedS/report.json].
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
     /// Do not record anything for the viewer (headless).
@@ -62,16 +62,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let report = sim::run_mission(&world, seed, &options, observer)
         .with_context(|| format!("simulating {}", args.file.display()))?;
 
-    if let Some(path) = &args.report {
-        report.write_json(path)?;
-    }
+    let report_path = match &args.report {
+        Some(path) => path.clone(),
+        None => {
+            let dir = PathBuf::from("runs").join(format!("{}-seed{seed}", world.name));
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            dir.join("report.json")
+        }
+    };
+    report.write_json(&report_path)?;
     if let Some(path) = &args.samples_csv {
         report.write_samples_csv(path)?;
     }
     if !args.quiet {
         print!("{}", table(&report, world.n_robots()));
-        if let Some(path) = &args.report {
-            println!("report: {}", path.display());
+        println!("report: {}", report_path.display());
+        if let Some(path) = &args.samples_csv {
+            println!("samples: {}", path.display());
         }
     }
     Ok(if report.success() {

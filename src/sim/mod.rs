@@ -37,6 +37,17 @@
 //! Simulated time does not advance while the planner plans (the paper plans centrally
 //! before the team moves); planning wall time is reported separately.
 //!
+//! # Prediction versus measurement
+//!
+//! The planner's probability `Φ((ā_i − a_i,min)/√ã_i)` treats `a_i` as Gaussian with the
+//! exact mean and variance of eq. (1). The simulator measures the real thing: the sample
+//! mean and variance of `â_i` match `ā_i`, `ã_i` (tested), and with a rate map that is
+//! affine in dB, so that `â_i` is Gaussian, the measured fraction matches `Φ` within four
+//! standard errors (tested). With the default `erf(√γ)` map, `R̂` saturates at 1 and has a
+//! long tail towards 0, so `Φ` is off in both directions: on a hand-built three-robot
+//! plan, a relay predicted to fail 30.5 % of the samples failed 18 %, while one predicted
+//! to fail 0.02 % failed 1.5 %.
+//!
 //! [`Simulator`] executes any plan (a test can hand-build one through a wall);
 //! [`run_mission`] asks the [`Planner`](crate::planner::Planner) for each subtask from the
 //! current simulated state and executes it.
