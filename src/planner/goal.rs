@@ -176,6 +176,40 @@ pub fn nearest_free_cell(grid: &OccupancyGrid, from: Cell, max_steps: usize) -> 
     None
 }
 
+/// The cells reachable from any of `seeds` by 8-connected moves without corner cutting
+/// (the moves of [`astar`]); blocked seeds are skipped. Row-major like the grid.
+pub fn reachable_cells(grid: &OccupancyGrid, seeds: &[Cell]) -> Vec<bool> {
+    let w = grid.width;
+    let mut seen = vec![false; grid.occupied.len()];
+    let mut stack = Vec::new();
+    for &(c, r) in seeds {
+        if c < grid.width && r < grid.height && !occ(grid, c, r) && !seen[r * w + c] {
+            seen[r * w + c] = true;
+            stack.push((c, r));
+        }
+    }
+    while let Some(cell) = stack.pop() {
+        for ((c, r), _) in neighbours(grid, cell) {
+            if !seen[r * w + c] {
+                seen[r * w + c] = true;
+                stack.push((c, r));
+            }
+        }
+    }
+    seen
+}
+
+/// The cell containing `p`, clamped to the grid.
+pub fn cell_of(grid: &OccupancyGrid, p: Point) -> Cell {
+    let c = ((p.x - grid.origin.x) / grid.resolution_m)
+        .floor()
+        .clamp(0.0, (grid.width - 1) as f64);
+    let r = ((p.y - grid.origin.y) / grid.resolution_m)
+        .floor()
+        .clamp(0.0, (grid.height - 1) as f64);
+    (c as usize, r as usize)
+}
+
 /// True when every cell the segment a–b touches (a supercover traversal, in cell units
 /// with cell centres at integer + ½) is free.
 pub fn grid_line_is_free(grid: &OccupancyGrid, a: Point, b: Point) -> bool {
@@ -506,6 +540,19 @@ mod tests {
         set(&mut closed, 3, 2, true);
         set(&mut closed, 2, 2, false);
         assert!(astar(&closed, (1, 1), (2, 2)).is_none());
+    }
+
+    #[test]
+    fn reachable_cells_stop_at_walls() {
+        let g = grid_from(&["..#..", "..#..", "..#.."]);
+        let seen = reachable_cells(&g, &[(0, 0)]);
+        for r in 0..3 {
+            for c in 0..5 {
+                assert_eq!(seen[r * 5 + c], c < 2, "cell ({c}, {r})");
+            }
+        }
+        let both = reachable_cells(&g, &[(0, 0), (4, 2)]);
+        assert_eq!(both.iter().filter(|&&b| b).count(), 12);
     }
 
     #[test]

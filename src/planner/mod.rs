@@ -30,6 +30,7 @@ pub mod sampler;
 pub mod smoothing;
 pub mod validity;
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
@@ -42,7 +43,7 @@ use crate::routing::{RoutingMethod, RoutingSettings};
 use crate::world::{OccupancyGrid, World};
 use extend::{ExtendPath, ExtendSettings, Extender};
 use rrt::{Rrt, RrtStatus, Termination, Tree};
-use sampler::{GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
+use sampler::{FreeCells, GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
 use smoothing::StatePath;
 use validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
 
@@ -102,6 +103,10 @@ pub struct PlannerSettings {
     pub smoothing: bool,
     /// Shortcut attempts. Default 100.
     pub smoothing_iterations: usize,
+    /// Draw each robot uniformly over the free cells of the grid (the map rasterised at
+    /// `grid_resolution_m` and inflated by the robot radius), i.e. over (Y_free)^N, instead
+    /// of over the whole bounds. Default true.
+    pub sample_free_space: bool,
 }
 
 impl Default for PlannerSettings {
@@ -119,6 +124,7 @@ impl Default for PlannerSettings {
             max_iterations: None,
             smoothing: true,
             smoothing_iterations: 100,
+            sample_free_space: true,
         }
     }
 }
@@ -274,7 +280,7 @@ pub struct PlanStats {
     pub nn_secs: f64,
     /// Time drawing samples, seconds.
     pub sampling_secs: f64,
-    /// Time building X̃_g (rasterising, A*, assignment), seconds.
+    /// Time building X̃_g and the sampling grid (rasterising, A*, assignment), seconds.
     pub prediction_secs: f64,
     /// Time smoothing (its EXTEND work included), seconds.
     pub smoothing_secs: f64,
@@ -388,6 +394,8 @@ pub struct Planner<'w> {
     /// The map rasterised for A*: inflated by the radius, and not inflated (the fallback
     /// when a passage is narrower than the conservative grid admits). Built on first use.
     grids: Option<[OccupancyGrid; 2]>,
+    /// The free cells of the inflated grid, for sampling (Y_free)^N. Built on first use.
+    free_cells: Option<Option<Arc<FreeCells>>>,
 }
 
 /// Flat configuration of robot positions.
@@ -425,6 +433,7 @@ impl<'w> Planner<'w> {
             rrt: Rrt::new(dim, n + 1),
             scratch: ExtendPath::new(dim, n + 1),
             grids: None,
+            free_cells: None,
             settings,
         }
     }
@@ -441,14 +450,41 @@ impl<'w> Planner<'w> {
         self.rrt.counters = Default::default();
     }
 
-    /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
-    pub fn shortest_path(&mut self, from: Point, to: Point) -> Option<Vec<Point>> {
+    /// The map rasterised at `grid_resolution_m`, inflated by the radius and not.
+    fn grids(&mut self) -> &[OccupancyGrid; 2] {
         let res = self.settings.grid_resolution_m;
         let radius = self.world.team.radius_m;
         let map = &self.world.map;
-        let grids = self
-            .grids
-            .get_or_insert_with(|| [map.rasterize(res, radius), map.rasterize(res, 0.0)]);
+        self.grids
+            .get_or_insert_with(|| [map.rasterize(res, radius), map.rasterize(res, 0.0)])
+    }
+
+    /// The free cells of the inflated grid that the team can reach: the components of the
+    /// base and of the initial robot positions (snapped to the nearest free cell). Free
+    /// space walled off from the team (the inside of a closed block, the outside of a
+    /// building) is never sampled. `None` when there is no such cell.
+    fn free_cells(&mut self) -> Option<Arc<FreeCells>> {
+        if self.free_cells.is_none() {
+            let radius = self.world.team.radius_m;
+            let res = self.settings.grid_resolution_m;
+            let snap = ((2.0 * radius / res).ceil() as usize) + 2;
+            let world = self.world;
+            let grid = &self.grids()[0];
+            let seeds: Vec<goal::Cell> = std::iter::once(world.team.base)
+                .chain(world.team.robots.iter().copied())
+                .filter_map(|p| goal::nearest_free_cell(grid, goal::cell_of(grid, p), snap))
+                .collect();
+            let mask = goal::reachable_cells(grid, &seeds);
+            self.free_cells = Some(FreeCells::from_mask(grid, &mask).map(Arc::new));
+        }
+        self.free_cells.clone().flatten()
+    }
+
+    /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
+    pub fn shortest_path(&mut self, from: Point, to: Point) -> Option<Vec<Point>> {
+        let radius = self.world.team.radius_m;
+        let res = self.settings.grid_resolution_m;
+        let grids = self.grids();
         let snap = ((2.0 * radius / res).ceil() as usize) + 2;
         for grid in grids.iter() {
             let cell = |p: Point| {
@@ -636,7 +672,14 @@ impl<'w> Planner<'w> {
         let in_goal =
             move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < tol;
 
-        let uniform = UniformSampler::new(world.map.bounds(), radius);
+        let mut uniform = UniformSampler::new(world.map.bounds(), radius);
+        if self.settings.sample_free_space {
+            let tp = Instant::now();
+            if let Some(cells) = self.free_cells() {
+                uniform = uniform.with_free_cells(cells);
+            }
+            timing(Stage::Prediction, tp.elapsed().as_secs_f64());
+        }
         let mut sampler = match self.settings.sampler {
             SamplerKind::Uniform => AnySampler::Uniform(uniform),
             SamplerKind::Goal => AnySampler::Goal(GoalBiasedSampler::new(

@@ -1,6 +1,10 @@
 //! RANDOMSTATE: the state samplers of Sec. III-B.
 //!
-//! - [`UniformSampler`]: every robot uniform over the map bounds (shrunk by the radius).
+//! - [`UniformSampler`]: every robot uniform over the map bounds (shrunk by the radius),
+//!   or, with [`FreeCells`], uniform over the free cells of the map rasterised and inflated
+//!   by the radius, i.e. over (Y_free)^N (eq. 8) up to the grid's resolution. In maps of
+//!   narrow corridors most of the bounds are walls, and a sample there makes EXTEND stop
+//!   at its first step; sampling Y_free instead cost nothing per sample.
 //! - [`GoalBiasedSampler`], eq. (7): with probability p_g a state of X_g (the leader
 //!   uniform in the δ-ball of its goal, the others uniform), otherwise a uniform state
 //!   outside X_g (rejection).
@@ -11,13 +15,15 @@
 //! Membership in X_g or X̃_g is a set of measure comparable to zero in R^{2N} for the
 //! uniform branch, so the rejection loop almost never repeats; it is bounded anyway.
 
+use std::sync::Arc;
+
 use rand::RngExt;
 use rand::rngs::StdRng;
 
 use super::goal::distance_to_polyline;
 use super::{GoalRegion, PredictedGoal};
 use crate::Point;
-use crate::world::Bounds;
+use crate::world::{Bounds, OccupancyGrid};
 
 /// RANDOMSTATE(X): draws one configuration into `out` (length 2N).
 pub trait StateSampler {
@@ -32,11 +38,66 @@ fn in_disk(rng: &mut StdRng, c: Point, r: f64) -> Point {
     Point::new(c.x + rho * th.cos(), c.y + rho * th.sin())
 }
 
-/// Uniform over the bounds, per robot.
+/// The free cells of an occupancy grid, for uniform sampling of Y_free.
+#[derive(Clone, Debug)]
+pub struct FreeCells {
+    origin: Point,
+    resolution_m: f64,
+    width: usize,
+    height: usize,
+    occupied: Vec<bool>,
+    free: Vec<usize>,
+}
+
+impl FreeCells {
+    /// The free cells of `grid`; `None` when there is none.
+    pub fn new(grid: &OccupancyGrid) -> Option<Self> {
+        let free: Vec<bool> = grid.occupied.iter().map(|&o| !o).collect();
+        Self::from_mask(grid, &free)
+    }
+
+    /// The cells of `grid` where `mask` is true (row-major), e.g. the free cells reachable
+    /// from the team ([`super::goal::reachable_cells`]); `None` when there is none.
+    pub fn from_mask(grid: &OccupancyGrid, mask: &[bool]) -> Option<Self> {
+        assert_eq!(mask.len(), grid.occupied.len(), "mask must match the grid");
+        let free: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();
+        (!free.is_empty()).then(|| Self {
+            origin: grid.origin,
+            resolution_m: grid.resolution_m,
+            width: grid.width,
+            height: grid.height,
+            occupied: mask.iter().map(|&m| !m).collect(),
+            free,
+        })
+    }
+
+    /// A uniform point of the free cells.
+    pub fn sample(&self, rng: &mut StdRng) -> Point {
+        let i = self.free[rng.random_range(0..self.free.len())];
+        let (c, r) = (i % self.width, i / self.width);
+        Point::new(
+            self.origin.x + (c as f64 + rng.random::<f64>()) * self.resolution_m,
+            self.origin.y + (r as f64 + rng.random::<f64>()) * self.resolution_m,
+        )
+    }
+
+    /// True when `p` lies in a free cell.
+    pub fn contains(&self, p: Point) -> bool {
+        let c = ((p.x - self.origin.x) / self.resolution_m).floor();
+        let r = ((p.y - self.origin.y) / self.resolution_m).floor();
+        if c < 0.0 || r < 0.0 || c >= self.width as f64 || r >= self.height as f64 {
+            return false;
+        }
+        !self.occupied[r as usize * self.width + c as usize]
+    }
+}
+
+/// Uniform over the bounds or over free cells, per robot.
 #[derive(Clone, Debug)]
 pub struct UniformSampler {
     min: Point,
     max: Point,
+    free: Option<Arc<FreeCells>>,
 }
 
 impl UniformSampler {
@@ -55,10 +116,25 @@ impl UniformSampler {
         Self {
             min: Point::new(x0, y0),
             max: Point::new(x1, y1),
+            free: None,
         }
     }
 
+    /// Samples each robot over `cells` instead of the bounds.
+    pub fn with_free_cells(mut self, cells: Arc<FreeCells>) -> Self {
+        self.free = Some(cells);
+        self
+    }
+
+    /// True when `p` may be sampled (in a free cell, or anywhere without cells).
+    fn admits(&self, p: Point) -> bool {
+        self.free.as_ref().is_none_or(|f| f.contains(p))
+    }
+
     fn point(&self, rng: &mut StdRng) -> Point {
+        if let Some(free) = &self.free {
+            return free.sample(rng);
+        }
         Point::new(
             self.min.x + (self.max.x - self.min.x) * rng.random::<f64>(),
             self.min.y + (self.max.y - self.min.y) * rng.random::<f64>(),
@@ -157,8 +233,9 @@ impl Tube {
         distance_to_polyline(&self.segment, p) < self.radius_m
     }
 
-    /// Uniform in the tube by rejection from its bounding box.
-    fn sample(&self, rng: &mut StdRng) -> Point {
+    /// Uniform in the tube (intersected with the free cells of `uniform`, if any) by
+    /// rejection from its bounding box.
+    fn sample(&self, rng: &mut StdRng, uniform: &UniformSampler) -> Point {
         if self.segment.len() == 1 {
             return in_disk(rng, self.segment[0], self.radius_m);
         }
@@ -167,7 +244,7 @@ impl Tube {
                 self.lo.x + (self.hi.x - self.lo.x) * rng.random::<f64>(),
                 self.lo.y + (self.hi.y - self.lo.y) * rng.random::<f64>(),
             );
-            if self.contains(p) {
+            if self.contains(p) && uniform.admits(p) {
                 return p;
             }
         }
@@ -216,7 +293,7 @@ impl StateSampler for PredictedGoalSampler {
     fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
         if rng.random::<f64>() < self.p_goal {
             for (tube, p) in self.tubes.iter().zip(out.chunks_exact_mut(2)) {
-                let q = tube.sample(rng);
+                let q = tube.sample(rng, &self.uniform);
                 p[0] = q.x;
                 p[1] = q.y;
             }
@@ -259,6 +336,41 @@ mod tests {
         // Uniform on [0.5, 9.5]: sd 9/√12 ≈ 2.6, standard error ≈ 0.018; allow 4 s.e.
         assert!(
             (mean - 5.0).abs() < 4.0 * 2.6 / (n as f64).sqrt(),
+            "mean {mean}"
+        );
+    }
+
+    #[test]
+    fn free_cell_sampling_avoids_blocked_cells() {
+        // A 10 × 10 grid of 1 m cells with its left half blocked.
+        let mut occupied = vec![false; 100];
+        for r in 0..10 {
+            for c in 0..5 {
+                occupied[r * 10 + c] = true;
+            }
+        }
+        let grid = OccupancyGrid {
+            width: 10,
+            height: 10,
+            resolution_m: 1.0,
+            origin: Point::origin(),
+            occupied,
+        };
+        let cells = Arc::new(FreeCells::new(&grid).unwrap());
+        let mut s = UniformSampler::new(bounds(), 0.0).with_free_cells(cells.clone());
+        let mut rng = StdRng::seed_from_u64(4);
+        let mut x = [0.0; 2];
+        let n = 10_000;
+        let mut mean = 0.0;
+        for _ in 0..n {
+            s.sample(&mut rng, &mut x);
+            assert!(x[0] >= 5.0 && cells.contains(Point::new(x[0], x[1])));
+            mean += x[0];
+        }
+        mean /= n as f64;
+        // Uniform on [5, 10]: sd 5/√12; allow 4 standard errors.
+        assert!(
+            (mean - 7.5).abs() < 4.0 * 1.44 / (n as f64).sqrt(),
             "mean {mean}"
         );
     }

@@ -1,0 +1,386 @@
+//! The planner on toy worlds built in code: open field, a corridor with a bend, two
+//! corridors of which one is a dead end; every plan re-verified by an independent checker.
+
+use nalgebra::DMatrix;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use relaynet::Point;
+use relaynet::planner::{
+    PlanState, Planner, PlannerSettings, RoutingUpdate, SamplerKind, SubtaskOutcome, SubtaskPlan,
+    plan_mission,
+};
+use relaynet::radio::RadioModel;
+use relaynet::routing::reliability;
+use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
+
+fn p(x: f64, y: f64) -> Point {
+    Point::new(x, y)
+}
+
+/// A world of wall polylines in `[0, w] × [0, h]`.
+#[allow(clippy::too_many_arguments)]
+fn world(
+    walls: Vec<Vec<Point>>,
+    (w, h): (f64, f64),
+    base: Point,
+    robots: Vec<Point>,
+    leader: usize,
+    leader_rate: f64,
+    waypoints: Vec<Point>,
+) -> World {
+    let map = Map::from_walls(
+        walls,
+        Bounds {
+            min: p(0.0, 0.0),
+            max: p(w, h),
+        },
+    )
+    .expect("valid map");
+    let team = Team {
+        base,
+        robots,
+        leader,
+        radius_m: 0.2,
+        max_speed_mps: 0.5,
+    };
+    let requirements = Requirements {
+        confidence: 0.75,
+        leader_rate,
+        relay_rate: 0.0,
+    };
+    let mission = Mission {
+        waypoints,
+        goal_tolerance_m: 0.5,
+        subtask_timeout_secs: 60.0,
+    };
+    let mut world =
+        World::from_parts("test", map, team, requirements, mission).expect("valid world");
+    world.planner = PlannerSettings {
+        max_iterations: Some(20_000),
+        ..PlannerSettings::default()
+    };
+    world
+}
+
+/// Open field, 30 m × 12 m, 3 robots, leader to the far end.
+fn open_field() -> World {
+    world(
+        vec![],
+        (30.0, 12.0),
+        p(1.0, 6.0),
+        vec![p(2.0, 5.0), p(2.0, 7.0), p(3.0, 6.0)],
+        3,
+        0.25,
+        vec![p(24.0, 6.0)],
+    )
+}
+
+/// An L-shaped corridor (2 m wide): along y ∈ [0, 2] to x = 30, then up x ∈ [28, 30] to
+/// y = 20. The goal is round the corner, 31 m from the base behind the wall: too far for
+/// any link through the wall, so relays must stand in the corner.
+fn bend() -> World {
+    let walls = vec![
+        vec![p(0.0, 2.0), p(28.0, 2.0), p(28.0, 20.0)], // inner wall of the L
+    ];
+    world(
+        walls,
+        (30.0, 20.0),
+        p(0.5, 1.0),
+        vec![p(1.5, 1.0), p(2.5, 1.0), p(3.5, 1.0)],
+        3,
+        0.25,
+        vec![p(29.0, 14.0)],
+    )
+}
+
+/// Two corridors from a hall to the goal room; the upper one is closed by a wall, so
+/// only the lower branch is feasible.
+fn two_corridors() -> World {
+    let walls = vec![
+        // Hall x ∈ [0, 6], corridors y ∈ [2, 4] (lower) and y ∈ [8, 10] (upper) to x = 14.
+        vec![p(6.0, 0.0), p(6.0, 2.0), p(14.0, 2.0), p(14.0, 0.0)],
+        vec![
+            p(6.0, 4.0),
+            p(6.0, 8.0),
+            p(14.0, 8.0),
+            p(14.0, 4.0),
+            p(6.0, 4.0),
+        ],
+        vec![p(6.0, 12.0), p(6.0, 10.0), p(14.0, 10.0), p(14.0, 12.0)],
+        // The dead end: the upper corridor is closed at x = 10.
+        vec![p(10.0, 8.0), p(10.0, 10.0)],
+    ];
+    world(
+        walls,
+        (20.0, 12.0),
+        p(1.0, 6.0),
+        vec![p(2.0, 5.0), p(2.0, 7.0), p(3.0, 6.0)],
+        3,
+        0.25,
+        vec![p(17.0, 9.0)],
+    )
+}
+
+/// An independent check of a solved plan: every segment resampled at Δx/10 (per-robot
+/// displacement), disks free, robots apart, and the reliability of the segment's α by the
+/// routing module's Φ form on freshly computed rates. At the states themselves, where the
+/// planner verified, reliability must be ≥ ε; between them a dip of `tol` is allowed
+/// (the planner certifies at Δx resolution only).
+fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
+    assert_eq!(plan.outcome, SubtaskOutcome::Solved);
+    let n = world.n_robots();
+    let n1 = n + 1;
+    let radio = RadioModel::new(world.radio.clone());
+    let a_min = world.a_min();
+    let eps = world.requirements.confidence;
+    let r = world.team.radius_m;
+    let fine = world.planner.resolution_m / 10.0;
+    let (mut rbar, mut rvar) = (DMatrix::zeros(n1, n1), DMatrix::zeros(n1, n1));
+    let mut rel = vec![0.0; n1];
+    let mut check = |robots: &[Point], alpha: &DMatrix<f64>, min_rel: f64, what: &str| {
+        for (i, &x) in robots.iter().enumerate() {
+            assert!(
+                world.map.disk_is_free(x, r),
+                "{what}: robot {} at {x:?} collides",
+                i + 1
+            );
+            for &y in &robots[..i] {
+                assert!((x - y).norm() >= 2.0 * r - 1e-9, "{what}: robots overlap");
+            }
+        }
+        radio.fill_matrices(
+            &world.map,
+            &world.node_positions(robots),
+            &mut rbar,
+            &mut rvar,
+        );
+        reliability(alpha, &rbar, &rvar, &a_min, &mut rel);
+        let worst = rel[1..].iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(worst >= min_rel, "{what}: reliability {worst} < {min_rel}");
+    };
+    let states: &[PlanState] = &plan.states;
+    assert!(!states.is_empty());
+    let leader = world.team.leader - 1;
+    let goal = world.mission.waypoints[plan.waypoint];
+    assert!((states.last().unwrap().robots[leader] - goal).norm() < world.mission.goal_tolerance_m);
+    for (k, w) in states.windows(2).enumerate() {
+        let (a, b) = (&w[0], &w[1]);
+        for i in 0..n {
+            assert!(
+                world.map.capsule_is_free(a.robots[i], b.robots[i], r),
+                "segment {k}: robot {} sweeps a wall",
+                i + 1
+            );
+        }
+        let d = (0..n)
+            .map(|i| (a.robots[i] - b.robots[i]).norm())
+            .fold(0.0, f64::max);
+        let steps = ((d / fine).ceil() as usize).max(1);
+        for s in 0..=steps {
+            let t = s as f64 / steps as f64;
+            let x: Vec<Point> = (0..n)
+                .map(|i| a.robots[i] + (b.robots[i] - a.robots[i]) * t)
+                .collect();
+            let min_rel = if s == 0 || s == steps {
+                eps - 1e-6
+            } else {
+                eps - tol
+            };
+            check(&x, &a.alpha, min_rel, &format!("segment {k} at t = {t:.3}"));
+        }
+    }
+    let last = states.last().unwrap();
+    check(&last.robots, &last.alpha, eps - 1e-6, "final state");
+}
+
+fn plan(world: &World, seed: u64) -> SubtaskPlan {
+    let mut planner = Planner::new(world);
+    let mut rng = StdRng::seed_from_u64(seed);
+    planner.plan_subtask(&world.team.robots, 0, &mut rng, 60.0)
+}
+
+#[test]
+fn solves_an_open_field_and_the_plan_verifies() {
+    let w = open_field();
+    let plan = plan(&w, 1);
+    verify_plan(&w, &plan, 0.01);
+    assert!(plan.stats.path_length_m <= plan.stats.path_length_raw_m + 1e-9);
+}
+
+#[test]
+fn solves_a_corridor_with_a_bend_by_spreading_relays_round_the_corner() {
+    let w = bend();
+    let plan = plan(&w, 2);
+    verify_plan(&w, &plan, 0.01);
+    // The base has no line of sight to the goal: some relay must stand at the corner,
+    // i.e. in line of sight of both legs.
+    let last = plan.states.last().unwrap();
+    let corner_relay = last
+        .robots
+        .iter()
+        .enumerate()
+        .any(|(i, &x)| i + 1 != w.team.leader && x.x > 24.0 && x.y < 5.0);
+    assert!(corner_relay, "no relay near the corner: {:?}", last.robots);
+}
+
+#[test]
+fn takes_the_only_feasible_branch_of_two_corridors() {
+    let w = two_corridors();
+    let plan = plan(&w, 3);
+    verify_plan(&w, &plan, 0.01);
+    // The leader reaches the goal room through the lower corridor.
+    let leader = w.team.leader - 1;
+    assert!(plan.states.iter().any(|s| {
+        let x = s.robots[leader];
+        x.x > 7.0 && x.x < 13.0 && x.y > 2.0 && x.y < 4.0
+    }));
+}
+
+#[test]
+fn the_same_seed_gives_the_same_plan_bit_for_bit() {
+    let w = bend();
+    let a = serde_json::to_string(&plan(&w, 9).states).unwrap();
+    let b = serde_json::to_string(&plan(&w, 9).states).unwrap();
+    assert_eq!(a, b);
+    let ta = format!("{:?}", plan(&w, 9).tree_edges);
+    let tc = format!("{:?}", plan(&w, 10).tree_edges);
+    assert_ne!(ta, tc, "different seeds grew the same tree");
+}
+
+#[test]
+fn lazy_routing_solves_far_fewer_socps_than_always() {
+    let mut w = open_field();
+    w.planner.smoothing = false;
+    let lazy = plan(&w, 4);
+    verify_plan(&w, &lazy, 0.01);
+    w.planner.routing_update = RoutingUpdate::Always;
+    let always = plan(&w, 4);
+    verify_plan(&w, &always, 0.01);
+    assert!(
+        3 * lazy.stats.socp_solves < always.stats.socp_solves,
+        "lazy {} vs always {}",
+        lazy.stats.socp_solves,
+        always.stats.socp_solves
+    );
+}
+
+#[test]
+fn every_sampler_solves_the_open_field() {
+    for sampler in [
+        SamplerKind::Uniform,
+        SamplerKind::Goal,
+        SamplerKind::Predicted,
+    ] {
+        let mut w = open_field();
+        w.planner.sampler = sampler;
+        let plan = plan(&w, 5);
+        verify_plan(&w, &plan, 0.01);
+        assert_eq!(
+            plan.predicted_goal.is_some(),
+            sampler == SamplerKind::Predicted
+        );
+    }
+}
+
+#[test]
+fn an_invalid_start_is_reported_at_once() {
+    let w = bend();
+    let mut planner = Planner::new(&w);
+    let mut rng = StdRng::seed_from_u64(1);
+    // Robot 2 touches the corridor wall.
+    let start = vec![p(1.5, 1.0), p(10.0, 1.9), p(3.5, 1.0)];
+    let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
+    assert!(
+        matches!(out.outcome, SubtaskOutcome::InvalidStart(_)),
+        "{:?}",
+        out.outcome
+    );
+    assert_eq!(out.stats.samples, 0);
+    // Overlapping robots.
+    let start = vec![p(1.5, 1.0), p(1.6, 1.0), p(3.5, 1.0)];
+    let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
+    assert!(
+        matches!(out.outcome, SubtaskOutcome::InvalidStart(_)),
+        "{:?}",
+        out.outcome
+    );
+    // Out of range of the base: the network is infeasible.
+    let start = vec![p(1.5, 1.0), p(2.5, 1.0), p(29.0, 19.0)];
+    let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
+    assert!(
+        matches!(out.outcome, SubtaskOutcome::InvalidStart(_)),
+        "{:?}",
+        out.outcome
+    );
+}
+
+#[test]
+fn a_goal_inside_a_wall_is_rejected_at_once() {
+    let mut w = bend();
+    // On the wall line.
+    w.mission.waypoints[0] = p(28.0, 10.0);
+    w.mission.subtask_timeout_secs = 1e6;
+    let mut planner = Planner::new(&w);
+    let mut rng = StdRng::seed_from_u64(1);
+    let out = planner.plan_subtask(&w.team.robots, 0, &mut rng, 1e6);
+    assert!(
+        matches!(out.outcome, SubtaskOutcome::UnreachableGoal(_)),
+        "{:?}",
+        out.outcome
+    );
+    assert_eq!(out.stats.samples, 0);
+    // Free, but walled off from the corridor: no path from the base.
+    w.mission.waypoints[0] = p(10.0, 10.0);
+    let mut planner = Planner::new(&w);
+    let out = planner.plan_subtask(&w.team.robots, 0, &mut rng, 1e6);
+    assert!(
+        matches!(out.outcome, SubtaskOutcome::UnreachableGoal(_)),
+        "{:?}",
+        out.outcome
+    );
+}
+
+#[test]
+fn a_goal_beyond_the_team_ends_within_its_budget() {
+    // One robot cannot carry 0.25 to 28 m away: the search must stop, not hang.
+    let mut w = world(
+        vec![],
+        (30.0, 4.0),
+        p(1.0, 2.0),
+        vec![p(2.0, 2.0)],
+        1,
+        0.25,
+        vec![p(29.0, 2.0)],
+    );
+    w.planner.max_iterations = Some(300);
+    let out = plan(&w, 1);
+    assert!(
+        matches!(
+            out.outcome,
+            SubtaskOutcome::Timeout | SubtaskOutcome::UnreachableGoal(_)
+        ),
+        "{:?}",
+        out.outcome
+    );
+    assert_eq!(out.stats.samples, 300);
+}
+
+#[test]
+fn a_mission_chains_its_subtasks() {
+    let mut w = open_field();
+    w.mission.waypoints = vec![p(10.0, 6.0), p(20.0, 3.0), p(5.0, 10.0)];
+    let m = plan_mission(&w, 7);
+    assert!(
+        m.solved,
+        "{:?}",
+        m.subtasks.iter().map(|s| &s.outcome).collect::<Vec<_>>()
+    );
+    assert_eq!(m.subtasks.len(), 3);
+    for k in 1..3 {
+        let prev = m.subtasks[k - 1].states.last().unwrap();
+        assert_eq!(m.subtasks[k].states[0].robots, prev.robots);
+        verify_plan(&w, &m.subtasks[k], 0.01);
+    }
+    let json = serde_json::to_value(&m).unwrap();
+    assert_eq!(json["subtasks"][0]["outcome"]["kind"], "solved");
+}
