@@ -34,9 +34,9 @@ pub struct RecorderSettings {
     /// Trail points per frozen block: the older part of a trail is re-logged only when this
     /// many new points have piled up, which keeps trail cost near linear. Default 256.
     pub trail_block: usize,
-    /// Link line radius per unit of expected flow α_ij R̄_ij, metres; `None` uses the
-    /// robot radius (a link carrying the full normalised rate 1 is a robot wide). Default
-    /// `None`.
+    /// Link line radius per unit of expected flow α_ij R̄_ij, metres; `None` uses three
+    /// robot radii (a link carrying the full normalised rate 1 is three robots wide).
+    /// Default `None`.
     pub link_radius_per_rate_m: Option<f64>,
     /// Links whose expected flow is below this are not drawn. Default 1e-3.
     pub min_link_flow: f64,
@@ -94,6 +94,37 @@ pub struct Scene<'a> {
 }
 
 impl<'a> Scene<'a> {
+    /// The box `[min, max]` around the map, the base, the robots and the waypoints (for a
+    /// grid, its free part), metres.
+    pub fn extent(&self) -> Option<[[f64; 2]; 2]> {
+        let mut points: Vec<Point> = Vec::new();
+        match self.map {
+            MapGeometry::Walls(walls) => points.extend(walls.iter().flatten().copied()),
+            MapGeometry::Grid(grid) => {
+                let w = free_window(grid, GRID_MARGIN_CELLS);
+                let res = grid.resolution_m;
+                let corner = |c: usize, r: usize| {
+                    Point::new(
+                        grid.origin.x + c as f64 * res,
+                        grid.origin.y + r as f64 * res,
+                    )
+                };
+                points.push(corner(w.col, w.row));
+                points.push(corner(w.col + w.width, w.row + w.height));
+            }
+        }
+        points.push(self.base);
+        points.extend(self.robots.iter().chain(self.waypoints).copied());
+        let finite = points.iter().filter(|p| p.x.is_finite() && p.y.is_finite());
+        finite.fold(None, |acc: Option<[[f64; 2]; 2]>, p| {
+            let [min, max] = acc.unwrap_or([[p.x, p.y], [p.x, p.y]]);
+            Some([
+                [min[0].min(p.x), min[1].min(p.y)],
+                [max[0].max(p.x), max[1].max(p.y)],
+            ])
+        })
+    }
+
     /// The scene of a validated world.
     pub fn of_world(world: &'a World) -> Self {
         let map = match (world.map.walls(), world.map.grid()) {
@@ -189,6 +220,10 @@ pub struct Recorder {
 
 /// Occupied cells kept around the free space of a grid map.
 const GRID_MARGIN_CELLS: usize = 10;
+
+/// Default link radius per unit of expected flow, in robot radii: the typical flows of
+/// 0.1–0.5 then draw 0.1–0.5 robot diameters wide.
+const LINK_RADII_PER_RATE: f64 = 3.0;
 
 /// Buffered rows are sent once this many piled up in a buffer...
 const SEND_ROWS: usize = 512;
@@ -313,7 +348,7 @@ impl Recorder {
         self.link_radius_per_rate_m = self
             .settings
             .link_radius_per_rate_m
-            .unwrap_or(scene.radius_m);
+            .unwrap_or(LINK_RADII_PER_RATE * scene.radius_m);
         self.nodes = (1..=n).map(NodePaths::new).collect();
         self.columns = Columns::new(n);
         self.trails = (0..n).map(|_| Trail::default()).collect();
@@ -333,13 +368,7 @@ impl Recorder {
         self.keep(result);
         let result = self.log_scene(scene);
         self.keep(result);
-        let result = blueprint::layout(n).send(
-            &self.rec,
-            rerun::blueprint::BlueprintActivation {
-                make_active: true,
-                make_default: true,
-            },
-        );
+        let result = blueprint::send(&self.rec, n, scene.leader, scene.extent());
         self.keep(result.map_err(VizError::from));
         // The initial configuration, at t = 0.
         self.set_time(0.0, 0);
@@ -499,7 +528,7 @@ impl Recorder {
                 node.predicted.clone(),
                 &SeriesLines::new()
                     .with_colors([PREDICTED_COLOR])
-                    .with_names(["ā (predicted)"])
+                    .with_names(["ā predicted"])
                     .with_widths([2.0]),
             )?;
             rec.log_static(
@@ -513,7 +542,7 @@ impl Recorder {
                 node.measured.clone(),
                 &SeriesLines::new()
                     .with_colors([MEASURED_COLOR])
-                    .with_names(["â (measured)"])
+                    .with_names(["â measured"])
                     .with_widths([1.0]),
             )?;
             rec.log_static(
