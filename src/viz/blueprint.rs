@@ -125,7 +125,7 @@ pub fn send(
     for path in &plot_paths {
         props.log(
             format!("{path}/TimeAxis"),
-            &TimeAxis::new().with_view_range(whole.clone()),
+            &TimeAxis::new().with_view_range(whole),
         )?;
         props.log(
             format!("{path}/PlotLegend"),
