@@ -328,3 +328,140 @@ fn bench_merge_command_writes_the_merged_files() {
         assert!(p.exists(), "{} not written", p.display());
     }
 }
+
+// ---- The real planner through the `relaynet` binary. ----
+
+fn benchmark_world() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml")
+}
+
+fn relaynet() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_relaynet"))
+}
+
+fn complete_rows(path: &Path) -> usize {
+    bench::read_rows(path).map(|r| r.rows.len()).unwrap_or(0)
+}
+
+#[test]
+fn quick_mode_writes_each_trial_once_and_resumes_after_a_kill() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("quick.csv");
+    let args = |cmd: &mut Command| {
+        cmd.arg("bench")
+            .arg(benchmark_world())
+            .arg("--quick")
+            .arg("--out")
+            .arg(&out);
+    };
+    // Start the quick sweep, kill it once two trials are on disk.
+    let mut cmd = relaynet();
+    args(&mut cmd);
+    let mut child = cmd
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    while child.try_wait().unwrap().is_none() && complete_rows(&out) < 2 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = complete_rows(&out);
+    assert!(kept >= 2, "the killed run kept {kept} rows");
+    // The kill could have cut a write short: leave half a line at the end, as it would.
+    let mut text = std::fs::read_to_string(&out).unwrap();
+    text.push_str("default,predicted,lazy,robust,3,0.11,1,123");
+    std::fs::write(&out, text).unwrap();
+
+    let mut cmd = relaynet();
+    args(&mut cmd);
+    let done = cmd.arg("--resume").output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(done.status.success(), "{stderr}");
+    assert!(stderr.contains("dropped a partial last line"), "{stderr}");
+    assert!(
+        stderr.contains(&format!("skipped {kept} already")),
+        "{stderr}"
+    );
+
+    // --quick is N = 3..4 × a_min {0.11, 0.31} × 2 trials: each row exactly once.
+    let rows = keyed(&out);
+    let mut want = Vec::new();
+    for n in [3, 4] {
+        for r in [0.11, 0.31] {
+            for t in 0..2 {
+                want.push(("default".to_owned(), n, bench::rate_key(r), t));
+            }
+        }
+    }
+    assert_eq!(rows.keys().cloned().collect::<Vec<_>>(), want);
+    for row in rows.values() {
+        assert_eq!(row.timeout_secs, 10.0);
+        assert_eq!(row.subtasks, 8);
+        assert!(row.subtasks_solved <= row.subtasks);
+        assert_eq!(row.solved, row.subtasks_solved == row.subtasks);
+    }
+    let paths = OutputPaths::new(&out);
+    let summary = std::fs::read_to_string(&paths.summary).unwrap();
+    assert_eq!(summary.lines().count(), 1 + 4, "{summary}");
+    for p in [paths.fig5b, paths.fig5c, paths.solved] {
+        assert!(
+            std::fs::read_to_string(&p).unwrap().contains("<svg"),
+            "{}",
+            p.display()
+        );
+    }
+}
+
+#[test]
+fn real_planner_rows_do_not_depend_on_jobs() {
+    // A cell the planner solves well within its budget, so that no trial's tree depends on
+    // when a timeout struck.
+    let dir = tempfile::tempdir().unwrap();
+    let run = |jobs: &str, name: &str| {
+        let out = dir.path().join(name);
+        let status = relaynet()
+            .arg("bench")
+            .arg(benchmark_world())
+            .args(["--robots", "3", "--rates", "0.11", "--trials", "3"])
+            .args([
+                "--timeout-secs",
+                "120",
+                "--jobs",
+                jobs,
+                "--seed",
+                "7",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        keyed(&out)
+            .into_iter()
+            .map(|(k, r)| {
+                assert!(r.solved, "trial {k:?} was not solved in 120 s per subtask");
+                (
+                    k,
+                    (
+                        r.seed,
+                        r.solved,
+                        r.subtasks_solved,
+                        r.tree_nodes,
+                        r.socp_solves,
+                        r.samples,
+                    ),
+                )
+            })
+            .collect::<BTreeMap<_, _>>()
+    };
+    let one = run("1", "one.csv");
+    let two = run("2", "two.csv");
+    assert_eq!(one.len(), 3);
+    assert_eq!(one, two);
+}

@@ -1,15 +1,21 @@
 //! The real trial runner: plans the whole mission of a cell's team with the planner of
 //! Sec. III (and, with `--simulate`, flies it in the simulator of Sec. IV).
 
-use rand::SeedableRng;
-use rand::rngs::StdRng;
-
-use super::{BenchError, TrialError, TrialOutcome, TrialResult, TrialRunner, TrialSpec};
-use crate::planner::{Planner, SubtaskOutcome};
+use super::{
+    BenchError, SimMetrics, TrialError, TrialOutcome, TrialResult, TrialRunner, TrialSpec,
+};
+use crate::planner::{PlanStats, SubtaskOutcome, SubtaskPlan, plan_mission};
+use crate::sim::{Observer, RunOptions, run_mission};
 use crate::world::World;
 
 /// Plans each trial's mission on a copy of the world set up for the trial's cell (see
 /// the module docs of [`mod@crate::bench`] for the team rule).
+///
+/// Without simulation a trial is [`plan_mission`] with the trial's seed, exactly what
+/// `relaynet plan` does on the trial's world. With simulation it is [`run_mission`] with
+/// the trial's seed, which plans each subtask from where the simulated team stands (and
+/// re-plans if the world's `[sim.replan]` asks for it); the planning columns then count
+/// every plan it made.
 pub struct PlannerRunner<'w> {
     world: &'w World,
     confidence: f64,
@@ -42,11 +48,6 @@ impl<'w> PlannerRunner<'w> {
                 world.source.display()
             )));
         }
-        if simulate {
-            return Err(BenchError::Config(
-                "--simulate needs the simulator, which is not available in this build yet".into(),
-            ));
-        }
         Ok(Self {
             world,
             confidence,
@@ -70,49 +71,106 @@ impl<'w> PlannerRunner<'w> {
     }
 }
 
+/// Adds one plan's statistics to a trial's.
+fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
+    result.subtask_secs.push(stats.planning_time_secs);
+    result.tree_nodes += stats.tree_nodes;
+    result.socp_solves += stats.socp_solves;
+    result.samples += stats.samples;
+    let t = &mut result.time_split;
+    t.socp_secs += stats.socp_secs;
+    t.rates_secs += stats.rates_secs;
+    t.reliability_secs += stats.reliability_secs;
+    t.geometry_secs += stats.geometry_secs;
+    t.nn_secs += stats.nn_secs;
+    t.sampling_secs += stats.sampling_secs;
+    t.prediction_secs += stats.prediction_secs;
+    t.smoothing_secs += stats.smoothing_secs;
+}
+
+fn trial_outcome(outcome: &SubtaskOutcome) -> TrialOutcome {
+    match outcome {
+        SubtaskOutcome::Solved => TrialOutcome::Solved,
+        SubtaskOutcome::Timeout => TrialOutcome::Timeout,
+        SubtaskOutcome::InvalidStart(_) => TrialOutcome::InvalidStart,
+        SubtaskOutcome::UnreachableGoal(_) => TrialOutcome::UnreachableGoal,
+    }
+}
+
+/// Folds a sequence of plans into a trial result: the first unsolved plan decides the
+/// outcome; a mission with fewer solved waypoints than it has is unsolved.
+fn fold_plans<'a>(
+    subtasks: usize,
+    plans: impl IntoIterator<Item = (usize, &'a SubtaskOutcome, &'a PlanStats)>,
+) -> TrialResult {
+    let mut result = TrialResult {
+        outcome: TrialOutcome::Solved,
+        subtasks,
+        subtask_secs: Vec::with_capacity(subtasks),
+        tree_nodes: 0,
+        socp_solves: 0,
+        samples: 0,
+        time_split: Default::default(),
+        sim: None,
+    };
+    let mut solved = std::collections::BTreeSet::new();
+    for (waypoint, outcome, stats) in plans {
+        add_stats(&mut result, stats);
+        if *outcome == SubtaskOutcome::Solved {
+            solved.insert(waypoint);
+        } else if result.outcome == TrialOutcome::Solved {
+            result.outcome = trial_outcome(outcome);
+        }
+    }
+    if result.outcome == TrialOutcome::Solved && solved.len() < subtasks {
+        // Planning stops only at an unsolved subtask; guard the contract anyway.
+        result.outcome = TrialOutcome::Timeout;
+    }
+    result
+}
+
+/// Keeps the plans a simulated mission makes (their statistics and outcomes).
+#[derive(Default)]
+struct PlanCollector {
+    plans: Vec<(usize, SubtaskOutcome, PlanStats)>,
+}
+
+impl Observer for PlanCollector {
+    fn subtask_planned(&mut self, plan: &SubtaskPlan) {
+        self.plans
+            .push((plan.waypoint, plan.outcome.clone(), plan.stats.clone()));
+    }
+}
+
 impl TrialRunner for PlannerRunner<'_> {
     fn run_trial(&self, spec: &TrialSpec) -> Result<TrialResult, TrialError> {
         let world = self.trial_world(spec);
-        let mut planner = Planner::new(&world);
-        let mut rng = StdRng::seed_from_u64(spec.seed);
-        let mut start = world.team.robots.clone();
-        let mut result = TrialResult {
-            outcome: TrialOutcome::Solved,
-            subtasks: world.mission.waypoints.len(),
-            subtask_secs: Vec::with_capacity(world.mission.waypoints.len()),
-            tree_nodes: 0,
-            socp_solves: 0,
-            samples: 0,
-            time_split: Default::default(),
-            sim: None,
-        };
-        for waypoint in 0..world.mission.waypoints.len() {
-            let plan = planner.plan_subtask(&start, waypoint, &mut rng, self.timeout_secs);
-            result.subtask_secs.push(plan.stats.planning_time_secs);
-            result.tree_nodes += plan.stats.tree_nodes;
-            result.socp_solves += plan.stats.socp_solves;
-            result.samples += plan.stats.samples;
-            let outcome = match plan.outcome {
-                SubtaskOutcome::Solved => None,
-                SubtaskOutcome::Timeout => Some(TrialOutcome::Timeout),
-                SubtaskOutcome::InvalidStart(_) => Some(TrialOutcome::InvalidStart),
-                SubtaskOutcome::UnreachableGoal(_) => Some(TrialOutcome::UnreachableGoal),
-            };
-            match (outcome, plan.states.last()) {
-                (None, Some(last)) => start.clone_from(&last.robots),
-                (None, None) => {
-                    // A solved subtask with no states breaks the planner's contract;
-                    // record it as unsolved rather than continue from a wrong start.
-                    result.outcome = TrialOutcome::InvalidStart;
-                    break;
-                }
-                (Some(o), _) => {
-                    result.outcome = o;
-                    break;
-                }
-            }
+        let subtasks = world.mission.waypoints.len();
+        if !self.simulate {
+            let mission = plan_mission(&world, spec.seed);
+            let plans = mission
+                .subtasks
+                .iter()
+                .map(|p| (p.waypoint, &p.outcome, &p.stats));
+            return Ok(fold_plans(subtasks, plans));
         }
-        let _ = self.simulate;
+        let mut collector = PlanCollector::default();
+        let options = RunOptions {
+            subtask_timeout_secs: Some(self.timeout_secs),
+            ..Default::default()
+        };
+        let report = run_mission(&world, spec.seed, &options, &mut collector)
+            .map_err(|e| TrialError(format!("simulation: {e}")))?;
+        let plans = collector.plans.iter().map(|(w, o, s)| (*w, o, s));
+        let mut result = fold_plans(subtasks, plans);
+        if result.outcome == TrialOutcome::Solved {
+            let mut nodes: Vec<_> = report.nodes.iter().collect();
+            nodes.sort_by_key(|n| n.id);
+            result.sim = Some(SimMetrics {
+                fraction_below: nodes.iter().map(|n| n.fraction_below).collect(),
+                union_fraction_below: report.union_fraction_below,
+            });
+        }
         Ok(result)
     }
 }

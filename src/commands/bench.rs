@@ -52,7 +52,8 @@ pub struct Args {
     /// Continue the sweep in `--out`, skipping the trials it already holds.
     #[arg(long)]
     pub resume: bool,
-    /// Also simulate each solved mission and record the reliability metrics.
+    /// Plan and fly each mission in the simulator (which plans each subtask from where the
+    /// simulated team stands) and record each node's fraction of time below threshold.
     #[arg(long)]
     pub simulate: bool,
     /// Run each cell under the world's planner settings and each single switch changed.
