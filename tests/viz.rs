@@ -704,3 +704,146 @@ fn levine_world_records_its_walls_base_and_numbered_waypoints() {
         );
     }
 }
+
+/// A 12 m × 6 m room with a half wall: two robots, two waypoints, seconds to plan and run.
+const TINY_WORLD: &str = r#"
+name = "tiny"
+seed = 3
+
+[map]
+bounds = [[0.0, 0.0], [12.0, 6.0]]
+walls = [
+  [[0.0, 0.0], [12.0, 0.0], [12.0, 6.0], [0.0, 6.0], [0.0, 0.0]],
+  [[6.0, 0.0], [6.0, 3.5]],
+]
+
+[team]
+base = [1.0, 1.0]
+robots = [[1.0, 2.0], [2.0, 2.0]]
+leader = 2
+radius_m = 0.2
+max_speed_mps = 1.0
+
+[requirements]
+confidence = 0.75
+leader_rate = 0.2
+relay_rate = 0.0
+
+[mission]
+waypoints = [[4.0, 4.5], [9.0, 2.0]]
+goal_tolerance_m = 0.5
+subtask_timeout_secs = 20.0
+"#;
+
+fn relaynet(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run relaynet")
+}
+
+#[test]
+fn cli_run_saves_by_default_and_rates_match_the_reports_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
+    let out = relaynet(dir.path(), &["run", "tiny.toml", "--report", "report.json"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.code().is_some_and(|c| c < 2),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rrd = dir.path().join("runs/tiny-seed3/recording.rrd");
+    assert!(
+        stdout.contains("scripts/view.sh runs/tiny-seed3/recording.rrd"),
+        "says how to open it:\n{stdout}"
+    );
+    assert_verifies(&rrd);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    let samples = report["samples"].as_u64().unwrap();
+    assert!(samples > 0);
+    let summary = read_back(&rrd, &[]);
+    for id in 1..=2 {
+        assert_eq!(
+            entity(&summary, &format!("/rates/{id}/measured"))["rows"].as_u64(),
+            Some(samples),
+            "node {id}"
+        );
+    }
+    for path in [
+        "/world/map",
+        "/world/base",
+        "/world/waypoints",
+        "/world/links",
+        "/world/predicted/gamma",
+        "/events",
+    ] {
+        let _ = entity(&summary, path);
+    }
+}
+
+#[test]
+fn cli_run_no_viz_writes_nothing_and_an_error_exit_still_leaves_a_complete_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
+    let out = relaynet(dir.path(), &["run", "tiny.toml", "--no-viz", "-q"]);
+    assert!(out.status.code().is_some_and(|c| c < 2));
+    assert!(
+        !dir.path().join("runs").exists(),
+        "--no-viz records nothing"
+    );
+    // The report path is a folder: the run fails with exit 2 after simulating.
+    std::fs::create_dir(dir.path().join("taken")).unwrap();
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--save",
+            "failed.rrd",
+            "--report",
+            "taken",
+            "-q",
+        ],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_verifies(&dir.path().join("failed.rrd"));
+}
+
+#[test]
+fn cli_plan_records_only_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
+    let out = relaynet(dir.path(), &["plan", "tiny.toml"]);
+    assert!(out.status.code().is_some_and(|c| c < 2));
+    assert!(!dir.path().join("runs").exists());
+    let out = relaynet(dir.path(), &["plan", "tiny.toml", "--save", "plan.rrd"]);
+    assert!(
+        out.status.code().is_some_and(|c| c < 2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rrd = dir.path().join("plan.rrd");
+    assert_verifies(&rrd);
+    let summary = read_back(&rrd, &[]);
+    assert!(
+        entity(&summary, "/rates/2/predicted")["rows"]
+            .as_u64()
+            .unwrap()
+            >= 2
+    );
+    assert!(
+        entity(&summary, "/world/robots/2")["rows"]
+            .as_u64()
+            .unwrap()
+            >= 2
+    );
+}

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use relaynet::planner::{SubtaskOutcome, plan_mission};
+use relaynet::viz::{self, VizArgs};
 use relaynet::world::World;
 
 /// Arguments of `relaynet plan`.
@@ -19,6 +20,10 @@ pub struct Args {
     /// Write the plan as JSON to this file.
     #[arg(long)]
     pub out: Option<std::path::PathBuf>,
+    /// Rerun recording of the plan (only when asked: --save, --spawn or --connect), played
+    /// back on the `sim_time` timeline.
+    #[command(flatten)]
+    pub viz: VizArgs,
 }
 
 /// Runs the command: exit 0 when every subtask is solved, 1 otherwise.
@@ -100,6 +105,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         w.flush()
             .with_context(|| format!("writing {}", path.display()))?;
         writeln!(out, "plan written to {}", path.display())?;
+    }
+    if let Some(mut recorder) = args.viz.open(None)? {
+        recorder.scene(&viz::Scene::of_world(&world));
+        for subtask in &plan.subtasks {
+            relaynet::sim::Observer::subtask_planned(&mut recorder, subtask);
+            recorder.play_plan(subtask);
+        }
+        if let Some(path) = recorder.finish()? {
+            writeln!(out, "{}", viz::open_hint(&path))?;
+        }
     }
     Ok(if plan.solved {
         ExitCode::SUCCESS

@@ -10,7 +10,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use relaynet::sim::{self, NullObserver, Observer, Report, RunOptions};
+use relaynet::sim::{self, Report, RunOptions};
+use relaynet::viz::{self, Recorder, VizArgs};
 use relaynet::world::World;
 
 /// Arguments of `relaynet run`.
@@ -25,9 +26,9 @@ pub struct Args {
     /// Write the JSON report here (atomically).
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
-    /// Do not record anything for the viewer (headless).
-    #[arg(long)]
-    pub no_viz: bool,
+    /// Rerun recording: by default saved to runs/<world>-seed<S>/recording.rrd.
+    #[command(flatten)]
+    pub viz: VizArgs,
     /// Write the per-sample series `t,node,abar,avar,a_hat,a_min` as CSV.
     #[arg(long, value_name = "FILE")]
     pub samples_csv: Option<PathBuf>,
@@ -54,13 +55,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         subtask_timeout_secs: args.subtask_timeout,
     };
 
-    // Recording observers (Rerun) plug in here; `--no-viz` keeps the run headless.
-    let mut null = NullObserver;
-    let observer: &mut dyn Observer = &mut null;
-    let _ = args.no_viz;
-
-    let report = sim::run_mission(&world, seed, &options, observer)
+    // Every exit path drops the recorder, which writes the .rrd file's footer.
+    let mut recorder = args
+        .viz
+        .open(Some(&viz::default_recording_path(&args.file, seed)))?;
+    let report = sim::run_mission(&world, seed, &options, &mut recorder)
         .with_context(|| format!("simulating {}", args.file.display()))?;
+    let recording = recorder.map(Recorder::finish).transpose()?.flatten();
 
     if let Some(path) = &args.report {
         report.write_json(path)?;
@@ -72,6 +73,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         print!("{}", table(&report, world.n_robots()));
         if let Some(path) = &args.report {
             println!("report: {}", path.display());
+        }
+        if let Some(path) = &recording {
+            println!("{}", viz::open_hint(path));
         }
     }
     Ok(if report.success() {
