@@ -23,7 +23,7 @@ pub struct Args {
     /// derived from it.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write the JSON report here, atomically [default: runs/WORLD-seedS/report.json].
+    /// Write the JSON report here, atomically [default: runs/<world file stem>-seed<S>/report.json].
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
     /// Rerun recording: by default saved to runs/<world>-seed<S>/recording.rrd.
@@ -66,9 +66,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let report_path = match &args.report {
         Some(path) => path.clone(),
         None => {
-            let dir = PathBuf::from("runs").join(format!("{}-seed{seed}", world.name));
-            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            dir.join("report.json")
+            // Beside the default recording: runs/<world file stem>-seed<S>/.
+            let path = viz::default_recording_path(&args.file, seed).with_file_name("report.json");
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            path
         }
     };
     report.write_json(&report_path)?;
