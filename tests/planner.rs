@@ -228,12 +228,18 @@ fn takes_the_only_feasible_branch_of_two_corridors() {
     let w = two_corridors();
     let plan = plan(&w, 3);
     verify_plan(&w, &plan, 0.01);
-    // The leader reaches the goal room through the lower corridor.
+    // The leader reaches the goal room through the lower corridor: some point of its path
+    // (segments sampled every 0.1 m) lies inside it.
     let leader = w.team.leader - 1;
-    assert!(plan.states.iter().any(|s| {
-        let x = s.robots[leader];
-        x.x > 7.0 && x.x < 13.0 && x.y > 2.0 && x.y < 4.0
-    }));
+    let through_lower = plan.states.windows(2).any(|st| {
+        let (a, b) = (st[0].robots[leader], st[1].robots[leader]);
+        let n = ((b - a).norm() / 0.1).ceil().max(1.0) as usize;
+        (0..=n).any(|k| {
+            let x = a + (b - a) * (k as f64 / n as f64);
+            x.x > 7.0 && x.x < 13.0 && x.y > 2.0 && x.y < 4.0
+        })
+    });
+    assert!(through_lower);
 }
 
 #[test]

@@ -52,6 +52,9 @@ pub struct ExtendSettings {
     pub max_extend_m: Option<f64>,
     /// When α is recomputed.
     pub update: RoutingUpdate,
+    /// When a robot's swept disk hits an obstacle, stop that robot and walk on with the
+    /// others (a kink state marks the change of direction) instead of ending the walk.
+    pub freeze_blocked: bool,
 }
 
 /// Counters of EXTEND.
@@ -65,6 +68,8 @@ pub struct ExtendCounters {
     pub switches: u64,
     /// Walks stopped because a re-solved α did not also hold at the previous state.
     pub handover_failures: u64,
+    /// Times robots were frozen against an obstacle.
+    pub freezes: u64,
 }
 
 /// The states one EXTEND produced, in order: zero or more switch states, then the final
@@ -153,8 +158,10 @@ impl ExtendPath {
 pub struct Extender {
     settings: ExtendSettings,
     target: Vec<f64>,
+    origin: Vec<f64>,
     prev: Vec<f64>,
     next: Vec<f64>,
+    blocked: Vec<usize>,
     /// Counters since construction.
     pub counters: ExtendCounters,
 }
@@ -182,6 +189,8 @@ impl Extender {
         Self {
             settings,
             target: vec![0.0; dim],
+            origin: vec![0.0; dim],
+            blocked: Vec::with_capacity(dim / 2),
             prev: vec![0.0; dim],
             next: vec![0.0; dim],
             counters: ExtendCounters::default(),
@@ -224,73 +233,107 @@ impl Extender {
                 }
             }
         }
-        let span = max_robot_distance(from, &self.target);
-        let n_steps = (span / self.settings.resolution_m).ceil() as usize;
-        if n_steps == 0 {
-            return ExtendStatus::Trapped;
-        }
         self.prev.copy_from_slice(from);
+        self.origin.copy_from_slice(from);
         let mut cur = FROM;
         let mut status = ExtendStatus::Reached;
         let mut advanced = false;
-        for k in 1..=n_steps {
-            self.counters.steps += 1;
-            if k == n_steps {
-                self.next.copy_from_slice(&self.target);
-            } else {
-                // Interpolate from `from` (not by accumulation) so that steps do not drift.
-                let s = k as f64 / n_steps as f64;
-                for ((y, f), t) in self.next.iter_mut().zip(from).zip(&self.target) {
-                    *y = f + s * (t - f);
-                }
-            }
-            if !geometry.motion_is_free(&self.prev, &self.next) {
-                status = ExtendStatus::Advanced;
+        let mut froze = false;
+        // One straight segment per pass; a pass ends early when robots are frozen.
+        'segment: loop {
+            let span = max_robot_distance(&self.origin, &self.target);
+            let n_steps = (span / self.settings.resolution_m).ceil() as usize;
+            if n_steps == 0 {
                 break;
             }
-            network.load(&self.next);
-            let keep = match self.settings.update {
-                RoutingUpdate::Lazy => {
-                    let alpha = if cur == FROM {
-                        from_alpha
-                    } else {
-                        &out.pool[cur]
-                    };
-                    network.margin(alpha) >= 0.0
-                }
-                RoutingUpdate::Always => false,
-            };
-            if !keep {
-                // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}.
-                let a_delta = network.solve(out.candidate());
-                let mut ok = a_delta >= 0.0;
-                if ok {
-                    network.load(&self.prev);
-                    ok = network.margin(&out.pool[out.used]) >= 0.0;
-                    if !ok {
-                        self.counters.handover_failures += 1;
+            for k in 1..=n_steps {
+                self.counters.steps += 1;
+                if k == n_steps {
+                    self.next.copy_from_slice(&self.target);
+                } else {
+                    // Interpolate from the segment's origin (not by accumulation) so that
+                    // steps do not drift.
+                    let s = k as f64 / n_steps as f64;
+                    for ((y, f), t) in self.next.iter_mut().zip(&self.origin).zip(&self.target) {
+                        *y = f + s * (t - f);
                     }
                 }
-                if !ok {
+                if !geometry.motion_is_free(&self.prev, &self.next) {
+                    if self.settings.freeze_blocked {
+                        self.blocked.clear();
+                        geometry.blocked_robots(&self.prev, &self.next, &mut self.blocked);
+                        if !self.blocked.is_empty() {
+                            for &i in &self.blocked {
+                                self.target[2 * i] = self.prev[2 * i];
+                                self.target[2 * i + 1] = self.prev[2 * i + 1];
+                            }
+                            froze = true;
+                            self.counters.freezes += 1;
+                            if self.prev != self.origin {
+                                // The direction changes here: a kink state.
+                                out.push(&self.prev, cur);
+                            }
+                            self.origin.copy_from_slice(&self.prev);
+                            continue 'segment;
+                        }
+                    }
                     status = ExtendStatus::Advanced;
-                    break;
+                    break 'segment;
                 }
-                cur = out.used;
-                out.used += 1;
-                out.push(&self.prev, cur);
-                self.counters.switches += 1;
+                network.load(&self.next);
+                let keep = match self.settings.update {
+                    RoutingUpdate::Lazy => {
+                        let alpha = if cur == FROM {
+                            from_alpha
+                        } else {
+                            &out.pool[cur]
+                        };
+                        network.margin(alpha) >= 0.0
+                    }
+                    RoutingUpdate::Always => false,
+                };
+                if !keep {
+                    // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}.
+                    let a_delta = network.solve(out.candidate());
+                    let mut ok = a_delta >= 0.0;
+                    if ok {
+                        network.load(&self.prev);
+                        ok = network.margin(&out.pool[out.used]) >= 0.0;
+                        if !ok {
+                            self.counters.handover_failures += 1;
+                        }
+                    }
+                    if !ok {
+                        status = ExtendStatus::Advanced;
+                        break 'segment;
+                    }
+                    cur = out.used;
+                    out.used += 1;
+                    out.push(&self.prev, cur);
+                    self.counters.switches += 1;
+                }
+                std::mem::swap(&mut self.prev, &mut self.next);
+                advanced = true;
+                if goal(&self.prev) {
+                    status = ExtendStatus::GoalReached;
+                    break 'segment;
+                }
             }
-            std::mem::swap(&mut self.prev, &mut self.next);
-            advanced = true;
-            if goal(&self.prev) {
-                status = ExtendStatus::GoalReached;
-                break;
-            }
+            break;
+        }
+        if froze && status == ExtendStatus::Reached {
+            // The walk ended where the frozen robots stopped, not at `to`.
+            status = ExtendStatus::Advanced;
         }
         if !advanced {
+            out.clear();
             return ExtendStatus::Trapped;
         }
-        out.push(&self.prev, cur);
+        if out.last() != Some(&self.prev[..])
+            || out.alpha_slot(out.len() - 1) != (cur != FROM).then_some(cur)
+        {
+            out.push(&self.prev, cur);
+        }
         status
     }
 }
@@ -419,6 +462,7 @@ pub(crate) mod tests {
             resolution_m: 0.1,
             max_extend_m: None,
             update,
+            freeze_blocked: false,
         }
     }
 

@@ -107,6 +107,12 @@ pub struct PlannerSettings {
     /// `grid_resolution_m` and inflated by the robot radius), i.e. over (Y_free)^N, instead
     /// of over the whole bounds. Default true.
     pub sample_free_space: bool,
+    /// EXTEND stops a robot whose swept disk hits an obstacle and walks on with the others
+    /// (beyond the paper's straight-line Alg. 2; a kink state records the turn). Without
+    /// it, teams packed in a corridor rarely move, because a straight joint-space line
+    /// towards a random sample drives some robot into a wall at the first step. Default
+    /// true.
+    pub freeze_blocked_robots: bool,
 }
 
 impl Default for PlannerSettings {
@@ -125,6 +131,7 @@ impl Default for PlannerSettings {
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
+            freeze_blocked_robots: true,
         }
     }
 }
@@ -424,6 +431,7 @@ impl<'w> Planner<'w> {
             resolution_m: settings.resolution_m,
             max_extend_m: settings.max_extend_m,
             update: settings.routing_update,
+            freeze_blocked: settings.freeze_blocked_robots,
         };
         Self {
             world,

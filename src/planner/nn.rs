@@ -11,8 +11,12 @@
 //! | 10 | 12 µs / 8.8 µs | 150 µs / 27 µs | 2.9 ms / 0.14 ms |
 //! | 16 | 24 µs / 24 µs | 270 µs / 135 µs | 6.9 ms / 2.1 ms |
 //!
-//! So [`NearestIndex`] is a kiddo tree for 2N ≤ 16 (N ≤ 8, one instantiation per even
-//! dimension, chosen at run time) and the scan beyond.
+//! [`NearestIndex::new`] picks a kiddo tree for 2N ≤ 16 (one instantiation per even
+//! dimension, chosen at run time) and the scan beyond. **The RRT nevertheless uses the
+//! scan** ([`NearestIndex::scan`]): EXTEND freezes robots against walls, so many nodes share
+//! exact coordinates, and kiddo 5 panics when more than its bucket size (32) of points
+//! share one value on an axis. On the planner's trees (10²–10⁴ nodes) the scan costs
+//! 10–300 µs per query, a small share of a subtask (see the plan statistics).
 
 /// Points of dimension `dim` stored contiguously.
 #[derive(Clone, Debug, Default)]
@@ -101,7 +105,12 @@ macro_rules! kd_index {
         }
 
         impl NearestIndex {
-            /// An empty index for dimension `dim`.
+            /// An empty brute-force index for dimension `dim`.
+            pub fn scan(dim: usize) -> Self {
+                NearestIndex::Scan(FlatPoints::new(dim), Vec::new())
+            }
+
+            /// An empty index for dimension `dim`: a k-d tree where one exists.
             pub fn new(dim: usize) -> Self {
                 match dim {
                     $($k => NearestIndex::$variant(Box::new(Kd::<$k>::new())),)*

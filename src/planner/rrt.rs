@@ -32,7 +32,7 @@ impl Tree {
     pub fn new(root: &[f64], alpha: DMatrix<f64>) -> Self {
         let mut points = FlatPoints::new(root.len());
         points.push(root);
-        let mut index = NearestIndex::new(root.len());
+        let mut index = NearestIndex::scan(root.len());
         index.add(root, 0);
         Self {
             points,
@@ -255,6 +255,7 @@ mod tests {
                 resolution_m: 0.1,
                 max_extend_m: None,
                 update: RoutingUpdate::Lazy,
+                freeze_blocked: false,
             },
         );
         let bounds = Bounds {
@@ -402,6 +403,7 @@ mod real_network_tests {
                 resolution_m: 0.1,
                 max_extend_m: None,
                 update,
+                freeze_blocked: false,
             },
         );
         let bounds = Bounds {

@@ -123,6 +123,7 @@ mod tests {
                 resolution_m: 0.1,
                 max_extend_m: None,
                 update: RoutingUpdate::Lazy,
+                freeze_blocked: false,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());
@@ -163,6 +164,7 @@ mod tests {
                 resolution_m: 0.1,
                 max_extend_m: None,
                 update: RoutingUpdate::Lazy,
+                freeze_blocked: false,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());

@@ -41,6 +41,11 @@ pub trait GeometryChecker {
     /// True when the straight motion from `a` to `b` is free: swept disks and separation
     /// along the whole segment, endpoints included.
     fn motion_is_free(&mut self, a: &[f64], b: &[f64]) -> bool;
+    /// Appends to `out` the robots whose own swept disk from `a` to `b` hits an obstacle
+    /// (separation aside). The default knows none, so EXTEND stops instead of freezing.
+    fn blocked_robots(&mut self, a: &[f64], b: &[f64], out: &mut Vec<usize>) {
+        let _ = (a, b, out);
+    }
     /// Why `x` is not free (`None` when it is), for reports.
     fn explain_state(&mut self, x: &[f64]) -> Option<String> {
         (!self.state_is_free(x)).then(|| "configuration not collision free".to_string())
@@ -165,6 +170,21 @@ impl GeometryChecker for MapGeometry<'_> {
         }
         self.counters.secs += t0.elapsed().as_secs_f64();
         free
+    }
+
+    fn blocked_robots(&mut self, a: &[f64], b: &[f64], out: &mut Vec<usize>) {
+        let t0 = Instant::now();
+        for i in 0..a.len() / 2 {
+            let (pa, pb) = (robot(a, i), robot(b, i));
+            if pa == pb {
+                continue;
+            }
+            self.counters.queries += 1;
+            if !self.map.capsule_is_free(pa, pb, self.radius_m) {
+                out.push(i);
+            }
+        }
+        self.counters.secs += t0.elapsed().as_secs_f64();
     }
 
     fn explain_state(&mut self, x: &[f64]) -> Option<String> {
