@@ -780,3 +780,21 @@ fn shared_levine_map_loads_and_agrees_with_our_drawing() {
     assert_eq!(drawn.map.obstacles_between(a, b), 2);
     assert_eq!(real.map.obstacles_between(a + off, b + off), 2);
 }
+
+/// A bad `[planner]` or `[sim]` value is a located error at load time (regression: these
+/// tables were deserialised but not range-checked, so `Planner::new` panicked later).
+#[test]
+fn golden_planner_and_sim_table_errors() {
+    let planner = format!("{GOOD}[planner]\nresolution_m = -0.1\n");
+    let got = error_of(&planner);
+    assert!(
+        got.starts_with("worlds/x.toml:") && got.contains(": planner.resolution_m: "),
+        "{got}"
+    );
+    let sim = format!("{GOOD}[sim]\ndt_secs = 0.0\n");
+    let got = error_of(&sim);
+    assert!(got.contains(": sim.dt_secs: must be positive"), "{got}");
+    let routing = format!("{GOOD}[planner.routing_settings]\nmax_iter = 0\n");
+    let got = error_of(&routing);
+    assert!(got.contains("planner.routing_settings"), "{got}");
+}

@@ -413,6 +413,17 @@ impl World {
             subtask_timeout_secs: file.mission.subtask_timeout_secs,
         };
         validate(&map, &team, &requirements, &mission, &file.radio, &rep)?;
+        // The planner and simulator own the domains of their tables; checking them here
+        // turns a bad value into a located error instead of a failure at run time.
+        if let Err(e) = file.planner.validate() {
+            return Err(rep.err(&format!("planner.{}", e.key), e.problem));
+        }
+        if let Err(e) = file.planner.routing_settings.validate() {
+            return Err(rep.err("planner.routing_settings", e.to_string()));
+        }
+        if let Err(e) = file.sim.validate() {
+            return Err(rep.err(&format!("sim.{}", e.key), e.problem));
+        }
         let name = file.name.unwrap_or_else(|| {
             path_for_errors
                 .file_stem()
