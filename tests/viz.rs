@@ -791,9 +791,14 @@ fn cli_run_no_viz_writes_nothing_and_an_error_exit_still_leaves_a_complete_file(
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     let out = relaynet(dir.path(), &["run", "tiny.toml", "--no-viz", "-q"]);
     assert!(out.status.code().is_some_and(|c| c < 2));
+    // The report still goes to its default folder; no recording goes anywhere.
+    let recordings: Vec<_> = walk(dir.path())
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "rrd"))
+        .collect();
     assert!(
-        !dir.path().join("runs").exists(),
-        "--no-viz records nothing"
+        recordings.is_empty(),
+        "--no-viz records nothing: {recordings:?}"
     );
     // The report path is a folder: the run fails with exit 2 after simulating.
     std::fs::create_dir(dir.path().join("taken")).unwrap();
@@ -846,4 +851,21 @@ fn cli_plan_records_only_when_asked() {
             .unwrap()
             >= 2
     );
+}
+
+/// Every file below `dir`.
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                out.push(path);
+            }
+        }
+    }
+    out
 }
