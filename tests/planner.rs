@@ -390,3 +390,31 @@ fn a_mission_chains_its_subtasks() {
     let json = serde_json::to_value(&m).unwrap();
     assert_eq!(json["subtasks"][0]["outcome"]["kind"], "solved");
 }
+
+/// Regression: with a baseline routing, the second subtask reported `InvalidStart` at the
+/// first one's final configuration, because the baseline re-solved there has a negative
+/// robust margin although the α EXTEND verified there is reliable. The planner now carries
+/// that α into the next subtask.
+#[test]
+fn baseline_routing_starts_each_subtask_where_the_last_one_ended() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
+    let mut world = relaynet::world::World::load(&path).unwrap();
+    world.team.robots.truncate(3);
+    world.team.leader = 3;
+    world.requirements.leader_rate = 0.11;
+    world.mission.waypoints.truncate(3);
+    world.planner.routing = relaynet::routing::RoutingMethod::Discounted;
+    let plan = relaynet::planner::plan_mission(&world, 1);
+    for sub in &plan.subtasks {
+        assert!(
+            !matches!(
+                sub.outcome,
+                relaynet::planner::SubtaskOutcome::InvalidStart(_)
+            ),
+            "waypoint {}: {:?}",
+            sub.waypoint,
+            sub.outcome
+        );
+    }
+    assert!(plan.subtasks.len() >= 2, "{:?}", plan.subtasks.len());
+}

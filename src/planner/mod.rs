@@ -403,6 +403,11 @@ pub struct Planner<'w> {
     grids: Option<[OccupancyGrid; 2]>,
     /// The free cells of the inflated grid, for sampling (Y_free)^N. Built on first use.
     free_cells: Option<Option<Arc<FreeCells>>>,
+    /// The final configuration of the last solved subtask and the α EXTEND verified there.
+    /// A baseline routing re-solved at that configuration can have a negative robust
+    /// margin although the carried α is reliable (the baselines do not maximise it), so
+    /// the next subtask may start from it with that α instead of reporting InvalidStart.
+    carried: Option<(Vec<f64>, Vec<DMatrix<f64>>)>,
 }
 
 /// Flat configuration of robot positions.
@@ -442,6 +447,7 @@ impl<'w> Planner<'w> {
             scratch: ExtendPath::new(dim, n + 1),
             grids: None,
             free_cells: None,
+            carried: None,
             settings,
         }
     }
@@ -586,6 +592,12 @@ impl<'w> Planner<'w> {
             Ok(o) => o.outcome,
             Err(o) => o,
         };
+        if plan.outcome == SubtaskOutcome::Solved
+            && let Some(last) = plan.states.last()
+        {
+            let alphas = plan.states.iter().rev().take(2).map(|s| s.alpha.clone());
+            self.carried = Some((flatten(&last.robots), alphas.collect()));
+        }
         let (g, n, e, r) = (
             self.geometry.counters,
             self.network.counters,
@@ -669,7 +681,21 @@ impl<'w> Planner<'w> {
         let n1 = n + 1;
         let mut alpha0 = DMatrix::zeros(n1, n1);
         self.network.load(&x0);
-        let a_delta = self.network.solve(&mut alpha0);
+        let mut a_delta = self.network.solve(&mut alpha0);
+        if a_delta < 0.0
+            && let Some((x_end, alphas)) = &self.carried
+            && x_end.len() == x0.len()
+            && x_end.iter().zip(&x0).all(|(a, b)| (a - b).abs() <= 1e-9)
+        {
+            for alpha in alphas {
+                let margin = self.network.margin(alpha);
+                if margin >= 0.0 {
+                    alpha0.copy_from(alpha);
+                    a_delta = margin;
+                    break;
+                }
+            }
+        }
         if a_delta < 0.0 {
             return Err(SubtaskOutcome::InvalidStart(format!(
                 "the network is not reliable at the start: the best routing has a_Δ = {a_delta:.4} < 0"
