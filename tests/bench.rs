@@ -278,15 +278,15 @@ fn merging_two_shards_equals_the_unsharded_sweep() {
         .collect();
     let n0 = keyed(&shards[0]).len();
     let n1 = keyed(&shards[1]).len();
-    assert_eq!((n0, n1), (36, 36));
+    assert_eq!((n0, n1), (42, 42));
     let one = merged_outputs(std::slice::from_ref(&full), &dir.path().join("one.csv"));
     let two = merged_outputs(&shards, &dir.path().join("two.csv"));
     assert_eq!(one.0, two.0);
     assert_eq!(one.1, two.1);
     assert_eq!(one.2, two.2);
     // One summary line per (variant, N, a_min) cell, and the ablation table per variant.
-    assert_eq!(one.1.lines().count(), 1 + 6 * 2 * 2);
-    assert_eq!(one.2.lines().count(), 1 + 6);
+    assert_eq!(one.1.lines().count(), 1 + 7 * 2 * 2);
+    assert_eq!(one.2.lines().count(), 1 + 7);
 }
 
 #[test]

@@ -276,6 +276,7 @@ fn every_sampler_solves_the_open_field() {
         SamplerKind::Uniform,
         SamplerKind::Goal,
         SamplerKind::Predicted,
+        SamplerKind::Chain,
     ] {
         let mut w = open_field();
         w.planner.sampler = sampler;
@@ -283,7 +284,7 @@ fn every_sampler_solves_the_open_field() {
         verify_plan(&w, &plan, 0.01);
         assert_eq!(
             plan.predicted_goal.is_some(),
-            sampler == SamplerKind::Predicted
+            matches!(sampler, SamplerKind::Predicted | SamplerKind::Chain)
         );
     }
 }

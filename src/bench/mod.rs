@@ -138,6 +138,7 @@ impl Variant {
             SamplerKind::Uniform,
             SamplerKind::Goal,
             SamplerKind::Predicted,
+            SamplerKind::Chain,
         ] {
             if s != base.sampler {
                 out.push(Self {
@@ -726,7 +727,7 @@ mod tests {
             jobs: 1,
         };
         let all = cfg.trial_list();
-        assert_eq!(all.len(), 6 * 2 * 3 * 3);
+        assert_eq!(all.len(), 7 * 2 * 3 * 3);
         let mut union = Vec::new();
         for i in 0..4 {
             cfg.shard = Shard { index: i, count: 4 };
@@ -746,6 +747,7 @@ mod tests {
                 "default",
                 "sampler=uniform",
                 "sampler=goal",
+                "sampler=predicted",
                 "routing_update=always",
                 "routing=discounted",
                 "routing=single_route"

@@ -144,6 +144,86 @@ pub fn astar(grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>
     None
 }
 
+/// Shortest 8-connected distances (no corner cutting, the moves of [`astar`]) from one
+/// source cell to every cell, with the parent of each cell on a shortest path: one
+/// Dijkstra answers "the shortest path from the base to here" for every cell at once.
+#[derive(Clone, Debug)]
+pub struct DistanceField {
+    width: usize,
+    /// Distance in cells; infinite where unreachable.
+    dist: Vec<f64>,
+    /// Parent cell index on a shortest path to the source; `usize::MAX` at the source and
+    /// where unreachable.
+    parent: Vec<usize>,
+}
+
+impl DistanceField {
+    /// Dijkstra over `grid` from `source` (which must be free; otherwise nothing is
+    /// reachable).
+    pub fn new(grid: &OccupancyGrid, source: Cell) -> Self {
+        let w = grid.width;
+        let n = grid.width * grid.height;
+        let mut dist = vec![f64::INFINITY; n];
+        let mut parent = vec![usize::MAX; n];
+        let mut closed = vec![false; n];
+        let mut open = BinaryHeap::new();
+        if source.0 < grid.width && source.1 < grid.height && !occ(grid, source.0, source.1) {
+            let i = source.1 * w + source.0;
+            dist[i] = 0.0;
+            open.push(Open {
+                f: 0.0,
+                g: 0.0,
+                idx: i,
+            });
+        }
+        while let Some(Open { g: gc, idx: i, .. }) = open.pop() {
+            if closed[i] {
+                continue;
+            }
+            closed[i] = true;
+            for (nb, cost) in neighbours(grid, (i % w, i / w)) {
+                let j = nb.1 * w + nb.0;
+                let cand = gc + cost;
+                if !closed[j] && cand < dist[j] {
+                    dist[j] = cand;
+                    parent[j] = i;
+                    open.push(Open {
+                        f: cand,
+                        g: cand,
+                        idx: j,
+                    });
+                }
+            }
+        }
+        Self {
+            width: w,
+            dist,
+            parent,
+        }
+    }
+
+    /// Distance from the source to `cell`, in cells (infinite when unreachable).
+    pub fn distance(&self, cell: Cell) -> f64 {
+        self.dist[cell.1 * self.width + cell.0]
+    }
+
+    /// The cells of a shortest path from the source to `cell`, source first; `None` when
+    /// `cell` is unreachable.
+    pub fn path_to(&self, cell: Cell) -> Option<Vec<Cell>> {
+        let mut k = cell.1 * self.width + cell.0;
+        if !self.dist[k].is_finite() {
+            return None;
+        }
+        let mut out = vec![cell];
+        while self.parent[k] != usize::MAX {
+            k = self.parent[k];
+            out.push((k % self.width, k / self.width));
+        }
+        out.reverse();
+        Some(out)
+    }
+}
+
 /// The free cell nearest (in steps of a breadth-first search) to `from`, within
 /// `max_steps` rings; `from` itself when free.
 pub fn nearest_free_cell(grid: &OccupancyGrid, from: Cell, max_steps: usize) -> Option<Cell> {
@@ -540,6 +620,53 @@ mod tests {
         set(&mut closed, 3, 2, true);
         set(&mut closed, 2, 2, false);
         assert!(astar(&closed, (1, 1), (2, 2)).is_none());
+    }
+
+    #[test]
+    fn the_distance_field_agrees_with_dijkstra_and_its_paths_are_valid() {
+        let g = grid_from(&[
+            "..........", //
+            ".######...",
+            "......#...",
+            "..#...#.#.",
+            "..#.###.#.",
+            "..#.....#.",
+            "..#######.",
+            "..........",
+        ]);
+        let source = (0, 0);
+        let field = DistanceField::new(&g, source);
+        for r in 0..g.height {
+            for c in 0..g.width {
+                let d = field.distance((c, r));
+                match dijkstra(&g, source, (c, r)) {
+                    None => {
+                        assert!(d.is_infinite() && field.path_to((c, r)).is_none());
+                    }
+                    Some(reference) => {
+                        assert!(
+                            (d - reference).abs() < 1e-9,
+                            "({c}, {r}): {d} vs {reference}"
+                        );
+                        let path = field.path_to((c, r)).unwrap();
+                        assert_eq!(path[0], source);
+                        assert_eq!(*path.last().unwrap(), (c, r));
+                        // Consecutive cells are legal moves whose costs add up to d.
+                        let mut len = 0.0;
+                        for w in path.windows(2) {
+                            let (_, cost) = neighbours(&g, w[0])
+                                .find(|(nb, _)| *nb == w[1])
+                                .expect("a legal move");
+                            len += cost;
+                        }
+                        assert!((len - d).abs() < 1e-9);
+                    }
+                }
+            }
+        }
+        // A blocked source reaches nothing.
+        let blocked = DistanceField::new(&g, (1, 6));
+        assert!(blocked.distance((0, 0)).is_infinite());
     }
 
     #[test]

@@ -10,6 +10,8 @@
 //! - [`extend`]: EXTEND of Alg. 2, which keeps α while its closed-form reliability holds
 //!   and re-solves eq. (5) only when it drops; α switch points become states.
 //! - [`sampler`]: RANDOMSTATE, uniform, goal-biased (eq. 7) or predicted goal (Alg. 3).
+//! - [`chain`]: RANDOMSTATE along the predicted motion of the relay chain, from the team
+//!   to X̃_g (beyond the paper; the default sampler).
 //! - [`goal`]: Alg. 3's X̃_g: A* path γ from the base to the goal, N−1 equal segments,
 //!   Hungarian assignment of the relays, enlargement by d̃_g.
 //! - [`validity`]: the geometry and network checks behind small traits.
@@ -22,6 +24,7 @@
 //! k's α used from state k to state k+1. Everything is deterministic for a seed, except
 //! where a wall-clock timeout cuts the search.
 
+pub mod chain;
 pub mod extend;
 pub mod goal;
 pub mod nn;
@@ -41,11 +44,12 @@ use serde::{Deserialize, Serialize};
 use crate::Point;
 use crate::routing::{RoutingMethod, RoutingSettings};
 use crate::world::{OccupancyGrid, World};
+use chain::{ChainMap, ChainSampler, Refiner};
 use extend::{ExtendPath, ExtendSettings, Extender};
 use rrt::{Rrt, RrtStatus, Termination, Tree};
 use sampler::{FreeCells, GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
 use smoothing::StatePath;
-use validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
+use validity::{GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork};
 
 /// Which sampler RANDOMSTATE uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -56,8 +60,10 @@ pub enum SamplerKind {
     /// Goal-biased, eq. (7).
     Goal,
     /// Predicted goal configuration, Alg. 3.
-    #[default]
     Predicted,
+    /// Alg. 3 plus samples along the predicted motion of the relay chain ([`chain`]).
+    #[default]
+    Chain,
 }
 
 /// When EXTEND recomputes α.
@@ -75,7 +81,7 @@ pub enum RoutingUpdate {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerSettings {
-    /// Sampler. Default `predicted`.
+    /// Sampler. Default `chain`.
     pub sampler: SamplerKind,
     /// α update policy. Default `lazy`.
     pub routing_update: RoutingUpdate,
@@ -91,6 +97,18 @@ pub struct PlannerSettings {
     pub goal_bias: f64,
     /// d̃_g of Alg. 3: enlargement of each relay's path segment, metres. Default 1.0.
     pub goal_region_m: f64,
+    /// `chain` sampler: probability of a sample along the chain's predicted motion (the
+    /// rest come from Alg. 3's sampler). Default 0.5.
+    pub chain_bias: f64,
+    /// `chain` sampler: radius of the disk each robot is drawn in around its chain slot,
+    /// metres. Default 0.5.
+    pub chain_spread_m: f64,
+    /// `chain` sampler: clearance from walls of the paths the chain is laid along, on top
+    /// of the robot radius, metres. Default 0.2.
+    pub chain_clearance_m: f64,
+    /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
+    /// below 0.1 (0 disables). Default 60.
+    pub chain_refine_iterations: usize,
     /// Bound on the Euclidean joint-space length of one EXTEND, metres; absent walks to
     /// the sample as Alg. 2 does ("connect"). Default absent.
     pub max_extend_m: Option<f64>,
@@ -118,13 +136,17 @@ pub struct PlannerSettings {
 impl Default for PlannerSettings {
     fn default() -> Self {
         Self {
-            sampler: SamplerKind::Predicted,
+            sampler: SamplerKind::Chain,
             routing_update: RoutingUpdate::Lazy,
             routing: RoutingMethod::Robust,
             routing_settings: RoutingSettings::default(),
             resolution_m: 0.1,
             goal_bias: 0.5,
             goal_region_m: 1.0,
+            chain_bias: 0.5,
+            chain_spread_m: 0.5,
+            chain_clearance_m: 0.2,
+            chain_refine_iterations: 60,
             max_extend_m: None,
             grid_resolution_m: 0.1,
             max_iterations: None,
@@ -167,6 +189,24 @@ impl PlannerSettings {
             return err(
                 "goal_region_m",
                 format!("{} must be ≥ 0", self.goal_region_m),
+            );
+        }
+        if !(0.0..=1.0).contains(&self.chain_bias) {
+            return err(
+                "chain_bias",
+                format!("{} must be a probability in [0, 1]", self.chain_bias),
+            );
+        }
+        if !(self.chain_spread_m.is_finite() && self.chain_spread_m >= 0.0) {
+            return err(
+                "chain_spread_m",
+                format!("{} must be ≥ 0", self.chain_spread_m),
+            );
+        }
+        if !(self.chain_clearance_m.is_finite() && self.chain_clearance_m >= 0.0) {
+            return err(
+                "chain_clearance_m",
+                format!("{} must be ≥ 0", self.chain_clearance_m),
             );
         }
         if let Some(m) = self.max_extend_m
@@ -372,18 +412,26 @@ pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
 }
 
 /// RANDOMSTATE chosen by [`SamplerKind`].
-enum AnySampler {
+enum AnySampler<'w> {
     Uniform(UniformSampler),
     Goal(GoalBiasedSampler),
     Predicted(PredictedGoalSampler),
+    Chain(Box<ChainSampler<'w, PredictedGoalSampler>>),
 }
 
-impl StateSampler for AnySampler {
+impl StateSampler for AnySampler<'_> {
     fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
         match self {
             AnySampler::Uniform(s) => s.sample(rng, out),
             AnySampler::Goal(s) => s.sample(rng, out),
             AnySampler::Predicted(s) => s.sample(rng, out),
+            AnySampler::Chain(s) => s.sample(rng, out),
+        }
+    }
+
+    fn observe(&mut self, x: &[f64]) {
+        if let AnySampler::Chain(s) = self {
+            s.observe(x);
         }
     }
 }
@@ -403,6 +451,10 @@ pub struct Planner<'w> {
     grids: Option<[OccupancyGrid; 2]>,
     /// The free cells of the inflated grid, for sampling (Y_free)^N. Built on first use.
     free_cells: Option<Option<Arc<FreeCells>>>,
+    /// The chain sampler's grid and the base's distance field. Built on first use.
+    chain_map: Option<Option<Arc<ChainMap>>>,
+    /// The chain refiner's network counters and wall time in the current subtask.
+    refine_cost: (NetworkCounters, f64),
     /// The final configuration of the last solved subtask and the α EXTEND verified there.
     /// A baseline routing re-solved at that configuration can have a negative robust
     /// margin although the carried α is reliable (the baselines do not maximise it), so
@@ -447,6 +499,8 @@ impl<'w> Planner<'w> {
             scratch: ExtendPath::new(dim, n + 1),
             grids: None,
             free_cells: None,
+            chain_map: None,
+            refine_cost: Default::default(),
             carried: None,
             settings,
         }
@@ -462,6 +516,7 @@ impl<'w> Planner<'w> {
         self.network.counters = Default::default();
         self.extender.counters = Default::default();
         self.rrt.counters = Default::default();
+        self.refine_cost = Default::default();
     }
 
     /// The map rasterised at `grid_resolution_m`, inflated by the radius and not.
@@ -492,6 +547,26 @@ impl<'w> Planner<'w> {
             self.free_cells = Some(FreeCells::from_mask(grid, &mask).map(Arc::new));
         }
         self.free_cells.clone().flatten()
+    }
+
+    /// The chain sampler's map: the map inflated by the radius plus `chain_clearance_m`,
+    /// and the distance field from the base. Falls back to the radius-inflated grid when
+    /// the clearance closes the base off; `None` when even that fails.
+    fn chain_map(&mut self) -> Option<Arc<ChainMap>> {
+        if self.chain_map.is_none() {
+            let radius = self.world.team.radius_m;
+            let res = self.settings.grid_resolution_m;
+            let snap = ((2.0 * radius / res).ceil() as usize) + 4;
+            let base = self.world.team.base;
+            let clear = self
+                .world
+                .map
+                .rasterize(res, radius + self.settings.chain_clearance_m);
+            let map = ChainMap::new(clear, base, snap)
+                .or_else(|| ChainMap::new(self.grids()[0].clone(), base, snap));
+            self.chain_map = Some(map.map(Arc::new));
+        }
+        self.chain_map.clone().flatten()
     }
 
     /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
@@ -606,7 +681,9 @@ impl<'w> Planner<'w> {
         );
         let s = &mut plan.stats;
         s.planning_time_secs = t0.elapsed().as_secs_f64();
-        s.socp_solves = n.socp_solves as usize;
+        // The chain refiner's solves are SOCP work too; its time was inside sampling.
+        let (rn, refine_secs) = self.refine_cost;
+        s.socp_solves = (n.socp_solves + rn.socp_solves) as usize;
         s.samples = r.iterations as usize;
         s.path_length_raw_m = raw.0;
         s.path_duration_raw_secs = raw.1;
@@ -626,12 +703,13 @@ impl<'w> Planner<'w> {
         s.los_queries = n.los_queries;
         s.obstacle_queries = g.queries;
         s.shortcuts = shortcuts;
-        s.socp_secs = n.socp_secs;
-        s.rates_secs = n.rate_secs;
+        s.socp_secs = n.socp_secs + rn.socp_secs;
+        s.rates_secs = n.rate_secs + rn.rate_secs;
         s.reliability_secs = n.reliability_secs;
         s.geometry_secs = g.secs;
         s.nn_secs = r.nn_secs;
-        s.sampling_secs = r.sampling_secs;
+        s.sampling_secs = (r.sampling_secs - refine_secs).max(0.0);
+        s.geometry_secs += (refine_secs - rn.socp_secs - rn.rate_secs).max(0.0);
         s.prediction_secs = prediction_secs;
         s.smoothing_secs = smoothing_secs;
         plan
@@ -723,7 +801,7 @@ impl<'w> Planner<'w> {
                 tol,
                 self.settings.goal_bias,
             )),
-            SamplerKind::Predicted => {
+            SamplerKind::Predicted | SamplerKind::Chain => {
                 let tp = Instant::now();
                 let predicted = self.predict_goal(start, goal);
                 timing(Stage::Prediction, tp.elapsed().as_secs_f64());
@@ -740,7 +818,45 @@ impl<'w> Planner<'w> {
                     self.settings.goal_bias,
                 );
                 plan.predicted_goal = Some(predicted);
-                AnySampler::Predicted(s)
+                if self.settings.sampler == SamplerKind::Chain {
+                    let tp = Instant::now();
+                    let iterations = self.settings.chain_refine_iterations;
+                    let refiner = (iterations > 0).then(|| {
+                        Refiner::new(
+                            WorldNetwork::new(
+                                world,
+                                self.settings.routing,
+                                self.settings.routing_settings.clone(),
+                            ),
+                            MapGeometry::new(&world.map, radius),
+                            iterations,
+                        )
+                    });
+                    let chain = self.chain_map().and_then(|map| {
+                        let c = ChainSampler::new(
+                            s.clone(),
+                            map,
+                            start,
+                            world.team.leader,
+                            goal,
+                            radius,
+                            self.settings.chain_bias,
+                            self.settings.chain_spread_m,
+                        )?;
+                        Some(match refiner {
+                            Some(r) => c.with_refiner(r),
+                            None => c,
+                        })
+                    });
+                    timing(Stage::Prediction, tp.elapsed().as_secs_f64());
+                    // Without a route on the clearance grid, Alg. 3 alone.
+                    match chain {
+                        Some(c) => AnySampler::Chain(Box::new(c)),
+                        None => AnySampler::Predicted(s),
+                    }
+                } else {
+                    AnySampler::Predicted(s)
+                }
             }
         };
 
@@ -765,6 +881,9 @@ impl<'w> Planner<'w> {
                 &termination,
             )
         };
+        if let AnySampler::Chain(c) = &sampler {
+            self.refine_cost = c.refine_cost();
+        }
         plan.tree_edges = (1..tree.len())
             .map(|i| {
                 let (p, c) = (tree.x(tree.parent(i)), tree.x(i));

@@ -220,6 +220,7 @@ impl Rrt {
                 continue;
             }
             let last = tree.add_path(near, &self.path);
+            sampler.observe(tree.x(last));
             if status == ExtendStatus::GoalReached {
                 return RrtStatus::Solved(last);
             }

@@ -29,10 +29,14 @@ use crate::world::{Bounds, OccupancyGrid};
 pub trait StateSampler {
     /// Draws x̂.
     fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]);
+
+    /// Told of every state the tree gains (the last state of each EXTEND), for samplers
+    /// that adapt to the search's progress. Default: ignored.
+    fn observe(&mut self, _x: &[f64]) {}
 }
 
 /// A uniform point in the disk of radius `r` around `c`.
-fn in_disk(rng: &mut StdRng, c: Point, r: f64) -> Point {
+pub(crate) fn in_disk(rng: &mut StdRng, c: Point, r: f64) -> Point {
     let rho = r * rng.random::<f64>().sqrt();
     let th = std::f64::consts::TAU * rng.random::<f64>();
     Point::new(c.x + rho * th.cos(), c.y + rho * th.sin())

@@ -1,0 +1,805 @@
+//! Chain guidance: RANDOMSTATE biased along a predicted *motion* of the relay chain
+//! (beyond the paper).
+//!
+//! Alg. 3 predicts only where the team should end: X̃_g, the relays spread over γ, the
+//! obstacle-free path from the base x_0 to the leader's goal x_ℓ,g. Between x_init and X̃_g
+//! the RRT is on its own, and in a building of rooms and corridors the straight joint-space
+//! walk from the current team towards X̃_g drives relays into walls; at high a_min the
+//! search then spends its budget growing 10⁴–10⁵ nodes around the start.
+//!
+//! The chain sampler predicts the whole motion instead. Let π be a shortest obstacle-free
+//! path of the leader from x_ℓ,init to x_ℓ,g, and for a point q of π let γ(q) be the
+//! shortest path from x_0 to q. The *chain configuration* C(q) puts the leader at q and the
+//! relay of rank r (r = 1..N−1) at arc length `r·|γ(q)|/N` of γ(q): N links of equal
+//! length, which is what eq. (5) rewards on a line. (When γ(q) is too short for N − 1
+//! relays spaced by 2·radius + 0.3 m, relays are packed back from the leader and the ones
+//! that do not fit hold their start positions.) C(x_ℓ,g) is Alg. 3's X̃_g with each relay
+//! at a point of its segment. Ranks are fixed per subtask by the Hungarian method on the
+//! distances of the start positions to their slots at the start and at the goal.
+//!
+//! With probability `chain_bias` a sample is C(π(s)) with every robot displaced uniformly
+//! in a disk of radius `chain_spread_m` (kept in free cells); otherwise the sample comes
+//! from Alg. 3's sampler, so the search keeps its goal bias and its uniform exploration
+//! (and with them probabilistic completeness). The arc length s is drawn in a window
+//! around the *frontier*: the farthest point of π the leader of any tree node has reached
+//! (within 1 m of π), from 1 m behind it to 2 m ahead. The tree thus follows the chain's
+//! motion around corners, one short verified EXTEND at a time.
+//!
+//! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
+//! world on a grid inflated by the radius plus a clearance, so relays are not guided along
+//! the walls; C(q) is computed lazily for the stops of π (every 0.25 m) that are sampled.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rand::RngExt;
+use rand::rngs::StdRng;
+
+use super::goal::{self, Cell, DistanceField};
+use super::sampler::{StateSampler, in_disk};
+use super::validity::{GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork};
+use crate::Point;
+use crate::world::OccupancyGrid;
+
+/// Spacing of the stops along π at which C(q) is computed, metres.
+const STOP_SPACING_M: f64 = 0.25;
+/// The frontier window: from this far behind the frontier…
+const BEHIND_M: f64 = 1.0;
+/// …to this far ahead, metres.
+const AHEAD_M: f64 = 2.0;
+/// A leader farther than this from π does not move the frontier, metres.
+const ON_ROUTE_M: f64 = 1.0;
+/// Gap between neighbouring relays' disks when a chain must be packed, metres.
+const PACK_GAP_M: f64 = 0.3;
+/// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]).
+const REFINE_BELOW: f64 = 0.1;
+/// Largest displacement of one refinement move, metres.
+const REFINE_STEP_M: f64 = 0.5;
+
+/// Local improvement of a chain configuration on eq. (5)'s a_Δ: random moves of one relay
+/// at a time within [`REFINE_STEP_M`], kept when the state is free and a_Δ grows (a hill
+/// climb). Equal links along γ are a good guess but not the optimum: where every hop is
+/// near its limit (far waypoints at high a_min), the guess can have a_Δ < 0 where a
+/// nearby configuration has a_Δ > 0, and the RRT would have to find it by chance.
+/// Refinement runs only on configurations below [`REFINE_BELOW`], so it costs nothing
+/// on easy subtasks. It has its own network oracle and geometry, because the RRT holds the
+/// planner's while it samples.
+pub struct Refiner<'w> {
+    network: WorldNetwork<'w>,
+    geometry: MapGeometry<'w>,
+    alpha: DMatrix<f64>,
+    iterations: usize,
+}
+
+impl<'w> Refiner<'w> {
+    /// Up to `iterations` moves per configuration.
+    pub fn new(network: WorldNetwork<'w>, geometry: MapGeometry<'w>, iterations: usize) -> Self {
+        let n1 = network.n_nodes();
+        Self {
+            network,
+            geometry,
+            alpha: DMatrix::zeros(n1, n1),
+            iterations,
+        }
+    }
+
+    /// The network oracle's counters (its eq. (5) solves and their time).
+    pub fn counters(&self) -> NetworkCounters {
+        self.network.counters
+    }
+
+    /// Best a_Δ at `x` (−∞ when `x` is not free).
+    fn score(&mut self, x: &[f64]) -> f64 {
+        if !self.geometry.state_is_free(x) {
+            return f64::NEG_INFINITY;
+        }
+        self.network.load(x);
+        self.network.solve(&mut self.alpha)
+    }
+
+    /// Improves `x` in place; `leader` (0-based) does not move. Returns the final a_Δ.
+    fn refine(&mut self, x: &mut [f64], leader: usize, rng: &mut StdRng) -> f64 {
+        let mut best = self.score(x);
+        if best >= REFINE_BELOW {
+            return best;
+        }
+        let n = x.len() / 2;
+        if n < 2 {
+            return best;
+        }
+        let mut y = x.to_vec();
+        for _ in 0..self.iterations {
+            let mut i = rng.random_range(0..n - 1);
+            if i >= leader {
+                i += 1;
+            }
+            let c = Point::new(x[2 * i], x[2 * i + 1]);
+            let q = in_disk(rng, c, REFINE_STEP_M);
+            y[2 * i] = q.x;
+            y[2 * i + 1] = q.y;
+            let a = self.score(&y);
+            if a > best {
+                best = a;
+                x.copy_from_slice(&y);
+                if best >= REFINE_BELOW {
+                    break;
+                }
+            } else {
+                y[2 * i] = c.x;
+                y[2 * i + 1] = c.y;
+            }
+        }
+        best
+    }
+}
+
+/// The grid and the base's distance field the chain configurations are built on.
+#[derive(Clone, Debug)]
+pub struct ChainMap {
+    grid: OccupancyGrid,
+    field: DistanceField,
+    base: Point,
+    base_cell: Cell,
+}
+
+impl ChainMap {
+    /// Dijkstra from `base` over `grid`; `None` when no free cell is within `snap` cells
+    /// of the base.
+    pub fn new(grid: OccupancyGrid, base: Point, snap: usize) -> Option<Self> {
+        let base_cell = goal::nearest_free_cell(&grid, goal::cell_of(&grid, base), snap)?;
+        let field = DistanceField::new(&grid, base_cell);
+        Some(Self {
+            grid,
+            field,
+            base,
+            base_cell,
+        })
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
+    }
+
+    /// γ(q): the shortest path from the base to `q`, string-pulled, base first and `q`
+    /// last; `None` when q's cell (snapped within `snap` cells) is unreachable.
+    pub fn path_from_base(&self, q: Point, snap: usize) -> Option<Vec<Point>> {
+        let cell = goal::nearest_free_cell(&self.grid, goal::cell_of(&self.grid, q), snap)?;
+        let cells = self.field.path_to(cell)?;
+        debug_assert_eq!(cells.first(), Some(&self.base_cell));
+        let mut pts: Vec<Point> = cells.iter().map(|&c| center(&self.grid, c)).collect();
+        pts = goal::shorten(&self.grid, &pts);
+        pts[0] = self.base;
+        *pts.last_mut().expect("non-empty") = q;
+        pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+        Some(pts)
+    }
+}
+
+fn center(grid: &OccupancyGrid, (c, r): Cell) -> Point {
+    Point::new(
+        grid.origin.x + (c as f64 + 0.5) * grid.resolution_m,
+        grid.origin.y + (r as f64 + 0.5) * grid.resolution_m,
+    )
+}
+
+/// The slot of the relay of rank `r` (1..n−1) of a team of `n` on γ, or `None` when a
+/// packed chain has no room for it (it then holds its start position).
+fn slot_of_rank(gamma: &[Point], r: usize, n: usize, min_spacing_m: f64) -> Option<Point> {
+    let len = goal::polyline_length(gamma);
+    let spacing = len / n as f64;
+    let s = if spacing >= min_spacing_m {
+        r as f64 * spacing
+    } else {
+        len - (n - r) as f64 * min_spacing_m
+    };
+    (s >= 0.0).then(|| goal::point_at(gamma, s))
+}
+
+/// Relay slots on γ that keep every hop in line of sight: one relay at each interior
+/// vertex of γ (γ is string-pulled, so consecutive vertices see each other), the others
+/// spread over γ's straight pieces so that the longest hop is as short as possible
+/// (greedy, which is optimal for this min-max split). Returns the `m` slots in order from
+/// the base, or `None` when γ has more interior vertices than there are relays.
+pub fn corner_slots(gamma: &[Point], m: usize) -> Option<Vec<Point>> {
+    let pieces: Vec<f64> = gamma.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+    let corners = pieces.len().saturating_sub(1);
+    if corners > m || pieces.is_empty() {
+        return None;
+    }
+    // Relays strictly inside piece k; a piece with c of them has hops of len/(c+1).
+    let mut inside = vec![0usize; pieces.len()];
+    for _ in 0..m - corners {
+        let k = (0..pieces.len())
+            .max_by(|&a, &b| {
+                let ha = pieces[a] / (inside[a] + 1) as f64;
+                let hb = pieces[b] / (inside[b] + 1) as f64;
+                // Ties to the piece nearer the base, deterministically.
+                ha.total_cmp(&hb).then(b.cmp(&a))
+            })
+            .expect("non-empty");
+        inside[k] += 1;
+    }
+    let mut out = Vec::with_capacity(m);
+    for (k, w) in gamma.windows(2).enumerate() {
+        let c = inside[k];
+        for j in 1..=c {
+            out.push(w[0] + (w[1] - w[0]) * (j as f64 / (c + 1) as f64));
+        }
+        if k + 1 < pieces.len() {
+            out.push(w[1]);
+        }
+    }
+    Some(out)
+}
+
+/// RANDOMSTATE along the chain's predicted motion; see the module docs.
+pub struct ChainSampler<'w, S> {
+    inner: S,
+    map: Arc<ChainMap>,
+    /// The leader's routes: π, and the retract-and-extend route when it differs.
+    routes: Vec<Route>,
+    /// The route of the sample being drawn.
+    active: usize,
+    /// Rank of each robot (0 for the leader).
+    rank: Vec<usize>,
+    leader: usize,
+    start: Vec<Point>,
+    p_chain: f64,
+    spread_m: f64,
+    min_spacing_m: f64,
+    snap: usize,
+    refiner: Option<Refiner<'w>>,
+    refine_secs: f64,
+    /// Per robot: its path from its start to its slot at the goal, and its length.
+    transfer: Option<Vec<(Vec<Point>, f64)>>,
+    /// Γ_0: base, then the team in rank order joined by grid paths, ending at the leader.
+    leash: Vec<Point>,
+}
+
+/// One route of the leader, with its frontier and its lazily computed guide stops.
+struct Route {
+    pts: Vec<Point>,
+    len: f64,
+    frontier_m: f64,
+    /// C(q) per stop, computed on first use.
+    stops: Vec<Option<Vec<Point>>>,
+    /// The leash chain per stop, computed on first use.
+    leash_stops: Vec<Option<Vec<Point>>>,
+}
+
+impl Route {
+    fn new(pts: Vec<Point>) -> Self {
+        let len = goal::polyline_length(&pts);
+        let n_stops = (len / STOP_SPACING_M).ceil() as usize + 1;
+        Self {
+            pts,
+            len,
+            frontier_m: 0.0,
+            stops: vec![None; n_stops],
+            leash_stops: vec![None; n_stops],
+        }
+    }
+}
+
+impl<'w, S: StateSampler> ChainSampler<'w, S> {
+    /// Guides the team from `start` (index 0 is node 1; `leader` 1-based) to `goal`,
+    /// mixing chain samples (probability `p_chain`) with `inner`'s. `None` when the leader
+    /// has no route to the goal on the chain map.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        inner: S,
+        map: Arc<ChainMap>,
+        start: &[Point],
+        leader: usize,
+        goal: Point,
+        radius_m: f64,
+        p_chain: f64,
+        spread_m: f64,
+    ) -> Option<Self> {
+        let leader = leader - 1;
+        let snap = ((2.0 * radius_m / map.grid.resolution_m).ceil() as usize) + 4;
+        let route = grid_route(&map.grid, start[leader], goal, snap)?;
+        let min_spacing_m = 2.0 * radius_m + PACK_GAP_M;
+        let n = start.len();
+        // Ranks by the Hungarian method: cost of robot i at rank r = distance to the
+        // rank-r slot at the start plus at the goal (a slot that does not fit counts as
+        // the base).
+        let others: Vec<usize> = (0..n).filter(|&i| i != leader).collect();
+        let m = others.len();
+        let mut rank = vec![0; n];
+        if m > 0 {
+            let ends = [start[leader], goal];
+            let mut slot_at = Vec::with_capacity(2);
+            for q in ends {
+                let gamma = map
+                    .path_from_base(q, snap)
+                    .unwrap_or_else(|| vec![map.base, q]);
+                let slots: Vec<Point> = (1..=m)
+                    .map(|r| slot_of_rank(&gamma, r, n, min_spacing_m).unwrap_or(map.base))
+                    .collect();
+                slot_at.push(slots);
+            }
+            let mut cost = vec![0.0; m * m];
+            for (row, &i) in others.iter().enumerate() {
+                for col in 0..m {
+                    cost[row * m + col] =
+                        (start[i] - slot_at[0][col]).norm() + (start[i] - slot_at[1][col]).norm();
+                }
+            }
+            for (row, col) in goal::hungarian(&cost, m).into_iter().enumerate() {
+                rank[others[row]] = col + 1;
+            }
+        }
+        let mut order: Vec<usize> = others.clone();
+        order.sort_by_key(|&i| rank[i]);
+        order.push(leader);
+        let mut leash = vec![map.base];
+        for &i in &order {
+            let from = *leash.last().expect("non-empty");
+            match grid_route(&map.grid, from, start[i], snap) {
+                Some(p) => leash.extend_from_slice(&p[1..]),
+                None => leash.push(start[i]),
+            }
+        }
+        // Retract and extend: back along the team's chain to where it parts from γ(x_ℓ,g),
+        // then out along γ(x_ℓ,g). When the chain is in other corridors than the goal's
+        // chain, the straight route would stretch it over both; this one keeps it short.
+        let mut routes = vec![Route::new(route)];
+        if let Some(gamma) = map.path_from_base(goal, snap) {
+            let len = goal::polyline_length(&gamma);
+            let mut shared = 0.0;
+            while shared + STOP_SPACING_M <= len
+                && goal::distance_to_polyline(
+                    &leash,
+                    goal::point_at(&gamma, shared + STOP_SPACING_M),
+                ) <= ON_ROUTE_M
+            {
+                shared += STOP_SPACING_M;
+            }
+            let junction = goal::point_at(&gamma, shared);
+            let back = grid_route(&map.grid, start[leader], junction, snap);
+            if let Some(mut back) = back
+                && goal::polyline_length(&back) > AHEAD_M
+                && len - shared > AHEAD_M
+            {
+                let mut acc = 0.0;
+                for w in gamma.windows(2) {
+                    acc += (w[1] - w[0]).norm();
+                    if acc > shared {
+                        back.push(w[1]);
+                    }
+                }
+                back.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+                routes.push(Route::new(back));
+            }
+        }
+        Some(Self {
+            inner,
+            map,
+            routes,
+            active: 0,
+            rank,
+            leader,
+            start: start.to_vec(),
+            p_chain,
+            spread_m,
+            min_spacing_m,
+            snap,
+            refiner: None,
+            refine_secs: 0.0,
+            transfer: None,
+            leash,
+        })
+    }
+
+    /// Refines every chain configuration whose a_Δ is low with `refiner`.
+    pub fn with_refiner(mut self, refiner: Refiner<'w>) -> Self {
+        self.refiner = Some(refiner);
+        self
+    }
+
+    /// The refiner's network counters and its wall time, seconds (zero without one).
+    pub fn refine_cost(&self) -> (NetworkCounters, f64) {
+        (
+            self.refiner
+                .as_ref()
+                .map(Refiner::counters)
+                .unwrap_or_default(),
+            self.refine_secs,
+        )
+    }
+
+    /// π, the leader's route.
+    pub fn route(&self) -> &[Point] {
+        &self.routes[0].pts
+    }
+
+    /// The farthest arc length of π reached so far, metres.
+    pub fn frontier_m(&self) -> f64 {
+        self.routes[0].frontier_m
+    }
+
+    /// C(π(s_k)) at stop k, refined when a refiner is set.
+    fn stop(&mut self, k: usize, rng: &mut StdRng) -> &[Point] {
+        let r = self.active;
+        if self.routes[r].stops[k].is_none() {
+            let s = (k as f64 * STOP_SPACING_M).min(self.routes[r].len);
+            let q = goal::point_at(&self.routes[r].pts, s);
+            let gamma = self
+                .map
+                .path_from_base(q, self.snap)
+                .unwrap_or_else(|| vec![self.map.base, q]);
+            let pts = self.slots_on(&gamma, q, rng);
+            self.routes[r].stops[k] = Some(pts);
+        }
+        self.routes[r].stops[k].as_deref().expect("just computed")
+    }
+
+    /// The leash chain at stop k: relays on the team's current chain Γ_0 extended by π up
+    /// to stop k, string-pulled (so the chain keeps the corridors it is in).
+    fn leash_stop(&mut self, k: usize, rng: &mut StdRng) -> Vec<Point> {
+        let r = self.active;
+        if self.routes[r].leash_stops[k].is_none() {
+            let s = (k as f64 * STOP_SPACING_M).min(self.routes[r].len);
+            let q = goal::point_at(&self.routes[r].pts, s);
+            let mut path = self.leash.clone();
+            let mut acc = 0.0;
+            for w in self.routes[r].pts.windows(2) {
+                let l = (w[1] - w[0]).norm();
+                if acc + l >= s {
+                    break;
+                }
+                acc += l;
+                path.push(w[1]);
+            }
+            path.push(q);
+            path.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+            let gamma = goal::shorten(&self.map.grid, &path);
+            let pts = self.slots_on(&gamma, q, rng);
+            self.routes[r].leash_stops[k] = Some(pts);
+        }
+        self.routes[r].leash_stops[k]
+            .clone()
+            .expect("just computed")
+    }
+
+    /// The team's slots on the chain path `gamma` (base first) with the leader at `q`,
+    /// refined when a refiner is set.
+    fn slots_on(&mut self, gamma: &[Point], q: Point, rng: &mut StdRng) -> Vec<Point> {
+        let n = self.rank.len();
+        let len = goal::polyline_length(gamma);
+        // A relay at every corner keeps each hop in line of sight, when there are
+        // enough relays and room for them; otherwise equal (or packed) links.
+        let corners = (len / n as f64 >= self.min_spacing_m)
+            .then(|| corner_slots(gamma, n - 1))
+            .flatten();
+        let mut pts: Vec<Point> = (0..n)
+            .map(|i| {
+                if i == self.leader {
+                    q
+                } else if let Some(c) = &corners {
+                    c[self.rank[i] - 1]
+                } else {
+                    slot_of_rank(gamma, self.rank[i], n, self.min_spacing_m)
+                        .unwrap_or(self.start[i])
+                }
+            })
+            .collect();
+        if let Some(refiner) = &mut self.refiner {
+            let t0 = Instant::now();
+            let mut x: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
+            refiner.refine(&mut x, self.leader, rng);
+            pts = x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect();
+            self.refine_secs += t0.elapsed().as_secs_f64();
+        }
+        pts
+    }
+}
+
+/// π: A* from `from` to `to` on `grid`, string-pulled, with the exact ends.
+fn grid_route(grid: &OccupancyGrid, from: Point, to: Point, snap: usize) -> Option<Vec<Point>> {
+    let s = goal::nearest_free_cell(grid, goal::cell_of(grid, from), snap)?;
+    let t = goal::nearest_free_cell(grid, goal::cell_of(grid, to), snap)?;
+    let (cells, _) = goal::astar(grid, s, t)?;
+    let mut pts: Vec<Point> = cells.into_iter().map(|c| center(grid, c)).collect();
+    pts = goal::shorten(grid, &pts);
+    pts.insert(0, from);
+    pts.push(to);
+    pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+    Some(pts)
+}
+
+impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
+    fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
+        if rng.random::<f64>() >= self.p_chain {
+            self.inner.sample(rng, out);
+            return;
+        }
+        self.active = rng.random_range(0..self.routes.len());
+        let route = &self.routes[self.active];
+        let lo = (route.frontier_m - BEHIND_M).max(0.0);
+        let hi = (route.frontier_m + AHEAD_M).min(route.len);
+        let s = lo + (hi - lo) * rng.random::<f64>();
+        let k = ((s / STOP_SPACING_M).round() as usize).min(route.stops.len() - 1);
+        let route_len = route.len;
+        // A radius uniform in [0, spread]: more samples near the slot than a uniform disk.
+        let spread = self.spread_m * rng.random::<f64>();
+        // Copy the guide's configuration out, then draw around it; admission is by the
+        // chain map's cells.
+        let guide = rng.random::<f64>();
+        let slots = if guide < 1.0 / 3.0 && self.active == 0 {
+            let t = if route_len > 0.0 { s / route_len } else { 1.0 };
+            self.transfer_at(t, rng)
+        } else if guide < 2.0 / 3.0 {
+            self.leash_stop(k, rng)
+        } else {
+            self.stop(k, rng).to_vec()
+        };
+        for (p, c) in out.chunks_exact_mut(2).zip(slots) {
+            let mut q = c;
+            for _ in 0..8 {
+                let cand = in_disk(rng, c, spread);
+                if free(&self.map.grid, cand) {
+                    q = cand;
+                    break;
+                }
+            }
+            p[0] = q.x;
+            p[1] = q.y;
+        }
+    }
+
+    fn observe(&mut self, x: &[f64]) {
+        self.inner.observe(x);
+        let l = self.leader;
+        let p = Point::new(x[2 * l], x[2 * l + 1]);
+        for route in &mut self.routes {
+            let (s, d) = project(&route.pts, p);
+            if d <= ON_ROUTE_M && s > route.frontier_m {
+                route.frontier_m = s;
+            }
+        }
+    }
+}
+
+impl<S: StateSampler> ChainSampler<'_, S> {
+    /// The transfer guide at fraction `t` of the motion: every robot at fraction `t` of
+    /// its own shortest path from its start to its slot of C(x_ℓ,g) (the leader on π).
+    fn transfer_at(&mut self, t: f64, rng: &mut StdRng) -> Vec<Point> {
+        if self.transfer.is_none() {
+            let active = std::mem::replace(&mut self.active, 0);
+            let last = self.routes[0].stops.len() - 1;
+            let goal_slots = self.stop(last, rng).to_vec();
+            self.active = active;
+            let paths = (0..self.start.len())
+                .map(|i| {
+                    if i == self.leader {
+                        self.routes[0].pts.clone()
+                    } else {
+                        grid_route(&self.map.grid, self.start[i], goal_slots[i], self.snap)
+                            .unwrap_or_else(|| vec![self.start[i], goal_slots[i]])
+                    }
+                })
+                .map(|p| {
+                    let len = goal::polyline_length(&p);
+                    (p, len)
+                })
+                .collect();
+            self.transfer = Some(paths);
+        }
+        self.transfer
+            .as_ref()
+            .expect("just computed")
+            .iter()
+            .map(|(p, len)| goal::point_at(p, t * len))
+            .collect()
+    }
+}
+
+/// True when `p` lies in a free cell of `grid`.
+fn free(grid: &OccupancyGrid, p: Point) -> bool {
+    let c = ((p.x - grid.origin.x) / grid.resolution_m).floor();
+    let r = ((p.y - grid.origin.y) / grid.resolution_m).floor();
+    c >= 0.0
+        && r >= 0.0
+        && c < grid.width as f64
+        && r < grid.height as f64
+        && !grid.occupied[r as usize * grid.width + c as usize]
+}
+
+/// Arc length of the point of `poly` nearest to `p`, and the distance to it.
+fn project(poly: &[Point], p: Point) -> (f64, f64) {
+    let mut best = (0.0, (p - poly[0]).norm());
+    let mut acc = 0.0;
+    for w in poly.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let ab = b - a;
+        let l2 = ab.norm_squared();
+        let t = if l2 > 0.0 {
+            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let d = (p - (a + ab * t)).norm();
+        let l = l2.sqrt();
+        if d < best.1 {
+            best = (acc + t * l, d);
+        }
+        acc += l;
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// An L-shaped corridor 2 m wide: along y ∈ [0, 2] for x ∈ [0, 12], then up x ∈ [10, 12]
+    /// to y = 12. Cells of 0.1 m.
+    fn l_corridor() -> OccupancyGrid {
+        let (w, h) = (120, 120);
+        let mut occupied = vec![true; w * h];
+        for r in 0..h {
+            for c in 0..w {
+                let (x, y) = ((c as f64 + 0.5) * 0.1, (r as f64 + 0.5) * 0.1);
+                let inside = (y > 0.4 && y < 1.6 && x > 0.4 && x < 11.6)
+                    || (x > 10.4 && x < 11.6 && y > 0.4 && y < 11.6);
+                occupied[r * w + c] = !inside;
+            }
+        }
+        OccupancyGrid {
+            width: w,
+            height: h,
+            resolution_m: 0.1,
+            origin: Point::origin(),
+            occupied,
+        }
+    }
+
+    struct Nothing;
+    impl StateSampler for Nothing {
+        fn sample(&mut self, _rng: &mut StdRng, out: &mut [f64]) {
+            out.fill(-1.0);
+        }
+    }
+
+    fn sampler(n: usize) -> ChainSampler<'static, Nothing> {
+        let base = Point::new(1.0, 1.0);
+        let map = Arc::new(ChainMap::new(l_corridor(), base, 6).expect("base is free"));
+        // Relays 1..n-1 west, the leader east, all in the lower corridor.
+        let start: Vec<Point> = (0..n)
+            .map(|i| Point::new(1.8 + 0.6 * i as f64, 1.0))
+            .collect();
+        ChainSampler::new(
+            Nothing,
+            map,
+            &start,
+            n,
+            Point::new(11.0, 11.0),
+            0.2,
+            1.0,
+            0.3,
+        )
+        .expect("a route exists")
+    }
+
+    #[test]
+    fn the_distance_field_path_turns_the_corner_inside_the_free_space() {
+        let map = ChainMap::new(l_corridor(), Point::new(1.0, 1.0), 6).unwrap();
+        let gamma = map.path_from_base(Point::new(11.0, 11.0), 6).unwrap();
+        assert_eq!(gamma[0], Point::new(1.0, 1.0));
+        assert_eq!(*gamma.last().unwrap(), Point::new(11.0, 11.0));
+        // One corner: about 10 m east then 10 m north.
+        let len = goal::polyline_length(&gamma);
+        assert!((18.5..20.5).contains(&len), "γ length {len}");
+        for w in gamma.windows(2) {
+            assert!(goal::grid_line_is_free(map.grid(), w[0], w[1]));
+        }
+    }
+
+    #[test]
+    fn chain_slots_split_the_path_into_equal_links_with_ranks_by_position() {
+        let mut s = sampler(4);
+        // Ranks follow the start order along the corridor: the westmost relay is rank 1.
+        assert_eq!(s.rank, vec![1, 2, 3, 0]);
+        let last = s.routes[0].stops.len() - 1;
+        let mut rng = StdRng::seed_from_u64(1);
+        let c = s.stop(last, &mut rng).to_vec();
+        assert!((c[3] - Point::new(11.0, 11.0)).norm() < 1e-9);
+        // One relay at γ's corner, the other two splitting the arms: four hops of nearly
+        // equal length, each in line of sight on the chain's grid.
+        let gamma = s.map.path_from_base(Point::new(11.0, 11.0), 6).unwrap();
+        // String pulling on cells may split the corner into two close vertices.
+        assert!((3..=4).contains(&gamma.len()), "one corner: {gamma:?}");
+        assert!(c.iter().any(|p| (p - gamma[1]).norm() < 1e-9));
+        let len = goal::polyline_length(&gamma);
+        let mut prev = Point::new(1.0, 1.0);
+        for (i, &p) in c.iter().enumerate() {
+            let d = (p - prev).norm();
+            assert!(
+                (0.85 * len / 4.0..1.15 * len / 4.0).contains(&d),
+                "hop {i}: {d}"
+            );
+            assert!(
+                goal::grid_line_is_free(s.map.grid(), prev, p),
+                "hop {i} blocked"
+            );
+            prev = p;
+        }
+    }
+
+    #[test]
+    fn corner_slots_put_a_relay_on_every_corner_and_balance_the_rest() {
+        let gamma = [
+            Point::new(0.0, 0.0),
+            Point::new(10.0, 0.0),
+            Point::new(10.0, 2.0),
+            Point::new(20.0, 2.0),
+        ];
+        // Two corners, five relays: three go to the long pieces, never to the short one.
+        let slots = corner_slots(&gamma, 5).unwrap();
+        assert_eq!(slots.len(), 5);
+        assert!(slots.contains(&gamma[1]) && slots.contains(&gamma[2]));
+        let mut prev = gamma[0];
+        let mut longest: f64 = 0.0;
+        for &p in slots.iter().chain([&gamma[3]]) {
+            longest = longest.max((p - prev).norm());
+            prev = p;
+        }
+        assert!((longest - 5.0).abs() < 1e-9, "longest hop {longest}");
+        // More corners than relays: no such split.
+        assert!(corner_slots(&gamma, 1).is_none());
+    }
+
+    #[test]
+    fn samples_follow_the_frontier_and_stay_free() {
+        let mut s = sampler(3);
+        let mut rng = StdRng::seed_from_u64(3);
+        let mut x = vec![0.0; 6];
+        let mut max_leader_x: f64 = 0.0;
+        for _ in 0..200 {
+            s.sample(&mut rng, &mut x);
+            for p in x.chunks_exact(2) {
+                assert!(free(s.map.grid(), Point::new(p[0], p[1])), "sample {p:?}");
+            }
+            max_leader_x = max_leader_x.max(x[4]);
+        }
+        // Frontier at 0: the leader is sampled within 2 m (+ spread) of its start.
+        assert!(
+            max_leader_x < 3.0 + 2.0 + 0.3 + 1e-9,
+            "leader x {max_leader_x}"
+        );
+        // Observing a node 6 m along π moves the window there.
+        s.observe(&[2.0, 1.0, 2.6, 1.0, 9.0, 1.0]);
+        assert!(
+            (s.frontier_m() - 6.0).abs() < 0.2,
+            "frontier {}",
+            s.frontier_m()
+        );
+        let mut min_leader_x = f64::INFINITY;
+        for _ in 0..200 {
+            s.sample(&mut rng, &mut x);
+            min_leader_x = min_leader_x.min(x[4]);
+        }
+        assert!(
+            min_leader_x > 9.0 - 1.0 - 0.3 - 1e-9,
+            "leader x {min_leader_x}"
+        );
+        // A leader off the route does not move the frontier.
+        s.observe(&[2.0, 1.0, 2.6, 1.0, 5.0, 9.0]);
+        assert!((s.frontier_m() - 6.0).abs() < 0.2);
+    }
+
+    #[test]
+    fn without_chain_bias_the_inner_sampler_answers() {
+        let mut s = sampler(3);
+        s.p_chain = 0.0;
+        let mut rng = StdRng::seed_from_u64(1);
+        let mut x = vec![0.0; 6];
+        s.sample(&mut rng, &mut x);
+        assert!(x.iter().all(|&v| v == -1.0));
+    }
+}
