@@ -99,10 +99,31 @@ impl<'w> Refiner<'w> {
     }
 
     /// Improves `x` in place; `leader` (0-based) does not move. Returns the final a_Δ.
-    fn refine(&mut self, x: &mut [f64], leader: usize, rng: &mut StdRng) -> f64 {
+    ///
+    /// `neighbour` is the refined configuration of an adjacent stop with the leader moved
+    /// to `x`'s leader: when it scores better, the climb starts there, so consecutive
+    /// stops stay close to each other (EXTEND between them is short) instead of sitting
+    /// in unrelated local optima.
+    fn refine(
+        &mut self,
+        x: &mut [f64],
+        neighbour: Option<&[f64]>,
+        leader: usize,
+        rng: &mut StdRng,
+    ) -> f64 {
         let mut best = self.score(x);
         if best >= REFINE_BELOW {
             return best;
+        }
+        if let Some(nb) = neighbour {
+            let a = self.score(nb);
+            if a > best {
+                best = a;
+                x.copy_from_slice(nb);
+                if best >= REFINE_BELOW {
+                    return best;
+                }
+            }
         }
         let n = x.len() / 2;
         if n < 2 {
@@ -200,9 +221,28 @@ fn slot_of_rank(gamma: &[Point], r: usize, n: usize, min_spacing_m: f64) -> Opti
 /// Relay slots on γ that keep every hop in line of sight: one relay at each interior
 /// vertex of γ (γ is string-pulled, so consecutive vertices see each other), the others
 /// spread over γ's straight pieces so that the longest hop is as short as possible
-/// (greedy, which is optimal for this min-max split). Returns the `m` slots in order from
-/// the base, or `None` when γ has more interior vertices than there are relays.
-pub fn corner_slots(gamma: &[Point], m: usize) -> Option<Vec<Point>> {
+/// (greedy, which is optimal for this min-max split). Vertices closer than `min_gap_m` to
+/// the previous one (string pulling on cells leaves such pairs at corners) are merged, so
+/// no two relays share a corner. Returns the `m` slots in order from the base, or `None`
+/// when γ has more corners than there are relays.
+pub fn corner_slots(gamma: &[Point], m: usize, min_gap_m: f64) -> Option<Vec<Point>> {
+    let mut merged: Vec<Point> = Vec::with_capacity(gamma.len());
+    for (k, &p) in gamma.iter().enumerate() {
+        let last = k + 1 == gamma.len();
+        match merged.last() {
+            Some(&prev) if (p - prev).norm() < min_gap_m => {
+                if last {
+                    // Keep the exact end; drop the corner before it (never the base).
+                    if merged.len() > 1 {
+                        merged.pop();
+                    }
+                    merged.push(p);
+                }
+            }
+            _ => merged.push(p),
+        }
+    }
+    let gamma = &merged[..];
     let pieces: Vec<f64> = gamma.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
     let corners = pieces.len().saturating_sub(1);
     if corners > m || pieces.is_empty() {
@@ -431,7 +471,8 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                 .map
                 .path_from_base(q, self.snap)
                 .unwrap_or_else(|| vec![self.map.base, q]);
-            let pts = self.slots_on(&gamma, q, rng);
+            let nb = neighbour(&self.routes[r].stops, k);
+            let pts = self.slots_on(&gamma, q, nb, rng);
             self.routes[r].stops[k] = Some(pts);
         }
         self.routes[r].stops[k].as_deref().expect("just computed")
@@ -457,7 +498,8 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
             path.push(q);
             path.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
             let gamma = goal::shorten(&self.map.grid, &path);
-            let pts = self.slots_on(&gamma, q, rng);
+            let nb = neighbour(&self.routes[r].leash_stops, k);
+            let pts = self.slots_on(&gamma, q, nb, rng);
             self.routes[r].leash_stops[k] = Some(pts);
         }
         self.routes[r].leash_stops[k]
@@ -467,13 +509,19 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
 
     /// The team's slots on the chain path `gamma` (base first) with the leader at `q`,
     /// refined when a refiner is set.
-    fn slots_on(&mut self, gamma: &[Point], q: Point, rng: &mut StdRng) -> Vec<Point> {
+    fn slots_on(
+        &mut self,
+        gamma: &[Point],
+        q: Point,
+        neighbour: Option<Vec<Point>>,
+        rng: &mut StdRng,
+    ) -> Vec<Point> {
         let n = self.rank.len();
         let len = goal::polyline_length(gamma);
         // A relay at every corner keeps each hop in line of sight, when there are
         // enough relays and room for them; otherwise equal (or packed) links.
         let corners = (len / n as f64 >= self.min_spacing_m)
-            .then(|| corner_slots(gamma, n - 1))
+            .then(|| corner_slots(gamma, n - 1, self.min_spacing_m))
             .flatten();
         let mut pts: Vec<Point> = (0..n)
             .map(|i| {
@@ -490,7 +538,13 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         if let Some(refiner) = &mut self.refiner {
             let t0 = Instant::now();
             let mut x: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
-            refiner.refine(&mut x, self.leader, rng);
+            let nb: Option<Vec<f64>> = neighbour.map(|pts| {
+                let mut y: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
+                y[2 * self.leader] = q.x;
+                y[2 * self.leader + 1] = q.y;
+                y
+            });
+            refiner.refine(&mut x, nb.as_deref(), self.leader, rng);
             pts = x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect();
             self.refine_secs += t0.elapsed().as_secs_f64();
         }
@@ -596,6 +650,12 @@ impl<S: StateSampler> ChainSampler<'_, S> {
             .map(|(p, len)| goal::point_at(p, t * len))
             .collect()
     }
+}
+
+/// The computed stop next to stop `k` (the one before it first), if any.
+fn neighbour(stops: &[Option<Vec<Point>>], k: usize) -> Option<Vec<Point>> {
+    let before = k.checked_sub(1).and_then(|j| stops[j].clone());
+    before.or_else(|| stops.get(k + 1).cloned().flatten())
 }
 
 /// True when `p` lies in a free cell of `grid`.
@@ -740,7 +800,7 @@ mod tests {
             Point::new(20.0, 2.0),
         ];
         // Two corners, five relays: three go to the long pieces, never to the short one.
-        let slots = corner_slots(&gamma, 5).unwrap();
+        let slots = corner_slots(&gamma, 5, 0.5).unwrap();
         assert_eq!(slots.len(), 5);
         assert!(slots.contains(&gamma[1]) && slots.contains(&gamma[2]));
         let mut prev = gamma[0];
@@ -751,7 +811,16 @@ mod tests {
         }
         assert!((longest - 5.0).abs() < 1e-9, "longest hop {longest}");
         // More corners than relays: no such split.
-        assert!(corner_slots(&gamma, 1).is_none());
+        assert!(corner_slots(&gamma, 1, 0.5).is_none());
+        // Two vertices 0.1 m apart count as one corner.
+        let stair = [
+            Point::new(0.0, 0.0),
+            Point::new(10.0, 0.0),
+            Point::new(10.1, 0.1),
+            Point::new(10.1, 10.0),
+        ];
+        let slots = corner_slots(&stair, 1, 0.5).unwrap();
+        assert_eq!(slots, vec![Point::new(10.0, 0.0)]);
     }
 
     #[test]
