@@ -70,7 +70,13 @@ pub struct ExtendCounters {
     pub handover_failures: u64,
     /// Times robots were frozen against an obstacle.
     pub freezes: u64,
+    /// α switches served by a recently solved α instead of a new solve of eq. (5).
+    pub cache_hits: u64,
 }
+
+/// How many recently solved α EXTEND keeps to try, by their closed-form margin, before
+/// solving eq. (5) again.
+const ALPHA_CACHE: usize = 4;
 
 /// The states one EXTEND produced, in order: zero or more switch states, then the final
 /// state. State k's α is used from state k to state k+1; the first segment (from
@@ -162,6 +168,10 @@ pub struct Extender {
     prev: Vec<f64>,
     next: Vec<f64>,
     blocked: Vec<usize>,
+    /// Recently solved α (a ring): the tree often walks where a nearby walk already
+    /// solved, and a margin check costs microseconds where a solve costs a millisecond.
+    cache: Vec<DMatrix<f64>>,
+    cache_next: usize,
     /// Counters since construction.
     pub counters: ExtendCounters,
 }
@@ -193,6 +203,8 @@ impl Extender {
             blocked: Vec::with_capacity(dim / 2),
             prev: vec![0.0; dim],
             next: vec![0.0; dim],
+            cache: Vec::with_capacity(ALPHA_CACHE),
+            cache_next: 0,
             counters: ExtendCounters::default(),
         }
     }
@@ -292,10 +304,44 @@ impl Extender {
                     }
                     RoutingUpdate::Always => false,
                 };
+                if !keep && self.settings.update == RoutingUpdate::Lazy {
+                    // A recently solved α that certifies x_k and x_{k−1} serves as α'.
+                    let hit = (0..self.cache.len())
+                        .find(|&c| network.margin(&self.cache[c]) >= 0.0)
+                        .filter(|&c| {
+                            network.load(&self.prev);
+                            network.margin(&self.cache[c]) >= 0.0
+                        });
+                    if let Some(c) = hit {
+                        out.candidate().copy_from(&self.cache[c]);
+                        cur = out.used;
+                        out.used += 1;
+                        out.push(&self.prev, cur);
+                        self.counters.switches += 1;
+                        self.counters.cache_hits += 1;
+                        std::mem::swap(&mut self.prev, &mut self.next);
+                        advanced = true;
+                        if goal(&self.prev) {
+                            status = ExtendStatus::GoalReached;
+                            break 'segment;
+                        }
+                        continue;
+                    }
+                    network.load(&self.next);
+                }
                 if !keep {
                     // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}.
                     let a_delta = network.solve(out.candidate());
                     let mut ok = a_delta >= 0.0;
+                    if ok && self.settings.update == RoutingUpdate::Lazy {
+                        let alpha = &out.pool[out.used];
+                        if self.cache.len() < ALPHA_CACHE {
+                            self.cache.push(alpha.clone());
+                        } else {
+                            self.cache[self.cache_next].copy_from(alpha);
+                        }
+                        self.cache_next = (self.cache_next + 1) % ALPHA_CACHE;
+                    }
                     if ok {
                         network.load(&self.prev);
                         ok = network.margin(&out.pool[out.used]) >= 0.0;
@@ -533,6 +579,32 @@ pub(crate) mod tests {
         let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
         assert_eq!(status, ExtendStatus::Reached);
         assert_eq!(net.solves, 20);
+        verify(&out, &from, &alpha, &mut geo, &mut net);
+    }
+
+    #[test]
+    fn a_second_walk_over_the_same_ground_reuses_recent_alphas() {
+        let (mut geo, mut net) = toy(2);
+        let from = [1.0, 1.0, 2.0, 1.0];
+        let to = [1.0, 3.0, 2.0, 3.0];
+        let alpha = solved_alpha(&mut net, &from);
+        let mut ext = Extender::new(4, settings(RoutingUpdate::Lazy));
+        let mut out = ExtendPath::new(4, net.n_nodes());
+        net.solves = 0;
+        ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        let first = net.solves;
+        assert!(first >= 3 && ext.counters.cache_hits == 0);
+        net.solves = 0;
+        let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
+        assert_eq!(status, ExtendStatus::Reached);
+        // The ring holds the last 4 α of the first walk; they serve the second walk's
+        // switches without new solves, and every switch is still certified.
+        assert!(
+            net.solves < first,
+            "{} solves, first walk {first}",
+            net.solves
+        );
+        assert!(ext.counters.cache_hits > 0);
         verify(&out, &from, &alpha, &mut geo, &mut net);
     }
 

@@ -303,6 +303,8 @@ pub struct PlanStats {
     pub extend_steps: u64,
     /// α switches kept along edges.
     pub alpha_switches: u64,
+    /// Of those, switches to a recently solved α (no new solve of eq. 5).
+    pub alpha_cache_hits: u64,
     /// Walks stopped because a re-solved α did not hold one step back.
     pub handover_failures: u64,
     /// Closed-form reliability (margin) checks.
@@ -697,6 +699,7 @@ impl<'w> Planner<'w> {
         s.extend_calls = e.calls;
         s.extend_steps = e.steps;
         s.alpha_switches = e.switches;
+        s.alpha_cache_hits = e.cache_hits;
         s.handover_failures = e.handover_failures;
         s.reliability_checks = n.reliability_checks;
         s.rate_fills = n.rate_fills;
