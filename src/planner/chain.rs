@@ -58,11 +58,11 @@ const REFINE_BELOW: f64 = 0.1;
 const REFINE_STEP_M: f64 = 0.5;
 
 /// Local improvement of a chain configuration on eq. (5)'s a_Δ: random moves of one relay
-/// at a time within [`REFINE_STEP_M`], kept when the state is free and a_Δ grows (a hill
+/// at a time within 0.5 m, kept when the state is free and a_Δ grows (a hill
 /// climb). Equal links along γ are a good guess but not the optimum: where every hop is
 /// near its limit (far waypoints at high a_min), the guess can have a_Δ < 0 where a
 /// nearby configuration has a_Δ > 0, and the RRT would have to find it by chance.
-/// Refinement runs only on configurations below [`REFINE_BELOW`], so it costs nothing
+/// Refinement runs only on configurations with a_Δ below 0.1, so it costs nothing
 /// on easy subtasks. It has its own network oracle and geometry, because the RRT holds the
 /// planner's while it samples.
 pub struct Refiner<'w> {
