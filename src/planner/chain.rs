@@ -189,20 +189,16 @@ impl ChainMap {
         let cell = goal::nearest_free_cell(&self.grid, goal::cell_of(&self.grid, q), snap)?;
         let cells = self.field.path_to(cell)?;
         debug_assert_eq!(cells.first(), Some(&self.base_cell));
-        let mut pts: Vec<Point> = cells.iter().map(|&c| center(&self.grid, c)).collect();
+        let mut pts: Vec<Point> = cells
+            .iter()
+            .map(|&c| goal::cell_center(&self.grid, c))
+            .collect();
         pts = goal::shorten(&self.grid, &pts);
         pts[0] = self.base;
         *pts.last_mut().expect("non-empty") = q;
         pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
         Some(pts)
     }
-}
-
-fn center(grid: &OccupancyGrid, (c, r): Cell) -> Point {
-    Point::new(
-        grid.origin.x + (c as f64 + 0.5) * grid.resolution_m,
-        grid.origin.y + (r as f64 + 0.5) * grid.resolution_m,
-    )
 }
 
 /// The slot of the relay of rank `r` (1..n−1) of a team of `n` on γ, or `None` when a
@@ -340,7 +336,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
     ) -> Option<Self> {
         let leader = leader - 1;
         let snap = ((2.0 * radius_m / map.grid.resolution_m).ceil() as usize) + 4;
-        let route = grid_route(&map.grid, start[leader], goal, snap)?;
+        let route = goal::grid_route(&map.grid, start[leader], goal, snap)?;
         let min_spacing_m = 2.0 * radius_m + PACK_GAP_M;
         let n = start.len();
         // Ranks by the Hungarian method: cost of robot i at rank r = distance to the
@@ -378,7 +374,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let mut leash = vec![map.base];
         for &i in &order {
             let from = *leash.last().expect("non-empty");
-            match grid_route(&map.grid, from, start[i], snap) {
+            match goal::grid_route(&map.grid, from, start[i], snap) {
                 Some(p) => leash.extend_from_slice(&p[1..]),
                 None => leash.push(start[i]),
             }
@@ -399,7 +395,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                 shared += STOP_SPACING_M;
             }
             let junction = goal::point_at(&gamma, shared);
-            let back = grid_route(&map.grid, start[leader], junction, snap);
+            let back = goal::grid_route(&map.grid, start[leader], junction, snap);
             if let Some(mut back) = back
                 && goal::polyline_length(&back) > AHEAD_M
                 && len - shared > AHEAD_M
@@ -552,19 +548,6 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
     }
 }
 
-/// π: A* from `from` to `to` on `grid`, string-pulled, with the exact ends.
-fn grid_route(grid: &OccupancyGrid, from: Point, to: Point, snap: usize) -> Option<Vec<Point>> {
-    let s = goal::nearest_free_cell(grid, goal::cell_of(grid, from), snap)?;
-    let t = goal::nearest_free_cell(grid, goal::cell_of(grid, to), snap)?;
-    let (cells, _) = goal::astar(grid, s, t)?;
-    let mut pts: Vec<Point> = cells.into_iter().map(|c| center(grid, c)).collect();
-    pts = goal::shorten(grid, &pts);
-    pts.insert(0, from);
-    pts.push(to);
-    pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-    Some(pts)
-}
-
 impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
     fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
         if rng.random::<f64>() >= self.p_chain {
@@ -632,7 +615,7 @@ impl<S: StateSampler> ChainSampler<'_, S> {
                     if i == self.leader {
                         self.routes[0].pts.clone()
                     } else {
-                        grid_route(&self.map.grid, self.start[i], goal_slots[i], self.snap)
+                        goal::grid_route(&self.map.grid, self.start[i], goal_slots[i], self.snap)
                             .unwrap_or_else(|| vec![self.start[i], goal_slots[i]])
                     }
                 })

@@ -290,6 +290,28 @@ pub fn cell_of(grid: &OccupancyGrid, p: Point) -> Cell {
     (c as usize, r as usize)
 }
 
+/// The centre of `cell`.
+pub fn cell_center(grid: &OccupancyGrid, (c, r): Cell) -> Point {
+    Point::new(
+        grid.origin.x + (c as f64 + 0.5) * grid.resolution_m,
+        grid.origin.y + (r as f64 + 0.5) * grid.resolution_m,
+    )
+}
+
+/// A shortest obstacle-free path for one robot on `grid` from `from` to `to`: A* between
+/// the nearest free cells (within `snap` cells), string-pulled, with the exact ends.
+pub fn grid_route(grid: &OccupancyGrid, from: Point, to: Point, snap: usize) -> Option<Vec<Point>> {
+    let s = nearest_free_cell(grid, cell_of(grid, from), snap)?;
+    let t = nearest_free_cell(grid, cell_of(grid, to), snap)?;
+    let (cells, _) = astar(grid, s, t)?;
+    let mut pts: Vec<Point> = cells.into_iter().map(|c| cell_center(grid, c)).collect();
+    pts = shorten(grid, &pts);
+    pts.insert(0, from);
+    pts.push(to);
+    pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+    Some(pts)
+}
+
 /// True when every cell the segment a–b touches (a supercover traversal, in cell units
 /// with cell centres at integer + ½) is free.
 pub fn grid_line_is_free(grid: &OccupancyGrid, a: Point, b: Point) -> bool {

@@ -577,39 +577,9 @@ impl<'w> Planner<'w> {
         let res = self.settings.grid_resolution_m;
         let grids = self.grids();
         let snap = ((2.0 * radius / res).ceil() as usize) + 2;
-        for grid in grids.iter() {
-            let cell = |p: Point| {
-                let c = ((p.x - grid.origin.x) / grid.resolution_m)
-                    .floor()
-                    .clamp(0.0, (grid.width - 1) as f64);
-                let r = ((p.y - grid.origin.y) / grid.resolution_m)
-                    .floor()
-                    .clamp(0.0, (grid.height - 1) as f64);
-                (c as usize, r as usize)
-            };
-            let (Some(s), Some(t)) = (
-                goal::nearest_free_cell(grid, cell(from), snap),
-                goal::nearest_free_cell(grid, cell(to), snap),
-            ) else {
-                continue;
-            };
-            let Some((cells, _)) = goal::astar(grid, s, t) else {
-                continue;
-            };
-            let center = |(c, r): goal::Cell| {
-                Point::new(
-                    grid.origin.x + (c as f64 + 0.5) * grid.resolution_m,
-                    grid.origin.y + (r as f64 + 0.5) * grid.resolution_m,
-                )
-            };
-            let mut pts: Vec<Point> = cells.into_iter().map(center).collect();
-            pts = goal::shorten(grid, &pts);
-            pts.insert(0, from);
-            pts.push(to);
-            pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-            return Some(pts);
-        }
-        None
+        grids
+            .iter()
+            .find_map(|grid| goal::grid_route(grid, from, to, snap))
     }
 
     /// X̃_g of Alg. 3 for the leader's goal `goal` with the team at `robots`.
