@@ -447,11 +447,6 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         )
     }
 
-    /// π, the leader's route.
-    pub fn route(&self) -> &[Point] {
-        &self.routes[0].pts
-    }
-
     /// The farthest arc length of π reached so far, metres.
     pub fn frontier_m(&self) -> f64 {
         self.routes[0].frontier_m
