@@ -10,24 +10,42 @@
 //! The chain sampler predicts the whole motion instead. Let π be a shortest obstacle-free
 //! path of the leader from x_ℓ,init to x_ℓ,g, and for a point q of π let γ(q) be the
 //! shortest path from x_0 to q. The *chain configuration* C(q) puts the leader at q and the
-//! relay of rank r (r = 1..N−1) at arc length `r·|γ(q)|/N` of γ(q): N links of equal
-//! length, which is what eq. (5) rewards on a line. (When γ(q) is too short for N − 1
-//! relays spaced by 2·radius + 0.3 m, relays are packed back from the leader and the ones
-//! that do not fit hold their start positions.) C(x_ℓ,g) is Alg. 3's X̃_g with each relay
-//! at a point of its segment. Ranks are fixed per subtask by the Hungarian method on the
-//! distances of the start positions to their slots at the start and at the goal.
+//! relays of ranks r = 1..N−1 on γ(q): one at each corner of γ(q), so that every hop is
+//! in line of sight, and the others spread over its straight pieces so that the longest
+//! hop is as short as possible ([`corner_slots`]). Where γ(q) has more corners than
+//! relays, relay r sits at arc length `r·|γ(q)|/N` (N equal links). Where γ(q) is too short
+//! for N − 1 relays spaced by 2·radius + 0.3 m, relays are packed back from the leader and
+//! the ones that do not fit hold their start positions. Ranks are fixed per subtask by the
+//! Hungarian method on the distances of the start positions to their slots at the start
+//! and at the goal.
 //!
-//! With probability `chain_bias` a sample is C(π(s)) with every robot displaced uniformly
-//! in a disk of radius `chain_spread_m` (kept in free cells); otherwise the sample comes
-//! from Alg. 3's sampler, so the search keeps its goal bias and its uniform exploration
-//! (and with them probabilistic completeness). The arc length s is drawn in a window
-//! around the *frontier*: the farthest point of π the leader of any tree node has reached
-//! (within 1 m of π), from 1 m behind it to 2 m ahead. The tree thus follows the chain's
-//! motion around corners, one short verified EXTEND at a time.
+//! Three guides are drawn from, in equal shares:
+//! - C(q), on γ(q) from the base's distance field;
+//! - the *leash*: the relays on the team's current chain Γ_0 (base, then the robots in rank
+//!   order, joined by grid paths) extended by π up to q and string-pulled, so the chain
+//!   stays in the corridors it is in;
+//! - the *transfer*: every robot at the same fraction of its own shortest path from its
+//!   start to its slot in C(x_ℓ,g).
+//!
+//! Besides π, a *retract-and-extend* route takes the leader back along Γ_0 to where it
+//! parts from γ(x_ℓ,g), then out along γ(x_ℓ,g). When the team's chain lies in other
+//! corridors than the goal's chain, following π would stretch the chain over both, and
+//! this route keeps it short.
+//!
+//! With probability `chain_bias` a sample is a guide's configuration at a point of a route
+//! (picked at random), with every robot displaced uniformly in a disk of radius at most
+//! `chain_spread_m` (kept in free cells). Otherwise the sample comes from Alg. 3's
+//! sampler, so the search keeps its goal bias and its uniform exploration, and with them
+//! probabilistic completeness. The point is drawn in a window around the route's
+//! *frontier*, from 1 m behind to 2 m ahead of the farthest point of the route that the
+//! leader of any tree node has reached (within 1 m of the route). The tree thus follows
+//! the chain's motion around corners, one short verified EXTEND at a time. Configurations
+//! with a low a_Δ are improved first by a [`Refiner`].
 //!
 //! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
 //! world on a grid inflated by the radius plus a clearance, so relays are not guided along
-//! the walls; C(q) is computed lazily for the stops of π (every 0.25 m) that are sampled.
+//! the walls. The guides are computed lazily, for the stops of a route (every 0.25 m) that
+//! are sampled.
 
 use std::sync::Arc;
 use std::time::Instant;
