@@ -357,6 +357,8 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let route = goal::grid_route(&map.grid, start[leader], goal, snap)?;
         let min_spacing_m = 2.0 * radius_m + PACK_GAP_M;
         let n = start.len();
+        // γ(x_ℓ,g) serves both the ranks and the retract-and-extend route.
+        let goal_gamma = map.path_from_base(goal, snap);
         // Ranks by the Hungarian method: cost of robot i at rank r = distance to the
         // rank-r slot at the start plus at the goal (a slot that does not fit counts as
         // the base).
@@ -364,12 +366,13 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let m = others.len();
         let mut rank = vec![0; n];
         if m > 0 {
-            let ends = [start[leader], goal];
+            let ends = [
+                (start[leader], map.path_from_base(start[leader], snap)),
+                (goal, goal_gamma.clone()),
+            ];
             let mut slot_at = Vec::with_capacity(2);
-            for q in ends {
-                let gamma = map
-                    .path_from_base(q, snap)
-                    .unwrap_or_else(|| vec![map.base, q]);
+            for (q, gamma) in ends {
+                let gamma = gamma.unwrap_or_else(|| vec![map.base, q]);
                 let slots: Vec<Point> = (1..=m)
                     .map(|r| slot_of_rank(&gamma, r, n, min_spacing_m).unwrap_or(map.base))
                     .collect();
@@ -401,7 +404,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         // then out along γ(x_ℓ,g). When the chain is in other corridors than the goal's
         // chain, the straight route would stretch it over both; this one keeps it short.
         let mut routes = vec![Route::new(route)];
-        if let Some(gamma) = map.path_from_base(goal, snap) {
+        if let Some(gamma) = goal_gamma {
             let len = goal::polyline_length(&gamma);
             let mut shared = 0.0;
             while shared + STOP_SPACING_M <= len
