@@ -42,11 +42,25 @@
 //! the chain's motion around corners, one short verified EXTEND at a time. Configurations
 //! with a low a_Δ are improved first by a [`Refiner`].
 //!
+//! Besides samples, the sampler makes *pushes* ([`StateSampler::direct`], share
+//! `chain_push` of the iterations): the tree node that set a route's frontier is extended
+//! towards a guide configuration 0.25–1.5 m ahead on the route, either the guide itself
+//! or (half of the pushes) a short step of that node: the leader on along the route and
+//! each relay at most 0.5 m towards its slot. NEAREST in R^{2N} rarely picks the node at
+//! the frontier; the push does, so the tree walks the route one short EXTEND at a time.
+//!
+//! Refined stops are continuous along a route: the configuration of the neighbouring
+//! stop, with the leader moved, is kept while its a_Δ ≥ 0.02 and climbed from first
+//! otherwise, so consecutive stops differ by the leader's step and a few relay moves.
+//! The refined configuration at the goal also roots the planner's goal tree
+//! ([`StateSampler::goal_config`], [`GoalTree`](super::rrt::GoalTree)).
+//!
 //! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
 //! world on a grid inflated by the radius plus a clearance, so relays are not guided along
 //! the walls. The guides are computed lazily, for the stops of a route (every 0.25 m) that
 //! are sampled.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -58,7 +72,7 @@ use super::goal::{self, Cell, DistanceField};
 use super::sampler::{StateSampler, in_disk};
 use super::validity::{GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork};
 use crate::Point;
-use crate::world::OccupancyGrid;
+use crate::world::{Map, OccupancyGrid};
 
 /// Spacing of the stops along π at which C(q) is computed, metres.
 const STOP_SPACING_M: f64 = 0.25;
@@ -72,8 +86,25 @@ const ON_ROUTE_M: f64 = 1.0;
 const PACK_GAP_M: f64 = 0.3;
 /// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]).
 const REFINE_BELOW: f64 = 0.1;
+/// Rounds of refinement of the goal tree's root.
+const GOAL_CLIMBS: usize = 10;
+/// A neighbouring stop's configuration with at least this a_Δ is kept as it is.
+const STICK_ABOVE: f64 = 0.02;
 /// Largest displacement of one refinement move, metres.
 const REFINE_STEP_M: f64 = 0.5;
+/// A following push moves each relay at most this far towards its guide slot, metres…
+const FOLLOW_M: f64 = 0.5;
+/// …with this much noise, metres.
+const FOLLOW_NOISE_M: f64 = 0.15;
+/// A wall between a relay and a slot counts as this much extra distance in the
+/// assignment of a following push, metres.
+const WALL_COST_M: f64 = 10.0;
+/// Push origins kept per route.
+const CANDIDATES: usize = 48;
+/// A push aims this far ahead of the frontier, at least…
+const PUSH_MIN_M: f64 = 0.25;
+/// …and at most, metres.
+const PUSH_MAX_M: f64 = 1.5;
 
 /// Local improvement of a chain configuration on eq. (5)'s a_Δ: random moves of one relay
 /// at a time within 0.5 m, kept when the state is free and a_Δ grows (a hill
@@ -119,9 +150,11 @@ impl<'w> Refiner<'w> {
     /// Improves `x` in place; `leader` (0-based) does not move. Returns the final a_Δ.
     ///
     /// `neighbour` is the refined configuration of an adjacent stop with the leader moved
-    /// to `x`'s leader: when it scores better, the climb starts there, so consecutive
-    /// stops stay close to each other (EXTEND between them is short) instead of sitting
-    /// in unrelated local optima.
+    /// to `x`'s leader. It is preferred for continuity: kept as it is while its a_Δ is at
+    /// least [`STICK_ABOVE`], else climbed from first, so consecutive stops differ by the
+    /// leader's step and a few short relay moves and EXTEND between them is short. The
+    /// fresh configuration `x` is taken only when it ends better than the neighbour's
+    /// climb (a new chain, e.g. after a corner of γ(q) appeared).
     fn refine(
         &mut self,
         x: &mut [f64],
@@ -129,20 +162,36 @@ impl<'w> Refiner<'w> {
         leader: usize,
         rng: &mut StdRng,
     ) -> f64 {
-        let mut best = self.score(x);
-        if best >= REFINE_BELOW {
-            return best;
-        }
-        if let Some(nb) = neighbour {
-            let a = self.score(nb);
-            if a > best {
-                best = a;
-                x.copy_from_slice(nb);
-                if best >= REFINE_BELOW {
-                    return best;
-                }
+        let near = neighbour.map(|nb| {
+            let mut y = nb.to_vec();
+            let mut a = self.score(&y);
+            if a < STICK_ABOVE {
+                a = self.climb(&mut y, a, leader, rng);
             }
+            (y, a)
+        });
+        if let Some((y, a)) = &near
+            && *a >= STICK_ABOVE
+        {
+            x.copy_from_slice(y);
+            return *a;
         }
+        let mut best = self.score(x);
+        if best < REFINE_BELOW {
+            best = self.climb(x, best, leader, rng);
+        }
+        match near {
+            Some((y, a)) if a > best => {
+                x.copy_from_slice(&y);
+                a
+            }
+            _ => best,
+        }
+    }
+
+    /// Hill climb from `x` (a_Δ = `best`) until a_Δ ≥ [`REFINE_BELOW`] or the moves run
+    /// out; returns the final a_Δ.
+    fn climb(&mut self, x: &mut [f64], mut best: f64, leader: usize, rng: &mut StdRng) -> f64 {
         let n = x.len() / 2;
         if n < 2 {
             return best;
@@ -301,15 +350,27 @@ pub struct ChainSampler<'w, S> {
     leader: usize,
     start: Vec<Point>,
     p_chain: f64,
+    p_push: f64,
     spread_m: f64,
     min_spacing_m: f64,
     snap: usize,
     refiner: Option<Refiner<'w>>,
     refine_secs: f64,
+    walls: Option<&'w Map>,
+    /// Grid routes of relays to their slots around walls, by (robot, route, stop).
+    detours: HashMap<(usize, usize, usize), Vec<Point>>,
     /// Per robot: its path from its start to its slot at the goal, and its length.
     transfer: Option<Vec<(Vec<Point>, f64)>>,
     /// Γ_0: base, then the team in rank order joined by grid paths, ending at the leader.
     leash: Vec<Point>,
+}
+
+/// A tree node near a route's frontier.
+struct Candidate {
+    /// Arc length of its leader's projection on the route, metres.
+    s: f64,
+    node: usize,
+    x: Vec<f64>,
 }
 
 /// One route of the leader, with its frontier and its lazily computed guide stops.
@@ -317,6 +378,9 @@ struct Route {
     pts: Vec<Point>,
     len: f64,
     frontier_m: f64,
+    /// Tree nodes whose leader is on the route within [`BEHIND_M`] of the frontier: the
+    /// origins of pushes.
+    candidates: Vec<Candidate>,
     /// C(q) per stop, computed on first use.
     stops: Vec<Option<Vec<Point>>>,
     /// The leash chain per stop, computed on first use.
@@ -324,13 +388,18 @@ struct Route {
 }
 
 impl Route {
-    fn new(pts: Vec<Point>) -> Self {
+    fn new(pts: Vec<Point>, x0: Vec<f64>) -> Self {
         let len = goal::polyline_length(&pts);
         let n_stops = (len / STOP_SPACING_M).ceil() as usize + 1;
         Self {
             pts,
             len,
             frontier_m: 0.0,
+            candidates: vec![Candidate {
+                s: 0.0,
+                node: 0,
+                x: x0,
+            }],
             stops: vec![None; n_stops],
             leash_stops: vec![None; n_stops],
         }
@@ -403,7 +472,8 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         // Retract and extend: back along the team's chain to where it parts from γ(x_ℓ,g),
         // then out along γ(x_ℓ,g). When the chain is in other corridors than the goal's
         // chain, the straight route would stretch it over both; this one keeps it short.
-        let mut routes = vec![Route::new(route)];
+        let x0: Vec<f64> = start.iter().flat_map(|p| [p.x, p.y]).collect();
+        let mut routes = vec![Route::new(route, x0.clone())];
         if let Some(gamma) = goal_gamma {
             let len = goal::polyline_length(&gamma);
             let mut shared = 0.0;
@@ -429,7 +499,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                     }
                 }
                 back.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-                routes.push(Route::new(back));
+                routes.push(Route::new(back, x0.clone()));
             }
         }
         Some(Self {
@@ -441,19 +511,36 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
             leader,
             start: start.to_vec(),
             p_chain,
+            p_push: 0.0,
             spread_m,
             min_spacing_m,
             snap,
             refiner: None,
             refine_secs: 0.0,
+            walls: None,
+            detours: HashMap::new(),
             transfer: None,
             leash,
         })
     }
 
+    /// Counts a leader on a route only when `map` has no obstacle between it and the route.
+    pub fn with_walls(mut self, map: &'w Map) -> Self {
+        self.walls = Some(map);
+        self
+    }
+
     /// Refines every chain configuration whose a_Δ is low with `refiner`.
     pub fn with_refiner(mut self, refiner: Refiner<'w>) -> Self {
         self.refiner = Some(refiner);
+        self
+    }
+
+    /// With probability `p_push`, an RRT iteration is a *push* instead of a sample: the
+    /// tree node at a route's frontier is extended towards a guide configuration 0.25–1.5 m
+    /// ahead on that route ([`StateSampler::direct`]).
+    pub fn with_push(mut self, p_push: f64) -> Self {
+        self.p_push = p_push;
         self
     }
 
@@ -466,6 +553,60 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                 .unwrap_or_default(),
             self.refine_secs,
         )
+    }
+
+    /// DEBUG
+    pub fn debug_frontiers(&self) -> Vec<Vec<f64>> {
+        self.routes
+            .iter()
+            .map(|r| {
+                r.candidates
+                    .iter()
+                    .max_by(|a, b| a.s.total_cmp(&b.s))
+                    .unwrap()
+                    .x
+                    .clone()
+            })
+            .collect()
+    }
+    /// DEBUG
+    pub fn debug_route_pts(&self) -> Vec<Vec<f64>> {
+        self.routes
+            .iter()
+            .map(|r| r.pts.iter().flat_map(|p| [p.x, p.y]).collect())
+            .collect()
+    }
+    /// DEBUG
+    pub fn debug_stops(&self, r: usize) -> Vec<(usize, Vec<Point>)> {
+        if r >= self.routes.len() {
+            return vec![];
+        }
+        self.routes[r]
+            .stops
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| s.clone().map(|s| (k, s)))
+            .collect()
+    }
+    /// DEBUG
+    pub fn debug_routes(&self) -> String {
+        self.routes
+            .iter()
+            .map(|r| {
+                format!(
+                    "[len {:.1} frontier {:.1} node {} pts {:?}]",
+                    r.len,
+                    r.frontier_m,
+                    r.candidates.len(),
+                    r.pts
+                        .iter()
+                        .map(|p| (p.x * 10.0).round() / 10.0)
+                        .zip(r.pts.iter().map(|p| (p.y * 10.0).round() / 10.0))
+                        .collect::<Vec<_>>()
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(" ")
     }
 
     /// The farthest arc length of π reached so far, metres.
@@ -556,7 +697,10 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                 y[2 * self.leader + 1] = q.y;
                 y
             });
-            refiner.refine(&mut x, nb.as_deref(), self.leader, rng);
+            let _a = refiner.refine(&mut x, nb.as_deref(), self.leader, rng);
+            if std::env::var("RN_DEBUG2").is_ok() {
+                eprintln!("refine q=({:.1},{:.1}) a={:.3}", q.x, q.y, _a);
+            }
             pts = x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect();
             self.refine_secs += t0.elapsed().as_secs_f64();
         }
@@ -590,34 +734,194 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         } else {
             self.stop(k, rng).to_vec()
         };
-        for (p, c) in out.chunks_exact_mut(2).zip(slots) {
-            let mut q = c;
+        scatter(&self.map.grid, rng, &slots, spread, out);
+    }
+
+    fn observe(&mut self, node: usize, x: &[f64]) {
+        self.inner.observe(node, x);
+        let l = self.leader;
+        let p = Point::new(x[2 * l], x[2 * l + 1]);
+        for route in &mut self.routes {
+            // Only the stretch near the frontier counts: a route may pass the same place
+            // twice (out and back), and a leader there must not jump its frontier ahead.
+            let window = (
+                route.frontier_m - BEHIND_M,
+                route.frontier_m + 2.0 * AHEAD_M,
+            );
+            let (s, d) = project(&route.pts, p, window);
+            if d > ON_ROUTE_M || s < route.frontier_m - BEHIND_M {
+                continue;
+            }
+            // Near the route is not on it when a wall is in between (a leader in the
+            // room beside a corridor).
+            if let Some(map) = self.walls
+                && map.obstacles_between(p, goal::point_at(&route.pts, s)) > 0
+            {
+                continue;
+            }
+            route.frontier_m = route.frontier_m.max(s);
+            let lo = route.frontier_m - BEHIND_M;
+            route.candidates.retain(|c| c.s >= lo);
+            let c = Candidate {
+                s,
+                node,
+                x: x.to_vec(),
+            };
+            if route.candidates.len() < CANDIDATES {
+                route.candidates.push(c);
+            } else if let Some(worst) = (0..CANDIDATES)
+                .min_by(|&i, &j| route.candidates[i].s.total_cmp(&route.candidates[j].s))
+                .filter(|&i| route.candidates[i].s < s)
+            {
+                route.candidates[worst] = c;
+            }
+        }
+    }
+
+    fn goal_config(&mut self, rng: &mut StdRng) -> Option<Vec<f64>> {
+        self.active = 0;
+        let last = self.routes[0].stops.len() - 1;
+        let pts = self.stop(last, rng).to_vec();
+        let mut x: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
+        // x_g roots a whole tree: worth a longer climb than a guide stop.
+        if let Some(refiner) = &mut self.refiner {
+            let t0 = Instant::now();
+            let mut a = refiner.score(&x);
+            for _ in 0..GOAL_CLIMBS {
+                if a >= REFINE_BELOW {
+                    break;
+                }
+                a = refiner.climb(&mut x, a, self.leader, rng);
+            }
+            self.refine_secs += t0.elapsed().as_secs_f64();
+        }
+        Some(x)
+    }
+
+    fn direct(&mut self, rng: &mut StdRng, out: &mut [f64]) -> Option<usize> {
+        if self.p_push <= 0.0 || rng.random::<f64>() >= self.p_push {
+            return None;
+        }
+        self.active = rng.random_range(0..self.routes.len());
+        let route = &self.routes[self.active];
+        let c = rng.random_range(0..route.candidates.len());
+        let (from_s, node) = (route.candidates[c].s, route.candidates[c].node);
+        let follow = rng.random::<f64>() < 0.5;
+        // A following push holds the leader a third of the time, so relays that lag
+        // behind can catch up before it turns a corner.
+        let ahead = if follow && rng.random::<f64>() < 1.0 / 3.0 {
+            0.0
+        } else {
+            PUSH_MIN_M + (PUSH_MAX_M - PUSH_MIN_M) * rng.random::<f64>()
+        };
+        let s = (from_s + ahead).min(route.len);
+        let k = ((s / STOP_SPACING_M).round() as usize).min(route.stops.len() - 1);
+        let slots = if rng.random::<f64>() < 0.5 {
+            self.stop(k, rng).to_vec()
+        } else {
+            self.leash_stop(k, rng)
+        };
+        if follow {
+            // A short step of the frontier node itself: the leader on along the route,
+            // each relay at most FOLLOW_M towards its guide slot (plus a little noise),
+            // so the EXTEND is short and the relays drift onto the chain.
+            let route = &self.routes[self.active];
+            let q = goal::point_at(&route.pts, s);
+            let x = route.candidates[c].x.clone();
+            let at = |i: usize| Point::new(x[2 * i], x[2 * i + 1]);
+            // Relays go to the guide's relay slots by a fresh assignment from where they
+            // are, not by the subtask's fixed ranks: the nearest relay takes a corner
+            // instead of one that would have to pass the others.
+            let relays: Vec<usize> = (0..slots.len()).filter(|&i| i != self.leader).collect();
+            let m = relays.len();
+            let mut cost = vec![0.0; m * m];
+            for (row, &i) in relays.iter().enumerate() {
+                for (col, &j) in relays.iter().enumerate() {
+                    let walls = self
+                        .walls
+                        .map_or(0, |map| map.obstacles_between(at(i), slots[j]));
+                    cost[row * m + col] = (slots[j] - at(i)).norm() + WALL_COST_M * walls as f64;
+                }
+            }
+            let assignment = if m > 0 {
+                goal::hungarian(&cost, m)
+            } else {
+                Vec::new()
+            };
+            out[2 * self.leader] = q.x;
+            out[2 * self.leader + 1] = q.y;
+            for (row, &i) in relays.iter().enumerate() {
+                let col = assignment[row];
+                let p = self.towards(col, k, at(i), slots[relays[col]]);
+                let cand = in_disk(rng, p, FOLLOW_NOISE_M);
+                let p = if free(&self.map.grid, cand) { cand } else { p };
+                out[2 * i] = p.x;
+                out[2 * i + 1] = p.y;
+            }
+            return Some(node);
+        }
+        // Half the jumps aim at the guide itself, half near it, so a guide that is
+        // blocked from the frontier node still gets varied attempts.
+        let spread = if rng.random::<f64>() < 0.5 {
+            0.0
+        } else {
+            0.5 * self.spread_m * rng.random::<f64>()
+        };
+        scatter(&self.map.grid, rng, &slots, spread, out);
+        Some(node)
+    }
+}
+
+/// Writes `slots` to `out`, each displaced uniformly in a disk of radius `spread` when a
+/// free cell of `grid` is found within 8 draws.
+fn scatter(grid: &OccupancyGrid, rng: &mut StdRng, slots: &[Point], spread: f64, out: &mut [f64]) {
+    for (p, &c) in out.chunks_exact_mut(2).zip(slots) {
+        let mut q = c;
+        if spread > 0.0 {
             for _ in 0..8 {
                 let cand = in_disk(rng, c, spread);
-                if free(&self.map.grid, cand) {
+                if free(grid, cand) {
                     q = cand;
                     break;
                 }
             }
-            p[0] = q.x;
-            p[1] = q.y;
         }
-    }
-
-    fn observe(&mut self, x: &[f64]) {
-        self.inner.observe(x);
-        let l = self.leader;
-        let p = Point::new(x[2 * l], x[2 * l + 1]);
-        for route in &mut self.routes {
-            let (s, d) = project(&route.pts, p);
-            if d <= ON_ROUTE_M && s > route.frontier_m {
-                route.frontier_m = s;
-            }
-        }
+        p[0] = q.x;
+        p[1] = q.y;
     }
 }
 
 impl<S: StateSampler> ChainSampler<'_, S> {
+    /// A robot at `from`, moved at most [`FOLLOW_M`] towards `slot` (relay slot `i` of stop
+    /// `k` of the active route): straight when no wall is in between, else along a grid
+    /// route to the slot (cached per slot while the robot stays near it).
+    fn towards(&mut self, i: usize, k: usize, from: Point, slot: Point) -> Point {
+        let straight = |from: Point| {
+            let d = slot - from;
+            let l = d.norm();
+            from + if l > FOLLOW_M { d * (FOLLOW_M / l) } else { d }
+        };
+        let Some(map) = self.walls else {
+            return straight(from);
+        };
+        if map.obstacles_between(from, slot) == 0 {
+            return straight(from);
+        }
+        let key = (i, self.active, k);
+        let cached = self
+            .detours
+            .get(&key)
+            .is_some_and(|path| project(path, from, (0.0, f64::INFINITY)).1 <= FOLLOW_M);
+        if !cached {
+            let path = goal::grid_route(&self.map.grid, from, slot, self.snap)
+                .unwrap_or_else(|| vec![from, slot]);
+            self.detours.insert(key, path);
+        }
+        let path = &self.detours[&key];
+        let (s, _) = project(path, from, (0.0, f64::INFINITY));
+        goal::point_at(path, s + FOLLOW_M)
+    }
+
     /// The transfer guide at fraction `t` of the motion: every robot at fraction `t` of
     /// its own shortest path from its start to its slot of C(x_ℓ,g) (the leader on π).
     fn transfer_at(&mut self, t: f64, rng: &mut StdRng) -> Vec<Point> {
@@ -668,23 +972,32 @@ fn free(grid: &OccupancyGrid, p: Point) -> bool {
         && !grid.occupied[r as usize * grid.width + c as usize]
 }
 
-/// Arc length of the point of `poly` nearest to `p`, and the distance to it.
-fn project(poly: &[Point], p: Point) -> (f64, f64) {
-    let mut best = (0.0, (p - poly[0]).norm());
+/// Arc length of the point of `poly` nearest to `p` among those with arc length in
+/// `window`, and the distance to it (∞ when the window misses the polyline).
+fn project(poly: &[Point], p: Point, window: (f64, f64)) -> (f64, f64) {
+    let (lo, hi) = window;
+    let mut best = (0.0, f64::INFINITY);
     let mut acc = 0.0;
     for w in poly.windows(2) {
         let (a, b) = (w[0], w[1]);
         let ab = b - a;
-        let l2 = ab.norm_squared();
-        let t = if l2 > 0.0 {
-            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+        let l = ab.norm();
+        // The part of this segment inside the window, as a range of t.
+        let (t_lo, t_hi) = if l > 0.0 {
+            (((lo - acc) / l).max(0.0), ((hi - acc) / l).min(1.0))
         } else {
-            0.0
+            (0.0, if acc >= lo && acc <= hi { 0.0 } else { -1.0 })
         };
-        let d = (p - (a + ab * t)).norm();
-        let l = l2.sqrt();
-        if d < best.1 {
-            best = (acc + t * l, d);
+        if t_lo <= t_hi {
+            let t = if l > 0.0 {
+                ((p - a).dot(&ab) / (l * l)).clamp(t_lo, t_hi)
+            } else {
+                0.0
+            };
+            let d = (p - (a + ab * t)).norm();
+            if d < best.1 {
+                best = (acc + t * l, d);
+            }
         }
         acc += l;
     }
@@ -841,7 +1154,7 @@ mod tests {
             "leader x {max_leader_x}"
         );
         // Observing a node 6 m along π moves the window there.
-        s.observe(&[2.0, 1.0, 2.6, 1.0, 9.0, 1.0]);
+        s.observe(1, &[2.0, 1.0, 2.6, 1.0, 9.0, 1.0]);
         assert!(
             (s.frontier_m() - 6.0).abs() < 0.2,
             "frontier {}",
@@ -857,7 +1170,7 @@ mod tests {
             "leader x {min_leader_x}"
         );
         // A leader off the route does not move the frontier.
-        s.observe(&[2.0, 1.0, 2.6, 1.0, 5.0, 9.0]);
+        s.observe(2, &[2.0, 1.0, 2.6, 1.0, 5.0, 9.0]);
         assert!((s.frontier_m() - 6.0).abs() < 0.2);
     }
 

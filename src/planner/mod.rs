@@ -46,7 +46,7 @@ use crate::routing::{RoutingMethod, RoutingSettings};
 use crate::world::{OccupancyGrid, World};
 use chain::{ChainMap, ChainSampler, Refiner};
 use extend::{ExtendPath, ExtendSettings, Extender};
-use rrt::{Rrt, RrtStatus, Termination, Tree};
+use rrt::{GoalTree, Rrt, RrtStatus, Termination, Tree, solution_path};
 use sampler::{FreeCells, GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
 use smoothing::StatePath;
 use validity::{GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork};
@@ -103,6 +103,13 @@ pub struct PlannerSettings {
     /// `chain` sampler: radius of the disk each robot is drawn in around its chain slot,
     /// metres. Default 0.5.
     pub chain_spread_m: f64,
+    /// `chain` sampler: probability that an RRT iteration pushes the tree's frontier node
+    /// along a route towards the guide ahead, instead of drawing a sample. Default 0.2.
+    pub chain_push: f64,
+    /// Once a tree node's leader is within this distance of the goal, a goal tree rooted
+    /// at a refined chain configuration x_g is grown towards the tree's new nodes
+    /// ([`rrt::GoalTree`]; `chain` sampler only, 0 disables), metres. Default 4.
+    pub goal_tree_radius_m: f64,
     /// `chain` sampler: clearance from walls of the paths the chain is laid along, on top
     /// of the robot radius, metres. Default 0.2.
     pub chain_clearance_m: f64,
@@ -145,6 +152,8 @@ impl Default for PlannerSettings {
             goal_region_m: 1.0,
             chain_bias: 0.5,
             chain_spread_m: 0.5,
+            chain_push: 0.2,
+            goal_tree_radius_m: 4.0,
             chain_clearance_m: 0.2,
             chain_refine_iterations: 60,
             max_extend_m: None,
@@ -195,6 +204,18 @@ impl PlannerSettings {
             return err(
                 "chain_bias",
                 format!("{} must be a probability in [0, 1]", self.chain_bias),
+            );
+        }
+        if !(self.goal_tree_radius_m.is_finite() && self.goal_tree_radius_m >= 0.0) {
+            return err(
+                "goal_tree_radius_m",
+                format!("{} must be ≥ 0", self.goal_tree_radius_m),
+            );
+        }
+        if !(0.0..=1.0).contains(&self.chain_push) {
+            return err(
+                "chain_push",
+                format!("{} must be a probability in [0, 1]", self.chain_push),
             );
         }
         if !(self.chain_spread_m.is_finite() && self.chain_spread_m >= 0.0) {
@@ -282,8 +303,10 @@ pub struct PredictedGoal {
 pub struct PlanStats {
     /// Wall time spent planning, seconds.
     pub planning_time_secs: f64,
-    /// Nodes in the RRT.
+    /// Nodes in the RRT (both trees).
     pub tree_nodes: usize,
+    /// Nodes of them in the goal tree ([`rrt::GoalTree`]).
+    pub goal_tree_nodes: usize,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
     /// Random states drawn.
@@ -431,9 +454,23 @@ impl StateSampler for AnySampler<'_> {
         }
     }
 
-    fn observe(&mut self, x: &[f64]) {
+    fn observe(&mut self, node: usize, x: &[f64]) {
         if let AnySampler::Chain(s) = self {
-            s.observe(x);
+            s.observe(node, x);
+        }
+    }
+
+    fn direct(&mut self, rng: &mut StdRng, out: &mut [f64]) -> Option<usize> {
+        match self {
+            AnySampler::Chain(s) => s.direct(rng, out),
+            _ => None,
+        }
+    }
+
+    fn goal_config(&mut self, rng: &mut StdRng) -> Option<Vec<f64>> {
+        match self {
+            AnySampler::Chain(s) => s.goal_config(rng),
+            _ => None,
         }
     }
 }
@@ -816,6 +853,7 @@ impl<'w> Planner<'w> {
                             self.settings.chain_bias,
                             self.settings.chain_spread_m,
                         )?;
+                        let c = c.with_push(self.settings.chain_push).with_walls(&world.map);
                         Some(match refiner {
                             Some(r) => c.with_refiner(r),
                             None => c,
@@ -834,6 +872,10 @@ impl<'w> Planner<'w> {
         };
 
         let mut tree = Tree::new(&x0, alpha0);
+        let near = self.settings.goal_tree_radius_m;
+        let mut goal_tree = GoalTree::new(move |x: &[f64]| {
+            (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < near
+        });
         let status = if in_goal(&x0) {
             RrtStatus::Solved(0)
         } else {
@@ -843,8 +885,9 @@ impl<'w> Planner<'w> {
                 deadline,
                 max_iterations: self.settings.max_iterations,
             };
-            self.rrt.grow(
+            self.rrt.grow_connect(
                 &mut tree,
+                &mut goal_tree,
                 &mut self.extender,
                 &mut self.geometry,
                 &mut self.network,
@@ -855,6 +898,94 @@ impl<'w> Planner<'w> {
             )
         };
         if let AnySampler::Chain(c) = &sampler {
+            if std::env::var("RN_DEBUG").is_ok() {
+                eprintln!(
+                    "wp{} {:?} nodes {} goaltree {:?} failed {} {}",
+                    waypoint + 1,
+                    status,
+                    tree.len(),
+                    goal_tree.tree.as_ref().map(|t| t.len()),
+                    goal_tree.failed,
+                    c.debug_routes()
+                );
+                if let Ok(f) = std::env::var("RN_DUMP") {
+                    let mut out = String::from("{\"nodes\": [");
+                    let step = (tree.len() / 3000).max(1);
+                    let mut first = true;
+                    for i in (0..tree.len()).step_by(step) {
+                        if !first {
+                            out.push(',');
+                        }
+                        first = false;
+                        out.push_str(&format!("{:?}", tree.x(i)));
+                    }
+                    out.push_str("], \"frontier\": [");
+                    out.push_str(
+                        &c.debug_frontiers()
+                            .iter()
+                            .map(|x| format!("{x:?}"))
+                            .collect::<Vec<_>>()
+                            .join(","),
+                    );
+                    out.push_str("], \"goal\": ");
+                    out.push_str(
+                        &goal_tree
+                            .tree
+                            .as_ref()
+                            .map(|t| format!("{:?}", t.x(0)))
+                            .unwrap_or("null".into()),
+                    );
+                    out.push_str(", \"goaltree\": [");
+                    if let Some(t) = goal_tree.tree.as_ref() {
+                        out.push_str(
+                            &(0..t.len())
+                                .map(|i| format!("{:?}", t.x(i)))
+                                .collect::<Vec<_>>()
+                                .join(","),
+                        );
+                    }
+                    out.push_str("], \"routes\": [");
+                    out.push_str(
+                        &c.debug_route_pts()
+                            .iter()
+                            .map(|x| format!("{x:?}"))
+                            .collect::<Vec<_>>()
+                            .join(","),
+                    );
+                    out.push_str("]}");
+                    std::fs::write(format!("{f}-wp{}.json", waypoint + 1), out).unwrap();
+                }
+                if std::env::var("RN_DEBUG3").is_ok() {
+                    let r = 1;
+                    let stops = c.debug_stops(r);
+                    let mut path = super::planner::extend::ExtendPath::new(2 * n, n + 1);
+                    for w in stops.windows(2) {
+                        let (ka, a) = (&w[0].0, flatten(&w[0].1));
+                        let (kb, b) = (&w[1].0, flatten(&w[1].1));
+                        self.network.load(&a);
+                        let mut al = DMatrix::zeros(n + 1, n + 1);
+                        let ad = self.network.solve(&mut al);
+                        let st = self.extender.extend(
+                            &mut self.geometry,
+                            &mut self.network,
+                            &a,
+                            &al,
+                            &b,
+                            |_| false,
+                            &mut path,
+                        );
+                        let dmax = a
+                            .chunks(2)
+                            .zip(b.chunks(2))
+                            .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt())
+                            .fold(0.0, f64::max);
+                        eprintln!(
+                            "stop {ka}->{kb} a_d {ad:.3} dmax {dmax:.2} {st:?} states {}",
+                            path.len()
+                        );
+                    }
+                }
+            }
             self.refine_cost = c.refine_cost();
         }
         plan.tree_edges = (1..tree.len())
@@ -866,19 +997,17 @@ impl<'w> Planner<'w> {
                 ]
             })
             .collect();
-        plan.stats.tree_nodes = tree.len();
-        let RrtStatus::Solved(last) = status else {
+        let back = goal_tree.tree.as_ref();
+        plan.stats.tree_nodes = tree.len() + back.map_or(0, Tree::len);
+        plan.stats.goal_tree_nodes = back.map_or(0, Tree::len);
+        if status == RrtStatus::Exhausted {
             return Ok(Solved {
                 outcome: SubtaskOutcome::Timeout,
                 shortcuts: 0,
                 raw: (0.0, 0.0),
             });
-        };
-        let mut path: StatePath = tree
-            .path_to(last)
-            .into_iter()
-            .map(|i| (tree.x(i).to_vec(), tree.alpha(i).clone()))
-            .collect();
+        }
+        let mut path: StatePath = solution_path(&tree, back, status);
         let raw = (
             smoothing::path_length(&path),
             smoothing::path_duration_secs(&path, world.team.max_speed_mps),

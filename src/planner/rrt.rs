@@ -141,6 +141,14 @@ impl Termination {
 pub enum RrtStatus {
     /// A node in X_g was added: its index.
     Solved(usize),
+    /// Node `forward` of the tree equals node `backward` of the goal tree (see
+    /// [`GoalTree`]); the path runs to it, then back up the goal tree to its root.
+    Connected {
+        /// The node of the forward tree.
+        forward: usize,
+        /// The node of the goal tree at the same configuration.
+        backward: usize,
+    },
     /// The budget ran out.
     Exhausted,
 }
@@ -154,6 +162,68 @@ pub struct RrtCounters {
     pub sampling_secs: f64,
     /// Time in NEAREST, seconds.
     pub nn_secs: f64,
+}
+
+/// A second tree rooted at a verified goal configuration x_g (a relay chain that serves
+/// the leader at its waypoint), grown towards the forward tree's new nodes once their
+/// leader is near the goal (RRT-Connect's bidirectional idea, beyond the paper). The last
+/// metres of a far waypoint at high a_min need the chain stretched just so; walking out
+/// of x_g is easy (the chain may shrink), walking into it by chance is not.
+pub struct GoalTree<F> {
+    /// The tree, once x_g was found.
+    pub tree: Option<Tree>,
+    /// True for forward states whose leader is near enough the goal to try a connection.
+    pub near_goal: F,
+    /// x_g was asked for and could not be verified: do not ask again.
+    pub failed: bool,
+}
+
+impl<F: Fn(&[f64]) -> bool> GoalTree<F> {
+    /// No goal tree yet; `near_goal` decides when to build and grow it.
+    pub fn new(near_goal: F) -> Self {
+        Self {
+            tree: None,
+            near_goal,
+            failed: false,
+        }
+    }
+}
+
+/// The path of a [`RrtStatus`] as (configuration, α) pairs, each α the one to use from
+/// that state to the next. For a connection, the goal tree's part is reversed: its edge
+/// b_j → b_{j+1} was verified under α(b_j) at every point, both ends included, so walked
+/// backwards the state b_{j+1} carries α(b_j).
+pub fn solution_path(
+    tree: &Tree,
+    goal_tree: Option<&Tree>,
+    status: RrtStatus,
+) -> Vec<(Vec<f64>, DMatrix<f64>)> {
+    let (forward, backward) = match status {
+        RrtStatus::Solved(i) => (i, None),
+        RrtStatus::Connected { forward, backward } => (forward, Some(backward)),
+        RrtStatus::Exhausted => return Vec::new(),
+    };
+    let mut path: Vec<(Vec<f64>, DMatrix<f64>)> = tree
+        .path_to(forward)
+        .into_iter()
+        .map(|i| (tree.x(i).to_vec(), tree.alpha(i).clone()))
+        .collect();
+    if let (Some(b), Some(back)) = (backward, goal_tree) {
+        let chain = back.path_to(b);
+        // chain = [x_g = b_0, …, b_l]; b_l is the forward path's last state.
+        for j in (1..chain.len()).rev() {
+            let alpha = back.alpha(chain[j - 1]).clone();
+            if j == chain.len() - 1 {
+                path.last_mut().expect("the root at least").1 = alpha;
+            } else {
+                path.push((back.x(chain[j]).to_vec(), alpha));
+            }
+        }
+        if chain.len() > 1 {
+            path.push((back.x(chain[0]).to_vec(), back.alpha(chain[0]).clone()));
+        }
+    }
+    path
 }
 
 /// The reusable RRT workspace.
@@ -193,6 +263,44 @@ impl Rrt {
         S: StateSampler + ?Sized,
         F: Fn(&[f64]) -> bool,
     {
+        let mut none = GoalTree::new(|_: &[f64]| false);
+        self.grow_connect(
+            tree,
+            &mut none,
+            extender,
+            geometry,
+            network,
+            sampler,
+            goal,
+            rng,
+            termination,
+        )
+    }
+
+    /// [`grow`](Self::grow), and after each new forward node whose leader is near the goal,
+    /// one EXTEND of `goal_tree` from its nearest node towards it. The goal tree's root
+    /// x_g comes from [`StateSampler::goal_config`] and must be free, reliable and in
+    /// `goal`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn grow_connect<G, N, S, F, C>(
+        &mut self,
+        tree: &mut Tree,
+        goal_tree: &mut GoalTree<C>,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+        goal: F,
+        rng: &mut StdRng,
+        termination: &Termination,
+    ) -> RrtStatus
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+        F: Fn(&[f64]) -> bool,
+        C: Fn(&[f64]) -> bool,
+    {
         let mut iterations = 0u64;
         loop {
             if termination.reached(iterations) {
@@ -201,9 +309,12 @@ impl Rrt {
             iterations += 1;
             self.counters.iterations += 1;
             let t0 = Instant::now();
-            sampler.sample(rng, &mut self.sample);
+            let directed = sampler.direct(rng, &mut self.sample);
+            if directed.is_none() {
+                sampler.sample(rng, &mut self.sample);
+            }
             let t1 = Instant::now();
-            let near = tree.nearest(&self.sample);
+            let near = directed.unwrap_or_else(|| tree.nearest(&self.sample));
             let t2 = Instant::now();
             self.counters.sampling_secs += (t1 - t0).as_secs_f64();
             self.counters.nn_secs += (t2 - t1).as_secs_f64();
@@ -220,9 +331,51 @@ impl Rrt {
                 continue;
             }
             let last = tree.add_path(near, &self.path);
-            sampler.observe(tree.x(last));
+            sampler.observe(last, tree.x(last));
             if status == ExtendStatus::GoalReached {
                 return RrtStatus::Solved(last);
+            }
+            if !(goal_tree.near_goal)(tree.x(last)) {
+                continue;
+            }
+            if goal_tree.tree.is_none() && !goal_tree.failed {
+                goal_tree.tree = sampler.goal_config(rng).and_then(|xg| {
+                    if !(goal(&xg) && geometry.state_is_free(&xg)) {
+                        return None;
+                    }
+                    let n1 = network.n_nodes();
+                    let mut alpha = DMatrix::zeros(n1, n1);
+                    network.load(&xg);
+                    let a = network.solve(&mut alpha);
+                    if std::env::var("RN_DEBUG").is_ok() {
+                        eprintln!("goal config a_d {a:.3}");
+                    }
+                    (a >= 0.0).then(|| Tree::new(&xg, alpha))
+                });
+                goal_tree.failed = goal_tree.tree.is_none();
+            }
+            let Some(back) = goal_tree.tree.as_mut() else {
+                continue;
+            };
+            let b = back.nearest(tree.x(last));
+            let status = extender.extend(
+                geometry,
+                network,
+                back.x(b),
+                back.alpha(b),
+                tree.x(last),
+                |_: &[f64]| false,
+                &mut self.path,
+            );
+            if status == ExtendStatus::Trapped {
+                continue;
+            }
+            let end = back.add_path(b, &self.path);
+            if status == ExtendStatus::Reached && back.x(end) == tree.x(last) {
+                return RrtStatus::Connected {
+                    forward: last,
+                    backward: end,
+                };
             }
         }
     }
@@ -313,6 +466,90 @@ mod tests {
             net.load(b);
             assert!(net.margin_of(tree.alpha(w[1])) >= 0.0);
         }
+    }
+
+    /// The toy's goal-biased sampler, plus a goal configuration for a goal tree.
+    struct WithGoal(GoalBiasedSampler, Vec<f64>);
+
+    impl StateSampler for WithGoal {
+        fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
+            self.0.sample(rng, out);
+        }
+        fn goal_config(&mut self, _rng: &mut StdRng) -> Option<Vec<f64>> {
+            Some(self.1.clone())
+        }
+    }
+
+    #[test]
+    fn a_goal_tree_connection_gives_a_path_verified_under_each_states_alpha() {
+        let n = 2;
+        let goal = Point::new(8.5, 8.5);
+        let xg = vec![3.5, 5.3, 8.5, 8.5];
+        let bounds = Bounds {
+            min: Point::new(0.0, 0.0),
+            max: Point::new(10.0, 10.0),
+        };
+        let mut connected = 0;
+        for seed in 0..10 {
+            let (mut geo, mut net) = toy(n);
+            net.range = 7.0;
+            let start = [1.0, 1.0, 2.0, 2.0];
+            let mut alpha = DMatrix::zeros(net.n_nodes(), net.n_nodes());
+            net.load(&start);
+            assert!(net.solve(&mut alpha) >= 0.0);
+            let mut tree = Tree::new(&start, alpha);
+            let mut ext = Extender::new(
+                2 * n,
+                ExtendSettings {
+                    resolution_m: 0.1,
+                    max_extend_m: None,
+                    update: RoutingUpdate::Lazy,
+                    freeze_blocked: false,
+                },
+            );
+            // Little goal bias, so the goal tree has work to do.
+            let inner =
+                GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.02);
+            let mut sampler = WithGoal(inner, xg.clone());
+            let mut goal_tree = GoalTree::new(|_: &[f64]| true);
+            let mut rng = StdRng::seed_from_u64(seed);
+            let term = Termination {
+                deadline: None,
+                max_iterations: Some(20_000),
+            };
+            let in_goal = |x: &[f64]| (Point::new(x[2], x[3]) - goal).norm() < 0.3;
+            let status = Rrt::new(2 * n, net.n_nodes()).grow_connect(
+                &mut tree,
+                &mut goal_tree,
+                &mut ext,
+                &mut geo,
+                &mut net,
+                &mut sampler,
+                in_goal,
+                &mut rng,
+                &term,
+            );
+            assert_ne!(status, RrtStatus::Exhausted, "seed {seed}");
+            let back = goal_tree.tree.as_ref().expect("x_g is valid");
+            if matches!(status, RrtStatus::Connected { .. }) {
+                connected += 1;
+            }
+            let path = solution_path(&tree, Some(back), status);
+            assert_eq!(path[0].0, start);
+            assert!(in_goal(&path.last().expect("non-empty").0));
+            for w in path.windows(2) {
+                let ((a, alpha), (b, _)) = (&w[0], &w[1]);
+                assert!(geo.motion_is_free(a, b));
+                let steps = ((max_robot_distance(a, b) / 0.1).ceil() as usize).max(1);
+                for s in 0..=steps {
+                    let t = s as f64 / steps as f64;
+                    let y: Vec<f64> = a.iter().zip(b).map(|(p, q)| p + t * (q - p)).collect();
+                    net.load(&y);
+                    assert!(net.margin_of(alpha) >= -1e-9, "seed {seed}, t = {t}");
+                }
+            }
+        }
+        assert!(connected > 0, "no seed connected the two trees");
     }
 
     #[test]

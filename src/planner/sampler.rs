@@ -30,9 +30,22 @@ pub trait StateSampler {
     /// Draws x̂.
     fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]);
 
-    /// Told of every state the tree gains (the last state of each EXTEND), for samplers
-    /// that adapt to the search's progress. Default: ignored.
-    fn observe(&mut self, _x: &[f64]) {}
+    /// Told of every state the tree gains (the last state of each EXTEND) and its node
+    /// index, for samplers that adapt to the search's progress. Default: ignored.
+    fn observe(&mut self, _node: usize, _x: &[f64]) {}
+
+    /// A directed step in place of NEAREST(x̂): the tree node to EXTEND from, with the
+    /// target written to `out`. Called before every [`sample`](Self::sample); `None`
+    /// (the default) lets the RRT draw x̂ and take its nearest node.
+    fn direct(&mut self, _rng: &mut StdRng, _out: &mut [f64]) -> Option<usize> {
+        None
+    }
+
+    /// A configuration with the leader at its goal that the network should serve, to
+    /// root a goal tree at ([`GoalTree`](super::rrt::GoalTree)). Default: none.
+    fn goal_config(&mut self, _rng: &mut StdRng) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// A uniform point in the disk of radius `r` around `c`.
