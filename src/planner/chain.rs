@@ -86,6 +86,8 @@ const ON_ROUTE_M: f64 = 1.0;
 const PACK_GAP_M: f64 = 0.3;
 /// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]).
 const REFINE_BELOW: f64 = 0.1;
+/// A climb re-solves eq. (5) after this many moves.
+const RESOLVE_EVERY: usize = 10;
 /// Rounds of refinement of the goal tree's root.
 const GOAL_CLIMBS: usize = 10;
 /// A neighbouring stop's configuration with at least this a_Δ is kept as it is.
@@ -99,6 +101,9 @@ const FOLLOW_NOISE_M: f64 = 0.15;
 /// A wall between a relay and a slot counts as this much extra distance in the
 /// assignment of a following push, metres.
 const WALL_COST_M: f64 = 10.0;
+/// A following push holds the leader while a relay is farther than this from its slot,
+/// metres.
+const LAG_M: f64 = 1.5;
 /// Push origins kept per route.
 const CANDIDATES: usize = 48;
 /// A push aims this far ahead of the frontier, at least…
@@ -189,15 +194,25 @@ impl<'w> Refiner<'w> {
         }
     }
 
-    /// Hill climb from `x` (a_Δ = `best`) until a_Δ ≥ [`REFINE_BELOW`] or the moves run
-    /// out; returns the final a_Δ.
-    fn climb(&mut self, x: &mut [f64], mut best: f64, leader: usize, rng: &mut StdRng) -> f64 {
+    /// Hill climb from `x` until a_Δ ≥ [`REFINE_BELOW`] or the moves run out; returns the
+    /// final a_Δ (`best` when no move helped).
+    ///
+    /// A move is judged by the margin of the current α at the moved configuration, a lower
+    /// bound of its a_Δ (a_Δ is the best margin over α) that costs one rate fill instead
+    /// of a solve of eq. (5); α is re-solved every [`RESOLVE_EVERY`] moves and at the end.
+    /// The climb thus alternates between the relays' positions and the routing.
+    fn climb(&mut self, x: &mut [f64], best: f64, leader: usize, rng: &mut StdRng) -> f64 {
         let n = x.len() / 2;
-        if n < 2 {
+        if n < 2 || self.iterations == 0 {
             return best;
         }
+        // α at x (score solves into self.alpha); −∞ while x is not free.
+        let mut m = self.score(x);
         let mut y = x.to_vec();
-        for _ in 0..self.iterations {
+        for it in 1..=self.iterations {
+            if m >= REFINE_BELOW {
+                break;
+            }
             let mut i = rng.random_range(0..n - 1);
             if i >= leader {
                 i += 1;
@@ -206,19 +221,27 @@ impl<'w> Refiner<'w> {
             let q = in_disk(rng, c, REFINE_STEP_M);
             y[2 * i] = q.x;
             y[2 * i + 1] = q.y;
-            let a = self.score(&y);
-            if a > best {
-                best = a;
+            let mg = if !self.geometry.state_is_free(&y) {
+                f64::NEG_INFINITY
+            } else if m == f64::NEG_INFINITY {
+                // The first free state: there is no α yet to judge it by.
+                self.score(&y)
+            } else {
+                self.network.load(&y);
+                self.network.margin(&self.alpha)
+            };
+            if mg > m {
+                m = mg;
                 x.copy_from_slice(&y);
-                if best >= REFINE_BELOW {
-                    break;
-                }
             } else {
                 y[2 * i] = c.x;
                 y[2 * i + 1] = c.y;
             }
+            if it % RESOLVE_EVERY == 0 {
+                m = m.max(self.score(x));
+            }
         }
-        best
+        best.max(self.score(x))
     }
 }
 
@@ -795,6 +818,16 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
             }
             self.refine_secs += t0.elapsed().as_secs_f64();
         }
+        // Pushes near the goal aim at x_g from now on.
+        let pts: Vec<Point> = x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect();
+        for route in &mut self.routes {
+            if std::env::var("RN_NOREPL").is_ok() {
+                break;
+            }
+            if let Some(stop) = route.stops.last_mut() {
+                *stop = Some(pts.clone());
+            }
+        }
         Some(x)
     }
 
@@ -807,13 +840,7 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         let c = rng.random_range(0..route.candidates.len());
         let (from_s, node) = (route.candidates[c].s, route.candidates[c].node);
         let follow = rng.random::<f64>() < 0.5;
-        // A following push holds the leader a third of the time, so relays that lag
-        // behind can catch up before it turns a corner.
-        let ahead = if follow && rng.random::<f64>() < 1.0 / 3.0 {
-            0.0
-        } else {
-            PUSH_MIN_M + (PUSH_MAX_M - PUSH_MIN_M) * rng.random::<f64>()
-        };
+        let ahead = PUSH_MIN_M + (PUSH_MAX_M - PUSH_MIN_M) * rng.random::<f64>();
         let s = (from_s + ahead).min(route.len);
         let k = ((s / STOP_SPACING_M).round() as usize).min(route.stops.len() - 1);
         let slots = if rng.random::<f64>() < 0.5 {
@@ -848,6 +875,12 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
             } else {
                 Vec::new()
             };
+            // The leader waits while a relay lags far behind its slot, so the relays
+            // reach a corner before the leader turns it.
+            let lag = (0..m)
+                .map(|row| cost[row * m + assignment[row]])
+                .fold(0.0, f64::max);
+            let q = if lag > LAG_M { at(self.leader) } else { q };
             out[2 * self.leader] = q.x;
             out[2 * self.leader + 1] = q.y;
             for (row, &i) in relays.iter().enumerate() {
@@ -858,6 +891,7 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
                 out[2 * i] = p.x;
                 out[2 * i + 1] = p.y;
             }
+            self.separate(out);
             return Some(node);
         }
         // Half the jumps aim at the guide itself, half near it, so a guide that is
@@ -892,6 +926,53 @@ fn scatter(grid: &OccupancyGrid, rng: &mut StdRng, slots: &[Point], spread: f64,
 }
 
 impl<S: StateSampler> ChainSampler<'_, S> {
+    /// Pushes relays of `x` apart (the leader stays) until every pair is 2·radius + 0.1 m
+    /// apart, a few passes at most, keeping each robot in free cells: the targets of a
+    /// following push then do not ask two relays into one doorway.
+    fn separate(&self, x: &mut [f64]) {
+        let sep = self.min_spacing_m - PACK_GAP_M + 0.1;
+        let n = x.len() / 2;
+        for _ in 0..3 {
+            let mut moved = false;
+            for i in 0..n {
+                for j in i + 1..n {
+                    let (pi, pj) = (
+                        Point::new(x[2 * i], x[2 * i + 1]),
+                        Point::new(x[2 * j], x[2 * j + 1]),
+                    );
+                    let d = pj - pi;
+                    let l = d.norm();
+                    if l >= sep {
+                        continue;
+                    }
+                    let u = if l > 1e-9 {
+                        d / l
+                    } else {
+                        nalgebra::Vector2::new(1.0, 0.0)
+                    };
+                    let deficit = sep - l;
+                    // The leader holds; otherwise both give way.
+                    let (si, sj) = match (i == self.leader, j == self.leader) {
+                        (true, _) => (0.0, deficit),
+                        (_, true) => (deficit, 0.0),
+                        _ => (0.5 * deficit, 0.5 * deficit),
+                    };
+                    let (qi, qj) = (pi - u * si, pj + u * sj);
+                    if free(&self.map.grid, qi) && free(&self.map.grid, qj) {
+                        x[2 * i] = qi.x;
+                        x[2 * i + 1] = qi.y;
+                        x[2 * j] = qj.x;
+                        x[2 * j + 1] = qj.y;
+                        moved = true;
+                    }
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+    }
+
     /// A robot at `from`, moved at most [`FOLLOW_M`] towards `slot` (relay slot `i` of stop
     /// `k` of the active route): straight when no wall is in between, else along a grid
     /// route to the slot (cached per slot while the robot stays near it).

@@ -900,9 +900,12 @@ impl<'w> Planner<'w> {
         if let AnySampler::Chain(c) = &sampler {
             if std::env::var("RN_DEBUG").is_ok() {
                 eprintln!(
-                    "wp{} {:?} nodes {} goaltree {:?} failed {} {}",
+                    "wp{} {:?} refine {} net {} cache {} nodes {} goaltree {:?} failed {} {}",
                     waypoint + 1,
                     status,
+                    c.refine_cost().0.socp_solves,
+                    self.network.counters.socp_solves,
+                    self.extender.counters.cache_hits,
                     tree.len(),
                     goal_tree.tree.as_ref().map(|t| t.len()),
                     goal_tree.failed,
@@ -954,6 +957,50 @@ impl<'w> Planner<'w> {
                     );
                     out.push_str("]}");
                     std::fs::write(format!("{f}-wp{}.json", waypoint + 1), out).unwrap();
+                }
+                if std::env::var("RN_DEBUG4").is_ok()
+                    && let Some(g) = goal_tree.tree.as_ref()
+                {
+                    let xg = g.x(0).to_vec();
+                    for f in c.debug_frontiers() {
+                        let mut line = String::new();
+                        // relays matched to x_g's relays by a greedy nearest assignment
+                        let mut y = f.clone();
+                        let mut used = vec![false; n];
+                        for i in 0..n {
+                            if i == leader {
+                                continue;
+                            }
+                            let mut best = (f64::INFINITY, 0);
+                            for j in 0..n {
+                                if j == leader || used[j] {
+                                    continue;
+                                }
+                                let d = ((f[2 * i] - xg[2 * j]).powi(2)
+                                    + (f[2 * i + 1] - xg[2 * j + 1]).powi(2))
+                                .sqrt();
+                                if d < best.0 {
+                                    best = (d, j);
+                                }
+                            }
+                            used[best.1] = true;
+                            y[2 * i] = xg[2 * best.1];
+                            y[2 * i + 1] = xg[2 * best.1 + 1];
+                        }
+                        y[2 * leader] = xg[2 * leader];
+                        y[2 * leader + 1] = xg[2 * leader + 1];
+                        for k in 0..=10 {
+                            let t = k as f64 / 10.0;
+                            let z: Vec<f64> =
+                                f.iter().zip(&y).map(|(a, b)| a + t * (b - a)).collect();
+                            let free = self.geometry.state_is_free(&z);
+                            self.network.load(&z);
+                            let mut al = DMatrix::zeros(n + 1, n + 1);
+                            let a = self.network.solve(&mut al);
+                            line.push_str(&format!(" {a:.3}{}", if free { "" } else { "X" }));
+                        }
+                        eprintln!("interp{line}");
+                    }
                 }
                 if std::env::var("RN_DEBUG3").is_ok() {
                     let r = 1;

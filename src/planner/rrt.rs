@@ -357,6 +357,32 @@ impl Rrt {
             let Some(back) = goal_tree.tree.as_mut() else {
                 continue;
             };
+            // Both ways: the forward tree towards the goal tree's nearest node, then the
+            // goal tree towards the new forward node.
+            let b = back.nearest(tree.x(last));
+            let status = if std::env::var("RN_NOFWD").is_ok() {
+                ExtendStatus::Trapped
+            } else {
+                extender.extend(
+                    geometry,
+                    network,
+                    tree.x(last),
+                    tree.alpha(last),
+                    back.x(b),
+                    |_: &[f64]| false,
+                    &mut self.path,
+                )
+            };
+            if status != ExtendStatus::Trapped {
+                let end = tree.add_path(last, &self.path);
+                sampler.observe(end, tree.x(end));
+                if status == ExtendStatus::Reached && tree.x(end) == back.x(b) {
+                    return RrtStatus::Connected {
+                        forward: end,
+                        backward: b,
+                    };
+                }
+            }
             let b = back.nearest(tree.x(last));
             let status = extender.extend(
                 geometry,
