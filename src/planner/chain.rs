@@ -43,17 +43,25 @@
 //! with a low a_Δ are improved first by a [`Refiner`].
 //!
 //! Besides samples, the sampler makes *pushes* ([`StateSampler::direct`], share
-//! `chain_push` of the iterations): the tree node that set a route's frontier is extended
-//! towards a guide configuration 0.25–1.5 m ahead on the route, either the guide itself
-//! or (half of the pushes) a short step of that node: the leader on along the route and
-//! each relay at most 0.5 m towards its slot. NEAREST in R^{2N} rarely picks the node at
-//! the frontier; the push does, so the tree walks the route one short EXTEND at a time.
+//! `chain_push` of the iterations). NEAREST in R^{2N} rarely picks a node at the frontier;
+//! a push does: it extends one of the last 48 tree nodes whose leader reached the route
+//! within 1 m of its frontier (in line of sight of the route, so a leader in the room
+//! beside a corridor does not count) towards a guide stop 0.25–1.5 m ahead. Half the
+//! pushes aim at the guide configuration itself; the other half are *following* steps:
+//! the relays are assigned to the guide's relay slots afresh (Hungarian method on the
+//! distance, 10 m extra per wall in between, so the nearest relay takes a new corner) and
+//! each moves at most 0.5 m towards its slot, straight or along a grid route around the
+//! walls; the targets are pushed apart to 2·radius + 0.1 m; and the leader moves on along
+//! the route only while no relay lags more than 1.5 m behind its slot, so relays reach a
+//! corner before the leader turns it.
 //!
 //! Refined stops are continuous along a route: the configuration of the neighbouring
 //! stop, with the leader moved, is kept while its a_Δ ≥ 0.02 and climbed from first
 //! otherwise, so consecutive stops differ by the leader's step and a few relay moves.
-//! The refined configuration at the goal also roots the planner's goal tree
-//! ([`StateSampler::goal_config`], [`GoalTree`](super::rrt::GoalTree)).
+//! A climb judges each relay move by the margin of a fixed α (a lower bound of a_Δ, one
+//! rate fill) and re-solves eq. (5) every 10 moves. The refined configuration at the goal
+//! also roots the planner's goal tree ([`StateSampler::goal_config`],
+//! [`GoalTree`](super::rrt::GoalTree)), and pushes near the goal aim at it.
 //!
 //! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
 //! world on a grid inflated by the radius plus a clearance, so relays are not guided along
@@ -578,60 +586,6 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         )
     }
 
-    /// DEBUG
-    pub fn debug_frontiers(&self) -> Vec<Vec<f64>> {
-        self.routes
-            .iter()
-            .map(|r| {
-                r.candidates
-                    .iter()
-                    .max_by(|a, b| a.s.total_cmp(&b.s))
-                    .unwrap()
-                    .x
-                    .clone()
-            })
-            .collect()
-    }
-    /// DEBUG
-    pub fn debug_route_pts(&self) -> Vec<Vec<f64>> {
-        self.routes
-            .iter()
-            .map(|r| r.pts.iter().flat_map(|p| [p.x, p.y]).collect())
-            .collect()
-    }
-    /// DEBUG
-    pub fn debug_stops(&self, r: usize) -> Vec<(usize, Vec<Point>)> {
-        if r >= self.routes.len() {
-            return vec![];
-        }
-        self.routes[r]
-            .stops
-            .iter()
-            .enumerate()
-            .filter_map(|(k, s)| s.clone().map(|s| (k, s)))
-            .collect()
-    }
-    /// DEBUG
-    pub fn debug_routes(&self) -> String {
-        self.routes
-            .iter()
-            .map(|r| {
-                format!(
-                    "[len {:.1} frontier {:.1} node {} pts {:?}]",
-                    r.len,
-                    r.frontier_m,
-                    r.candidates.len(),
-                    r.pts
-                        .iter()
-                        .map(|p| (p.x * 10.0).round() / 10.0)
-                        .zip(r.pts.iter().map(|p| (p.y * 10.0).round() / 10.0))
-                        .collect::<Vec<_>>()
-                )
-            })
-            .collect::<Vec<_>>()
-            .join(" ")
-    }
-
     /// The farthest arc length of π reached so far, metres.
     pub fn frontier_m(&self) -> f64 {
         self.routes[0].frontier_m
@@ -720,10 +674,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                 y[2 * self.leader + 1] = q.y;
                 y
             });
-            let _a = refiner.refine(&mut x, nb.as_deref(), self.leader, rng);
-            if std::env::var("RN_DEBUG2").is_ok() {
-                eprintln!("refine q=({:.1},{:.1}) a={:.3}", q.x, q.y, _a);
-            }
+            refiner.refine(&mut x, nb.as_deref(), self.leader, rng);
             pts = x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect();
             self.refine_secs += t0.elapsed().as_secs_f64();
         }
@@ -821,9 +772,6 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         // Pushes near the goal aim at x_g from now on.
         let pts: Vec<Point> = x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect();
         for route in &mut self.routes {
-            if std::env::var("RN_NOREPL").is_ok() {
-                break;
-            }
             if let Some(stop) = route.stops.last_mut() {
                 *stop = Some(pts.clone());
             }
@@ -1234,8 +1182,13 @@ mod tests {
             max_leader_x < 3.0 + 2.0 + 0.3 + 1e-9,
             "leader x {max_leader_x}"
         );
-        // Observing a node 6 m along π moves the window there.
+        // Observing nodes 2, 4 and 6 m along π moves the window there; a single jump
+        // of 6 m would not (the frontier moves at most 4 m per node).
         s.observe(1, &[2.0, 1.0, 2.6, 1.0, 9.0, 1.0]);
+        assert!(s.frontier_m() < 1e-9, "frontier {}", s.frontier_m());
+        s.observe(1, &[2.0, 1.0, 2.6, 1.0, 5.0, 1.0]);
+        s.observe(2, &[2.0, 1.0, 2.6, 1.0, 7.0, 1.0]);
+        s.observe(3, &[2.0, 1.0, 2.6, 1.0, 9.0, 1.0]);
         assert!(
             (s.frontier_m() - 6.0).abs() < 0.2,
             "frontier {}",
@@ -1251,8 +1204,59 @@ mod tests {
             "leader x {min_leader_x}"
         );
         // A leader off the route does not move the frontier.
-        s.observe(2, &[2.0, 1.0, 2.6, 1.0, 5.0, 9.0]);
+        s.observe(4, &[2.0, 1.0, 2.6, 1.0, 5.0, 9.0]);
         assert!((s.frontier_m() - 6.0).abs() < 0.2);
+    }
+
+    #[test]
+    fn projection_keeps_to_its_window_on_a_route_that_comes_back() {
+        // Out along y = 0, back along y = 1.
+        let route = [
+            Point::new(0.0, 0.0),
+            Point::new(10.0, 0.0),
+            Point::new(10.0, 1.0),
+            Point::new(0.0, 1.0),
+        ];
+        let p = Point::new(2.0, 0.9);
+        let (s, d) = project(&route, p, (0.0, f64::INFINITY));
+        assert!((s - 19.0).abs() < 1e-9 && (d - 0.1).abs() < 1e-9, "{s} {d}");
+        let (s, d) = project(&route, p, (0.0, 4.0));
+        assert!((s - 2.0).abs() < 1e-9 && (d - 0.9).abs() < 1e-9, "{s} {d}");
+        let (_, d) = project(&route, p, (30.0, 40.0));
+        assert!(d.is_infinite());
+    }
+
+    #[test]
+    fn pushes_start_at_a_frontier_node_and_take_short_free_steps() {
+        let mut s = sampler(3).with_push(1.0);
+        let mut rng = StdRng::seed_from_u64(5);
+        let start = [1.8, 1.0, 2.4, 1.0, 3.0, 1.0];
+        let mid = [3.0, 1.0, 4.5, 1.0, 6.0, 1.0];
+        s.observe(7, &[2.0, 1.0, 3.0, 1.0, 4.5, 1.0]);
+        s.observe(9, &mid);
+        let mut x = vec![0.0; 6];
+        let mut from_mid = 0;
+        for _ in 0..200 {
+            let node = s.direct(&mut rng, &mut x).expect("p_push = 1");
+            assert!([0, 7, 9].contains(&node), "node {node}");
+            for p in x.chunks_exact(2) {
+                assert!(free(s.map.grid(), Point::new(p[0], p[1])), "target {p:?}");
+            }
+            // The leader moves at most 1.5 m along the route (plus its offset from it).
+            let origin = match node {
+                0 => &start[..],
+                7 => &[2.0, 1.0, 3.0, 1.0, 4.5, 1.0][..],
+                _ => &mid[..],
+            };
+            let lead = (Point::new(x[4], x[5]) - Point::new(origin[4], origin[5])).norm();
+            assert!(lead <= PUSH_MAX_M + 1e-9, "leader step {lead}");
+            from_mid += usize::from(node == 9);
+        }
+        // Every candidate is used.
+        assert!(
+            from_mid > 20 && from_mid < 180,
+            "{from_mid} of 200 from node 9"
+        );
     }
 
     #[test]

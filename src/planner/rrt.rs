@@ -346,11 +346,7 @@ impl Rrt {
                     let n1 = network.n_nodes();
                     let mut alpha = DMatrix::zeros(n1, n1);
                     network.load(&xg);
-                    let a = network.solve(&mut alpha);
-                    if std::env::var("RN_DEBUG").is_ok() {
-                        eprintln!("goal config a_d {a:.3}");
-                    }
-                    (a >= 0.0).then(|| Tree::new(&xg, alpha))
+                    (network.solve(&mut alpha) >= 0.0).then(|| Tree::new(&xg, alpha))
                 });
                 goal_tree.failed = goal_tree.tree.is_none();
             }
@@ -360,19 +356,15 @@ impl Rrt {
             // Both ways: the forward tree towards the goal tree's nearest node, then the
             // goal tree towards the new forward node.
             let b = back.nearest(tree.x(last));
-            let status = if std::env::var("RN_NOFWD").is_ok() {
-                ExtendStatus::Trapped
-            } else {
-                extender.extend(
-                    geometry,
-                    network,
-                    tree.x(last),
-                    tree.alpha(last),
-                    back.x(b),
-                    |_: &[f64]| false,
-                    &mut self.path,
-                )
-            };
+            let status = extender.extend(
+                geometry,
+                network,
+                tree.x(last),
+                tree.alpha(last),
+                back.x(b),
+                |_: &[f64]| false,
+                &mut self.path,
+            );
             if status != ExtendStatus::Trapped {
                 let end = tree.add_path(last, &self.path);
                 sampler.observe(end, tree.x(end));
