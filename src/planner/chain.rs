@@ -1230,26 +1230,29 @@ mod tests {
     fn pushes_start_at_a_frontier_node_and_take_short_free_steps() {
         let mut s = sampler(3).with_push(1.0);
         let mut rng = StdRng::seed_from_u64(5);
-        let start = [1.8, 1.0, 2.4, 1.0, 3.0, 1.0];
         let mid = [3.0, 1.0, 4.5, 1.0, 6.0, 1.0];
-        s.observe(7, &[2.0, 1.0, 3.0, 1.0, 4.5, 1.0]);
+        let near = [2.0, 1.0, 3.0, 1.0, 5.5, 1.0];
+        s.observe(7, &near);
         s.observe(9, &mid);
         let mut x = vec![0.0; 6];
         let mut from_mid = 0;
         for _ in 0..200 {
             let node = s.direct(&mut rng, &mut x).expect("p_push = 1");
-            assert!([0, 7, 9].contains(&node), "node {node}");
+            // The root is more than 1 m behind the frontier by now.
+            assert!([7, 9].contains(&node), "node {node}");
             for p in x.chunks_exact(2) {
                 assert!(free(s.map.grid(), Point::new(p[0], p[1])), "target {p:?}");
             }
             // The leader moves at most 1.5 m along the route (plus its offset from it).
-            let origin = match node {
-                0 => &start[..],
-                7 => &[2.0, 1.0, 3.0, 1.0, 4.5, 1.0][..],
-                _ => &mid[..],
-            };
-            let lead = (Point::new(x[4], x[5]) - Point::new(origin[4], origin[5])).norm();
-            assert!(lead <= PUSH_MAX_M + 1e-9, "leader step {lead}");
+            let origin = if node == 7 { &near } else { &mid };
+            let o = Point::new(origin[4], origin[5]);
+            let off = s
+                .routes
+                .iter()
+                .map(|r| project(&r.pts, o, (0.0, f64::INFINITY)).1)
+                .fold(f64::INFINITY, f64::min);
+            let lead = (Point::new(x[4], x[5]) - o).norm();
+            assert!(lead <= PUSH_MAX_M + off + 1e-9, "leader step {lead}");
             from_mid += usize::from(node == 9);
         }
         // Every candidate is used.
