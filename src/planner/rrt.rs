@@ -4,6 +4,13 @@
 //! store the full state (α, x) for every node"); an edge parent → child is traversed under
 //! the parent's α. EXTEND's switch states become nodes, so the α changes along a walk are
 //! explicit in the tree and in every path extracted from it.
+//!
+//! Beyond the paper, [`Rrt::grow_connect`] keeps a second tree rooted at a verified goal
+//! configuration x_g ([`GoalTree`]) once the forward tree's leader comes near the goal, and
+//! extends the two trees towards each other after each new forward node (RRT-Connect's
+//! idea). A joined path is the forward path to the meeting state, then the goal tree's
+//! path back to x_g; [`solution_path`] gives each state of it the α its next segment was
+//! verified under.
 
 use std::time::Instant;
 
