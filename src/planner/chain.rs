@@ -835,7 +835,11 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
                 let col = assignment[row];
                 let p = self.towards(col, k, at(i), slots[relays[col]]);
                 let cand = in_disk(rng, p, FOLLOW_NOISE_M);
-                let p = if free(&self.map.grid, cand) { cand } else { p };
+                let p = if self.map.grid.is_free_at(cand) {
+                    cand
+                } else {
+                    p
+                };
                 out[2 * i] = p.x;
                 out[2 * i + 1] = p.y;
             }
@@ -862,7 +866,7 @@ fn scatter(grid: &OccupancyGrid, rng: &mut StdRng, slots: &[Point], spread: f64,
         if spread > 0.0 {
             for _ in 0..8 {
                 let cand = in_disk(rng, c, spread);
-                if free(grid, cand) {
+                if grid.is_free_at(cand) {
                     q = cand;
                     break;
                 }
@@ -906,7 +910,7 @@ impl<S: StateSampler> ChainSampler<'_, S> {
                         _ => (0.5 * deficit, 0.5 * deficit),
                     };
                     let (qi, qj) = (pi - u * si, pj + u * sj);
-                    if free(&self.map.grid, qi) && free(&self.map.grid, qj) {
+                    if self.map.grid.is_free_at(qi) && self.map.grid.is_free_at(qj) {
                         x[2 * i] = qi.x;
                         x[2 * i + 1] = qi.y;
                         x[2 * j] = qj.x;
@@ -988,17 +992,6 @@ impl<S: StateSampler> ChainSampler<'_, S> {
 fn neighbour(stops: &[Option<Vec<Point>>], k: usize) -> Option<Vec<Point>> {
     let before = k.checked_sub(1).and_then(|j| stops[j].clone());
     before.or_else(|| stops.get(k + 1).cloned().flatten())
-}
-
-/// True when `p` lies in a free cell of `grid`.
-fn free(grid: &OccupancyGrid, p: Point) -> bool {
-    let c = ((p.x - grid.origin.x) / grid.resolution_m).floor();
-    let r = ((p.y - grid.origin.y) / grid.resolution_m).floor();
-    c >= 0.0
-        && r >= 0.0
-        && c < grid.width as f64
-        && r < grid.height as f64
-        && !grid.occupied[r as usize * grid.width + c as usize]
 }
 
 /// Arc length of the point of `poly` nearest to `p` among those with arc length in
@@ -1173,7 +1166,10 @@ mod tests {
         for _ in 0..200 {
             s.sample(&mut rng, &mut x);
             for p in x.chunks_exact(2) {
-                assert!(free(s.map.grid(), Point::new(p[0], p[1])), "sample {p:?}");
+                assert!(
+                    s.map.grid().is_free_at(Point::new(p[0], p[1])),
+                    "sample {p:?}"
+                );
             }
             max_leader_x = max_leader_x.max(x[4]);
         }
@@ -1241,7 +1237,10 @@ mod tests {
             // The root is more than 1 m behind the frontier by now.
             assert!([7, 9].contains(&node), "node {node}");
             for p in x.chunks_exact(2) {
-                assert!(free(s.map.grid(), Point::new(p[0], p[1])), "target {p:?}");
+                assert!(
+                    s.map.grid().is_free_at(Point::new(p[0], p[1])),
+                    "target {p:?}"
+                );
             }
             // The leader moves at most 1.5 m along the route (plus its offset from it).
             let origin = if node == 7 { &near } else { &mid };

@@ -58,11 +58,8 @@ pub(crate) fn in_disk(rng: &mut StdRng, c: Point, r: f64) -> Point {
 /// The free cells of an occupancy grid, for uniform sampling of Y_free.
 #[derive(Clone, Debug)]
 pub struct FreeCells {
-    origin: Point,
-    resolution_m: f64,
-    width: usize,
-    height: usize,
-    occupied: Vec<bool>,
+    /// The grid with the cells outside the mask marked occupied.
+    grid: OccupancyGrid,
     free: Vec<usize>,
 }
 
@@ -79,11 +76,10 @@ impl FreeCells {
         assert_eq!(mask.len(), grid.occupied.len(), "mask must match the grid");
         let free: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();
         (!free.is_empty()).then(|| Self {
-            origin: grid.origin,
-            resolution_m: grid.resolution_m,
-            width: grid.width,
-            height: grid.height,
-            occupied: mask.iter().map(|&m| !m).collect(),
+            grid: OccupancyGrid {
+                occupied: mask.iter().map(|&m| !m).collect(),
+                ..grid.clone()
+            },
             free,
         })
     }
@@ -91,21 +87,17 @@ impl FreeCells {
     /// A uniform point of the free cells.
     pub fn sample(&self, rng: &mut StdRng) -> Point {
         let i = self.free[rng.random_range(0..self.free.len())];
-        let (c, r) = (i % self.width, i / self.width);
+        let g = &self.grid;
+        let (c, r) = (i % g.width, i / g.width);
         Point::new(
-            self.origin.x + (c as f64 + rng.random::<f64>()) * self.resolution_m,
-            self.origin.y + (r as f64 + rng.random::<f64>()) * self.resolution_m,
+            g.origin.x + (c as f64 + rng.random::<f64>()) * g.resolution_m,
+            g.origin.y + (r as f64 + rng.random::<f64>()) * g.resolution_m,
         )
     }
 
     /// True when `p` lies in a free cell.
     pub fn contains(&self, p: Point) -> bool {
-        let c = ((p.x - self.origin.x) / self.resolution_m).floor();
-        let r = ((p.y - self.origin.y) / self.resolution_m).floor();
-        if c < 0.0 || r < 0.0 || c >= self.width as f64 || r >= self.height as f64 {
-            return false;
-        }
-        !self.occupied[r as usize * self.width + c as usize]
+        self.grid.is_free_at(p)
     }
 }
 

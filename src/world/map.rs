@@ -98,6 +98,11 @@ impl OccupancyGrid {
         (u >= 0.0 && v >= 0.0 && u < self.width as f64 && v < self.height as f64)
             .then_some((u as usize, v as usize))
     }
+    /// True when `p` lies in a free cell (false outside the grid).
+    pub fn is_free_at(&self, p: Point) -> bool {
+        self.cell_of(p)
+            .is_some_and(|(c, r)| !self.occupied[r * self.width + c])
+    }
     /// World position of the centre of cell (col, row).
     pub fn cell_center(&self, col: usize, row: usize) -> Point {
         Point::new(
