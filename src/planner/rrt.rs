@@ -285,9 +285,10 @@ impl Rrt {
     }
 
     /// [`grow`](Self::grow), and after each new forward node whose leader is near the goal,
-    /// one EXTEND of `goal_tree` from its nearest node towards it. The goal tree's root
-    /// x_g comes from [`StateSampler::goal_config`] and must be free, reliable and in
-    /// `goal`.
+    /// one EXTEND from it towards the goal tree's nearest node and one from the goal tree's
+    /// nearest node towards it; a walk that reaches its target joins the trees. The goal
+    /// tree's root x_g comes from [`StateSampler::goal_config`] and must be free, reliable
+    /// and in `goal`.
     #[allow(clippy::too_many_arguments)]
     pub fn grow_connect<G, N, S, F, C>(
         &mut self,
