@@ -797,4 +797,16 @@ fn golden_planner_and_sim_table_errors() {
     let routing = format!("{GOOD}[planner.routing_settings]\nmax_iter = 0\n");
     let got = error_of(&routing);
     assert!(got.contains("planner.routing_settings"), "{got}");
+    // The chain sampler's keys name themselves and their range too.
+    for (key, value, says) in [
+        ("chain_push", "1.5", "must be a probability in [0, 1]"),
+        ("goal_tree_radius_m", "-1.0", "must be ≥ 0"),
+    ] {
+        let got = error_of(&format!("{GOOD}[planner]\n{key} = {value}\n"));
+        assert!(
+            got.starts_with("worlds/x.toml:") && got.contains(&format!(": planner.{key}: ")),
+            "{got}"
+        );
+        assert!(got.contains(says), "{got}");
+    }
 }
