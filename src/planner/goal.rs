@@ -602,18 +602,21 @@ mod tests {
         }
     }
 
+    /// A maze with a dead end and a detour, shared by the path tests.
+    const MAZE: [&str; 8] = [
+        "..........",
+        ".######...",
+        "......#...",
+        "..#...#.#.",
+        "..#.###.#.",
+        "..#.....#.",
+        "..#######.",
+        "..........",
+    ];
+
     #[test]
     fn astar_is_obstacle_free_and_as_short_as_dijkstra() {
-        let g = grid_from(&[
-            "..........", //
-            ".######...",
-            "......#...",
-            "..#...#.#.",
-            "..#.###.#.",
-            "..#.....#.",
-            "..#######.",
-            "..........",
-        ]);
+        let g = grid_from(&MAZE);
         for (s, t) in [
             ((0, 0), (9, 7)),
             ((3, 2), (7, 5)),
@@ -646,16 +649,7 @@ mod tests {
 
     #[test]
     fn the_distance_field_agrees_with_dijkstra_and_its_paths_are_valid() {
-        let g = grid_from(&[
-            "..........", //
-            ".######...",
-            "......#...",
-            "..#...#.#.",
-            "..#.###.#.",
-            "..#.....#.",
-            "..#######.",
-            "..........",
-        ]);
+        let g = grid_from(&MAZE);
         let source = (0, 0);
         let field = DistanceField::new(&g, source);
         for r in 0..g.height {
