@@ -7,7 +7,7 @@ use rand::rngs::StdRng;
 use relaynet::Point;
 use relaynet::planner::{
     PlanState, Planner, PlannerSettings, RoutingUpdate, SamplerKind, SubtaskOutcome, SubtaskPlan,
-    plan_mission,
+    luby, plan_mission,
 };
 use relaynet::radio::RadioModel;
 use relaynet::routing::reliability;
@@ -370,6 +370,50 @@ fn a_goal_beyond_the_team_ends_within_its_budget() {
         out.outcome
     );
     assert_eq!(out.stats.samples, 300);
+}
+
+#[test]
+fn luby_sequence_starts_as_published() {
+    let first: Vec<u64> = (1..=15).map(luby).collect();
+    assert_eq!(first, [1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8]);
+    assert_eq!(luby(255), 128);
+}
+
+#[test]
+fn restarts_are_deterministic_and_still_verify() {
+    // A unit of 2 iterations forces restarts: the bend takes more than that.
+    let mut w = bend();
+    w.planner.restart_iterations = Some(2);
+    let a = plan(&w, 2);
+    verify_plan(&w, &a, 0.01);
+    assert!(a.stats.restarts > 0, "no restart with a unit of 2");
+    let b = plan(&w, 2);
+    assert_eq!(a.stats.restarts, b.stats.restarts);
+    assert_eq!(
+        serde_json::to_string(&a.states).unwrap(),
+        serde_json::to_string(&b.states).unwrap()
+    );
+}
+
+#[test]
+fn restarts_share_one_iteration_budget() {
+    let mut w = world(
+        vec![],
+        (30.0, 4.0),
+        p(1.0, 2.0),
+        vec![p(2.0, 2.0)],
+        1,
+        0.25,
+        vec![p(29.0, 2.0)],
+    );
+    w.planner.max_iterations = Some(300);
+    w.planner.restart_iterations = Some(7);
+    let out = plan(&w, 1);
+    assert_eq!(out.outcome, SubtaskOutcome::Timeout);
+    // Attempts of 7·L_k iterations: 224 after the first 15 (ΣL = 32), then 7, 7, 14, 7,
+    // 7, 14 bring 280, and the 22nd attempt (7·4) is cut at the budget, after 20.
+    assert_eq!(out.stats.samples, 300);
+    assert_eq!(out.stats.restarts, 21);
 }
 
 #[test]

@@ -40,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )?;
     writeln!(
         out,
-        "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>17} {:>15}",
+        "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>8} {:>17} {:>15}",
         "wp",
         "goal",
         "outcome",
@@ -48,6 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "nodes",
         "socp",
         "samples",
+        "restarts",
         "length_m raw→sm",
         "duration_s"
     )?;
@@ -62,7 +63,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let st = &s.stats;
         writeln!(
             out,
-            "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
+            "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
             s.waypoint,
             format!("({:.2}, {:.2})", goal.x, goal.y),
             outcome,
@@ -70,6 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             st.tree_nodes,
             st.socp_solves,
             st.samples,
+            st.restarts,
             st.path_length_raw_m,
             st.path_length_m,
             st.path_duration_raw_secs,

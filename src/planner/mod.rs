@@ -18,6 +18,13 @@
 //! - [`nn`]: NEAREST (brute force over a flat array, measured in `benches/nn.rs`).
 //! - [`smoothing`]: shortcuts verified by EXTEND (beyond the paper).
 //!
+//! Beyond the paper, a subtask **restarts** (fresh trees, fresh sampler, the RNG stream
+//! going on) after u·L_k iterations of its k-th attempt, L_k being Luby's sequence
+//! ([`luby`], u = [`PlannerSettings::restart_iterations`]). The RRT's time to a solution
+//! from a hard start is heavy-tailed: from one waypoint-7 start of the benchmark, half the
+//! seeds solved within 20 s and a third not within 60 s, so independent short attempts
+//! cut the tail where one long search stalls.
+//!
 //! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
 //! each subtask from the final configuration of the previous one. The output is a
 //! [`SubtaskPlan`]: straight joint-space segments between consecutive [`PlanState`]s, state
@@ -124,6 +131,11 @@ pub struct PlannerSettings {
     /// Iteration budget of one subtask besides its timeout; absent means only the
     /// timeout. Default absent.
     pub max_iterations: Option<u64>,
+    /// Restart unit u: the search restarts from x_init with fresh trees and a fresh
+    /// sampler after u·L_k RRT iterations of its k-th attempt, L = 1, 1, 2, 1, 1, 2, 4, …
+    /// (Luby's sequence); absent (or 0) never restarts. Counted in iterations, not
+    /// seconds, so that a plan is the same on any machine. Default 3000.
+    pub restart_iterations: Option<u64>,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
     /// Shortcut attempts. Default 100.
@@ -159,6 +171,7 @@ impl Default for PlannerSettings {
             max_extend_m: None,
             grid_resolution_m: 0.1,
             max_iterations: None,
+            restart_iterations: Some(DEFAULT_RESTART_ITERATIONS),
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
@@ -261,6 +274,23 @@ pub struct PlanState {
     pub avar: Vec<f64>,
 }
 
+/// [`PlannerSettings::restart_iterations`] by default.
+pub const DEFAULT_RESTART_ITERATIONS: u64 = 3000;
+
+/// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
+pub fn luby(i: u64) -> u64 {
+    assert!(i >= 1, "Luby's sequence starts at 1");
+    let mut i = i;
+    loop {
+        // The k with 2^(k-1) <= i < 2^k, i.e. the bit length of i.
+        let k = 64 - i.leading_zeros();
+        if i == (1u64 << k) - 1 {
+            return 1u64 << (k - 1);
+        }
+        i -= (1u64 << (k - 1)) - 1;
+    }
+}
+
 /// Outcome of one subtask (OMPL's PlannerStatus).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "kind", content = "reason")]
@@ -307,6 +337,9 @@ pub struct PlanStats {
     pub tree_nodes: usize,
     /// Nodes of them in the goal tree ([`rrt::GoalTree`]).
     pub goal_tree_nodes: usize,
+    /// Restarts of the search ([`PlannerSettings::restart_iterations`]); the node counts
+    /// add up every attempt's trees.
+    pub restarts: usize,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
     /// Random states drawn.
@@ -725,6 +758,99 @@ impl<'w> Planner<'w> {
         plan
     }
 
+    /// RANDOMSTATE for one attempt of a subtask: the `[planner] sampler` from `start`
+    /// towards `goal`, fresh (no tree nodes observed).
+    fn build_sampler(
+        &mut self,
+        start: &[Point],
+        waypoint: usize,
+        goal: Point,
+        plan: &mut SubtaskPlan,
+        timing: &mut impl FnMut(Stage, f64),
+    ) -> Result<AnySampler<'w>, SubtaskOutcome> {
+        let world = self.world;
+        let radius = world.team.radius_m;
+        let tol = world.mission.goal_tolerance_m;
+        let mut uniform = UniformSampler::new(world.map.bounds(), radius);
+        if self.settings.sample_free_space {
+            let tp = Instant::now();
+            if let Some(cells) = self.free_cells() {
+                uniform = uniform.with_free_cells(cells);
+            }
+            timing(Stage::Prediction, tp.elapsed().as_secs_f64());
+        }
+        let sampler = match self.settings.sampler {
+            SamplerKind::Uniform => AnySampler::Uniform(uniform),
+            SamplerKind::Goal => AnySampler::Goal(GoalBiasedSampler::new(
+                uniform,
+                world.team.leader,
+                goal,
+                tol,
+                self.settings.goal_bias,
+            )),
+            SamplerKind::Predicted | SamplerKind::Chain => {
+                let tp = Instant::now();
+                let predicted = self.predict_goal(start, goal);
+                timing(Stage::Prediction, tp.elapsed().as_secs_f64());
+                let Some(predicted) = predicted else {
+                    return Err(SubtaskOutcome::UnreachableGoal(format!(
+                        "no obstacle-free path from the base to waypoint {waypoint} at ({:.3}, {:.3})",
+                        goal.x, goal.y
+                    )));
+                };
+                let s = PredictedGoalSampler::new(
+                    uniform,
+                    &predicted,
+                    world.team.leader,
+                    self.settings.goal_bias,
+                );
+                plan.predicted_goal = Some(predicted);
+                if self.settings.sampler == SamplerKind::Chain {
+                    let tp = Instant::now();
+                    let iterations = self.settings.chain_refine_iterations;
+                    let refiner = (iterations > 0).then(|| {
+                        Refiner::new(
+                            WorldNetwork::new(
+                                world,
+                                self.settings.routing,
+                                self.settings.routing_settings.clone(),
+                            ),
+                            MapGeometry::new(&world.map, radius),
+                            iterations,
+                        )
+                    });
+                    let chain = self.chain_map().and_then(|map| {
+                        let c = ChainSampler::new(
+                            s.clone(),
+                            map,
+                            start,
+                            world.team.leader,
+                            goal,
+                            radius,
+                            self.settings.chain_bias,
+                            self.settings.chain_spread_m,
+                        )?;
+                        let c = c.with_push(self.settings.chain_push).with_walls(&world.map);
+                        Some(match refiner {
+                            Some(r) => c.with_refiner(r),
+                            None => c,
+                        })
+                    });
+                    timing(Stage::Prediction, tp.elapsed().as_secs_f64());
+                    // Without a route on the clearance grid, Alg. 3 alone.
+                    match chain {
+                        Some(c) => AnySampler::Chain(Box::new(c)),
+                        None => AnySampler::Predicted(s),
+                    }
+                } else {
+                    AnySampler::Predicted(s)
+                }
+            }
+        };
+
+        Ok(sampler)
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn plan_inner(
         &mut self,
@@ -794,98 +920,36 @@ impl<'w> Planner<'w> {
         let in_goal =
             move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < tol;
 
-        let mut uniform = UniformSampler::new(world.map.bounds(), radius);
-        if self.settings.sample_free_space {
-            let tp = Instant::now();
-            if let Some(cells) = self.free_cells() {
-                uniform = uniform.with_free_cells(cells);
-            }
-            timing(Stage::Prediction, tp.elapsed().as_secs_f64());
-        }
-        let mut sampler = match self.settings.sampler {
-            SamplerKind::Uniform => AnySampler::Uniform(uniform),
-            SamplerKind::Goal => AnySampler::Goal(GoalBiasedSampler::new(
-                uniform,
-                world.team.leader,
-                goal,
-                tol,
-                self.settings.goal_bias,
-            )),
-            SamplerKind::Predicted | SamplerKind::Chain => {
-                let tp = Instant::now();
-                let predicted = self.predict_goal(start, goal);
-                timing(Stage::Prediction, tp.elapsed().as_secs_f64());
-                let Some(predicted) = predicted else {
-                    return Err(SubtaskOutcome::UnreachableGoal(format!(
-                        "no obstacle-free path from the base to waypoint {waypoint} at ({:.3}, {:.3})",
-                        goal.x, goal.y
-                    )));
-                };
-                let s = PredictedGoalSampler::new(
-                    uniform,
-                    &predicted,
-                    world.team.leader,
-                    self.settings.goal_bias,
-                );
-                plan.predicted_goal = Some(predicted);
-                if self.settings.sampler == SamplerKind::Chain {
-                    let tp = Instant::now();
-                    let iterations = self.settings.chain_refine_iterations;
-                    let refiner = (iterations > 0).then(|| {
-                        Refiner::new(
-                            WorldNetwork::new(
-                                world,
-                                self.settings.routing,
-                                self.settings.routing_settings.clone(),
-                            ),
-                            MapGeometry::new(&world.map, radius),
-                            iterations,
-                        )
-                    });
-                    let chain = self.chain_map().and_then(|map| {
-                        let c = ChainSampler::new(
-                            s.clone(),
-                            map,
-                            start,
-                            world.team.leader,
-                            goal,
-                            radius,
-                            self.settings.chain_bias,
-                            self.settings.chain_spread_m,
-                        )?;
-                        let c = c.with_push(self.settings.chain_push).with_walls(&world.map);
-                        Some(match refiner {
-                            Some(r) => c.with_refiner(r),
-                            None => c,
-                        })
-                    });
-                    timing(Stage::Prediction, tp.elapsed().as_secs_f64());
-                    // Without a route on the clearance grid, Alg. 3 alone.
-                    match chain {
-                        Some(c) => AnySampler::Chain(Box::new(c)),
-                        None => AnySampler::Predicted(s),
-                    }
-                } else {
-                    AnySampler::Predicted(s)
-                }
-            }
-        };
-
-        let mut tree = Tree::new(&x0, alpha0);
+        let mut sampler = self.build_sampler(start, waypoint, goal, plan, &mut timing)?;
         let near = self.settings.goal_tree_radius_m;
-        let mut goal_tree = GoalTree::new(move |x: &[f64]| {
-            (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < near
-        });
-        let status = if in_goal(&x0) {
-            RrtStatus::Solved(0)
-        } else {
-            let deadline = (timeout_secs.is_finite() && timeout_secs >= 0.0)
-                .then(|| t0 + Duration::from_secs_f64(timeout_secs));
-            let termination = Termination {
-                deadline,
-                max_iterations: self.settings.max_iterations,
+        let near_goal =
+            move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < near;
+        let deadline = (timeout_secs.is_finite() && timeout_secs >= 0.0)
+            .then(|| t0 + Duration::from_secs_f64(timeout_secs));
+        let unit = self.settings.restart_iterations.filter(|&u| u > 0);
+        let mut spent = 0u64;
+        let mut nodes = (0, 0);
+        let mut refine = (NetworkCounters::default(), 0.0);
+        let mut attempt = 0u64;
+        let (tree, goal_tree, status) = loop {
+            let mut tree = Tree::new(&x0, alpha0.clone());
+            let mut goal_tree = GoalTree::new(near_goal);
+            if in_goal(&x0) {
+                break (tree, goal_tree, RrtStatus::Solved(0));
+            }
+            // Heavy-tailed search times: many short independent attempts beat one long
+            // one, and Luby's sequence is within a log factor of the best fixed cutoff.
+            let budget = unit.map(|u| u.saturating_mul(luby(attempt + 1)));
+            let left = self
+                .settings
+                .max_iterations
+                .map(|m| m.saturating_sub(spent));
+            let cap = match (budget, left) {
+                (Some(b), Some(l)) => Some(b.min(l)),
+                (b, l) => b.or(l),
             };
-            self.rrt.grow_connect(
+            let before = self.rrt.counters.iterations;
+            let status = self.rrt.grow_connect(
                 &mut tree,
                 &mut goal_tree,
                 &mut self.extender,
@@ -894,12 +958,32 @@ impl<'w> Planner<'w> {
                 &mut sampler,
                 in_goal,
                 rng,
-                &termination,
-            )
+                &Termination {
+                    deadline,
+                    max_iterations: cap,
+                },
+            );
+            let ran = self.rrt.counters.iterations - before;
+            spent += ran;
+            nodes.0 += tree.len();
+            nodes.1 += goal_tree.tree.as_ref().map_or(0, Tree::len);
+            if let AnySampler::Chain(c) = &sampler {
+                let (counters, secs) = c.refine_cost();
+                refine.0 += counters;
+                refine.1 += secs;
+            }
+            let restart = status == RrtStatus::Exhausted
+                && budget.is_some_and(|b| ran >= b)
+                && left.is_none_or(|l| l > ran)
+                && deadline.is_none_or(|d| Instant::now() < d);
+            if !restart {
+                break (tree, goal_tree, status);
+            }
+            attempt += 1;
+            sampler = self.build_sampler(start, waypoint, goal, plan, &mut timing)?;
         };
-        if let AnySampler::Chain(c) = &sampler {
-            self.refine_cost = c.refine_cost();
-        }
+        self.refine_cost = refine;
+        plan.stats.restarts = attempt as usize;
         plan.tree_edges = (1..tree.len())
             .map(|i| {
                 let (p, c) = (tree.x(tree.parent(i)), tree.x(i));
@@ -910,8 +994,8 @@ impl<'w> Planner<'w> {
             })
             .collect();
         let back = goal_tree.tree.as_ref();
-        plan.stats.tree_nodes = tree.len() + back.map_or(0, Tree::len);
-        plan.stats.goal_tree_nodes = back.map_or(0, Tree::len);
+        plan.stats.tree_nodes = nodes.0 + nodes.1;
+        plan.stats.goal_tree_nodes = nodes.1;
         if status == RrtStatus::Exhausted {
             return Ok(Solved {
                 outcome: SubtaskOutcome::Timeout,

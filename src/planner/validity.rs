@@ -237,6 +237,18 @@ pub struct NetworkCounters {
     pub socp_secs: f64,
 }
 
+impl std::ops::AddAssign for NetworkCounters {
+    fn add_assign(&mut self, o: Self) {
+        self.rate_fills += o.rate_fills;
+        self.los_queries += o.los_queries;
+        self.rate_secs += o.rate_secs;
+        self.reliability_checks += o.reliability_checks;
+        self.reliability_secs += o.reliability_secs;
+        self.socp_solves += o.socp_solves;
+        self.socp_secs += o.socp_secs;
+    }
+}
+
 /// [`NetworkOracle`] from the radio model of eq. (4) and the routing of eq. (5), with line
 /// of sight from any [`LinkGeometry`] (the map, or open space in tests).
 ///
