@@ -6,8 +6,8 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use relaynet::Point;
 use relaynet::planner::{
-    PlanState, Planner, PlannerSettings, RoutingUpdate, SamplerKind, SubtaskOutcome, SubtaskPlan,
-    luby, plan_mission,
+    PlanState, Planner, PlannerSettings, RestartSchedule, RoutingUpdate, SamplerKind,
+    SubtaskOutcome, SubtaskPlan, luby, plan_mission,
 };
 use relaynet::radio::RadioModel;
 use relaynet::routing::reliability;
@@ -377,6 +377,24 @@ fn luby_sequence_starts_as_published() {
     let first: Vec<u64> = (1..=15).map(luby).collect();
     assert_eq!(first, [1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8]);
     assert_eq!(luby(255), 128);
+}
+
+#[test]
+fn restart_budgets_follow_their_schedule() {
+    let geometric: Vec<u64> = (0..4)
+        .map(|k| RestartSchedule::Geometric.budget(1000, k))
+        .collect();
+    assert_eq!(geometric, [1000, 1500, 2250, 3375]);
+    let luby: Vec<u64> = (0..7)
+        .map(|k| RestartSchedule::Luby.budget(1000, k))
+        .collect();
+    assert_eq!(luby, [1000, 1000, 2000, 1000, 1000, 2000, 4000]);
+    // Saturates instead of wrapping.
+    assert_eq!(
+        RestartSchedule::Geometric.budget(u64::MAX / 2, 10),
+        u64::MAX
+    );
+    assert_eq!(RestartSchedule::Luby.budget(u64::MAX / 2, 6), u64::MAX);
 }
 
 #[test]

@@ -809,4 +809,9 @@ fn golden_planner_and_sim_table_errors() {
         );
         assert!(got.contains(says), "{got}");
     }
+    // An unknown restart schedule names the line, the key and the choices.
+    let got = error_of(&format!("{GOOD}[planner]\nrestart_schedule = \"fast\"\n"));
+    assert!(got.starts_with("worlds/x.toml:"), "{got}");
+    assert!(got.contains("restart_schedule"), "{got}");
+    assert!(got.contains("luby") && got.contains("geometric"), "{got}");
 }

@@ -50,7 +50,7 @@ pub struct Row {
     pub planning_time_secs: f64,
     /// The longest subtask's planning time.
     pub max_subtask_secs: f64,
-    /// RRT nodes over the attempted subtasks.
+    /// RRT nodes over the attempted subtasks (every restart's trees).
     pub tree_nodes: usize,
     /// SOCP solves over the attempted subtasks.
     pub socp_solves: usize,

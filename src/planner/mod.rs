@@ -84,6 +84,36 @@ pub enum RoutingUpdate {
     Always,
 }
 
+/// How restart budgets grow ([`PlannerSettings::restart_iterations`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RestartSchedule {
+    /// u·L_k, L Luby's sequence: many short attempts, a long one now and then; within a
+    /// log factor of the best fixed cutoff for any distribution of search lengths.
+    #[default]
+    Luby,
+    /// u·1.5^k: at most about 3× the work of one search of the needed length, for
+    /// searches that are long rather than heavy-tailed.
+    Geometric,
+}
+
+impl RestartSchedule {
+    /// The iteration budget of attempt `k` (0-based) for unit `u`.
+    pub fn budget(self, u: u64, k: u64) -> u64 {
+        match self {
+            RestartSchedule::Luby => u.saturating_mul(luby(k + 1)),
+            RestartSchedule::Geometric => {
+                let b = u as f64 * 1.5f64.powi(k.min(200) as i32);
+                if b >= u64::MAX as f64 {
+                    u64::MAX
+                } else {
+                    b as u64
+                }
+            }
+        }
+    }
+}
+
 /// The `[planner]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -136,6 +166,8 @@ pub struct PlannerSettings {
     /// (Luby's sequence); absent (or 0) never restarts. Counted in iterations, not
     /// seconds, so that a plan is the same on any machine. Default 3000.
     pub restart_iterations: Option<u64>,
+    /// How the attempts grow: `luby` (u·L_k) or `geometric` (u·1.5^k). Default `luby`.
+    pub restart_schedule: RestartSchedule,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
     /// Shortcut attempts. Default 100.
@@ -172,6 +204,7 @@ impl Default for PlannerSettings {
             grid_resolution_m: 0.1,
             max_iterations: None,
             restart_iterations: Some(DEFAULT_RESTART_ITERATIONS),
+            restart_schedule: RestartSchedule::Luby,
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
@@ -939,7 +972,7 @@ impl<'w> Planner<'w> {
             }
             // Heavy-tailed search times: many short independent attempts beat one long
             // one, and Luby's sequence is within a log factor of the best fixed cutoff.
-            let budget = unit.map(|u| u.saturating_mul(luby(attempt + 1)));
+            let budget = unit.map(|u| self.settings.restart_schedule.budget(u, attempt));
             let left = self
                 .settings
                 .max_iterations
