@@ -1,11 +1,15 @@
-//! `relaynet plan WORLD [--seed S] [--out plan.json]`: plans a mission without simulating
-//! it, prints one line per subtask and optionally writes the plan as JSON.
+//! `relaynet plan WORLD [--seed S] [--out plan.json] [--from PLAN.json --from-waypoint K]`:
+//! plans a mission without simulating it, prints one line per subtask and optionally
+//! writes the plan as JSON. With `--from`, it plans waypoints K.. only, the team starting
+//! where PLAN.json (an earlier `--out`) left it after waypoint K − 1; each subtask keeps
+//! its seed, so a hard subtask of a mission can be replanned alone.
 
 use std::io::Write;
 use std::process::ExitCode;
 
-use anyhow::Context;
-use relaynet::planner::{SubtaskOutcome, plan_mission};
+use anyhow::{Context, anyhow, bail};
+use relaynet::Point;
+use relaynet::planner::{SubtaskOutcome, plan_mission_from};
 use relaynet::viz::{self, VizArgs};
 use relaynet::world::World;
 
@@ -20,6 +24,12 @@ pub struct Args {
     /// Write the plan as JSON to this file.
     #[arg(long)]
     pub out: Option<std::path::PathBuf>,
+    /// A plan written by `--out`: start where it left the team after waypoint K − 1.
+    #[arg(long, value_name = "PLAN.json", requires = "from_waypoint")]
+    pub from: Option<std::path::PathBuf>,
+    /// First waypoint to plan, 1-based (with `--from` when K > 1).
+    #[arg(long, value_name = "K")]
+    pub from_waypoint: Option<usize>,
     /// Rerun recording of the plan (only when asked: --save, --spawn or --connect), played
     /// back on the `sim_time` timeline.
     #[command(flatten)]
@@ -30,7 +40,9 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let world = World::load(&args.file)?;
     let seed = args.seed.unwrap_or(world.seed);
-    let plan = plan_mission(&world, seed);
+    let first = args.from_waypoint.unwrap_or(1);
+    let start = start_of(&world, first, args.from.as_deref())?;
+    let plan = plan_mission_from(&world, seed, first - 1, &start);
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
@@ -64,7 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         writeln!(
             out,
             "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
-            s.waypoint,
+            s.waypoint + 1,
             format!("({:.2}, {:.2})", goal.x, goal.y),
             outcome,
             st.planning_time_secs,
@@ -123,4 +135,69 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The team's start for waypoint `first` (1-based): the world's start for the first
+/// waypoint, else the last state of waypoint `first − 1` in the plan at `from`.
+fn start_of(
+    world: &World,
+    first: usize,
+    from: Option<&std::path::Path>,
+) -> anyhow::Result<Vec<Point>> {
+    let m = world.mission.waypoints.len();
+    if first == 0 || first > m {
+        bail!("--from-waypoint {first}: the mission has waypoints 1 to {m}");
+    }
+    let Some(path) = from else {
+        if first > 1 {
+            bail!(
+                "--from-waypoint {first} needs --from PLAN.json, a plan (from `relaynet plan --out`) that reached waypoint {}",
+                first - 1
+            );
+        }
+        return Ok(world.team.robots.clone());
+    };
+    if first == 1 {
+        return Ok(world.team.robots.clone());
+    }
+    let name = path.display();
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;
+    let plan: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{name}: not a plan written by `relaynet plan --out`"))?;
+    let subtasks = plan["subtasks"].as_array().ok_or_else(|| {
+        anyhow!("{name}: no `subtasks` list (not a plan from `relaynet plan --out`)")
+    })?;
+    let want = first - 2;
+    let prev = subtasks
+        .iter()
+        .find(|s| s["waypoint"].as_u64() == Some(want as u64))
+        .ok_or_else(|| anyhow!("{name}: the plan did not attempt waypoint {}", first - 1))?;
+    let kind = prev["outcome"]["kind"].as_str().unwrap_or("unknown");
+    if kind != "solved" {
+        bail!(
+            "{name}: waypoint {} was not solved ({kind}), so there is no state to start from",
+            first - 1
+        );
+    }
+    let robots = prev["states"]
+        .as_array()
+        .and_then(|states| states.last())
+        .and_then(|state| state["robots"].as_array())
+        .ok_or_else(|| anyhow!("{name}: waypoint {} has no final state", first - 1))?;
+    let start: Vec<Point> = robots
+        .iter()
+        .map(|xy| match (xy[0].as_f64(), xy[1].as_f64()) {
+            (Some(x), Some(y)) => Ok(Point::new(x, y)),
+            _ => Err(anyhow!("{name}: a robot position is not [x, y]: {xy}")),
+        })
+        .collect::<anyhow::Result<_>>()?;
+    if start.len() != world.n_robots() {
+        bail!(
+            "{name}: the plan has {} robots, the world {} has {}",
+            start.len(),
+            world.name,
+            world.n_robots()
+        );
+    }
+    Ok(start)
 }

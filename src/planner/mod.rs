@@ -20,10 +20,12 @@
 //!
 //! Beyond the paper, a subtask **restarts** (fresh trees, fresh sampler, the RNG stream
 //! going on) after u·L_k iterations of its k-th attempt, L_k being Luby's sequence
-//! ([`luby`], u = [`PlannerSettings::restart_iterations`]). The RRT's time to a solution
-//! from a hard start is heavy-tailed: from one waypoint-7 start of the benchmark, half the
-//! seeds solved within 20 s and a third not within 60 s, so independent short attempts
-//! cut the tail where one long search stalls.
+//! ([`luby`], u = [`PlannerSettings::restart_iterations`]; or u·1.5^k,
+//! [`RestartSchedule`]). The RRT's time to a solution from a hard start is heavy-tailed:
+//! on `worlds/benchmark-wp7.toml` (25 000 iterations, seeds 1..12) one search per seed
+//! solved 6 of 12, with Luby restarts at u = 3000 11 of 12 (u = 1500: 7, u = 6000: 4;
+//! geometric at u = 3000: 10), so independent short attempts cut the tail where one long
+//! search stalls.
 //!
 //! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
 //! each subtask from the final configuration of the previous one. The output is a
@@ -471,11 +473,18 @@ pub fn subtask_seed(seed: u64, waypoint: usize) -> u64 {
 /// configuration of the previous one, under `subtask_timeout_secs`; stops at the first
 /// subtask that is not solved.
 pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
+    plan_mission_from(world, seed, 0, &world.team.robots)
+}
+
+/// [`plan_mission`] from waypoint `first` (0-based) on, the team starting at `start`:
+/// subtask k keeps its index and its seed, so starting where a mission left the team
+/// after waypoint `first − 1` replans the rest of that mission's subtasks.
+pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]) -> MissionPlan {
     let mut planner = Planner::new(world);
-    let mut start = world.team.robots.clone();
+    let mut start = start.to_vec();
     let mut subtasks = Vec::new();
     let mut solved = true;
-    for waypoint in 0..world.mission.waypoints.len() {
+    for waypoint in first..world.mission.waypoints.len() {
         let mut rng = StdRng::seed_from_u64(subtask_seed(seed, waypoint));
         let plan = planner.plan_subtask(
             &start,
