@@ -426,6 +426,7 @@ fn restarts_share_one_iteration_budget() {
     );
     w.planner.max_iterations = Some(300);
     w.planner.restart_iterations = Some(7);
+    w.planner.restart_schedule = RestartSchedule::Luby;
     let out = plan(&w, 1);
     assert_eq!(out.outcome, SubtaskOutcome::Timeout);
     // Attempts of 7·L_k iterations: 224 after the first 15 (ΣL = 32), then 7, 7, 14, 7,

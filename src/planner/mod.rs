@@ -19,13 +19,15 @@
 //! - [`smoothing`]: shortcuts verified by EXTEND (beyond the paper).
 //!
 //! Beyond the paper, a subtask **restarts** (fresh trees, fresh sampler, the RNG stream
-//! going on) after u·L_k iterations of its k-th attempt, L_k being Luby's sequence
-//! ([`luby`], u = [`PlannerSettings::restart_iterations`]; or u·1.5^k,
+//! going on) after u·1.5^k iterations of its k-th attempt (u =
+//! [`PlannerSettings::restart_iterations`]; or u·L_k with Luby's sequence [`luby`], see
 //! [`RestartSchedule`]). The RRT's time to a solution from a hard start is heavy-tailed:
 //! on `worlds/benchmark-wp7.toml` (25 000 iterations, seeds 1..12) one search per seed
-//! solved 6 of 12, with Luby restarts at u = 3000 11 of 12 (u = 1500: 7, u = 6000: 4;
-//! geometric at u = 3000: 10), so independent short attempts cut the tail where one long
-//! search stalls.
+//! solved 6 of 12, geometric restarts at u = 3000 10 of 12, Luby's 11 of 12 (u = 1500: 7,
+//! u = 6000: 4). With the paper's budget, N = 8 at a_min = 0.51 went from 6/10 (no
+//! restarts) to 9/10 (Luby) and 10/10 (geometric), and N = 3 at 0.21, whose waypoint 7
+//! needs long searches, solved 9/10 with geometric restarts where Luby's took 170–280 s
+//! per trial.
 //!
 //! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
 //! each subtask from the final configuration of the previous one. The output is a
@@ -91,11 +93,14 @@ pub enum RoutingUpdate {
 #[serde(rename_all = "snake_case")]
 pub enum RestartSchedule {
     /// u·L_k, L Luby's sequence: many short attempts, a long one now and then; within a
-    /// log factor of the best fixed cutoff for any distribution of search lengths.
-    #[default]
+    /// log factor of the best fixed cutoff for any distribution of search lengths, but
+    /// it reaches long attempts late.
     Luby,
-    /// u·1.5^k: at most about 3× the work of one search of the needed length, for
-    /// searches that are long rather than heavy-tailed.
+    /// u·1.5^k: a few short attempts, then ever longer ones, at most about 3× the work of
+    /// one search of the needed length. The default: benchmark subtasks are heavy-tailed
+    /// at some rates and long at others (N = 3 at a_min = 0.21 needs ~10⁵ iterations at
+    /// waypoint 7).
+    #[default]
     Geometric,
 }
 
@@ -164,11 +169,12 @@ pub struct PlannerSettings {
     /// timeout. Default absent.
     pub max_iterations: Option<u64>,
     /// Restart unit u: the search restarts from x_init with fresh trees and a fresh
-    /// sampler after u·L_k RRT iterations of its k-th attempt, L = 1, 1, 2, 1, 1, 2, 4, …
-    /// (Luby's sequence); absent (or 0) never restarts. Counted in iterations, not
+    /// sampler after u·1.5^k RRT iterations of its k-th attempt (k = 0, 1, …; see
+    /// [`RestartSchedule`]); absent (or 0) never restarts. Counted in iterations, not
     /// seconds, so that a plan is the same on any machine. Default 3000.
     pub restart_iterations: Option<u64>,
-    /// How the attempts grow: `luby` (u·L_k) or `geometric` (u·1.5^k). Default `luby`.
+    /// How the attempts grow: `geometric` (u·1.5^k) or `luby` (u·L_k). Default
+    /// `geometric`.
     pub restart_schedule: RestartSchedule,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
@@ -206,7 +212,7 @@ impl Default for PlannerSettings {
             grid_resolution_m: 0.1,
             max_iterations: None,
             restart_iterations: Some(DEFAULT_RESTART_ITERATIONS),
-            restart_schedule: RestartSchedule::Luby,
+            restart_schedule: RestartSchedule::Geometric,
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
