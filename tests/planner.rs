@@ -13,6 +13,9 @@ use relaynet::radio::RadioModel;
 use relaynet::routing::reliability;
 use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
 
+mod common;
+use common::{TINY_WORLD, relaynet};
+
 fn p(x: f64, y: f64) -> Point {
     Point::new(x, y)
 }
@@ -483,44 +486,6 @@ fn baseline_routing_starts_each_subtask_where_the_last_one_ended() {
     assert!(plan.subtasks.len() >= 2, "{:?}", plan.subtasks.len());
 }
 
-/// Two waypoints round a wall stub, two robots: small enough for the CLI tests.
-const TWO_WAYPOINTS: &str = r#"
-name = "two"
-seed = 3
-
-[map]
-bounds = [[0.0, 0.0], [12.0, 6.0]]
-walls = [
-  [[0.0, 0.0], [12.0, 0.0], [12.0, 6.0], [0.0, 6.0], [0.0, 0.0]],
-  [[6.0, 0.0], [6.0, 3.5]],
-]
-
-[team]
-base = [1.0, 1.0]
-robots = [[1.0, 2.0], [2.0, 2.0]]
-leader = 2
-radius_m = 0.2
-max_speed_mps = 1.0
-
-[requirements]
-confidence = 0.75
-leader_rate = 0.2
-relay_rate = 0.0
-
-[mission]
-waypoints = [[4.0, 4.5], [9.0, 2.0]]
-goal_tolerance_m = 0.5
-subtask_timeout_secs = 20.0
-"#;
-
-fn relaynet(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_relaynet"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run relaynet")
-}
-
 fn read_json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -528,8 +493,8 @@ fn read_json(path: &std::path::Path) -> serde_json::Value {
 #[test]
 fn cli_plan_from_a_saved_plan_replans_the_rest_of_the_mission() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("two.toml"), TWO_WAYPOINTS).unwrap();
-    let out = relaynet(dir.path(), &["plan", "two.toml", "--out", "full.json"]);
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
+    let out = relaynet(dir.path(), &["plan", "tiny.toml", "--out", "full.json"]);
     assert_eq!(
         out.status.code(),
         Some(0),
@@ -538,7 +503,7 @@ fn cli_plan_from_a_saved_plan_replans_the_rest_of_the_mission() {
     );
     let args = [
         "plan",
-        "two.toml",
+        "tiny.toml",
         "--from",
         "full.json",
         "--from-waypoint",
@@ -577,7 +542,7 @@ fn cli_plan_from_a_saved_plan_replans_the_rest_of_the_mission() {
 #[test]
 fn cli_plan_from_reports_what_is_wrong_with_its_input() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("two.toml"), TWO_WAYPOINTS).unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     let fails = |args: &[&str], says: &str| {
         let out = relaynet(dir.path(), args);
         let err = String::from_utf8_lossy(&out.stderr);
@@ -585,17 +550,17 @@ fn cli_plan_from_reports_what_is_wrong_with_its_input() {
         assert!(err.contains(says), "{args:?}: {err}");
     };
     fails(
-        &["plan", "two.toml", "--from-waypoint", "2"],
+        &["plan", "tiny.toml", "--from-waypoint", "2"],
         "needs --from PLAN.json",
     );
     fails(
-        &["plan", "two.toml", "--from-waypoint", "3"],
+        &["plan", "tiny.toml", "--from-waypoint", "3"],
         "the mission has waypoints 1 to 2",
     );
     std::fs::write(dir.path().join("junk.json"), "{\"subtasks\": 3").unwrap();
     let junk = [
         "plan",
-        "two.toml",
+        "tiny.toml",
         "--from",
         "junk.json",
         "--from-waypoint",
@@ -610,7 +575,7 @@ fn cli_plan_from_reports_what_is_wrong_with_its_input() {
     std::fs::write(dir.path().join("unsolved.json"), unsolved).unwrap();
     let args = [
         "plan",
-        "two.toml",
+        "tiny.toml",
         "--from",
         "unsolved.json",
         "--from-waypoint",
@@ -622,11 +587,11 @@ fn cli_plan_from_reports_what_is_wrong_with_its_input() {
     std::fs::write(dir.path().join("three.json"), three).unwrap();
     let args = [
         "plan",
-        "two.toml",
+        "tiny.toml",
         "--from",
         "three.json",
         "--from-waypoint",
         "2",
     ];
-    fails(&args, "the plan has 3 robots, the world two has 2");
+    fails(&args, "the plan has 3 robots, the world tiny has 2");
 }

@@ -5,6 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{TINY_WORLD, relaynet};
+
 use nalgebra::DMatrix;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -706,43 +709,6 @@ fn levine_world_records_its_walls_base_and_numbered_waypoints() {
 }
 
 /// A 12 m × 6 m room with a half wall: two robots, two waypoints, seconds to plan and run.
-const TINY_WORLD: &str = r#"
-name = "tiny"
-seed = 3
-
-[map]
-bounds = [[0.0, 0.0], [12.0, 6.0]]
-walls = [
-  [[0.0, 0.0], [12.0, 0.0], [12.0, 6.0], [0.0, 6.0], [0.0, 0.0]],
-  [[6.0, 0.0], [6.0, 3.5]],
-]
-
-[team]
-base = [1.0, 1.0]
-robots = [[1.0, 2.0], [2.0, 2.0]]
-leader = 2
-radius_m = 0.2
-max_speed_mps = 1.0
-
-[requirements]
-confidence = 0.75
-leader_rate = 0.2
-relay_rate = 0.0
-
-[mission]
-waypoints = [[4.0, 4.5], [9.0, 2.0]]
-goal_tolerance_m = 0.5
-subtask_timeout_secs = 20.0
-"#;
-
-fn relaynet(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_relaynet"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run relaynet")
-}
-
 #[test]
 fn cli_run_saves_by_default_and_rates_match_the_reports_samples() {
     let dir = tempfile::tempdir().unwrap();
