@@ -124,6 +124,19 @@ fn two_corridors() -> World {
     )
 }
 
+/// One robot, a goal 28 m away that it cannot serve at 0.25: no plan exists.
+fn lone_robot_far_goal() -> World {
+    world(
+        vec![],
+        (30.0, 4.0),
+        p(1.0, 2.0),
+        vec![p(2.0, 2.0)],
+        1,
+        0.25,
+        vec![p(29.0, 2.0)],
+    )
+}
+
 /// An independent check of a solved plan: every segment resampled at Δx/10 (per-robot
 /// displacement), disks free, robots apart, and the reliability of the segment's α by the
 /// routing module's Φ form on freshly computed rates. At the states themselves, where the
@@ -353,15 +366,7 @@ fn a_goal_inside_a_wall_is_rejected_at_once() {
 #[test]
 fn a_goal_beyond_the_team_ends_within_its_budget() {
     // One robot cannot carry 0.25 to 28 m away: the search must stop, not hang.
-    let mut w = world(
-        vec![],
-        (30.0, 4.0),
-        p(1.0, 2.0),
-        vec![p(2.0, 2.0)],
-        1,
-        0.25,
-        vec![p(29.0, 2.0)],
-    );
+    let mut w = lone_robot_far_goal();
     w.planner.max_iterations = Some(300);
     let out = plan(&w, 1);
     assert!(
@@ -418,15 +423,7 @@ fn restarts_are_deterministic_and_still_verify() {
 
 #[test]
 fn restarts_share_one_iteration_budget() {
-    let mut w = world(
-        vec![],
-        (30.0, 4.0),
-        p(1.0, 2.0),
-        vec![p(2.0, 2.0)],
-        1,
-        0.25,
-        vec![p(29.0, 2.0)],
-    );
+    let mut w = lone_robot_far_goal();
     w.planner.max_iterations = Some(300);
     w.planner.restart_iterations = Some(7);
     w.planner.restart_schedule = RestartSchedule::Luby;
