@@ -48,6 +48,7 @@ fn fake(spec: &TrialSpec) -> TrialResult {
         tree_nodes: rng.random_range(10..100_000),
         socp_solves: rng.random_range(10..10_000),
         samples: rng.random_range(10..100_000),
+        restarts: rng.random_range(0..20),
         time_split: bench::TimeSplit {
             socp_secs: rng.random_range(0.0..1.0),
             nn_secs: rng.random_range(0.0..1.0),
@@ -182,6 +183,46 @@ fn resume_after_a_cut_file_completes_the_same_rows() {
         // A second resume has nothing left to do.
         assert_eq!(sweep(&cfg, &path, true).unwrap().ran, 0);
         assert_eq!(keyed(&path), reference);
+    }
+}
+
+#[test]
+fn resume_upgrades_a_file_from_before_the_restarts_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.csv");
+    let cfg = config(2);
+    sweep(&cfg, &full, false).unwrap();
+    let reference = keyed(&full);
+    // The file as relaynet wrote it before the `restarts` column (the last one), cut after
+    // 10 rows.
+    let text = std::fs::read_to_string(&full).unwrap();
+    let legacy: String = text
+        .lines()
+        .take(11)
+        .map(|l| format!("{}\n", &l[..l.rfind(',').unwrap()]))
+        .collect();
+    let path = dir.path().join("legacy.csv");
+    std::fs::write(&path, &legacy).unwrap();
+    let read = bench::read_rows(&path).unwrap();
+    assert!(read.legacy);
+    assert_eq!(read.rows.len(), 10);
+    assert!(read.rows.iter().all(|r| r.restarts.is_none()));
+
+    let outcome = sweep(&cfg, &path, true).unwrap();
+    assert_eq!((outcome.skipped, outcome.ran), (10, 17));
+    // One header for the whole file, and every line has all its columns.
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(text.lines().next().unwrap(), bench::HEADER.join(","));
+    for line in text.lines() {
+        assert_eq!(line.split(',').count(), bench::HEADER.len(), "{line}");
+    }
+    let rows = keyed(&path);
+    assert_eq!(rows.len(), reference.len());
+    assert_eq!(rows.values().filter(|r| r.restarts.is_none()).count(), 10);
+    for (key, row) in &rows {
+        let mut row = row.clone();
+        row.restarts = reference[key].restarts;
+        assert_eq!(&row, &reference[key], "{key:?}");
     }
 }
 

@@ -41,10 +41,11 @@ mod runner;
 mod summary;
 mod sweep;
 
-pub use rows::HEADER;
 pub use rows::{
-    CsvAppender, ReadRows, Row, read_rows, read_rows_from_str, write_rows, write_rows_atomic,
+    CsvAppender, ReadRows, Row, migrate_legacy, read_rows, read_rows_from_str, write_rows,
+    write_rows_atomic,
 };
+pub use rows::{HEADER, LEGACY_COLUMNS};
 pub use runner::PlannerRunner;
 pub use summary::{
     CellSummary, SampleStats, VariantSummary, format_table, format_variant_table,
@@ -311,6 +312,10 @@ pub struct TrialResult {
     pub socp_solves: usize,
     /// Random states drawn over all attempted subtasks.
     pub samples: usize,
+    /// Search restarts over all attempted subtasks ([`PlannerSettings::restart_iterations`]).
+    ///
+    /// [`PlannerSettings::restart_iterations`]: crate::planner::PlannerSettings::restart_iterations
+    pub restarts: usize,
     /// Where the planning time went, over all attempted subtasks.
     pub time_split: TimeSplit,
     /// Simulator metrics, when the sweep simulates solved missions.

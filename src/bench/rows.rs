@@ -82,10 +82,14 @@ pub struct Row {
     pub sum_fraction_below: Option<f64>,
     /// Per-node fraction below threshold, nodes 1..N, `;`-separated (simulated rows).
     pub fraction_below: String,
+    /// Search restarts over the attempted subtasks. Empty in rows read from a file written
+    /// before this column existed ([`LEGACY_COLUMNS`]).
+    #[serde(default)]
+    pub restarts: Option<usize>,
 }
 
 /// The CSV header, in column order.
-pub const HEADER: [&str; 32] = [
+pub const HEADER: [&str; 33] = [
     "variant",
     "sampler",
     "routing_update",
@@ -118,7 +122,13 @@ pub const HEADER: [&str; 32] = [
     "union_fraction_below",
     "sum_fraction_below",
     "fraction_below",
+    "restarts",
 ];
+
+/// Files written before the `restarts` column have the first this many columns of
+/// [`HEADER`]. They are read as they are; a sweep that resumes one first rewrites it
+/// with the full header ([`migrate_legacy`]).
+pub const LEGACY_COLUMNS: usize = 32;
 
 /// The identity of a trial in a sweep: (variant, N, a_min in millionths, trial).
 pub type RowKey = (String, usize, i64, usize);
@@ -181,6 +191,7 @@ impl Row {
             union_fraction_below: sim.map(|s| s.union_fraction_below),
             sum_fraction_below: sim.map(|s| s.fraction_below.iter().sum()),
             fraction_below: sim.map(|s| join(&s.fraction_below)).unwrap_or_default(),
+            restarts: Some(result.restarts),
         }
     }
 
@@ -237,6 +248,7 @@ impl Row {
             tree_nodes: self.tree_nodes,
             socp_solves: self.socp_solves,
             samples: self.samples,
+            restarts: self.restarts.unwrap_or(0),
             time_split: self.time_split(),
             sim: self.simulated.then(|| SimMetrics {
                 fraction_below: self.fractions_below(),
@@ -305,6 +317,8 @@ pub struct ReadRows {
     pub valid_len: u64,
     /// Whether a partial last line (no newline) was dropped.
     pub dropped_partial: bool,
+    /// Whether the header is the one before the `restarts` column ([`LEGACY_COLUMNS`]).
+    pub legacy: bool,
 }
 
 /// Parses CSV text; `path` names it in errors. A last line without its newline is taken
@@ -323,9 +337,11 @@ pub fn read_rows_from_str(text: &str, path: &Path) -> Result<ReadRows, BenchErro
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .from_reader(complete.as_bytes());
+    let mut legacy = false;
     if !complete.is_empty() {
         let header = reader.headers().map_err(|e| err(1, e.to_string()))?;
-        if header.iter().ne(HEADER.iter().copied()) {
+        legacy = header.iter().eq(HEADER[..LEGACY_COLUMNS].iter().copied());
+        if !legacy && header.iter().ne(HEADER.iter().copied()) {
             return Err(err(
                 1,
                 format!(
@@ -346,6 +362,7 @@ pub fn read_rows_from_str(text: &str, path: &Path) -> Result<ReadRows, BenchErro
         rows,
         valid_len: complete.len() as u64,
         dropped_partial,
+        legacy,
     })
 }
 
@@ -443,6 +460,19 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BenchError> 
     std::fs::rename(&tmp, path).map_err(io)
 }
 
+/// Rewrites a results file read with the legacy header ([`LEGACY_COLUMNS`]) with the full
+/// header and the same rows (their `restarts` empty), atomically, so that new rows can be
+/// appended to it. Returns the rewritten file's length, where appending resumes.
+pub fn migrate_legacy(path: &Path, read: &ReadRows) -> Result<u64, BenchError> {
+    let mut buf = Vec::new();
+    write_rows(&mut buf, &read.rows).map_err(|source| BenchError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    write_atomic(path, &buf)?;
+    Ok(buf.len() as u64)
+}
+
 /// Writes a complete results CSV atomically (used by `bench-merge`).
 pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<(), BenchError> {
     let mut buf = Vec::new();
@@ -478,6 +508,7 @@ mod tests {
             tree_nodes: 1234,
             socp_solves: 99,
             samples: 5000,
+            restarts: 3,
             time_split: TimeSplit {
                 socp_secs: 0.25,
                 smoothing_secs: 1e-3,

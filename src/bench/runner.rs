@@ -77,6 +77,7 @@ fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
     result.tree_nodes += stats.tree_nodes;
     result.socp_solves += stats.socp_solves;
     result.samples += stats.samples;
+    result.restarts += stats.restarts;
     let t = &mut result.time_split;
     t.socp_secs += stats.socp_secs;
     t.rates_secs += stats.rates_secs;
@@ -110,6 +111,7 @@ fn fold_plans<'a>(
         tree_nodes: 0,
         socp_solves: 0,
         samples: 0,
+        restarts: 0,
         time_split: Default::default(),
         sim: None,
     };

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use indicatif::ProgressBar;
 
-use super::rows::{CsvAppender, Row, RowKey, read_rows};
+use super::rows::{CsvAppender, Row, RowKey, migrate_legacy, read_rows};
 use super::{BenchError, SweepConfig, TrialRunner, TrialSpec, rate_key};
 
 /// What a sweep did.
@@ -101,7 +101,8 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 ///
 /// Without `resume`, `out` must not hold rows yet (an existing results file is never
 /// overwritten). With `resume`, its rows are kept, a partial last line is cut, and the
-/// trials it already holds are skipped. A trial that fails or panics writes no row (so that a
+/// trials it already holds are skipped; a file from before the `restarts` column is first
+/// rewritten, atomically, with the full header ([`super::migrate_legacy`]). A trial that fails or panics writes no row (so that a
 /// later `--resume` retries it); the sweep finishes the other trials and then returns
 /// [`BenchError::TrialsFailed`]. `progress` counts the trials of this run; its message shows
 /// cells done and trials solved.
@@ -145,7 +146,14 @@ pub fn run_sweep(
         .iter()
         .map(|t| (t.variant.label.clone(), t.n_robots, rate_key(t.a_min)))
         .collect();
-    let appender = CsvAppender::open(out, existing.valid_len)?;
+    // A file from before the `restarts` column gets the full header first, so that every
+    // line of it has the same columns.
+    let valid_len = if existing.legacy && existing.valid_len > 0 {
+        migrate_legacy(out, &existing)?
+    } else {
+        existing.valid_len
+    };
+    let appender = CsvAppender::open(out, valid_len)?;
     let shared = Mutex::new(Shared {
         appender,
         rows: Vec::with_capacity(todo.len()),

@@ -49,7 +49,8 @@ pub struct Args {
     /// Per-trial results CSV.
     #[arg(long, short, default_value = "results.csv")]
     pub out: PathBuf,
-    /// Continue the sweep in `--out`, skipping the trials it already holds.
+    /// Continue the sweep in `--out`, skipping the trials it already holds. A file from
+    /// before the `restarts` column gets the full header first.
     #[arg(long)]
     pub resume: bool,
     /// Plan and fly each mission in the simulator (which plans each subtask from where the
