@@ -351,6 +351,24 @@ fn occupancy_pgm_thresholds_and_origin() {
     // Top row (image row 0) is grid row 1. p = (255 - v)/255: 0 → 1 occupied, 255 → 0
     // free, 205 → 0.196 unknown, 100 → 0.61 unknown.
     let w = world("").unwrap();
+    assert_eq!(w.map_source, Some(dir.path().join("m.yaml")));
+    // `check` names the map file it read.
+    std::fs::write(
+        dir.path().join("w.toml"),
+        "[map]\noccupancy = \"m.yaml\"\n[team]\nbase = [-0.25, 2.75]\nrobots = [[-0.75, 2.25]]\n[mission]\nwaypoints = [[-0.75, 2.25]]\n",
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .current_dir(dir.path())
+        .args(["check", "w.toml"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("occupancy grid m.yaml: 3 x 2 cells at 0.5 m"),
+        "{text}"
+    );
     let g = w.map.grid().unwrap();
     assert_eq!((g.width, g.height), (3, 2));
     assert_eq!(g.origin, p(-1.0, 2.0));

@@ -36,7 +36,10 @@ pub fn summary(w: &World) -> String {
         (_, Some(g)) => {
             let _ = writeln!(
                 s,
-                "map       occupancy grid: {} x {} cells at {} m, {} blocked",
+                "map       occupancy grid {}: {} x {} cells at {} m, {} blocked",
+                w.map_source
+                    .as_ref()
+                    .map_or_else(|| "(built in code)".into(), |p| p.display().to_string()),
                 g.width,
                 g.height,
                 g.resolution_m,

@@ -395,6 +395,7 @@ impl World {
         }
         let dir = path_for_errors.parent().unwrap_or(Path::new(""));
         let map = build_map(&file.map, dir, &rep)?;
+        let map_source = file.map.occupancy.as_ref().map(|rel| dir.join(rel));
         let team = Team {
             base: pt(file.team.base),
             robots: file.team.robots.iter().copied().map(pt).collect(),
@@ -432,6 +433,7 @@ impl World {
         Ok(World {
             name,
             source: path_for_errors.to_path_buf(),
+            map_source,
             seed: file.seed,
             map,
             radio: file.radio,
@@ -462,6 +464,7 @@ impl World {
         Ok(World {
             name: name.to_string(),
             source: PathBuf::new(),
+            map_source: None,
             seed: DEFAULT_SEED,
             map,
             radio,

@@ -80,6 +80,10 @@ pub struct World {
     pub name: String,
     /// The file it was loaded from (empty for worlds built in code).
     pub source: PathBuf,
+    /// The occupancy map file (`map.occupancy`: a map_server YAML or an image) the map
+    /// was read from, as resolved against the world file's directory; `None` for wall
+    /// maps and worlds built in code.
+    pub map_source: Option<PathBuf>,
     /// Default seed of a run.
     pub seed: u64,
     /// The map with its geometry queries.
