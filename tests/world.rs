@@ -812,6 +812,13 @@ fn golden_planner_and_sim_table_errors() {
     let sim = format!("{GOOD}[sim]\ndt_secs = 0.0\n");
     let got = error_of(&sim);
     assert!(got.contains(": sim.dt_secs: must be positive"), "{got}");
+    // A step longer than the radius could jump a thin wall unseen.
+    let coarse = format!("{GOOD}[sim]\ndt_secs = 2.0\nchannel_period_secs = 2.0\n");
+    let got = error_of(&coarse);
+    assert!(
+        got.contains(": sim.dt_secs: ") && got.contains("could miss a thin wall"),
+        "{got}"
+    );
     let routing = format!("{GOOD}[planner.routing_settings]\nmax_iter = 0\n");
     let got = error_of(&routing);
     assert!(got.contains("planner.routing_settings"), "{got}");

@@ -425,6 +425,21 @@ impl World {
         if let Err(e) = file.sim.validate() {
             return Err(rep.err(&format!("sim.{}", e.key), e.problem));
         }
+        // The simulator's contact monitor tests poses step by step: a step shorter than the
+        // robot's radius cannot jump a wall of zero thickness (two poses on either side of
+        // it are less than 2r apart, so one of them overlaps it).
+        let step_m = team.max_speed_mps * file.sim.dt_secs;
+        if step_m > team.radius_m {
+            return Err(rep.err(
+                "sim.dt_secs",
+                format!(
+                    "a robot at team.max_speed_mps = {} moves {step_m} m per step, more than its radius {} m, so the contact monitor could miss a thin wall; use dt_secs ≤ {}",
+                    team.max_speed_mps,
+                    team.radius_m,
+                    team.radius_m / team.max_speed_mps
+                ),
+            ));
+        }
         let name = file.name.unwrap_or_else(|| {
             path_for_errors
                 .file_stem()
