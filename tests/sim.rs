@@ -31,6 +31,7 @@ fn world(walls: Vec<Vec<Point>>, robots: Vec<Point>, leader_rate: f64, speed: f6
     World {
         name: "test".into(),
         source: Default::default(),
+        map_source: None,
         seed: 1,
         map,
         radio: RadioParams::default(),
