@@ -42,8 +42,7 @@ mod summary;
 mod sweep;
 
 pub use rows::{
-    CsvAppender, ReadRows, Row, migrate_legacy, read_rows, read_rows_from_str, write_rows,
-    write_rows_atomic,
+    CsvAppender, ReadRows, Row, read_rows, read_rows_from_str, write_rows, write_rows_atomic,
 };
 pub use rows::{HEADER, LEGACY_COLUMNS};
 pub use runner::PlannerRunner;

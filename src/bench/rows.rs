@@ -127,7 +127,7 @@ pub const HEADER: [&str; 33] = [
 
 /// Files written before the `restarts` column have the first this many columns of
 /// [`HEADER`]. They are read as they are; a sweep that resumes one first rewrites it
-/// with the full header ([`migrate_legacy`]).
+/// with the full header ([`write_rows_atomic`]).
 pub const LEGACY_COLUMNS: usize = 32;
 
 /// The identity of a trial in a sweep: (variant, N, a_min in millionths, trial).
@@ -460,27 +460,17 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BenchError> 
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-/// Rewrites a results file read with the legacy header ([`LEGACY_COLUMNS`]) with the full
-/// header and the same rows (their `restarts` empty), atomically, so that new rows can be
-/// appended to it. Returns the rewritten file's length, where appending resumes.
-pub fn migrate_legacy(path: &Path, read: &ReadRows) -> Result<u64, BenchError> {
-    let mut buf = Vec::new();
-    write_rows(&mut buf, &read.rows).map_err(|source| BenchError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    write_atomic(path, &buf)?;
-    Ok(buf.len() as u64)
-}
-
-/// Writes a complete results CSV atomically (used by `bench-merge`).
-pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<(), BenchError> {
+/// Writes a complete results CSV atomically and returns its length in bytes. Used by
+/// `bench-merge`, and by a sweep that resumes a file with the legacy header
+/// ([`LEGACY_COLUMNS`]), which it rewrites with the full header before appending.
+pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<u64, BenchError> {
     let mut buf = Vec::new();
     write_rows(&mut buf, rows).map_err(|source| BenchError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    write_atomic(path, &buf)
+    write_atomic(path, &buf)?;
+    Ok(buf.len() as u64)
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use indicatif::ProgressBar;
 
-use super::rows::{CsvAppender, Row, RowKey, migrate_legacy, read_rows};
+use super::rows::{CsvAppender, Row, RowKey, read_rows, write_rows_atomic};
 use super::{BenchError, SweepConfig, TrialRunner, TrialSpec, rate_key};
 
 /// What a sweep did.
@@ -102,8 +102,8 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 /// Without `resume`, `out` must not hold rows yet (an existing results file is never
 /// overwritten). With `resume`, its rows are kept, a partial last line is cut, and the
 /// trials it already holds are skipped; a file from before the `restarts` column is first
-/// rewritten, atomically, with the full header ([`super::migrate_legacy`]). A trial that fails or panics writes no row (so that a
-/// later `--resume` retries it); the sweep finishes the other trials and then returns
+/// rewritten, atomically, with the full header. A trial that fails or panics writes no row
+/// (so that a later `--resume` retries it); the sweep finishes the other trials and then returns
 /// [`BenchError::TrialsFailed`]. `progress` counts the trials of this run; its message shows
 /// cells done and trials solved.
 pub fn run_sweep(
@@ -149,7 +149,7 @@ pub fn run_sweep(
     // A file from before the `restarts` column gets the full header first, so that every
     // line of it has the same columns.
     let valid_len = if existing.legacy && existing.valid_len > 0 {
-        migrate_legacy(out, &existing)?
+        write_rows_atomic(out, &existing.rows)?
     } else {
         existing.valid_len
     };
