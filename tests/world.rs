@@ -342,22 +342,18 @@ fn occupancy_pgm_thresholds_and_origin() {
     write_pgm(&dir.path().join("m.pgm"), 3, 2, &[0, 255, 205, 255, 100, 0]);
     let yaml = "image: m.pgm\nresolution: 0.5\norigin: [-1.0, 2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
     std::fs::write(dir.path().join("m.yaml"), yaml).unwrap();
-    let world = |extra: &str| {
-        let text = format!(
+    let world_text = |extra: &str| {
+        format!(
             "[map]\noccupancy = \"m.yaml\"\n{extra}\n[team]\nbase = [-0.25, 2.75]\nrobots = [[-0.75, 2.25]]\n[mission]\nwaypoints = [[-0.75, 2.25]]\n"
-        );
-        World::from_toml_str(&text, &dir.path().join("w.toml"))
+        )
     };
+    let world = |extra: &str| World::from_toml_str(&world_text(extra), &dir.path().join("w.toml"));
     // Top row (image row 0) is grid row 1. p = (255 - v)/255: 0 → 1 occupied, 255 → 0
     // free, 205 → 0.196 unknown, 100 → 0.61 unknown.
     let w = world("").unwrap();
     assert_eq!(w.map_source, Some(dir.path().join("m.yaml")));
     // `check` names the map file it read.
-    std::fs::write(
-        dir.path().join("w.toml"),
-        "[map]\noccupancy = \"m.yaml\"\n[team]\nbase = [-0.25, 2.75]\nrobots = [[-0.75, 2.25]]\n[mission]\nwaypoints = [[-0.75, 2.25]]\n",
-    )
-    .unwrap();
+    std::fs::write(dir.path().join("w.toml"), world_text("")).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_relaynet"))
         .current_dir(dir.path())
         .args(["check", "w.toml"])
