@@ -453,6 +453,17 @@ fn a_mission_chains_its_subtasks() {
     }
     let json = serde_json::to_value(&m).unwrap();
     assert_eq!(json["subtasks"][0]["outcome"]["kind"], "solved");
+    // The time split sits flat in each subtask's stats, as `plan --out` has always
+    // written it, and the parts that do not overlap fit in the planning time.
+    for sub in json["subtasks"].as_array().unwrap() {
+        let stats = &sub["stats"];
+        assert!(stats.get("time").is_none(), "{stats}");
+        let part = |k: &str| stats[k].as_f64().unwrap_or_else(|| panic!("{k}: {stats}"));
+        for k in relaynet::planner::TimeSplit::NAMES {
+            assert!(part(k) >= 0.0, "{k}: {stats}");
+        }
+        assert!(part("socp_secs") + part("nn_secs") <= part("planning_time_secs"));
+    }
 }
 
 /// Regression: with a baseline routing, the second subtask reported `InvalidStart` at the

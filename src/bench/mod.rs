@@ -52,6 +52,9 @@ pub use summary::{
 };
 pub use sweep::{SweepOutcome, run_sweep};
 
+/// Where a trial's planning time went, summed over its attempted subtasks.
+pub use crate::planner::TimeSplit;
+
 use std::path::PathBuf;
 
 use crate::planner::{PlannerSettings, RoutingUpdate, SamplerKind};
@@ -319,57 +322,6 @@ pub struct TrialResult {
     pub time_split: TimeSplit,
     /// Simulator metrics, when the sweep simulates solved missions.
     pub sim: Option<SimMetrics>,
-}
-
-/// Where planning time went, seconds summed over a trial's attempted subtasks (the
-/// planner's own accounting; the parts overlap where one calls another, e.g. smoothing
-/// runs EXTEND).
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct TimeSplit {
-    /// SOCP solves (eq. 5).
-    pub socp_secs: f64,
-    /// Rate-matrix fills: radio model and line of sight.
-    pub rates_secs: f64,
-    /// Closed-form reliability checks.
-    pub reliability_secs: f64,
-    /// Disk, capsule and separation checks against the map.
-    pub geometry_secs: f64,
-    /// NEAREST.
-    pub nn_secs: f64,
-    /// Drawing samples.
-    pub sampling_secs: f64,
-    /// Building the predicted goal X̃_g (Alg. 3).
-    pub prediction_secs: f64,
-    /// Smoothing.
-    pub smoothing_secs: f64,
-}
-
-impl TimeSplit {
-    /// Column names of the parts, in the order of [`TimeSplit::values`].
-    pub const NAMES: [&'static str; 8] = [
-        "socp_secs",
-        "rates_secs",
-        "reliability_secs",
-        "geometry_secs",
-        "nn_secs",
-        "sampling_secs",
-        "prediction_secs",
-        "smoothing_secs",
-    ];
-
-    /// The parts in the order of [`TimeSplit::NAMES`].
-    pub fn values(&self) -> [f64; 8] {
-        [
-            self.socp_secs,
-            self.rates_secs,
-            self.reliability_secs,
-            self.geometry_secs,
-            self.nn_secs,
-            self.sampling_secs,
-            self.prediction_secs,
-            self.smoothing_secs,
-        ]
-    }
 }
 
 /// A trial that could not be run (e.g. the simulator refused a plan). Not an outcome:

@@ -78,15 +78,7 @@ fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
     result.socp_solves += stats.socp_solves;
     result.samples += stats.samples;
     result.restarts += stats.restarts;
-    let t = &mut result.time_split;
-    t.socp_secs += stats.socp_secs;
-    t.rates_secs += stats.rates_secs;
-    t.reliability_secs += stats.reliability_secs;
-    t.geometry_secs += stats.geometry_secs;
-    t.nn_secs += stats.nn_secs;
-    t.sampling_secs += stats.sampling_secs;
-    t.prediction_secs += stats.prediction_secs;
-    t.smoothing_secs += stats.smoothing_secs;
+    result.time_split += stats.time;
 }
 
 fn trial_outcome(outcome: &SubtaskOutcome) -> TrialOutcome {

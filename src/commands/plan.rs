@@ -102,13 +102,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         out,
         "total {:.3} s: socp {:.0}%, rates {:.0}%, reliability {:.0}%, geometry {:.0}%, nn {:.0}%, prediction {:.0}%, smoothing {:.0}%",
         plan.planning_time_secs,
-        100.0 * total(|s| s.socp_secs) / time,
-        100.0 * total(|s| s.rates_secs) / time,
-        100.0 * total(|s| s.reliability_secs) / time,
-        100.0 * total(|s| s.geometry_secs) / time,
-        100.0 * total(|s| s.nn_secs) / time,
-        100.0 * total(|s| s.prediction_secs) / time,
-        100.0 * total(|s| s.smoothing_secs) / time,
+        100.0 * total(|s| s.time.socp_secs) / time,
+        100.0 * total(|s| s.time.rates_secs) / time,
+        100.0 * total(|s| s.time.reliability_secs) / time,
+        100.0 * total(|s| s.time.geometry_secs) / time,
+        100.0 * total(|s| s.time.nn_secs) / time,
+        100.0 * total(|s| s.time.prediction_secs) / time,
+        100.0 * total(|s| s.time.smoothing_secs) / time,
     )?;
     if let Some(path) = &args.out {
         let file =

@@ -414,22 +414,73 @@ pub struct PlanStats {
     pub obstacle_queries: u64,
     /// Shortcuts kept by smoothing.
     pub shortcuts: usize,
-    /// Time in SOCP solves, seconds.
+    /// Where the planning time went (flattened into the JSON of `plan --out`).
+    #[serde(flatten)]
+    pub time: TimeSplit,
+}
+
+/// Where planning time went, seconds (the planner's own accounting; the parts overlap
+/// where one calls another, e.g. smoothing runs EXTEND). One subtask's in [`PlanStats`];
+/// a bench trial's adds up its subtasks'.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
+pub struct TimeSplit {
+    /// SOCP solves (eq. 5), the chain refiner's included.
     pub socp_secs: f64,
-    /// Time filling rate matrices (radio model and line of sight), seconds.
+    /// Rate-matrix fills: radio model and line of sight.
     pub rates_secs: f64,
-    /// Time in reliability checks, seconds.
+    /// Closed-form reliability checks.
     pub reliability_secs: f64,
-    /// Time in disk, capsule and separation checks, seconds.
+    /// Disk, capsule and separation checks against the map.
     pub geometry_secs: f64,
-    /// Time in NEAREST, seconds.
+    /// NEAREST.
     pub nn_secs: f64,
-    /// Time drawing samples, seconds.
+    /// Drawing samples.
     pub sampling_secs: f64,
-    /// Time building X̃_g and the sampling grid (rasterising, A*, assignment), seconds.
+    /// Building X̃_g and the sampling grid (rasterising, A*, assignment).
     pub prediction_secs: f64,
-    /// Time smoothing (its EXTEND work included), seconds.
+    /// Smoothing (its EXTEND work included).
     pub smoothing_secs: f64,
+}
+
+impl TimeSplit {
+    /// Column names of the parts, in the order of [`TimeSplit::values`].
+    pub const NAMES: [&'static str; 8] = [
+        "socp_secs",
+        "rates_secs",
+        "reliability_secs",
+        "geometry_secs",
+        "nn_secs",
+        "sampling_secs",
+        "prediction_secs",
+        "smoothing_secs",
+    ];
+
+    /// The parts in the order of [`TimeSplit::NAMES`].
+    pub fn values(&self) -> [f64; 8] {
+        [
+            self.socp_secs,
+            self.rates_secs,
+            self.reliability_secs,
+            self.geometry_secs,
+            self.nn_secs,
+            self.sampling_secs,
+            self.prediction_secs,
+            self.smoothing_secs,
+        ]
+    }
+}
+
+impl std::ops::AddAssign for TimeSplit {
+    fn add_assign(&mut self, o: Self) {
+        self.socp_secs += o.socp_secs;
+        self.rates_secs += o.rates_secs;
+        self.reliability_secs += o.reliability_secs;
+        self.geometry_secs += o.geometry_secs;
+        self.nn_secs += o.nn_secs;
+        self.sampling_secs += o.sampling_secs;
+        self.prediction_secs += o.prediction_secs;
+        self.smoothing_secs += o.smoothing_secs;
+    }
 }
 
 /// The plan of one subtask: the leader goes to one waypoint.
@@ -794,15 +845,17 @@ impl<'w> Planner<'w> {
         s.los_queries = n.los_queries;
         s.obstacle_queries = g.queries;
         s.shortcuts = shortcuts;
-        s.socp_secs = n.socp_secs + rn.socp_secs;
-        s.rates_secs = n.rate_secs + rn.rate_secs;
-        s.reliability_secs = n.reliability_secs;
-        s.geometry_secs = g.secs;
-        s.nn_secs = r.nn_secs;
-        s.sampling_secs = (r.sampling_secs - refine_secs).max(0.0);
-        s.geometry_secs += (refine_secs - rn.socp_secs - rn.rate_secs).max(0.0);
-        s.prediction_secs = prediction_secs;
-        s.smoothing_secs = smoothing_secs;
+        s.time = TimeSplit {
+            socp_secs: n.socp_secs + rn.socp_secs,
+            rates_secs: n.rate_secs + rn.rate_secs,
+            reliability_secs: n.reliability_secs,
+            // The refiner's own geometry and bookkeeping were inside sampling too.
+            geometry_secs: g.secs + (refine_secs - rn.socp_secs - rn.rate_secs).max(0.0),
+            nn_secs: r.nn_secs,
+            sampling_secs: (r.sampling_secs - refine_secs).max(0.0),
+            prediction_secs,
+            smoothing_secs,
+        };
         plan
     }
 
