@@ -835,3 +835,242 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// The viewer binary itself, not the pip package's Python wrapper around it: a signal
+/// sent to it reaches the process that writes the file.
+fn viewer_binary() -> PathBuf {
+    let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-rerun/lib");
+    let _ = venv_bin("rerun");
+    std::fs::read_dir(&lib)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path().join("site-packages/rerun_sdk/rerun_cli/rerun"))
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| panic!("no rerun_sdk/rerun_cli/rerun under {}", lib.display()))
+}
+
+/// A headless viewer that saves what it receives (`rerun --save`) is stopped with SIGINT,
+/// on which it writes the file out; waits up to 20 s for it to exit.
+struct SavingViewer {
+    pid: u32,
+    /// Set when this process started it (and must reap it: a zombie answers `kill -0`).
+    child: Option<std::process::Child>,
+    stopped: bool,
+}
+
+impl SavingViewer {
+    fn stop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.pid.to_string()])
+            .status();
+        for _ in 0..200 {
+            if let Some(child) = &mut self.child {
+                if child.try_wait().unwrap().is_some() {
+                    return;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                continue;
+            }
+            let alive = Command::new("kill")
+                .args(["-0", &self.pid.to_string()])
+                .stderr(std::process::Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success());
+            if !alive {
+                self.stopped = true;
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+        panic!("the viewer (pid {}) did not stop within 20 s", self.pid);
+    }
+}
+
+impl Drop for SavingViewer {
+    fn drop(&mut self) {
+        // A failed assertion must not leave a server holding its port.
+        match &mut self.child {
+            Some(child) => {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+            None if !self.stopped => {
+                let _ = Command::new("kill")
+                    .args(["-KILL", &self.pid.to_string()])
+                    .stderr(std::process::Stdio::null())
+                    .status();
+            }
+            None => {}
+        }
+    }
+}
+
+fn wait_for_port(port: u16) {
+    for _ in 0..200 {
+        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    panic!("nothing listens on port {port} after 20 s");
+}
+
+/// Entity path → (rows, static rows, components) of a read-back summary: what two
+/// recordings of the same run must share (digests differ by the wall-clock log_time).
+fn shape(summary: &Value) -> Vec<(String, Value, Value, Value)> {
+    summary["entities"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(path, e)| {
+            (
+                path.clone(),
+                e["rows"].clone(),
+                e["static_rows"].clone(),
+                e["components"].clone(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
+    // A free port: bind port 0 and let go of it.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let streamed = dir.path().join("streamed.rrd");
+    let child = Command::new(viewer_binary())
+        .arg("--port")
+        .arg(port.to_string())
+        .arg("--save")
+        .arg(&streamed)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start rerun --save");
+    let mut viewer = SavingViewer {
+        pid: child.id(),
+        child: Some(child),
+        stopped: false,
+    };
+    wait_for_port(port);
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--connect",
+            &url,
+            "--report",
+            "a.json",
+            "-q",
+        ],
+    );
+    assert!(
+        out.status.code().is_some_and(|c| c < 2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // --connect alone writes no file of its own.
+    assert!(!dir.path().join("runs/tiny-seed3/recording.rrd").exists());
+    viewer.stop();
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--save",
+            "saved.rrd",
+            "--report",
+            "b.json",
+            "-q",
+        ],
+    );
+    assert!(out.status.code().is_some_and(|c| c < 2));
+    let (got, want) = (
+        read_back(&streamed, &[]),
+        read_back(&dir.path().join("saved.rrd"), &[]),
+    );
+    assert!(
+        got["entities"]
+            .as_object()
+            .is_some_and(|e| e.contains_key("/world/map")),
+        "{got}"
+    );
+    assert_eq!(shape(&got), shape(&want));
+}
+
+#[test]
+fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
+    // rerun's spawn reuses a viewer already on its default port, and then the shim below
+    // would never run.
+    assert!(
+        std::net::TcpListener::bind("127.0.0.1:9876").is_ok(),
+        "port 9876 is in use (a Rerun viewer?): close it to run this test"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
+    // A `rerun` first on PATH that records how it was called and runs the real viewer
+    // headless, saving what it receives: --spawn is then tested without a display.
+    let shim = dir.path().join("bin");
+    std::fs::create_dir(&shim).unwrap();
+    let spawned = dir.path().join("spawned.rrd");
+    let script = format!(
+        "#!/bin/sh\necho $$ > '{pid}'\necho \"$@\" > '{args}'\nexec '{real}' \"$@\" --save '{rrd}' >/dev/null 2>&1\n",
+        pid = dir.path().join("viewer.pid").display(),
+        args = dir.path().join("viewer.args").display(),
+        real = viewer_binary().display(),
+        rrd = spawned.display(),
+    );
+    std::fs::write(shim.join("rerun"), script).unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(shim.join("rerun"), std::fs::Permissions::from_mode(0o755))
+            .unwrap();
+    }
+    let path = format!(
+        "{}:{}",
+        shim.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .current_dir(dir.path())
+        .env("PATH", path)
+        .args(["run", "tiny.toml", "--spawn", "--report", "a.json", "-q"])
+        .output()
+        .expect("run relaynet");
+    let pid: u32 = std::fs::read_to_string(dir.path().join("viewer.pid"))
+        .expect("--spawn ran the rerun on PATH")
+        .trim()
+        .parse()
+        .unwrap();
+    let mut viewer = SavingViewer {
+        pid,
+        child: None,
+        stopped: false,
+    };
+    assert!(
+        out.status.code().is_some_and(|c| c < 2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let args = std::fs::read_to_string(dir.path().join("viewer.args")).unwrap();
+    assert!(args.contains("--port=9876"), "{args}");
+    viewer.stop();
+    let summary = read_back(&spawned, &[]);
+    let samples =
+        serde_json::from_str::<Value>(&std::fs::read_to_string(dir.path().join("a.json")).unwrap())
+            .unwrap()["samples"]
+            .as_u64()
+            .unwrap();
+    assert_eq!(
+        entity(&summary, "/rates/1/measured")["rows"].as_u64(),
+        Some(samples)
+    );
+}
