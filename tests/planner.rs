@@ -435,6 +435,72 @@ fn restarts_share_one_iteration_budget() {
     assert_eq!(out.stats.restarts, 21);
 }
 
+/// A two-waypoint mission on the bend whose second subtask backtracks: restart and
+/// backtrack budgets of a few iterations force it to re-plan the first subtask.
+fn backtracking_mission(
+    backtrack: Option<u64>,
+    seed: u64,
+) -> (World, relaynet::planner::MissionPlan) {
+    let mut w = bend();
+    w.mission.waypoints = vec![p(12.0, 1.0), p(29.0, 14.0)];
+    w.planner.restart_iterations = Some(2);
+    w.planner.backtrack_iterations = backtrack;
+    let m = plan_mission(&w, seed);
+    (w, m)
+}
+
+#[test]
+fn backtracking_replans_the_previous_subtask_and_the_mission_still_verifies() {
+    let (w, m) = backtracking_mission(Some(4), 5);
+    assert!(
+        m.solved,
+        "{:?}",
+        m.subtasks.iter().map(|s| &s.outcome).collect::<Vec<_>>()
+    );
+    let (first, second) = (&m.subtasks[0], &m.subtasks[1]);
+    assert_eq!(
+        first.stats.backtracks, 0,
+        "a mission's first subtask has no previous one"
+    );
+    assert!(
+        second.stats.backtracks > 0,
+        "no backtrack with a budget of 4 iterations"
+    );
+    assert!(first.stats.replans > 0 && first.stats.replans <= second.stats.backtracks);
+    // The re-planned subtask still starts where the team starts, and the next one starts
+    // where it now ends.
+    assert_eq!(first.states[0].robots, w.team.robots);
+    assert_eq!(second.states[0].robots, first.states.last().unwrap().robots);
+    verify_plan(&w, first, 0.01);
+    verify_plan(&w, second, 0.01);
+    // The re-plans' time is the backtracking subtask's: the mission's total is the sum.
+    let sum: f64 = m.subtasks.iter().map(|s| s.stats.planning_time_secs).sum();
+    assert!((m.planning_time_secs - sum).abs() < 1e-12);
+    // Deterministic for a seed, backtracks included.
+    let (_, again) = backtracking_mission(Some(4), 5);
+    assert_eq!(again.subtasks[1].stats.backtracks, second.stats.backtracks);
+    for (a, b) in m.subtasks.iter().zip(&again.subtasks) {
+        assert_eq!(
+            serde_json::to_string(&a.states).unwrap(),
+            serde_json::to_string(&b.states).unwrap()
+        );
+    }
+}
+
+#[test]
+fn without_a_backtrack_budget_no_subtask_is_replanned() {
+    let (w, m) = backtracking_mission(None, 5);
+    assert!(m.solved);
+    for s in &m.subtasks {
+        assert_eq!((s.stats.backtracks, s.stats.replans), (0, 0));
+        verify_plan(&w, s, 0.01);
+    }
+    assert!(
+        m.subtasks[1].stats.restarts > 0,
+        "the restarts went on instead"
+    );
+}
+
 #[test]
 fn a_mission_chains_its_subtasks() {
     let mut w = open_field();

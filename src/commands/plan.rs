@@ -52,7 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )?;
     writeln!(
         out,
-        "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>8} {:>17} {:>15}",
+        "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>8} {:>10} {:>17} {:>15}",
         "wp",
         "goal",
         "outcome",
@@ -61,6 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "socp",
         "samples",
         "restarts",
+        "backtracks",
         "length_m raw→sm",
         "duration_s"
     )?;
@@ -75,7 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let st = &s.stats;
         writeln!(
             out,
-            "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
+            "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8} {:>10} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
             s.waypoint + 1,
             format!("({:.2}, {:.2})", goal.x, goal.y),
             outcome,
@@ -84,6 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             st.socp_solves,
             st.samples,
             st.restarts,
+            st.backtracks,
             st.path_length_raw_m,
             st.path_length_m,
             st.path_duration_raw_secs,
@@ -92,6 +94,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         if let SubtaskOutcome::InvalidStart(why) | SubtaskOutcome::UnreachableGoal(why) = &s.outcome
         {
             writeln!(out, "    {why}")?;
+        }
+        if st.replans > 0 {
+            writeln!(
+                out,
+                "    re-planned {}× by waypoint {}'s backtracking: its path is the last re-plan's, its time its first plan's",
+                st.replans,
+                s.waypoint + 2
+            )?;
         }
     }
     let total = |f: fn(&relaynet::planner::PlanStats) -> f64| {

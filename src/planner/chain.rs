@@ -708,6 +708,14 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         } else {
             self.stop(k, rng).to_vec()
         };
+        let slots = if exp(2) {
+            let route = &self.routes[self.active];
+            let c = rng.random_range(0..route.candidates.len());
+            let x = route.candidates[c].x.clone();
+            self.matched(&x, &slots)
+        } else {
+            slots
+        };
         scatter(&self.map.grid, rng, &slots, spread, out);
     }
 
@@ -807,22 +815,8 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
             // Relays go to the guide's relay slots by a fresh assignment from where they
             // are, not by the subtask's fixed ranks: the nearest relay takes a corner
             // instead of one that would have to pass the others.
-            let relays: Vec<usize> = (0..slots.len()).filter(|&i| i != self.leader).collect();
+            let (relays, assignment, cost) = self.assign(&x, &slots);
             let m = relays.len();
-            let mut cost = vec![0.0; m * m];
-            for (row, &i) in relays.iter().enumerate() {
-                for (col, &j) in relays.iter().enumerate() {
-                    let walls = self
-                        .walls
-                        .map_or(0, |map| map.obstacles_between(at(i), slots[j]));
-                    cost[row * m + col] = (slots[j] - at(i)).norm() + WALL_COST_M * walls as f64;
-                }
-            }
-            let assignment = if m > 0 {
-                goal::hungarian(&cost, m)
-            } else {
-                Vec::new()
-            };
             // The leader waits while a relay lags far behind its slot, so the relays
             // reach a corner before the leader turns it.
             let lag = (0..m)
@@ -853,9 +847,26 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         } else {
             0.5 * self.spread_m * rng.random::<f64>()
         };
+        let slots = if exp(1) {
+            let x = self.routes[self.active].candidates[c].x.clone();
+            self.matched(&x, &slots)
+        } else {
+            slots
+        };
         scatter(&self.map.grid, rng, &slots, spread, out);
         Some(node)
     }
+}
+
+fn exp(bit: u32) -> bool {
+    static FLAGS: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    let f = *FLAGS.get_or_init(|| {
+        std::env::var("RELAYNET_EXP")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    });
+    f & bit != 0
 }
 
 /// Writes `slots` to `out`, each displaced uniformly in a disk of radius `spread` when a
@@ -878,6 +889,42 @@ fn scatter(grid: &OccupancyGrid, rng: &mut StdRng, slots: &[Point], spread: f64,
 }
 
 impl<S: StateSampler> ChainSampler<'_, S> {
+    /// The relays of configuration `x`, the guide relay slot of each (by the Hungarian
+    /// method on the distance, plus [`WALL_COST_M`] per wall in between), and the cost
+    /// matrix (row: relay of `x`, column: relay slot of `slots`).
+    fn assign(&self, x: &[f64], slots: &[Point]) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+        let at = |i: usize| Point::new(x[2 * i], x[2 * i + 1]);
+        let relays: Vec<usize> = (0..slots.len()).filter(|&i| i != self.leader).collect();
+        let m = relays.len();
+        let mut cost = vec![0.0; m * m];
+        for (row, &i) in relays.iter().enumerate() {
+            for (col, &j) in relays.iter().enumerate() {
+                let walls = self
+                    .walls
+                    .map_or(0, |map| map.obstacles_between(at(i), slots[j]));
+                cost[row * m + col] = (slots[j] - at(i)).norm() + WALL_COST_M * walls as f64;
+            }
+        }
+        let assignment = if m > 0 {
+            goal::hungarian(&cost, m)
+        } else {
+            Vec::new()
+        };
+        (relays, assignment, cost)
+    }
+
+    /// `slots` with its relay slots permuted so that each relay of `x` gets the one
+    /// [`assign`](Self::assign) gives it. Relays are interchangeable in a guide: which
+    /// relay takes which slot is the tree node's business, not the subtask's ranks.
+    fn matched(&self, x: &[f64], slots: &[Point]) -> Vec<Point> {
+        let (relays, assignment, _) = self.assign(x, slots);
+        let mut out = slots.to_vec();
+        for (row, &i) in relays.iter().enumerate() {
+            out[i] = slots[relays[assignment[row]]];
+        }
+        out
+    }
+
     /// Pushes relays of `x` apart (the leader stays) until every pair is 2·radius + 0.1 m
     /// apart, a few passes at most, keeping each robot in free cells: the targets of a
     /// following push then do not ask two relays into one doorway.

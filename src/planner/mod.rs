@@ -176,6 +176,14 @@ pub struct PlannerSettings {
     /// How the attempts grow: `geometric` (u·1.5^k) or `luby` (u·L_k). Default
     /// `geometric`.
     pub restart_schedule: RestartSchedule,
+    /// Backtracking: once a subtask's attempts from where the previous subtask left the
+    /// team have run this many RRT iterations, the next restart also re-plans the previous
+    /// subtask (a fresh seed, from its own start) and starts from its new end. How hard a
+    /// subtask is depends on that end: the same waypoint solves in 10³ iterations from one
+    /// and not in 3·10⁵ from another. The restart schedule goes on across starts, so long
+    /// attempts come as soon as without backtracking. Only at restarts, never for a
+    /// mission's first subtask; absent (or 0) never backtracks. Default 20000.
+    pub backtrack_iterations: Option<u64>,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
     /// Shortcut attempts. Default 100.
@@ -213,6 +221,7 @@ impl Default for PlannerSettings {
             max_iterations: None,
             restart_iterations: Some(DEFAULT_RESTART_ITERATIONS),
             restart_schedule: RestartSchedule::Geometric,
+            backtrack_iterations: Some(DEFAULT_BACKTRACK_ITERATIONS),
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
@@ -318,6 +327,9 @@ pub struct PlanState {
 /// [`PlannerSettings::restart_iterations`] by default.
 pub const DEFAULT_RESTART_ITERATIONS: u64 = 3000;
 
+/// [`PlannerSettings::backtrack_iterations`] by default.
+pub const DEFAULT_BACKTRACK_ITERATIONS: u64 = 20_000;
+
 /// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
 pub fn luby(i: u64) -> u64 {
     assert!(i >= 1, "Luby's sequence starts at 1");
@@ -378,9 +390,17 @@ pub struct PlanStats {
     pub tree_nodes: usize,
     /// Nodes of them in the goal tree ([`rrt::GoalTree`]).
     pub goal_tree_nodes: usize,
-    /// Restarts of the search ([`PlannerSettings::restart_iterations`]); the node counts
-    /// add up every attempt's trees.
+    /// Restarts of the search ([`PlannerSettings::restart_iterations`]) from the same
+    /// start; the node counts add up every attempt's trees.
     pub restarts: usize,
+    /// Restarts that re-planned the previous subtask for a new start
+    /// ([`PlannerSettings::backtrack_iterations`]). The time and work of those re-plans
+    /// are this subtask's: its `planning_time_secs` is all the wall time from its first
+    /// attempt to its end.
+    pub backtracks: usize,
+    /// Times the next subtask re-planned this one. Its states are then the last re-plan's;
+    /// its time and work stay those of its first plan.
+    pub replans: usize,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
     /// Random states drawn.
@@ -417,6 +437,36 @@ pub struct PlanStats {
     /// Where the planning time went (flattened into the JSON of `plan --out`).
     #[serde(flatten)]
     pub time: TimeSplit,
+}
+
+impl PlanStats {
+    /// Adds the search work of `o` (counters and time split; not the path's figures).
+    fn add_work(&mut self, o: &PlanStats) {
+        self.tree_nodes += o.tree_nodes;
+        self.goal_tree_nodes += o.goal_tree_nodes;
+        self.restarts += o.restarts;
+        self.socp_solves += o.socp_solves;
+        self.samples += o.samples;
+        self.extend_calls += o.extend_calls;
+        self.extend_steps += o.extend_steps;
+        self.alpha_switches += o.alpha_switches;
+        self.alpha_cache_hits += o.alpha_cache_hits;
+        self.handover_failures += o.handover_failures;
+        self.reliability_checks += o.reliability_checks;
+        self.rate_fills += o.rate_fills;
+        self.los_queries += o.los_queries;
+        self.obstacle_queries += o.obstacle_queries;
+        self.time += o.time;
+    }
+
+    /// Takes the path's figures from `o` (the plan whose states are shown).
+    fn take_path(&mut self, o: &PlanStats) {
+        self.path_length_raw_m = o.path_length_raw_m;
+        self.path_length_m = o.path_length_m;
+        self.path_duration_raw_secs = o.path_duration_raw_secs;
+        self.path_duration_secs = o.path_duration_secs;
+        self.shortcuts = o.shortcuts;
+    }
 }
 
 /// Where planning time went, seconds (the planner's own accounting; the parts overlap
@@ -528,28 +578,82 @@ pub fn subtask_seed(seed: u64, waypoint: usize) -> u64 {
 
 /// Plans every waypoint of `world`'s mission in order, each subtask from the final
 /// configuration of the previous one, under `subtask_timeout_secs`; stops at the first
-/// subtask that is not solved.
+/// subtask that is not solved. A subtask may re-plan the one before it for a new start
+/// ([`PlannerSettings::backtrack_iterations`]).
 pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
     plan_mission_from(world, seed, 0, &world.team.robots)
 }
 
+/// The seed of the `j`-th re-plan of subtask `waypoint` (j ≥ 1) by backtracking.
+pub fn replan_seed(seed: u64, waypoint: usize, j: usize) -> u64 {
+    subtask_seed(subtask_seed(seed, waypoint), j)
+}
+
 /// [`plan_mission`] from waypoint `first` (0-based) on, the team starting at `start`:
 /// subtask k keeps its index and its seed, so starting where a mission left the team
-/// after waypoint `first − 1` replans the rest of that mission's subtasks.
+/// after waypoint `first − 1` replans the rest of that mission's subtasks. Waypoint
+/// `first` has no previous subtask here, so it does not backtrack.
 pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]) -> MissionPlan {
     let mut planner = Planner::new(world);
+    let timeout = world.mission.subtask_timeout_secs;
+    let backtrack = planner.settings.backtrack_iterations.filter(|&b| b > 0);
     let mut start = start.to_vec();
-    let mut subtasks = Vec::new();
+    let mut subtasks: Vec<SubtaskPlan> = Vec::new();
+    // Per planned subtask: its start and the α carried into it.
+    let mut starts: Vec<(Vec<Point>, Carried)> = Vec::new();
     let mut solved = true;
     for waypoint in first..world.mission.waypoints.len() {
+        let t0 = Instant::now();
+        let mut carried_in = planner.carried.clone();
         let mut rng = StdRng::seed_from_u64(subtask_seed(seed, waypoint));
-        let plan = planner.plan_subtask(
-            &start,
-            waypoint,
-            &mut rng,
-            world.mission.subtask_timeout_secs,
-        );
+        let mut work = PlanStats::default();
+        let mut tries = TryState::default();
+        let mut backtracks = 0;
+        let mut plan = loop {
+            tries.backtrack_after = backtrack.filter(|_| !subtasks.is_empty());
+            tries.stopped_at = None;
+            planner.try_state = tries;
+            let left = timeout - t0.elapsed().as_secs_f64();
+            let plan = planner.plan_subtask(&start, waypoint, &mut rng, left);
+            let stopped = planner.try_state.stopped_at;
+            planner.try_state = TryState::default();
+            let Some(next_attempt) = stopped.filter(|_| plan.outcome == SubtaskOutcome::Timeout)
+            else {
+                break plan;
+            };
+            // Out of this start's budget: re-plan the previous subtask from its own start,
+            // with a fresh seed, and go on from its new end.
+            work.add_work(&plan.stats);
+            tries.first_attempt = next_attempt;
+            tries.iterations_before += plan.stats.samples as u64;
+            backtracks += 1;
+            let k = subtasks.len() - 1;
+            let (prev_start, prev_carried) = starts[k].clone();
+            let carried_now = std::mem::replace(&mut planner.carried, prev_carried);
+            let mut prev_rng = StdRng::seed_from_u64(replan_seed(seed, waypoint - 1, backtracks));
+            let left = timeout - t0.elapsed().as_secs_f64();
+            let prev = planner.plan_subtask(&prev_start, waypoint - 1, &mut prev_rng, left);
+            work.add_work(&prev.stats);
+            match prev.states.last() {
+                Some(last) if prev.outcome == SubtaskOutcome::Solved => {
+                    start = last.robots.clone();
+                    carried_in = planner.carried.clone();
+                    let old = &mut subtasks[k];
+                    old.stats.take_path(&prev.stats);
+                    old.stats.replans += 1;
+                    old.states = prev.states;
+                    old.predicted_goal = prev.predicted_goal;
+                    old.tree_edges = prev.tree_edges;
+                }
+                // The old end stands; so does the α carried out of it.
+                _ => planner.carried = carried_now,
+            }
+        };
+        plan.stats.add_work(&work);
+        plan.stats.backtracks = backtracks;
+        plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
         let ok = plan.outcome == SubtaskOutcome::Solved;
+        starts.push((start.clone(), carried_in));
         if let Some(last) = plan.states.last() {
             start = last.robots.clone();
         }
@@ -567,6 +671,9 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         subtasks,
     }
 }
+
+/// The α a subtask may start with ([`Planner`]'s `carried`).
+type Carried = Option<(Vec<f64>, Vec<DMatrix<f64>>)>;
 
 /// RANDOMSTATE chosen by [`SamplerKind`].
 enum AnySampler<'w> {
@@ -630,7 +737,23 @@ pub struct Planner<'w> {
     /// A baseline routing re-solved at that configuration can have a negative robust
     /// margin although the carried α is reliable (the baselines do not maximise it), so
     /// the next subtask may start from it with that α instead of reporting InvalidStart.
-    carried: Option<(Vec<f64>, Vec<DMatrix<f64>>)>,
+    carried: Carried,
+    /// Where the current subtask's try stands in a backtracking mission.
+    try_state: TryState,
+}
+
+/// One try of a subtask from one start, in a mission that backtracks
+/// ([`PlannerSettings::backtrack_iterations`]). The default is a whole subtask.
+#[derive(Clone, Copy, Debug, Default)]
+struct TryState {
+    /// The restart attempt to begin with: the schedule goes on across starts.
+    first_attempt: u64,
+    /// Iterations of the subtask's earlier tries, which count against `max_iterations`.
+    iterations_before: u64,
+    /// Stop at the first restart after this many iterations of this try.
+    backtrack_after: Option<u64>,
+    /// Set when the try stopped for a backtrack: the attempt the next try begins with.
+    stopped_at: Option<u64>,
 }
 
 /// Flat configuration of robot positions.
@@ -673,6 +796,7 @@ impl<'w> Planner<'w> {
             chain_map: None,
             refine_cost: Default::default(),
             carried: None,
+            try_state: TryState::default(),
             settings,
         }
     }
@@ -1031,7 +1155,8 @@ impl<'w> Planner<'w> {
         let mut spent = 0u64;
         let mut nodes = (0, 0);
         let mut refine = (NetworkCounters::default(), 0.0);
-        let mut attempt = 0u64;
+        let first_attempt = self.try_state.first_attempt;
+        let mut attempt = first_attempt;
         let (tree, goal_tree, status) = loop {
             let mut tree = Tree::new(&x0, alpha0.clone());
             let mut goal_tree = GoalTree::new(near_goal);
@@ -1041,10 +1166,11 @@ impl<'w> Planner<'w> {
             // Heavy-tailed search times: many short independent attempts beat one long
             // one, and Luby's sequence is within a log factor of the best fixed cutoff.
             let budget = unit.map(|u| self.settings.restart_schedule.budget(u, attempt));
+            let earlier = self.try_state.iterations_before;
             let left = self
                 .settings
                 .max_iterations
-                .map(|m| m.saturating_sub(spent));
+                .map(|m| m.saturating_sub(earlier + spent));
             let cap = match (budget, left) {
                 (Some(b), Some(l)) => Some(b.min(l)),
                 (b, l) => b.or(l),
@@ -1081,10 +1207,15 @@ impl<'w> Planner<'w> {
                 break (tree, goal_tree, status);
             }
             attempt += 1;
+            if self.try_state.backtrack_after.is_some_and(|b| spent >= b) {
+                self.try_state.stopped_at = Some(attempt);
+                break (tree, goal_tree, status);
+            }
             sampler = self.build_sampler(start, waypoint, goal, plan, &mut timing)?;
         };
         self.refine_cost = refine;
-        plan.stats.restarts = attempt as usize;
+        plan.stats.restarts =
+            (attempt - first_attempt) as usize - usize::from(self.try_state.stopped_at.is_some());
         plan.tree_edges = (1..tree.len())
             .map(|i| {
                 let (p, c) = (tree.x(tree.parent(i)), tree.x(i));
