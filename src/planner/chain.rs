@@ -708,14 +708,6 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         } else {
             self.stop(k, rng).to_vec()
         };
-        let slots = if exp(2) {
-            let route = &self.routes[self.active];
-            let c = rng.random_range(0..route.candidates.len());
-            let x = route.candidates[c].x.clone();
-            self.matched(&x, &slots)
-        } else {
-            slots
-        };
         scatter(&self.map.grid, rng, &slots, spread, out);
     }
 
@@ -847,26 +839,9 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         } else {
             0.5 * self.spread_m * rng.random::<f64>()
         };
-        let slots = if exp(1) {
-            let x = self.routes[self.active].candidates[c].x.clone();
-            self.matched(&x, &slots)
-        } else {
-            slots
-        };
         scatter(&self.map.grid, rng, &slots, spread, out);
         Some(node)
     }
-}
-
-fn exp(bit: u32) -> bool {
-    static FLAGS: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    let f = *FLAGS.get_or_init(|| {
-        std::env::var("RELAYNET_EXP")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0)
-    });
-    f & bit != 0
 }
 
 /// Writes `slots` to `out`, each displaced uniformly in a disk of radius `spread` when a
@@ -911,18 +886,6 @@ impl<S: StateSampler> ChainSampler<'_, S> {
             Vec::new()
         };
         (relays, assignment, cost)
-    }
-
-    /// `slots` with its relay slots permuted so that each relay of `x` gets the one
-    /// [`assign`](Self::assign) gives it. Relays are interchangeable in a guide: which
-    /// relay takes which slot is the tree node's business, not the subtask's ranks.
-    fn matched(&self, x: &[f64], slots: &[Point]) -> Vec<Point> {
-        let (relays, assignment, _) = self.assign(x, slots);
-        let mut out = slots.to_vec();
-        for (row, &i) in relays.iter().enumerate() {
-            out[i] = slots[relays[assignment[row]]];
-        }
-        out
     }
 
     /// Pushes relays of `x` apart (the leader stays) until every pair is 2·radius + 0.1 m
