@@ -49,6 +49,7 @@ fn fake(spec: &TrialSpec) -> TrialResult {
         socp_solves: rng.random_range(10..10_000),
         samples: rng.random_range(10..100_000),
         restarts: rng.random_range(0..20),
+        backtracks: rng.random_range(0..3),
         time_split: bench::TimeSplit {
             socp_secs: rng.random_range(0.0..1.0),
             nn_secs: rng.random_range(0.0..1.0),
@@ -187,42 +188,46 @@ fn resume_after_a_cut_file_completes_the_same_rows() {
 }
 
 #[test]
-fn resume_upgrades_a_file_from_before_the_restarts_column() {
+fn resume_upgrades_files_from_before_the_last_columns() {
     let dir = tempfile::tempdir().unwrap();
     let full = dir.path().join("full.csv");
     let cfg = config(2);
     sweep(&cfg, &full, false).unwrap();
     let reference = keyed(&full);
-    // The file as relaynet wrote it before the `restarts` column (the last one), cut after
-    // 10 rows.
     let text = std::fs::read_to_string(&full).unwrap();
-    let legacy: String = text
-        .lines()
-        .take(11)
-        .map(|l| format!("{}\n", &l[..l.rfind(',').unwrap()]))
-        .collect();
-    let path = dir.path().join("legacy.csv");
-    std::fs::write(&path, &legacy).unwrap();
-    let read = bench::read_rows(&path).unwrap();
-    assert!(read.legacy);
-    assert_eq!(read.rows.len(), 10);
-    assert!(read.rows.iter().all(|r| r.restarts.is_none()));
+    // The file as relaynet wrote it before the `restarts` column (32 columns) and before
+    // the `backtracks` column (33), cut after 10 rows.
+    for width in bench::LEGACY_WIDTHS {
+        let legacy: String = text
+            .lines()
+            .take(11)
+            .map(|l| format!("{}\n", l.split(',').take(width).collect::<Vec<_>>().join(",")))
+            .collect();
+        let path = dir.path().join(format!("legacy-{width}.csv"));
+        std::fs::write(&path, &legacy).unwrap();
+        let read = bench::read_rows(&path).unwrap();
+        assert!(read.legacy, "{width}");
+        assert_eq!(read.rows.len(), 10);
+        assert!(read.rows.iter().all(|r| r.backtracks.is_none()));
+        assert!(read.rows.iter().all(|r| r.restarts.is_some() == (width > 32)));
 
-    let outcome = sweep(&cfg, &path, true).unwrap();
-    assert_eq!((outcome.skipped, outcome.ran), (10, 17));
-    // One header for the whole file, and every line has all its columns.
-    let text = std::fs::read_to_string(&path).unwrap();
-    assert_eq!(text.lines().next().unwrap(), bench::HEADER.join(","));
-    for line in text.lines() {
-        assert_eq!(line.split(',').count(), bench::HEADER.len(), "{line}");
-    }
-    let rows = keyed(&path);
-    assert_eq!(rows.len(), reference.len());
-    assert_eq!(rows.values().filter(|r| r.restarts.is_none()).count(), 10);
-    for (key, row) in &rows {
-        let mut row = row.clone();
-        row.restarts = reference[key].restarts;
-        assert_eq!(&row, &reference[key], "{key:?}");
+        let outcome = sweep(&cfg, &path, true).unwrap();
+        assert_eq!((outcome.skipped, outcome.ran), (10, 17));
+        // One header for the whole file, and every line has all its columns.
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().next().unwrap(), bench::HEADER.join(","));
+        for line in text.lines() {
+            assert_eq!(line.split(',').count(), bench::HEADER.len(), "{line}");
+        }
+        let rows = keyed(&path);
+        assert_eq!(rows.len(), reference.len());
+        assert_eq!(rows.values().filter(|r| r.backtracks.is_none()).count(), 10);
+        for (key, row) in &rows {
+            let mut row = row.clone();
+            row.restarts = reference[key].restarts;
+            row.backtracks = reference[key].backtracks;
+            assert_eq!(&row, &reference[key], "{width} {key:?}");
+        }
     }
 }
 

@@ -44,7 +44,7 @@ mod sweep;
 pub use rows::{
     CsvAppender, ReadRows, Row, read_rows, read_rows_from_str, write_rows, write_rows_atomic,
 };
-pub use rows::{HEADER, LEGACY_COLUMNS};
+pub use rows::{HEADER, LEGACY_WIDTHS};
 pub use runner::PlannerRunner;
 pub use summary::{
     CellSummary, SampleStats, VariantSummary, format_table, format_variant_table,
@@ -318,6 +318,11 @@ pub struct TrialResult {
     ///
     /// [`PlannerSettings::restart_iterations`]: crate::planner::PlannerSettings::restart_iterations
     pub restarts: usize,
+    /// Backtracks over all attempted subtasks: re-plans of a previous subtask for a new
+    /// start ([`PlannerSettings::backtrack_iterations`]).
+    ///
+    /// [`PlannerSettings::backtrack_iterations`]: crate::planner::PlannerSettings::backtrack_iterations
+    pub backtracks: usize,
     /// Where the planning time went, over all attempted subtasks.
     pub time_split: TimeSplit,
     /// Simulator metrics, when the sweep simulates solved missions.

@@ -83,13 +83,17 @@ pub struct Row {
     /// Per-node fraction below threshold, nodes 1..N, `;`-separated (simulated rows).
     pub fraction_below: String,
     /// Search restarts over the attempted subtasks. Empty in rows read from a file written
-    /// before this column existed ([`LEGACY_COLUMNS`]).
+    /// before this column existed ([`LEGACY_WIDTHS`]).
     #[serde(default)]
     pub restarts: Option<usize>,
+    /// Backtracks over the attempted subtasks: re-plans of the subtask before for a new
+    /// start. Empty in rows read from a file written before this column existed.
+    #[serde(default)]
+    pub backtracks: Option<usize>,
 }
 
 /// The CSV header, in column order.
-pub const HEADER: [&str; 33] = [
+pub const HEADER: [&str; 34] = [
     "variant",
     "sampler",
     "routing_update",
@@ -123,12 +127,14 @@ pub const HEADER: [&str; 33] = [
     "sum_fraction_below",
     "fraction_below",
     "restarts",
+    "backtracks",
 ];
 
-/// Files written before the `restarts` column have the first this many columns of
-/// [`HEADER`]. They are read as they are; a sweep that resumes one first rewrites it
+/// Files written by earlier versions have the first this many columns of [`HEADER`]:
+/// before the `restarts` column (32) and before the `backtracks` column (33). They are
+/// read as they are, the missing columns empty; a sweep that resumes one first rewrites it
 /// with the full header ([`write_rows_atomic`]).
-pub const LEGACY_COLUMNS: usize = 32;
+pub const LEGACY_WIDTHS: [usize; 2] = [32, 33];
 
 /// The identity of a trial in a sweep: (variant, N, a_min in millionths, trial).
 pub type RowKey = (String, usize, i64, usize);
@@ -192,6 +198,7 @@ impl Row {
             sum_fraction_below: sim.map(|s| s.fraction_below.iter().sum()),
             fraction_below: sim.map(|s| join(&s.fraction_below)).unwrap_or_default(),
             restarts: Some(result.restarts),
+            backtracks: Some(result.backtracks),
         }
     }
 
@@ -249,6 +256,7 @@ impl Row {
             socp_solves: self.socp_solves,
             samples: self.samples,
             restarts: self.restarts.unwrap_or(0),
+            backtracks: self.backtracks.unwrap_or(0),
             time_split: self.time_split(),
             sim: self.simulated.then(|| SimMetrics {
                 fraction_below: self.fractions_below(),
@@ -317,7 +325,7 @@ pub struct ReadRows {
     pub valid_len: u64,
     /// Whether a partial last line (no newline) was dropped.
     pub dropped_partial: bool,
-    /// Whether the header is the one before the `restarts` column ([`LEGACY_COLUMNS`]).
+    /// Whether the header is an earlier version's, without the last columns ([`LEGACY_WIDTHS`]).
     pub legacy: bool,
 }
 
@@ -340,7 +348,9 @@ pub fn read_rows_from_str(text: &str, path: &Path) -> Result<ReadRows, BenchErro
     let mut legacy = false;
     if !complete.is_empty() {
         let header = reader.headers().map_err(|e| err(1, e.to_string()))?;
-        legacy = header.iter().eq(HEADER[..LEGACY_COLUMNS].iter().copied());
+        legacy = LEGACY_WIDTHS
+            .iter()
+            .any(|&w| header.iter().eq(HEADER[..w].iter().copied()));
         if !legacy && header.iter().ne(HEADER.iter().copied()) {
             return Err(err(
                 1,
@@ -462,7 +472,7 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BenchError> 
 
 /// Writes a complete results CSV atomically and returns its length in bytes. Used by
 /// `bench-merge`, and by a sweep that resumes a file with the legacy header
-/// ([`LEGACY_COLUMNS`]), which it rewrites with the full header before appending.
+/// ([`LEGACY_WIDTHS`]), which it rewrites with the full header before appending.
 pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<u64, BenchError> {
     let mut buf = Vec::new();
     write_rows(&mut buf, rows).map_err(|source| BenchError::Io {
@@ -499,6 +509,7 @@ mod tests {
             socp_solves: 99,
             samples: 5000,
             restarts: 3,
+            backtracks: 1,
             time_split: TimeSplit {
                 socp_secs: 0.25,
                 smoothing_secs: 1e-3,

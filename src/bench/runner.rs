@@ -78,6 +78,7 @@ fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
     result.socp_solves += stats.socp_solves;
     result.samples += stats.samples;
     result.restarts += stats.restarts;
+    result.backtracks += stats.backtracks;
     result.time_split += stats.time;
 }
 
@@ -104,6 +105,7 @@ fn fold_plans<'a>(
         socp_solves: 0,
         samples: 0,
         restarts: 0,
+        backtracks: 0,
         time_split: Default::default(),
         sim: None,
     };

@@ -19,9 +19,10 @@ pub type StatePath = Vec<(Vec<f64>, DMatrix<f64>)>;
 
 /// Euclidean joint-space length of a path, metres.
 pub fn path_length(path: &StatePath) -> f64 {
+    // A float sum starts at −0.0: an empty path would print as "-0.00".
     path.windows(2)
         .map(|w| joint_distance(&w[0].0, &w[1].0))
-        .sum()
+        .fold(0.0, |a, b| a + b)
 }
 
 /// Execution time of a path when every segment is driven synchronously at `max_speed_mps`
@@ -29,7 +30,7 @@ pub fn path_length(path: &StatePath) -> f64 {
 pub fn path_duration_secs(path: &StatePath, max_speed_mps: f64) -> f64 {
     path.windows(2)
         .map(|w| super::extend::max_robot_distance(&w[0].0, &w[1].0))
-        .sum::<f64>()
+        .fold(0.0, |a, b| a + b)
         / max_speed_mps
 }
 
@@ -97,6 +98,14 @@ mod tests {
     use crate::planner::RoutingUpdate;
     use crate::planner::extend::ExtendSettings;
     use crate::planner::extend::tests::toy;
+
+    #[test]
+    fn an_empty_path_has_length_and_duration_plus_zero() {
+        // Reports print "0.00", not "-0.00", for an unsolved subtask.
+        let empty: StatePath = Vec::new();
+        assert!(path_length(&empty).is_sign_positive());
+        assert!(path_duration_secs(&empty, 0.5).is_sign_positive());
+    }
 
     #[test]
     fn shortcut_straightens_a_detour_and_keeps_it_valid() {
