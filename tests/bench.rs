@@ -201,7 +201,12 @@ fn resume_upgrades_files_from_before_the_last_columns() {
         let legacy: String = text
             .lines()
             .take(11)
-            .map(|l| format!("{}\n", l.split(',').take(width).collect::<Vec<_>>().join(",")))
+            .map(|l| {
+                format!(
+                    "{}\n",
+                    l.split(',').take(width).collect::<Vec<_>>().join(",")
+                )
+            })
             .collect();
         let path = dir.path().join(format!("legacy-{width}.csv"));
         std::fs::write(&path, &legacy).unwrap();
@@ -209,7 +214,11 @@ fn resume_upgrades_files_from_before_the_last_columns() {
         assert!(read.legacy, "{width}");
         assert_eq!(read.rows.len(), 10);
         assert!(read.rows.iter().all(|r| r.backtracks.is_none()));
-        assert!(read.rows.iter().all(|r| r.restarts.is_some() == (width > 32)));
+        assert!(
+            read.rows
+                .iter()
+                .all(|r| r.restarts.is_some() == (width > 32))
+        );
 
         let outcome = sweep(&cfg, &path, true).unwrap();
         assert_eq!((outcome.skipped, outcome.ran), (10, 17));

@@ -849,6 +849,17 @@ fn viewer_binary() -> PathBuf {
         .unwrap_or_else(|| panic!("no rerun_sdk/rerun_cli/rerun under {}", lib.display()))
 }
 
+/// Lets a SIGINT reach the viewers this process starts, as a Ctrl-C does from a terminal.
+/// A test run from a background job of a script (`cargo test &`) inherits SIGINT ignored,
+/// and an ignored signal stays ignored across exec: the viewer would never write its file.
+fn restore_default_sigint() {
+    // SAFETY: `signal` only sets SIGINT's disposition to the default, which has no
+    // preconditions; it is async-signal-safe and thread-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, libc::SIG_DFL);
+    }
+}
+
 /// A headless viewer that saves what it receives (`rerun --save`) is stopped with SIGINT,
 /// on which it writes the file out; waits up to 20 s for it to exit.
 struct SavingViewer {
@@ -859,6 +870,24 @@ struct SavingViewer {
 }
 
 impl SavingViewer {
+    /// Waits until the viewer has written all it received to `file`: the sender's exit
+    /// only means the data left it, and a SIGINT makes the viewer drop what it has not
+    /// written yet. Done when the size has not changed for 1 s (at most 30 s).
+    fn settle(&self, file: &Path) {
+        let size = || std::fs::metadata(file).map_or(0, |m| m.len());
+        let (mut last, mut still) = (size(), 0);
+        for _ in 0..300 {
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            let now = size();
+            still = if now == last && now > 0 { still + 1 } else { 0 };
+            if still >= 10 {
+                return;
+            }
+            last = now;
+        }
+        panic!("the viewer kept writing {} for 30 s", file.display());
+    }
+
     fn stop(&mut self) {
         let _ = Command::new("kill")
             .args(["-INT", &self.pid.to_string()])
@@ -935,6 +964,7 @@ fn shape(summary: &Value) -> Vec<(String, Value, Value, Value)> {
 
 #[test]
 fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
+    restore_default_sigint();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     // A free port: bind port 0 and let go of it.
@@ -979,6 +1009,7 @@ fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
     );
     // --connect alone writes no file of its own.
     assert!(!dir.path().join("runs/tiny-seed3/recording.rrd").exists());
+    viewer.settle(&streamed);
     viewer.stop();
     let out = relaynet(
         dir.path(),
@@ -1014,6 +1045,7 @@ fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
         std::net::TcpListener::bind("127.0.0.1:9876").is_ok(),
         "port 9876 is in use (a Rerun viewer?): close it to run this test"
     );
+    restore_default_sigint();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     // A `rerun` first on PATH that records how it was called and runs the real viewer
@@ -1062,6 +1094,7 @@ fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
     );
     let args = std::fs::read_to_string(dir.path().join("viewer.args")).unwrap();
     assert!(args.contains("--port=9876"), "{args}");
+    viewer.settle(&spawned);
     viewer.stop();
     let summary = read_back(&spawned, &[]);
     let samples =

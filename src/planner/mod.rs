@@ -182,7 +182,10 @@ pub struct PlannerSettings {
     /// subtask is depends on that end: the same waypoint solves in 10³ iterations from one
     /// and not in 3·10⁵ from another. The restart schedule goes on across starts, so long
     /// attempts come as soon as without backtracking. Only at restarts, never for a
-    /// mission's first subtask; absent (or 0) never backtracks. Default 20000.
+    /// mission's first subtask; absent (or 0) never backtracks. Default absent: with
+    /// 20000 on the N = 7, a_min = 0.51 benchmark cell it solved fewer trials (1 of the
+    /// first 5, against 3 of 5 without), because a start that needs 5·10⁴ iterations is
+    /// abandoned before it pays off.
     pub backtrack_iterations: Option<u64>,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
@@ -221,7 +224,7 @@ impl Default for PlannerSettings {
             max_iterations: None,
             restart_iterations: Some(DEFAULT_RESTART_ITERATIONS),
             restart_schedule: RestartSchedule::Geometric,
-            backtrack_iterations: Some(DEFAULT_BACKTRACK_ITERATIONS),
+            backtrack_iterations: None,
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
@@ -326,9 +329,6 @@ pub struct PlanState {
 
 /// [`PlannerSettings::restart_iterations`] by default.
 pub const DEFAULT_RESTART_ITERATIONS: u64 = 3000;
-
-/// [`PlannerSettings::backtrack_iterations`] by default.
-pub const DEFAULT_BACKTRACK_ITERATIONS: u64 = 20_000;
 
 /// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
 pub fn luby(i: u64) -> u64 {
