@@ -488,6 +488,21 @@ mod tests {
     use super::*;
     use crate::planner::PlannerSettings;
 
+    #[test]
+    fn the_header_names_the_time_split_as_the_planner_does() {
+        // The CSV spells out TimeSplit's parts; they must not drift apart.
+        let at = HEADER
+            .iter()
+            .position(|&c| c == TimeSplit::NAMES[0])
+            .unwrap();
+        assert_eq!(HEADER[at..at + TimeSplit::NAMES.len()], TimeSplit::NAMES);
+        let row = sample_row(0, false);
+        assert_eq!(
+            row.time_split().values(),
+            [0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-3]
+        );
+    }
+
     fn sample_row(trial: usize, sim: bool) -> Row {
         let spec = TrialSpec {
             global_index: trial,
