@@ -488,6 +488,41 @@ fn backtracking_replans_the_previous_subtask_and_the_mission_still_verifies() {
 }
 
 #[test]
+fn backtracking_never_abandons_the_first_start() {
+    // Each start keeps its own stream and schedule: a subtask that backtracked and still
+    // went on from the previous subtask's own end has the very path it has without
+    // backtracking, only found later.
+    let mut found = None;
+    for seed in 1..=40 {
+        let (w, m) = backtracking_mission(Some(4), seed);
+        let (first, second) = (&m.subtasks[0], &m.subtasks[1]);
+        if !(m.solved && second.stats.backtracks > 0 && first.stats.replans == 0) {
+            continue;
+        }
+        let (_, plain) = backtracking_mission(None, seed);
+        assert!(plain.solved, "seed {seed}");
+        for (a, b) in m.subtasks.iter().zip(&plain.subtasks) {
+            assert_eq!(
+                serde_json::to_string(&a.states).unwrap(),
+                serde_json::to_string(&b.states).unwrap(),
+                "seed {seed}, waypoint {}",
+                a.waypoint + 1
+            );
+        }
+        // The other starts' attempts come on top of the plain search's.
+        assert!(second.stats.restarts > plain.subtasks[1].stats.restarts);
+        assert!(second.stats.samples > plain.subtasks[1].stats.samples);
+        verify_plan(&w, second, 0.01);
+        found = Some(seed);
+        break;
+    }
+    assert!(
+        found.is_some(),
+        "no seed in 1..=40 backtracked and went on from the first start"
+    );
+}
+
+#[test]
 fn without_a_backtrack_budget_no_subtask_is_replanned() {
     let (w, m) = backtracking_mission(None, 5);
     assert!(m.solved);

@@ -484,7 +484,7 @@ pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<u64, BenchError> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::planner::PlannerSettings;
 
@@ -503,7 +503,7 @@ mod tests {
         );
     }
 
-    fn sample_row(trial: usize, sim: bool) -> Row {
+    pub(crate) fn sample_row(trial: usize, sim: bool) -> Row {
         let spec = TrialSpec {
             global_index: trial,
             variant: Variant::default_of(&PlannerSettings::default()),

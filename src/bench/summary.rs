@@ -87,6 +87,10 @@ pub struct CellSummary {
     pub mean_tree_nodes: f64,
     /// Mean SOCP solves over all trials.
     pub mean_socp_solves: f64,
+    /// Wall time per SOCP solve over all trials, milliseconds: how fast the machine was
+    /// (the same solves took 0.56 ms in one session and 0.97 ms in another on this
+    /// machine), which a wall-clock budget depends on. `None` without solves.
+    pub socp_ms_per_solve: Option<f64>,
     /// Mean time per part of the planner over all trials, seconds, in the order of
     /// [`TimeSplit::NAMES`].
     pub mean_time_split: [f64; 8],
@@ -182,6 +186,11 @@ pub fn summarize(rows: &[Row]) -> Vec<CellSummary> {
                 median_subtask_secs: SampleStats::of(&subtask).map(|s| s.median),
                 mean_tree_nodes: mean(rs.iter().map(|r| r.tree_nodes as f64)).unwrap_or(0.0),
                 mean_socp_solves: mean(rs.iter().map(|r| r.socp_solves as f64)).unwrap_or(0.0),
+                socp_ms_per_solve: {
+                    let solves: usize = rs.iter().map(|r| r.socp_solves).sum();
+                    let secs: f64 = rs.iter().map(|r| r.time_split().socp_secs).sum();
+                    (solves > 0).then(|| 1e3 * secs / solves as f64)
+                },
                 mean_time_split: std::array::from_fn(|k| {
                     mean(rs.iter().map(|r| r.time_split().values()[k])).unwrap_or(0.0)
                 }),
@@ -274,7 +283,7 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
     for name in TimeSplit::NAMES {
         let _ = write!(s, ",mean_{name}");
     }
-    s.push('\n');
+    s.push_str(",socp_ms_per_solve\n");
     for c in cells {
         let t = c.time;
         let nodes: Vec<String> = c
@@ -311,7 +320,7 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
         for v in c.mean_time_split {
             let _ = write!(s, ",{v}");
         }
-        s.push('\n');
+        let _ = writeln!(s, ",{}", opt(c.socp_ms_per_solve));
     }
     write_atomic(path, s.as_bytes())
 }
@@ -369,8 +378,8 @@ pub fn format_table(cells: &[CellSummary]) -> String {
     }
     let _ = write!(
         s,
-        "{:>2} {:>6} {:>7} {:>8} {:>8} {:>8} {:>8} {:>10}",
-        "N", "a_min", "solved", "mean_s", "median_s", "std_s", "max_s", "subtask_s"
+        "{:>2} {:>6} {:>7} {:>8} {:>8} {:>8} {:>8} {:>10} {:>8}",
+        "N", "a_min", "solved", "mean_s", "median_s", "std_s", "max_s", "subtask_s", "socp_ms"
     );
     if sim {
         let _ = write!(s, " {:>7}  below per node", "union");
@@ -383,7 +392,7 @@ pub fn format_table(cells: &[CellSummary]) -> String {
         let t = c.time;
         let _ = write!(
             s,
-            "{:>2} {:>6} {:>7} {:>8} {:>8} {:>8} {:>8} {:>10}",
+            "{:>2} {:>6} {:>7} {:>8} {:>8} {:>8} {:>8} {:>10} {:>8}",
             c.n_robots,
             format!("{:.2}", c.a_min),
             format!("{}/{}", c.solved, c.trials),
@@ -392,6 +401,8 @@ pub fn format_table(cells: &[CellSummary]) -> String {
             secs(t.map(|t| t.std)),
             secs(t.map(|t| t.max)),
             secs(c.median_subtask_secs),
+            c.socp_ms_per_solve
+                .map_or_else(|| "-".into(), |v| format!("{v:.3}")),
         );
         if sim {
             let nodes: Vec<String> = c
@@ -483,6 +494,36 @@ mod tests {
         let one = SampleStats::of(&[7.0]).unwrap();
         assert_eq!((one.mean, one.median, one.std), (7.0, 7.0, 0.0));
         assert!(SampleStats::of(&[]).is_none());
+    }
+
+    #[test]
+    fn the_summary_reports_the_time_per_solve() {
+        let mut rows: Vec<Row> = (0..2)
+            .map(|t| crate::bench::rows::tests::sample_row(t, false))
+            .collect();
+        // 99 solves in 0.25 s and 1 in 0.15 s: 4 ms per solve over the cell.
+        rows[1].socp_solves = 1;
+        rows[1].socp_secs = 0.15;
+        let cells = summarize(&rows);
+        assert_eq!(cells.len(), 1);
+        let ms = cells[0].socp_ms_per_solve.unwrap();
+        assert!((ms - 4.0).abs() < 1e-12, "{ms}");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.csv");
+        write_summary_csv(&path, &cells).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let values: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header.len(), values.len());
+        assert_eq!(header.last(), Some(&"socp_ms_per_solve"));
+        assert_eq!(values.last().unwrap().parse::<f64>().unwrap(), ms);
+        // No solves, no figure.
+        for r in &mut rows {
+            r.socp_solves = 0;
+        }
+        assert_eq!(summarize(&rows)[0].socp_ms_per_solve, None);
+        assert!(format_table(&summarize(&rows)).contains("socp_ms"));
     }
 
     #[test]

@@ -98,8 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         if st.replans > 0 {
             writeln!(
                 out,
-                "    re-planned {}× by waypoint {}'s backtracking: its path is the last re-plan's, its time its first plan's",
-                st.replans,
+                "    re-planned by waypoint {}'s backtracking: its path is the re-plan's, its time its first plan's",
                 s.waypoint + 2
             )?;
         }

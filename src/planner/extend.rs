@@ -168,12 +168,21 @@ pub struct Extender {
     prev: Vec<f64>,
     next: Vec<f64>,
     blocked: Vec<usize>,
-    /// Recently solved α (a ring): the tree often walks where a nearby walk already
-    /// solved, and a margin check costs microseconds where a solve costs a millisecond.
-    cache: Vec<DMatrix<f64>>,
-    cache_next: usize,
+    /// Recently solved α: the tree often walks where a nearby walk already solved, and a
+    /// margin check costs microseconds where a solve costs a millisecond.
+    cache: AlphaCache,
     /// Counters since construction.
     pub counters: ExtendCounters,
+}
+
+/// The α that EXTEND solved most recently (a ring of four), tried before a
+/// solve. A caller that interleaves independent searches on one [`Extender`] keeps one
+/// per search ([`Extender::swap_alpha_cache`]), so that each search runs as it would
+/// alone.
+#[derive(Clone, Debug, Default)]
+pub struct AlphaCache {
+    alphas: Vec<DMatrix<f64>>,
+    next: usize,
 }
 
 /// Per-robot maximum displacement `d∞(a, b)`.
@@ -203,8 +212,7 @@ impl Extender {
             blocked: Vec::with_capacity(dim / 2),
             prev: vec![0.0; dim],
             next: vec![0.0; dim],
-            cache: Vec::with_capacity(ALPHA_CACHE),
-            cache_next: 0,
+            cache: AlphaCache::default(),
             counters: ExtendCounters::default(),
         }
     }
@@ -212,6 +220,11 @@ impl Extender {
     /// The settings.
     pub fn settings(&self) -> &ExtendSettings {
         &self.settings
+    }
+
+    /// Exchanges the α cache with `other`.
+    pub fn swap_alpha_cache(&mut self, other: &mut AlphaCache) {
+        std::mem::swap(&mut self.cache, other);
     }
 
     /// Alg. 2 from `from` (whose α `from_alpha` is valid there) towards `to`. `goal` tells
@@ -306,14 +319,15 @@ impl Extender {
                 };
                 if !keep && self.settings.update == RoutingUpdate::Lazy {
                     // A recently solved α that certifies x_k and x_{k−1} serves as α'.
-                    let hit = (0..self.cache.len())
-                        .find(|&c| network.margin(&self.cache[c]) >= 0.0)
+                    let cache = &self.cache.alphas;
+                    let hit = (0..cache.len())
+                        .find(|&c| network.margin(&cache[c]) >= 0.0)
                         .filter(|&c| {
                             network.load(&self.prev);
-                            network.margin(&self.cache[c]) >= 0.0
+                            network.margin(&cache[c]) >= 0.0
                         });
                     if let Some(c) = hit {
-                        out.candidate().copy_from(&self.cache[c]);
+                        out.candidate().copy_from(&cache[c]);
                         cur = out.used;
                         out.used += 1;
                         out.push(&self.prev, cur);
@@ -335,12 +349,13 @@ impl Extender {
                     let mut ok = a_delta >= 0.0;
                     if ok && self.settings.update == RoutingUpdate::Lazy {
                         let alpha = &out.pool[out.used];
-                        if self.cache.len() < ALPHA_CACHE {
-                            self.cache.push(alpha.clone());
+                        let cache = &mut self.cache;
+                        if cache.alphas.len() < ALPHA_CACHE {
+                            cache.alphas.push(alpha.clone());
                         } else {
-                            self.cache[self.cache_next].copy_from(alpha);
+                            cache.alphas[cache.next].copy_from(alpha);
                         }
-                        self.cache_next = (self.cache_next + 1) % ALPHA_CACHE;
+                        cache.next = (cache.next + 1) % ALPHA_CACHE;
                     }
                     if ok {
                         network.load(&self.prev);

@@ -56,7 +56,7 @@ use crate::Point;
 use crate::routing::{RoutingMethod, RoutingSettings};
 use crate::world::{OccupancyGrid, World};
 use chain::{ChainMap, ChainSampler, Refiner};
-use extend::{ExtendPath, ExtendSettings, Extender};
+use extend::{AlphaCache, ExtendPath, ExtendSettings, Extender};
 use rrt::{GoalTree, Rrt, RrtStatus, Termination, Tree, solution_path};
 use sampler::{FreeCells, GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
 use smoothing::StatePath;
@@ -176,16 +176,16 @@ pub struct PlannerSettings {
     /// How the attempts grow: `geometric` (u·1.5^k) or `luby` (u·L_k). Default
     /// `geometric`.
     pub restart_schedule: RestartSchedule,
-    /// Backtracking: once a subtask's attempts from where the previous subtask left the
-    /// team have run this many RRT iterations, the next restart also re-plans the previous
-    /// subtask (a fresh seed, from its own start) and starts from its new end. How hard a
-    /// subtask is depends on that end: the same waypoint solves in 10³ iterations from one
-    /// and not in 3·10⁵ from another. The restart schedule goes on across starts, so long
-    /// attempts come as soon as without backtracking. Only at restarts, never for a
-    /// mission's first subtask; absent (or 0) never backtracks. Default absent: with
-    /// 20000 on the N = 7, a_min = 0.51 benchmark cell it solved fewer trials (1 of the
-    /// first 5, against 3 of 5 without), because a start that needs 5·10⁴ iterations is
-    /// abandoned before it pays off.
+    /// Backtracking, as a portfolio of starts: once every start of a subtask has had
+    /// b·2^(m−1) RRT iterations (b this value, m the starts so far), the previous subtask
+    /// is re-planned (a fresh seed, from its own start) and its new end becomes one more
+    /// start. Each restart attempt then goes to the start that has had the fewest
+    /// iterations, and every start keeps its own RNG stream and restart schedule, so no
+    /// start is abandoned: the attempts from the first start are those of a mission
+    /// without backtracking, interleaved with the others'. How hard a subtask is depends
+    /// on where it starts: the same waypoint solves in 10³ iterations from one end of the
+    /// previous subtask and not in 3·10⁵ from another. Needs restarts; never for a
+    /// mission's first subtask; absent (or 0) never backtracks. Default absent.
     pub backtrack_iterations: Option<u64>,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
@@ -393,13 +393,13 @@ pub struct PlanStats {
     /// Restarts of the search ([`PlannerSettings::restart_iterations`]) from the same
     /// start; the node counts add up every attempt's trees.
     pub restarts: usize,
-    /// Restarts that re-planned the previous subtask for a new start
+    /// Re-plans of the previous subtask for a new start
     /// ([`PlannerSettings::backtrack_iterations`]). The time and work of those re-plans
     /// are this subtask's: its `planning_time_secs` is all the wall time from its first
     /// attempt to its end.
     pub backtracks: usize,
-    /// Times the next subtask re-planned this one. Its states are then the last re-plan's;
-    /// its time and work stay those of its first plan.
+    /// 1 when the next subtask went on from a re-plan of this one (0 otherwise). Its
+    /// states are then that re-plan's; its time and work stay those of its first plan.
     pub replans: usize,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
@@ -589,6 +589,12 @@ pub fn replan_seed(seed: u64, waypoint: usize, j: usize) -> u64 {
     subtask_seed(subtask_seed(seed, waypoint), j)
 }
 
+/// The seed of subtask `waypoint`'s attempts from its `j`-th new start (j ≥ 1), apart
+/// from the streams of re-plans ([`replan_seed`]).
+fn start_seed(seed: u64, waypoint: usize, j: usize) -> u64 {
+    subtask_seed(replan_seed(seed, waypoint, j), 0)
+}
+
 /// [`plan_mission`] from waypoint `first` (0-based) on, the team starting at `start`:
 /// subtask k keeps its index and its seed, so starting where a mission left the team
 /// after waypoint `first − 1` replans the rest of that mission's subtasks. Waypoint
@@ -604,56 +610,107 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
     let mut solved = true;
     for waypoint in first..world.mission.waypoints.len() {
         let t0 = Instant::now();
-        let mut carried_in = planner.carried.clone();
-        let mut rng = StdRng::seed_from_u64(subtask_seed(seed, waypoint));
         let mut work = PlanStats::default();
-        let mut tries = TryState::default();
-        let mut backtracks = 0;
-        let mut plan = loop {
-            tries.backtrack_after = backtrack.filter(|_| !subtasks.is_empty());
-            tries.stopped_at = None;
-            planner.try_state = tries;
-            let left = timeout - t0.elapsed().as_secs_f64();
-            let plan = planner.plan_subtask(&start, waypoint, &mut rng, left);
+        // The first subtask planned here has no previous one to re-plan.
+        let portfolio = backtrack.filter(|_| !subtasks.is_empty());
+        let mut pool = vec![Start {
+            robots: start.clone(),
+            carried: planner.carried.clone(),
+            rng: StdRng::seed_from_u64(subtask_seed(seed, waypoint)),
+            attempt: 0,
+            spent: 0,
+            cache: AlphaCache::default(),
+            replan: None,
+        }];
+        // Start 0 goes on with the cache the previous subtask left, as it would alone.
+        planner.extender.swap_alpha_cache(&mut pool[0].cache);
+        let mut replans = 0;
+        let mut attempts = 0u64;
+        let (mut plan, from) = loop {
+            // The start that has had the fewest iterations (the oldest on a tie).
+            let j = (0..pool.len())
+                .min_by_key(|&j| pool[j].spent)
+                .expect("the pool is never empty");
+            let iterations_before = pool.iter().map(|s| s.spent).sum();
+            let s = &mut pool[j];
+            planner.carried = s.carried.clone();
+            planner.extender.swap_alpha_cache(&mut s.cache);
+            planner.try_state = TryState {
+                first_attempt: s.attempt,
+                iterations_before,
+                backtrack_after: portfolio.map(|_| 1),
+                ..TryState::default()
+            };
+            let left = (timeout - t0.elapsed().as_secs_f64()).max(0.0);
+            let plan = planner.plan_subtask(&s.robots, waypoint, &mut s.rng, left);
             let stopped = planner.try_state.stopped_at;
             planner.try_state = TryState::default();
+            planner.extender.swap_alpha_cache(&mut s.cache);
+            attempts += stopped.map_or(plan.stats.restarts as u64 + 1, |a| a - s.attempt);
             let Some(next_attempt) = stopped.filter(|_| plan.outcome == SubtaskOutcome::Timeout)
             else {
-                break plan;
+                break (plan, j);
             };
-            // Out of this start's budget: re-plan the previous subtask from its own start,
-            // with a fresh seed, and go on from its new end.
             work.add_work(&plan.stats);
-            tries.first_attempt = next_attempt;
-            tries.iterations_before += plan.stats.samples as u64;
-            backtracks += 1;
+            s.attempt = next_attempt;
+            s.spent += plan.stats.samples as u64;
+            // Every start has had its share: one more, from a re-plan of the previous
+            // subtask (a fresh seed, from that subtask's own start).
+            let Some(b) = portfolio else { continue };
+            let share = b.saturating_mul(1u64 << (replans.min(62) as u32));
+            if pool.iter().any(|s| s.spent < share) {
+                continue;
+            }
+            replans += 1;
             let k = subtasks.len() - 1;
             let (prev_start, prev_carried) = starts[k].clone();
-            let carried_now = std::mem::replace(&mut planner.carried, prev_carried);
-            let mut prev_rng = StdRng::seed_from_u64(replan_seed(seed, waypoint - 1, backtracks));
-            let left = timeout - t0.elapsed().as_secs_f64();
+            planner.carried = prev_carried;
+            let mut prev_rng = StdRng::seed_from_u64(replan_seed(seed, waypoint - 1, replans));
+            let left = (timeout - t0.elapsed().as_secs_f64()).max(0.0);
+            let mut cache = AlphaCache::default();
+            planner.extender.swap_alpha_cache(&mut cache);
+            // At most one share: the previous subtask may have been the hard one.
+            planner.try_state.max_iterations = Some(share);
             let prev = planner.plan_subtask(&prev_start, waypoint - 1, &mut prev_rng, left);
+            planner.try_state = TryState::default();
+            planner.extender.swap_alpha_cache(&mut cache);
             work.add_work(&prev.stats);
-            match prev.states.last() {
-                Some(last) if prev.outcome == SubtaskOutcome::Solved => {
-                    start = last.robots.clone();
-                    carried_in = planner.carried.clone();
-                    let old = &mut subtasks[k];
-                    old.stats.take_path(&prev.stats);
-                    old.stats.replans += 1;
-                    old.states = prev.states;
-                    old.predicted_goal = prev.predicted_goal;
-                    old.tree_edges = prev.tree_edges;
-                }
-                // The old end stands; so does the α carried out of it.
-                _ => planner.carried = carried_now,
+            // A re-plan that failed adds no start; the next share is still twice as long.
+            if prev.outcome == SubtaskOutcome::Solved
+                && let Some(last) = prev.states.last()
+            {
+                pool.push(Start {
+                    robots: last.robots.clone(),
+                    carried: planner.carried.clone(),
+                    rng: StdRng::seed_from_u64(start_seed(seed, waypoint, replans)),
+                    attempt: 0,
+                    spent: 0,
+                    cache,
+                    replan: Some(prev),
+                });
             }
         };
+        let mut chosen = pool.swap_remove(from);
+        // The next subtask goes on with the cache of the search that solved this one.
+        planner.extender.swap_alpha_cache(&mut chosen.cache);
+        if let Some(prev) = chosen.replan {
+            // This subtask went on from a re-plan of the previous one: that plan stands.
+            let old = subtasks
+                .last_mut()
+                .expect("a re-plan has a previous subtask");
+            old.stats.take_path(&prev.stats);
+            old.stats.replans += 1;
+            old.states = prev.states;
+            old.predicted_goal = prev.predicted_goal;
+            old.tree_edges = prev.tree_edges;
+            start = chosen.robots.clone();
+        }
         plan.stats.add_work(&work);
-        plan.stats.backtracks = backtracks;
+        plan.stats.restarts = attempts.saturating_sub(1) as usize;
+        plan.stats.backtracks = replans;
         plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
         let ok = plan.outcome == SubtaskOutcome::Solved;
-        starts.push((start.clone(), carried_in));
+        starts.push((start.clone(), chosen.carried));
         if let Some(last) = plan.states.last() {
             start = last.robots.clone();
         }
@@ -670,6 +727,25 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         planning_time_secs: subtasks.iter().map(|s| s.stats.planning_time_secs).sum(),
         subtasks,
     }
+}
+
+/// One start of a subtask in a backtracking mission ([`plan_mission_from`]): where the
+/// previous subtask left the team, or where a re-plan of it did. Each has its own RNG
+/// stream and restart schedule, so the attempts from the first start are those of a
+/// mission that does not backtrack, only interleaved with the others'.
+struct Start {
+    robots: Vec<Point>,
+    /// The α carried into the subtask from this start.
+    carried: Carried,
+    rng: StdRng,
+    /// The next restart attempt from this start.
+    attempt: u64,
+    /// RRT iterations run from this start.
+    spent: u64,
+    /// The α cache of the searches from this start.
+    cache: AlphaCache,
+    /// The re-plan of the previous subtask that ended here (`None` for the first start).
+    replan: Option<SubtaskPlan>,
 }
 
 /// The α a subtask may start with ([`Planner`]'s `carried`).
@@ -743,15 +819,18 @@ pub struct Planner<'w> {
 }
 
 /// One try of a subtask from one start, in a mission that backtracks
-/// ([`PlannerSettings::backtrack_iterations`]). The default is a whole subtask.
+/// ([`PlannerSettings::backtrack_iterations`]): there, a try is one restart attempt. The
+/// default is a whole subtask.
 #[derive(Clone, Copy, Debug, Default)]
 struct TryState {
-    /// The restart attempt to begin with: the schedule goes on across starts.
+    /// The restart attempt to begin with: each start has its own schedule.
     first_attempt: u64,
     /// Iterations of the subtask's earlier tries, which count against `max_iterations`.
     iterations_before: u64,
     /// Stop at the first restart after this many iterations of this try.
     backtrack_after: Option<u64>,
+    /// This try's own iteration budget (a re-plan for a new start gets one share).
+    max_iterations: Option<u64>,
     /// Set when the try stopped for a backtrack: the attempt the next try begins with.
     stopped_at: Option<u64>,
 }
@@ -1171,6 +1250,10 @@ impl<'w> Planner<'w> {
                 .settings
                 .max_iterations
                 .map(|m| m.saturating_sub(earlier + spent));
+            let left = match (left, self.try_state.max_iterations) {
+                (Some(l), Some(c)) => Some(l.min(c.saturating_sub(spent))),
+                (l, c) => l.or(c.map(|c| c.saturating_sub(spent))),
+            };
             let cap = match (budget, left) {
                 (Some(b), Some(l)) => Some(b.min(l)),
                 (b, l) => b.or(l),
