@@ -176,16 +176,19 @@ pub struct PlannerSettings {
     /// How the attempts grow: `geometric` (u·1.5^k) or `luby` (u·L_k). Default
     /// `geometric`.
     pub restart_schedule: RestartSchedule,
-    /// Backtracking, as a portfolio of starts: once every start of a subtask has had
-    /// b·2^(m−1) RRT iterations (b this value, m the starts so far), the previous subtask
-    /// is re-planned (a fresh seed, from its own start) and its new end becomes one more
-    /// start. Each restart attempt then goes to the start that has had the fewest
-    /// iterations, and every start keeps its own RNG stream and restart schedule, so no
-    /// start is abandoned: the attempts from the first start are those of a mission
-    /// without backtracking, interleaved with the others'. How hard a subtask is depends
-    /// on where it starts: the same waypoint solves in 10³ iterations from one end of the
-    /// previous subtask and not in 3·10⁵ from another. Needs restarts; never for a
-    /// mission's first subtask; absent (or 0) never backtracks. Default absent.
+    /// Backtracking, as a portfolio of starts: once the first start of a subtask (where
+    /// the previous subtask left the team) has had b RRT iterations (b this value), the
+    /// previous subtask is re-planned (a fresh seed, from its own start, at most one
+    /// share of iterations) and its new end becomes one more start; another follows
+    /// whenever every new start has had b·2^(k−1) iterations (k re-plans so far). The
+    /// first start keeps half of the iterations and the new ones share the other half,
+    /// the one that has had the fewest first. Every start keeps its own RNG stream,
+    /// restart schedule and α cache, so no start is abandoned: the attempts from the
+    /// first start are those of a mission without backtracking, interleaved with the
+    /// others'. How hard a subtask is depends on where it starts: the same waypoint
+    /// solves in 10³ iterations from one end of the previous subtask and not in 3·10⁵
+    /// from another. Needs restarts; never for a mission's first subtask; absent (or 0)
+    /// never backtracks. Default absent.
     pub backtrack_iterations: Option<u64>,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
@@ -627,10 +630,17 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         let mut replans = 0;
         let mut attempts = 0u64;
         let (mut plan, from) = loop {
-            // The start that has had the fewest iterations (the oldest on a tie).
-            let j = (0..pool.len())
-                .min_by_key(|&j| pool[j].spent)
-                .expect("the pool is never empty");
+            // The first start keeps half of the iterations, and the new ones share the
+            // other half, the one that has had the fewest first (the oldest on a tie): a
+            // first start that needs 10⁵ iterations is as likely as a hopeless one.
+            let newer: u64 = pool[1..].iter().map(|s| s.spent).sum();
+            let j = if pool.len() == 1 || pool[0].spent <= newer {
+                0
+            } else {
+                (1..pool.len())
+                    .min_by_key(|&j| pool[j].spent)
+                    .expect("more than one start")
+            };
             let iterations_before = pool.iter().map(|s| s.spent).sum();
             let s = &mut pool[j];
             planner.carried = s.carried.clone();
@@ -654,13 +664,21 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             work.add_work(&plan.stats);
             s.attempt = next_attempt;
             s.spent += plan.stats.samples as u64;
-            // Every start has had its share: one more, from a re-plan of the previous
-            // subtask (a fresh seed, from that subtask's own start).
+            // One more start, from a re-plan of the previous subtask (a fresh seed, from
+            // that subtask's own start), once the first start has had b iterations, and
+            // then once every new start has had b·2^(k−1) (k re-plans so far; a re-plan
+            // that failed doubles the wait all the same).
             let Some(b) = portfolio else { continue };
-            let share = b.saturating_mul(1u64 << (replans.min(62) as u32));
-            if pool.iter().any(|s| s.spent < share) {
+            let share = |k: usize| b.saturating_mul(1u64 << (k.min(62) as u32));
+            let due = if pool.len() == 1 {
+                pool[0].spent >= share(replans)
+            } else {
+                pool[1..].iter().all(|s| s.spent >= share(replans - 1))
+            };
+            if !due {
                 continue;
             }
+            let share = share(replans);
             replans += 1;
             let k = subtasks.len() - 1;
             let (prev_start, prev_carried) = starts[k].clone();
