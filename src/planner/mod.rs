@@ -631,8 +631,9 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         let mut attempts = 0u64;
         let (mut plan, from) = loop {
             // The first start keeps half of the iterations, and the new ones share the
-            // other half, the one that has had the fewest first (the oldest on a tie): a
-            // first start that needs 10⁵ iterations is as likely as a hopeless one.
+            // other half, the one that has had the fewest first (the oldest on a tie):
+            // with equal shares, first starts that needed 10⁵ iterations were starved by
+            // new ones that were no better.
             let newer: u64 = pool[1..].iter().map(|s| s.spent).sum();
             let j = if pool.len() == 1 || pool[0].spent <= newer {
                 0
