@@ -287,6 +287,46 @@ fn lazy_routing_solves_far_fewer_socps_than_always() {
 }
 
 #[test]
+fn the_infeasibility_screen_saves_solves_and_changes_nothing() {
+    // A screened configuration is one whose solve would have returned a_Δ < 0, so the
+    // plan is the same bit for bit, and every screen is exactly one solve saved.
+    let w = bend();
+    let screened = plan(&w, 2);
+    let mut off = w.clone();
+    off.planner.routing_settings.certificates = 0;
+    let plain = plan(&off, 2);
+    assert_eq!(
+        serde_json::to_string(&screened.states).unwrap(),
+        serde_json::to_string(&plain.states).unwrap()
+    );
+    assert_eq!(
+        format!("{:?}", screened.tree_edges),
+        format!("{:?}", plain.tree_edges)
+    );
+    assert_eq!(plain.stats.socp_screened, 0);
+    assert!(screened.stats.socp_screened > 0, "nothing was screened");
+    assert_eq!(
+        screened.stats.socp_solves + screened.stats.socp_screened,
+        plain.stats.socp_solves
+    );
+}
+
+#[test]
+fn blended_handovers_keep_walks_going_and_the_plan_verifies() {
+    let mut w = bend();
+    w.planner.blend_handover = true;
+    let plan = plan(&w, 2);
+    verify_plan(&w, &plan, 0.01);
+    assert!(plan.stats.handover_failures > 0);
+    assert!(
+        plan.stats.handover_blends > 0,
+        "no blend saved any of {} handover failures",
+        plan.stats.handover_failures
+    );
+    assert!(plan.stats.handover_blends <= plan.stats.handover_failures);
+}
+
+#[test]
 fn every_sampler_solves_the_open_field() {
     for sampler in [
         SamplerKind::Uniform,

@@ -55,6 +55,9 @@ pub struct ExtendSettings {
     /// When a robot's swept disk hits an obstacle, stop that robot and walk on with the
     /// others (a kink state marks the change of direction) instead of ending the walk.
     pub freeze_blocked: bool,
+    /// On a handover failure, look for a blend `θ α + (1 − θ) α'` of the old and the new
+    /// α that certifies both x_{k−1} and x_k before stopping the walk.
+    pub blend_handover: bool,
 }
 
 /// Counters of EXTEND.
@@ -66,12 +69,25 @@ pub struct ExtendCounters {
     pub steps: u64,
     /// α switches kept (switch states output).
     pub switches: u64,
-    /// Walks stopped because a re-solved α did not also hold at the previous state.
+    /// Re-solved α that did not also hold at the previous state.
     pub handover_failures: u64,
+    /// Of those, the ones a blend of the old and the new α saved (the walk went on).
+    pub handover_blends: u64,
     /// Times robots were frozen against an obstacle.
     pub freezes: u64,
     /// α switches served by a recently solved α instead of a new solve of eq. (5).
     pub cache_hits: u64,
+}
+
+/// Grid of blend weights θ = t / BLEND_STEPS (t = 1..BLEND_STEPS − 1) tried on a
+/// handover failure.
+const BLEND_STEPS: usize = 16;
+
+/// `out = θ a + (1 − θ) b`.
+fn mix_into(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>, theta: f64) {
+    for ((o, x), y) in out.iter_mut().zip(a.iter()).zip(b.iter()) {
+        *o = theta * x + (1.0 - theta) * y;
+    }
 }
 
 /// How many recently solved α EXTEND keeps to try, by their closed-form margin, before
@@ -168,6 +184,10 @@ pub struct Extender {
     prev: Vec<f64>,
     next: Vec<f64>,
     blocked: Vec<usize>,
+    /// Scratch for handover blends: the old α, the blend, and the margins at x_{k−1}.
+    old_alpha: DMatrix<f64>,
+    mix: DMatrix<f64>,
+    blend_margins: Vec<f64>,
     /// Recently solved α: the tree often walks where a nearby walk already solved, and a
     /// margin check costs microseconds where a solve costs a millisecond.
     cache: AlphaCache,
@@ -212,6 +232,9 @@ impl Extender {
             blocked: Vec::with_capacity(dim / 2),
             prev: vec![0.0; dim],
             next: vec![0.0; dim],
+            old_alpha: DMatrix::zeros(0, 0),
+            mix: DMatrix::zeros(0, 0),
+            blend_margins: vec![0.0; BLEND_STEPS],
             cache: AlphaCache::default(),
             counters: ExtendCounters::default(),
         }
@@ -225,6 +248,44 @@ impl Extender {
     /// Exchanges the α cache with `other`.
     pub fn swap_alpha_cache(&mut self, other: &mut AlphaCache) {
         std::mem::swap(&mut self.cache, other);
+    }
+
+    /// Looks for θ in (0, 1) on a grid of [`BLEND_STEPS`] with `θ α + (1 − θ) α'` (α the
+    /// old routing in `self.old_alpha`, α' the re-solved one in `new`) certifying both
+    /// x_{k−1} (`self.prev`, loaded on entry) and x_k (`self.next`). The margin is
+    /// concave in α (ā is linear and √ã convex), so the smaller of the two margins is
+    /// concave in θ and a grid finds the blends that certify both well enough. On success
+    /// writes the blend with the largest smaller margin into `new`.
+    fn blend<N>(&mut self, network: &mut N, new: &mut DMatrix<f64>) -> bool
+    where
+        N: NetworkOracle + ?Sized,
+    {
+        let theta = |t: usize| t as f64 / BLEND_STEPS as f64;
+        for t in 1..BLEND_STEPS {
+            mix_into(&mut self.mix, &self.old_alpha, new, theta(t));
+            self.blend_margins[t] = network.margin(&self.mix);
+        }
+        network.load(&self.next);
+        let mut best: Option<(usize, f64)> = None;
+        for t in 1..BLEND_STEPS {
+            let at_prev = self.blend_margins[t];
+            if at_prev < 0.0 {
+                continue;
+            }
+            mix_into(&mut self.mix, &self.old_alpha, new, theta(t));
+            let m = at_prev.min(network.margin(&self.mix));
+            if m >= 0.0 && best.is_none_or(|(_, b)| m > b) {
+                best = Some((t, m));
+            }
+        }
+        match best {
+            Some((t, _)) => {
+                mix_into(&mut self.mix, &self.old_alpha, new, theta(t));
+                new.copy_from(&self.mix);
+                true
+            }
+            None => false,
+        }
     }
 
     /// Alg. 2 from `from` (whose α `from_alpha` is valid there) towards `to`. `goal` tells
@@ -344,7 +405,12 @@ impl Extender {
                     network.load(&self.next);
                 }
                 if !keep {
-                    // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}.
+                    // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}. A
+                    // configuration already proven infeasible needs no solve.
+                    if network.proves_infeasible() {
+                        status = ExtendStatus::Advanced;
+                        break 'segment;
+                    }
                     let a_delta = network.solve(out.candidate());
                     let mut ok = a_delta >= 0.0;
                     if ok && self.settings.update == RoutingUpdate::Lazy {
@@ -362,6 +428,23 @@ impl Extender {
                         ok = network.margin(&out.pool[out.used]) >= 0.0;
                         if !ok {
                             self.counters.handover_failures += 1;
+                            if self.settings.blend_handover {
+                                let old = if cur == FROM {
+                                    from_alpha
+                                } else {
+                                    &out.pool[cur]
+                                };
+                                if self.old_alpha.shape() != old.shape() {
+                                    self.old_alpha = old.clone();
+                                    self.mix = old.clone();
+                                } else {
+                                    self.old_alpha.copy_from(old);
+                                }
+                                ok = self.blend(network, &mut out.pool[out.used]);
+                                if ok {
+                                    self.counters.handover_blends += 1;
+                                }
+                            }
                         }
                     }
                     if !ok {
@@ -524,6 +607,7 @@ pub(crate) mod tests {
             max_extend_m: None,
             update,
             freeze_blocked: false,
+            blend_handover: false,
         }
     }
 

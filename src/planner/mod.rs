@@ -204,6 +204,10 @@ pub struct PlannerSettings {
     /// towards a random sample drives some robot into a wall at the first step. Default
     /// true.
     pub freeze_blocked_robots: bool,
+    /// When a re-solved α does not hold one step back (a handover failure), EXTEND tries
+    /// blends of the old and the new α that hold at both states before it stops
+    /// ([`extend::ExtendSettings::blend_handover`]). Default false.
+    pub blend_handover: bool,
 }
 
 impl Default for PlannerSettings {
@@ -232,6 +236,7 @@ impl Default for PlannerSettings {
             smoothing_iterations: 100,
             sample_free_space: true,
             freeze_blocked_robots: true,
+            blend_handover: false,
         }
     }
 }
@@ -406,6 +411,9 @@ pub struct PlanStats {
     pub replans: usize,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
+    /// SOCP solves that EXTEND skipped because a dual certificate of an earlier solve
+    /// proved the configuration infeasible.
+    pub socp_screened: usize,
     /// Random states drawn.
     pub samples: usize,
     /// Joint-space path length before smoothing, metres.
@@ -425,8 +433,10 @@ pub struct PlanStats {
     pub alpha_switches: u64,
     /// Of those, switches to a recently solved α (no new solve of eq. 5).
     pub alpha_cache_hits: u64,
-    /// Walks stopped because a re-solved α did not hold one step back.
+    /// Re-solved α that did not hold one step back.
     pub handover_failures: u64,
+    /// Of those, the ones saved by a blend of the old and the new α.
+    pub handover_blends: u64,
     /// Closed-form reliability (margin) checks.
     pub reliability_checks: u64,
     /// Rate-matrix fills (configurations whose R̄, R̃ were computed).
@@ -449,12 +459,14 @@ impl PlanStats {
         self.goal_tree_nodes += o.goal_tree_nodes;
         self.restarts += o.restarts;
         self.socp_solves += o.socp_solves;
+        self.socp_screened += o.socp_screened;
         self.samples += o.samples;
         self.extend_calls += o.extend_calls;
         self.extend_steps += o.extend_steps;
         self.alpha_switches += o.alpha_switches;
         self.alpha_cache_hits += o.alpha_cache_hits;
         self.handover_failures += o.handover_failures;
+        self.handover_blends += o.handover_blends;
         self.reliability_checks += o.reliability_checks;
         self.rate_fills += o.rate_fills;
         self.los_queries += o.los_queries;
@@ -881,6 +893,7 @@ impl<'w> Planner<'w> {
             max_extend_m: settings.max_extend_m,
             update: settings.routing_update,
             freeze_blocked: settings.freeze_blocked_robots,
+            blend_handover: settings.blend_handover,
         };
         Self {
             world,
@@ -1047,6 +1060,7 @@ impl<'w> Planner<'w> {
         // The chain refiner's solves are SOCP work too; its time was inside sampling.
         let (rn, refine_secs) = self.refine_cost;
         s.socp_solves = (n.socp_solves + rn.socp_solves) as usize;
+        s.socp_screened = n.socp_screened as usize;
         s.samples = r.iterations as usize;
         s.path_length_raw_m = raw.0;
         s.path_duration_raw_secs = raw.1;
@@ -1062,6 +1076,7 @@ impl<'w> Planner<'w> {
         s.alpha_switches = e.switches;
         s.alpha_cache_hits = e.cache_hits;
         s.handover_failures = e.handover_failures;
+        s.handover_blends = e.handover_blends;
         s.reliability_checks = n.reliability_checks;
         s.rate_fills = n.rate_fills;
         s.los_queries = n.los_queries;

@@ -436,6 +436,7 @@ mod tests {
                 max_extend_m: None,
                 update: RoutingUpdate::Lazy,
                 freeze_blocked: false,
+                blend_handover: false,
             },
         );
         let bounds = Bounds {
@@ -531,6 +532,7 @@ mod tests {
                     max_extend_m: None,
                     update: RoutingUpdate::Lazy,
                     freeze_blocked: false,
+                    blend_handover: false,
                 },
             );
             // Little goal bias, so the goal tree has work to do.
@@ -668,6 +670,7 @@ mod real_network_tests {
                 max_extend_m: None,
                 update,
                 freeze_blocked: false,
+                blend_handover: false,
             },
         );
         let bounds = Bounds {

@@ -133,6 +133,7 @@ mod tests {
                 max_extend_m: None,
                 update: RoutingUpdate::Lazy,
                 freeze_blocked: false,
+                blend_handover: false,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());
@@ -174,6 +175,7 @@ mod tests {
                 max_extend_m: None,
                 update: RoutingUpdate::Lazy,
                 freeze_blocked: false,
+                blend_handover: false,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());

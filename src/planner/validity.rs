@@ -66,6 +66,12 @@ pub trait NetworkOracle {
     /// Solves eq. (5) at the loaded configuration, writing α; returns a_Δ (the margin of
     /// the written α; −∞ when the solver failed outright).
     fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64;
+    /// True when the loaded configuration is proven, without a solve, to have no α with
+    /// a_Δ ≥ 0, so that [`solve`](Self::solve) would return a negative a_Δ. A caller that
+    /// only needs the sign may then skip the solve. The default proves nothing.
+    fn proves_infeasible(&mut self) -> bool {
+        false
+    }
     /// Number of network nodes N+1 (α is (N+1)×(N+1)).
     fn n_nodes(&self) -> usize;
 }
@@ -233,8 +239,11 @@ pub struct NetworkCounters {
     pub reliability_secs: f64,
     /// Solves of eq. (5).
     pub socp_solves: u64,
-    /// Time in them, seconds.
+    /// Time in them (and in the screens before them), seconds.
     pub socp_secs: f64,
+    /// Solves saved because a dual certificate proved the configuration infeasible
+    /// ([`NetworkOracle::proves_infeasible`]).
+    pub socp_screened: u64,
 }
 
 impl std::ops::AddAssign for NetworkCounters {
@@ -246,6 +255,7 @@ impl std::ops::AddAssign for NetworkCounters {
         self.reliability_secs += o.reliability_secs;
         self.socp_solves += o.socp_solves;
         self.socp_secs += o.socp_secs;
+        self.socp_screened += o.socp_screened;
     }
 }
 
@@ -404,6 +414,23 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
         } else {
             f64::NEG_INFINITY
         }
+    }
+
+    fn proves_infeasible(&mut self) -> bool {
+        if self.method != RoutingMethod::Robust {
+            // Certificates bound the robust SOCP; the baselines keep their own solves
+            // so that the ablations measure them unchanged.
+            return false;
+        }
+        let t0 = Instant::now();
+        let proven = self
+            .routing
+            .proves_infeasible(&self.rbar, &self.rvar, &self.a_min, self.eps);
+        if proven {
+            self.counters.socp_screened += 1;
+        }
+        self.counters.socp_secs += t0.elapsed().as_secs_f64();
+        proven
     }
 
     fn n_nodes(&self) -> usize {

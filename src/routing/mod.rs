@@ -92,7 +92,19 @@
 //!   at N = 10, 266 of 3348 solves had to build a new pattern.
 //!
 //! `cargo bench --bench routing` gives the same comparisons per N under criterion.
+//!
+//! **Screening by dual certificates** (`dual.rs`, [`RoutingProblem::proves_infeasible`],
+//! [`RoutingSettings::certificates`]). The dual solution (λ, μ) of a solve with
+//! a_Δ* < 0 gives a bound B(λ, μ; R̄, R̃) ≥ a_Δ* at *any* rates, for O(N²) work. EXTEND
+//! asks for it before each solve; when some kept certificate gives B < 0 the solve is
+//! skipped, and its decision (a_Δ < 0, stop) is the one the solve would have taken, so
+//! plans are unchanged bit for bit. On the N = 7 probe `worlds/benchmark-wp7-n7.toml`
+//! (seed 1, 10 000 iterations), 3792 of 14 828 solves were infeasible; 8 certificates
+//! screened 2337 of them (62%): 16% fewer solves and 14% less planning time (14.1 s
+//! against 16.4 s), with the same tree. 32 and 128 certificates screened only 328 and
+//! 404 more, so the default keeps 8.
 
+mod dual;
 mod eval;
 mod pattern;
 mod single_route;
@@ -103,6 +115,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+pub use dual::DualCertificate;
 pub use eval::{end_to_end_moments, reliability, robust_margin};
 use pattern::{Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
@@ -247,6 +260,9 @@ pub struct RoutingSettings {
     /// How many pruning patterns (with their solvers) to keep, least recently used
     /// evicted first. Default 8.
     pub max_patterns: usize,
+    /// How many dual certificates of recent infeasible SOCP solves (a_Δ* < 0) to keep
+    /// for [`RoutingProblem::proves_infeasible`]. Default 8; 0 turns the screen off.
+    pub certificates: usize,
 }
 
 impl Default for RoutingSettings {
@@ -264,6 +280,7 @@ impl Default for RoutingSettings {
             equilibrate: false,
             reequilibrate: true,
             max_patterns: 8,
+            certificates: 8,
         }
     }
 }
@@ -334,7 +351,14 @@ pub struct RoutingStats {
     pub last_setup_secs: f64,
     /// Wall time of Clarabel's `solve()` in the last conic solve.
     pub last_iterate_secs: f64,
+    /// Calls of [`RoutingProblem::proves_infeasible`].
+    pub screens: u64,
+    /// Of those, the ones a dual certificate proved infeasible (a solve saved).
+    pub screened: u64,
 }
+
+/// How far below zero a certificate's bound must be to screen a configuration out.
+const CERTIFICATE_TOL: f64 = 1e-9;
 
 /// Cached patterns of one formulation (SOCP or LP).
 #[derive(Default)]
@@ -391,6 +415,11 @@ pub struct RoutingProblem {
     tree: TreeScratch,
     clock: u64,
     stats: RoutingStats,
+    /// Dual certificates of recent infeasible solves (a ring).
+    certificates: Vec<DualCertificate>,
+    next_certificate: usize,
+    /// Scratch for the certificate of the solve in progress.
+    scratch_certificate: DualCertificate,
 }
 
 impl RoutingProblem {
@@ -409,6 +438,9 @@ impl RoutingProblem {
             tree: TreeScratch::default(),
             clock: 0,
             stats: RoutingStats::default(),
+            certificates: Vec::new(),
+            next_certificate: 0,
+            scratch_certificate: DualCertificate::zeros(n1),
         }
     }
 
@@ -431,6 +463,35 @@ impl RoutingProblem {
     /// Counters since construction.
     pub fn stats(&self) -> RoutingStats {
         self.stats
+    }
+
+    /// True when a kept dual certificate proves that eq. (5) (the robust SOCP) has no
+    /// solution with a_Δ ≥ 0 for these rates: its bound B < 0 (see `dual.rs`). Then
+    /// the α any method returns has a negative margin, so a caller that only asks
+    /// whether a_Δ ≥ 0 can skip the solve. Certificates come from earlier robust solves
+    /// of this workspace whose optimum was negative; at most
+    /// [`RoutingSettings::certificates`] are kept, the oldest replaced first. Costs
+    /// O(N²) per certificate, against a millisecond for a solve at N = 8.
+    pub fn proves_infeasible(
+        &mut self,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        eps: f64,
+    ) -> bool {
+        self.stats.screens += 1;
+        let kappa = norm_ppf(eps);
+        let r_min = self.settings.r_min;
+        // A margin below zero by more than rounding, so a numerically zero optimum is
+        // never screened out.
+        let proven = self
+            .certificates
+            .iter()
+            .any(|c| c.bound(rbar, rvar, a_min, kappa, r_min) < -CERTIFICATE_TOL);
+        if proven {
+            self.stats.screened += 1;
+        }
+        proven
     }
 
     /// Solves eq. (5) for rates (R̄, R̃), requirements a_min (len N+1) and ε, with the
@@ -600,10 +661,36 @@ impl RoutingProblem {
         solver.solve();
         self.stats.last_setup_secs = (t1 - t0).as_secs_f64();
         self.stats.last_iterate_secs = t1.elapsed().as_secs_f64();
+        let pat = &cache.entries[idx];
+        let Some(solver) = pat.solver.as_ref() else {
+            return RoutingStatus::SolverFailed;
+        };
         let sol = &solver.solution;
         self.stats.last_iterations = sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);
         self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
+        if !lp
+            && self.settings.certificates > 0
+            && matches!(
+                sol.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            )
+            && self.stats.last_solver_a_delta < 0.0
+            && pat.dual_certificate(&sol.z, &mut self.scratch_certificate)
+        {
+            // Only infeasible optima are kept: near a feasible one the bound is positive
+            // and proves nothing.
+            let cert = &self.scratch_certificate;
+            if self.certificates.len() < self.settings.certificates {
+                self.certificates.push(cert.clone());
+            } else {
+                let k = self.next_certificate % self.certificates.len();
+                let slot = &mut self.certificates[k];
+                slot.lambda.copy_from_slice(&cert.lambda);
+                slot.m.copy_from(&cert.m);
+            }
+            self.next_certificate = (self.next_certificate + 1) % self.settings.certificates;
+        }
         let status = match sol.status {
             SolverStatus::Solved => RoutingStatus::Optimal,
             SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
@@ -623,7 +710,7 @@ impl RoutingProblem {
             project_budgets(alpha, self.settings.half_duplex);
         }
         if !self.settings.reuse_solver {
-            pat.solver = None;
+            cache.entries[idx].solver = None;
         }
         status
     }

@@ -20,6 +20,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, NonnegativeConeT, SecondOrderConeT, SupportedConeT};
 use nalgebra::DMatrix;
 
+use super::dual::DualCertificate;
+
 const NONE: usize = usize::MAX;
 
 /// Bit `link_bit(n, i, j)` of the mask is link i → j (i in 1..=N, j in 0..=N, j ≠ i).
@@ -260,6 +262,38 @@ impl Pattern {
             self.b[r] = -a_min[i] * inv;
         }
         unit
+    }
+}
+
+impl Pattern {
+    /// Fills `cert` from Clarabel's dual `z` of a solve on this (SOCP) pattern: λ_i is the
+    /// dual of robot i's margin row and μ those of its deviation rows, both normalised by
+    /// Σλ (the bound is invariant under that scaling, and the dual cone is a cone). The
+    /// row unit cancels in the normalisation. Returns false when z gives no usable
+    /// certificate (Σλ not positive and finite).
+    pub fn dual_certificate(&self, z: &[f64], cert: &mut DualCertificate) -> bool {
+        let total: f64 = self.amin_rows.iter().map(|&(r, _)| z[r]).sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return false;
+        }
+        let inv = 1.0 / total;
+        cert.lambda.fill(0.0);
+        cert.m.fill(0.0);
+        for &(r, i) in &self.amin_rows {
+            cert.lambda[i] = z[r].max(0.0) * inv;
+        }
+        let rows = &self.a.rowval;
+        for (&(i, j), s) in self.links.iter().zip(&self.slots) {
+            let mut m = 0.0;
+            if s.sd_i != NONE {
+                m += z[rows[s.sd_i]];
+            }
+            if s.sd_j != NONE {
+                m += z[rows[s.sd_j]];
+            }
+            cert.m[(i, j)] = m * inv;
+        }
+        true
     }
 }
 

@@ -318,3 +318,114 @@ fn settings_parse_with_defaults_and_reject_unknown_fields() {
         Err(RoutingError::Settings(_))
     ));
 }
+
+/// A random radio-like instance: N robots, each link present with probability 0.7, mean
+/// rate in (0.05, 1), standard deviation 10–40% of it.
+fn random_instance(rng: &mut rand::rngs::StdRng, n1: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+    use rand::RngExt;
+    let mut rbar = DMatrix::zeros(n1, n1);
+    let mut rvar = DMatrix::zeros(n1, n1);
+    for i in 1..n1 {
+        for j in 0..n1 {
+            if i != j && rng.random_bool(0.7) {
+                let m = rng.random_range(0.05..1.0);
+                let sd = m * rng.random_range(0.1..0.4);
+                rbar[(i, j)] = m;
+                rvar[(i, j)] = sd * sd;
+            }
+        }
+    }
+    (rbar, rvar)
+}
+
+/// Every rate scaled by its own factor in (1 − s, 1 + s).
+fn perturbed(rng: &mut rand::rngs::StdRng, m: &DMatrix<f64>, s: f64) -> DMatrix<f64> {
+    use rand::RngExt;
+    m.map(|v| v * rng.random_range(1.0 - s..1.0 + s))
+}
+
+#[test]
+fn dual_certificates_bound_the_optimum_and_are_tight_where_they_were_solved() {
+    use rand::SeedableRng;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let (n, eps) = (5, 0.8);
+    let kappa = norm_ppf(eps);
+    let r_min = RoutingSettings::default().r_min;
+    let (mut infeasible, mut proven, mut tight_checks) = (0, 0, 0);
+    for case in 0..200 {
+        let (rbar, rvar) = random_instance(&mut rng, n + 1);
+        let mut a_min = vec![0.0; n + 1];
+        a_min[n] = 0.2 + 0.6 * (case % 5) as f64 / 4.0;
+        let mut prob = RoutingProblem::new(n, tight());
+        let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
+        let Some(cert) = prob.certificates.last().cloned() else {
+            // Only infeasible optima leave a certificate.
+            assert!(prob.stats().last_solver_a_delta >= 0.0, "case {case}");
+            continue;
+        };
+        infeasible += 1;
+        assert!(sol.a_delta < 0.0);
+        // Tight where it was solved (strong duality), and never below the optimum.
+        let b = cert.bound(&rbar, &rvar, &a_min, kappa, r_min);
+        assert!(
+            b >= sol.a_delta - 1e-8 && b <= sol.a_delta + 1e-6,
+            "case {case}: bound {b} vs a_Δ* {}",
+            sol.a_delta
+        );
+        tight_checks += 1;
+        // A valid upper bound at other rates, whatever they are.
+        for _ in 0..5 {
+            let (r2, v2) = (
+                perturbed(&mut rng, &rbar, 0.2),
+                perturbed(&mut rng, &rvar, 0.4),
+            );
+            let screened = prob.proves_infeasible(&r2, &v2, &a_min, eps);
+            let other = RoutingProblem::new(n, tight())
+                .solve(&r2, &v2, &a_min, eps)
+                .unwrap();
+            let b = cert.bound(&r2, &v2, &a_min, kappa, r_min);
+            assert!(
+                b >= other.a_delta - 1e-8,
+                "case {case}: bound {b} below {}",
+                other.a_delta
+            );
+            if screened {
+                proven += 1;
+                assert!(
+                    other.a_delta < 0.0,
+                    "case {case}: screened a feasible instance"
+                );
+            }
+        }
+    }
+    // The instances must exercise both sides of the test.
+    assert!(
+        infeasible >= 40 && tight_checks == infeasible,
+        "{infeasible} infeasible"
+    );
+    assert!(
+        proven >= 20,
+        "only {proven} perturbed instances proven infeasible"
+    );
+}
+
+#[test]
+fn no_certificates_are_kept_when_the_screen_is_off() {
+    let (rbar, rvar) = mats(2, &[(1, 0, 0.8, 0.01)]);
+    let mut prob = RoutingProblem::new(
+        1,
+        RoutingSettings {
+            certificates: 0,
+            ..tight()
+        },
+    );
+    let sol = prob.solve(&rbar, &rvar, &[0.0, 0.9], 0.8).unwrap();
+    assert!(sol.a_delta < 0.0);
+    assert!(!prob.proves_infeasible(&rbar, &rvar, &[0.0, 0.9], 0.8));
+    // With the default, the same solve leaves a certificate that proves it.
+    let mut prob = RoutingProblem::new(1, tight());
+    prob.solve(&rbar, &rvar, &[0.0, 0.9], 0.8).unwrap();
+    assert!(prob.proves_infeasible(&rbar, &rvar, &[0.0, 0.9], 0.8));
+    assert!(!prob.proves_infeasible(&rbar, &rvar, &[0.0, 0.5], 0.8));
+    assert_eq!((prob.stats().screens, prob.stats().screened), (2, 1));
+}
