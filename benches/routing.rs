@@ -110,7 +110,7 @@ fn bench(c: &mut Criterion) {
         tol_feas: 1e-6,
         ..Default::default()
     };
-    let variants: [(&str, RoutingSettings, RoutingMethod); 9] = [
+    let variants: [(&str, RoutingSettings, RoutingMethod); 10] = [
         (
             "rebuild",
             RoutingSettings {
@@ -137,7 +137,15 @@ fn bench(c: &mut Criterion) {
             },
             RoutingMethod::Robust,
         ),
-        ("warm_tol1e-6", planning, RoutingMethod::Robust),
+        ("warm_tol1e-6", planning.clone(), RoutingMethod::Robust),
+        (
+            "warm_tol1e-6_unrefined",
+            RoutingSettings {
+                iterative_refinement: false,
+                ..planning
+            },
+            RoutingMethod::Robust,
+        ),
         (
             "warm_rmin0",
             RoutingSettings {

@@ -17,8 +17,17 @@
 //! **Routing along an edge.** When α fails at `x_k`, the new α' is solved at `x_k` and must
 //! also hold at `x_{k−1}`; then `x_{k−1}` becomes a *switch state* carrying α', so every
 //! segment of the output is verified at all its Δx points, both ends included, under the
-//! α of its first state. If α' does not hold at `x_{k−1}` (a link changed abruptly, e.g.
-//! lost line of sight), EXTEND stops at `x_{k−1}`: the conservative choice.
+//! α of its first state. If α' does not hold at `x_{k−1}` (a *handover failure*: a link
+//! changed abruptly, e.g. lost line of sight), EXTEND stops at `x_{k−1}`, unless
+//! [`ExtendSettings::blend_handover`] finds a blend `α_θ = θ α + (1 − θ) α'` that holds at
+//! both. The robust margin `min_i (ā_i − a_i,min − κ√ã_i)` is concave in α (ā is linear,
+//! √ã a norm), so `min(margin at x_{k−1}, margin at x_k)` is concave in θ; a grid of
+//! θ = t/16 finds the blends that certify both, and the best one becomes α at the switch
+//! state. Like any switch it is certified at both ends of its segment.
+//!
+//! Before a solve, a configuration that a dual certificate of an earlier infeasible solve
+//! already proves infeasible ([`NetworkOracle::proves_infeasible`]) stops the walk without
+//! one: the solve would have returned a_Δ < 0 too, so the walk is the same.
 //!
 //! **Extend versus connect.** Alg. 2 walks until `x_to` or an invalid state (RRT-Connect's
 //! "connect"); that is the default because verified states are expensive to find and a

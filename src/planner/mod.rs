@@ -131,7 +131,7 @@ pub struct PlannerSettings {
     pub routing_update: RoutingUpdate,
     /// Routing method. Default `robust`.
     pub routing: RoutingMethod,
-    /// Routing solver settings.
+    /// Routing solver settings. Default [`RoutingSettings::planning`].
     pub routing_settings: RoutingSettings,
     /// Δx of Alg. 2: the largest displacement of any robot between two network checks,
     /// metres. Default 0.1.
@@ -187,8 +187,8 @@ pub struct PlannerSettings {
     /// first start are those of a mission without backtracking, interleaved with the
     /// others'. How hard a subtask is depends on where it starts: the same waypoint
     /// solves in 10³ iterations from one end of the previous subtask and not in 3·10⁵
-    /// from another. Needs restarts; never for a mission's first subtask; absent (or 0)
-    /// never backtracks. Default absent.
+    /// from another. Needs restarts; never for a mission's first subtask; 0 never
+    /// backtracks. Default [`DEFAULT_BACKTRACK_ITERATIONS`].
     pub backtrack_iterations: Option<u64>,
     /// Shortcut the solved path. Default true.
     pub smoothing: bool,
@@ -206,7 +206,10 @@ pub struct PlannerSettings {
     pub freeze_blocked_robots: bool,
     /// When a re-solved α does not hold one step back (a handover failure), EXTEND tries
     /// blends of the old and the new α that hold at both states before it stops
-    /// ([`extend::ExtendSettings::blend_handover`]). Default false.
+    /// ([`extend::ExtendSettings::blend_handover`]). A handover fails where a link
+    /// gains or loses line of sight within a step, which is most of the frontier of a
+    /// hard subtask; on the N = 7 waypoint-7 probe a blend saved 2058 of 4949 of them.
+    /// Default true.
     pub blend_handover: bool,
 }
 
@@ -216,7 +219,7 @@ impl Default for PlannerSettings {
             sampler: SamplerKind::Chain,
             routing_update: RoutingUpdate::Lazy,
             routing: RoutingMethod::Robust,
-            routing_settings: RoutingSettings::default(),
+            routing_settings: RoutingSettings::planning(),
             resolution_m: 0.1,
             goal_bias: 0.5,
             goal_region_m: 1.0,
@@ -231,12 +234,12 @@ impl Default for PlannerSettings {
             max_iterations: None,
             restart_iterations: Some(DEFAULT_RESTART_ITERATIONS),
             restart_schedule: RestartSchedule::Geometric,
-            backtrack_iterations: None,
+            backtrack_iterations: Some(DEFAULT_BACKTRACK_ITERATIONS),
             smoothing: true,
             smoothing_iterations: 100,
             sample_free_space: true,
             freeze_blocked_robots: true,
-            blend_handover: false,
+            blend_handover: true,
         }
     }
 }
@@ -337,6 +340,11 @@ pub struct PlanState {
 
 /// [`PlannerSettings::restart_iterations`] by default.
 pub const DEFAULT_RESTART_ITERATIONS: u64 = 3000;
+
+/// [`PlannerSettings::backtrack_iterations`] by default: long enough that a subtask
+/// which is merely slow from its first start rarely shares it, and short against the
+/// 2·10⁵ to 3·10⁵ iterations that 300 s allow at N = 7 or 8.
+pub const DEFAULT_BACKTRACK_ITERATIONS: u64 = 25_000;
 
 /// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
 pub fn luby(i: u64) -> u64 {

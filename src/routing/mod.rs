@@ -228,7 +228,9 @@ pub enum RoutingError {
 
 /// Solver settings of eq. (5).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+// A world file's table fills missing keys from the planning settings, which is what the
+// planner runs with when the table is absent.
+#[serde(default = "RoutingSettings::planning", deny_unknown_fields)]
 pub struct RoutingSettings {
     /// Links with R̄ below this are pruned. Default 0.01.
     pub r_min: f64,
@@ -238,11 +240,12 @@ pub struct RoutingSettings {
     pub method: RoutingMethod,
     /// Discount k of the baselines (R̂ = R̄ − k√R̃); `None` uses κ = Φ⁻¹(ε). Default None.
     pub discount_k: Option<f64>,
-    /// Clarabel's absolute duality-gap tolerance. Default 1e-8.
+    /// Clarabel's absolute duality-gap tolerance. Default 1e-8 (1e-6 in
+    /// [`planning`](Self::planning)).
     pub tol_gap_abs: f64,
-    /// Clarabel's relative duality-gap tolerance. Default 1e-8.
+    /// Clarabel's relative duality-gap tolerance. Default 1e-8 (1e-6 in planning).
     pub tol_gap_rel: f64,
-    /// Clarabel's feasibility tolerance. Default 1e-8.
+    /// Clarabel's feasibility tolerance. Default 1e-8 (1e-6 in planning).
     pub tol_feas: f64,
     /// Clarabel's iteration limit. Default 100.
     pub max_iter: u32,
@@ -260,6 +263,9 @@ pub struct RoutingSettings {
     /// How many pruning patterns (with their solvers) to keep, least recently used
     /// evicted first. Default 8.
     pub max_patterns: usize,
+    /// Clarabel's iterative refinement of each KKT solve (to 1e-13). Default true;
+    /// false in [`planning`](Self::planning) (see there).
+    pub iterative_refinement: bool,
     /// How many dual certificates of recent infeasible SOCP solves (a_Δ* < 0) to keep
     /// for [`RoutingProblem::proves_infeasible`]. Default 8; 0 turns the screen off.
     pub certificates: usize,
@@ -280,22 +286,30 @@ impl Default for RoutingSettings {
             equilibrate: false,
             reequilibrate: true,
             max_patterns: 8,
+            iterative_refinement: true,
             certificates: 8,
         }
     }
 }
 
 impl RoutingSettings {
-    /// Settings for planning: gap and feasibility tolerances 1e-6 instead of 1e-8, which
-    /// saved about 2 of 11 to 15 interior-point iterations on the radio-like instances
-    /// for an a_Δ at most 6e-7 below the tight optimum. The reported a_Δ is the exact
-    /// margin of the returned α, so a loose tolerance can only under-report the slack,
+    /// Settings for planning, the defaults of the planner and of a world file's
+    /// `[planner.routing_settings]`: gap and feasibility tolerances 1e-6 instead of 1e-8,
+    /// and no iterative refinement of the KKT solves (Clarabel refines each one to
+    /// 1e-13, far below a 1e-6 stop). On 300 random radio-like instances per N
+    /// (`planning_settings_lose_almost_no_slack`), a_Δ stays within 1.1e-6 of the
+    /// default's. Refinement off costs 0.7 to 2 more interior-point iterations but makes
+    /// each one cheaper: 1.29 → 1.05 ms per solve at N = 7 and 1.67 → 1.33 ms at N = 8
+    /// against the default settings (`cargo bench --bench routing`, variants `warm`,
+    /// `warm_tol1e-6` and `warm_tol1e-6_unrefined`). The reported a_Δ is the exact
+    /// margin of the returned α, so looser settings can only under-report the slack,
     /// never certify an infeasible configuration.
     pub fn planning() -> Self {
         Self {
             tol_gap_abs: 1e-6,
             tol_gap_rel: 1e-6,
             tol_feas: 1e-6,
+            iterative_refinement: false,
             ..Self::default()
         }
     }
@@ -778,6 +792,7 @@ fn clarabel_settings(s: &RoutingSettings) -> DefaultSettings<f64> {
         presolve_enable: false,
         input_sparse_dropzeros: false,
         equilibrate_enable: s.equilibrate,
+        iterative_refinement_enable: s.iterative_refinement,
         ..DefaultSettings::default()
     }
 }

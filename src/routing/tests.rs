@@ -296,6 +296,7 @@ fn workspace_can_move_to_another_thread() {
 
 #[test]
 fn settings_parse_with_defaults_and_reject_unknown_fields() {
+    // Missing keys come from the planning settings, as when the table is absent.
     let s: RoutingSettings =
         serde_json::from_str(r#"{"r_min": 0.02, "method": "single_route"}"#).unwrap();
     assert_eq!(
@@ -303,7 +304,7 @@ fn settings_parse_with_defaults_and_reject_unknown_fields() {
         RoutingSettings {
             r_min: 0.02,
             method: RoutingMethod::SingleRoute,
-            ..Default::default()
+            ..RoutingSettings::planning()
         }
     );
     assert!(serde_json::from_str::<RoutingSettings>(r#"{"rmin": 0.02}"#).is_err());
@@ -428,4 +429,29 @@ fn no_certificates_are_kept_when_the_screen_is_off() {
     assert!(prob.proves_infeasible(&rbar, &rvar, &[0.0, 0.9], 0.8));
     assert!(!prob.proves_infeasible(&rbar, &rvar, &[0.0, 0.5], 0.8));
     assert_eq!((prob.stats().screens, prob.stats().screened), (2, 1));
+}
+
+#[test]
+fn planning_settings_lose_almost_no_slack() {
+    // Loose tolerances and no iterative refinement only trade digits far below what the
+    // planner's sign test reads.
+    use rand::SeedableRng;
+    for n in [5usize, 8] {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let mut planning = RoutingProblem::new(n, RoutingSettings::planning());
+        let mut exact = RoutingProblem::new(n, tight());
+        for k in 0..300 {
+            let (rbar, rvar) = random_instance(&mut rng, n + 1);
+            let mut a_min = vec![0.0; n + 1];
+            a_min[n] = 0.2 + 0.1 * (k % 6) as f64;
+            let p = planning.solve(&rbar, &rvar, &a_min, 0.8).unwrap().a_delta;
+            let e = exact.solve(&rbar, &rvar, &a_min, 0.8).unwrap().a_delta;
+            // p is the exact margin of a feasible α, so it cannot beat the optimum.
+            assert!(
+                p <= e + 1e-8,
+                "N = {n}, case {k}: {p} above the optimum {e}"
+            );
+            assert!(e - p < 2e-6, "N = {n}, case {k}: lost {} of slack", e - p);
+        }
+    }
 }
