@@ -119,6 +119,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         100.0 * total(|s| s.time.prediction_secs) / time,
         100.0 * total(|s| s.time.smoothing_secs) / time,
     )?;
+    let count = |f: fn(&relaynet::planner::PlanStats) -> u64| {
+        plan.subtasks.iter().map(|s| f(&s.stats)).sum::<u64>()
+    };
+    writeln!(
+        out,
+        "routing: {} solves of eq. (5), {} more skipped by dual certificates; {} handover failures, {} saved by blends",
+        count(|s| s.socp_solves as u64),
+        count(|s| s.socp_screened as u64),
+        count(|s| s.handover_failures),
+        count(|s| s.handover_blends),
+    )?;
     if let Some(path) = &args.out {
         let file =
             std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
