@@ -298,10 +298,11 @@ impl RoutingSettings {
     /// and no iterative refinement of the KKT solves (Clarabel refines each one to
     /// 1e-13, far below a 1e-6 stop). On 300 random radio-like instances per N
     /// (`planning_settings_lose_almost_no_slack`), a_Δ stays within 1.1e-6 of the
-    /// default's. Refinement off costs 0.7 to 2 more interior-point iterations but makes
-    /// each one cheaper: 1.29 → 1.05 ms per solve at N = 7 and 1.67 → 1.33 ms at N = 8
-    /// against the default settings (`cargo bench --bench routing`, variants `warm`,
-    /// `warm_tol1e-6` and `warm_tol1e-6_unrefined`). The reported a_Δ is the exact
+    /// default's. On the bench's walk (`cargo bench --bench routing`, idle 2-core
+    /// machine) a solve took 1.224 ms at N = 8 with the default, 1.059 ms with the
+    /// tolerances alone (`warm_tol1e-6`) and 0.732 ms without refinement as well
+    /// (`warm_tol1e-6_unrefined`), with the same 11.4 iterations; at N = 5 0.517, 0.451
+    /// and 0.310 ms, at N = 10 1.977, 1.700 and 1.168 ms. The reported a_Δ is the exact
     /// margin of the returned α, so looser settings can only under-report the slack,
     /// never certify an infeasible configuration.
     pub fn planning() -> Self {
