@@ -208,7 +208,8 @@ pub struct PlannerSettings {
     /// blends of the old and the new α that hold at both states before it stops
     /// ([`extend::ExtendSettings::blend_handover`]). A handover fails where a link
     /// gains or loses line of sight within a step, which is most of the frontier of a
-    /// hard subtask; on the N = 7 waypoint-7 probe a blend saved 2058 of 4949 of them.
+    /// hard subtask; on the N = 7 waypoint-7 probe (10 000 iterations, seed 1) a blend
+    /// saved 1025 of 4242 of them.
     /// Default true.
     pub blend_handover: bool,
 }

@@ -99,10 +99,10 @@
 //! asks for it before each solve; when some kept certificate gives B < 0 the solve is
 //! skipped, and its decision (a_Δ < 0, stop) is the one the solve would have taken, so
 //! plans are unchanged bit for bit. On the N = 7 probe `worlds/benchmark-wp7-n7.toml`
-//! (seed 1, 10 000 iterations), 3792 of 14 828 solves were infeasible; 8 certificates
-//! screened 2337 of them (62%): 16% fewer solves and 14% less planning time (14.1 s
-//! against 16.4 s), with the same tree. 32 and 128 certificates screened only 328 and
-//! 404 more, so the default keeps 8.
+//! (seed 1, `max_iterations = 10000`, `relaynet plan`), 8 certificates skipped 3071 of
+//! 15 948 solves (19%) and the plan took 9.96 s instead of 11.55 s, with the same tree.
+//! With the earlier solver settings (1e-8, refinement on) and no blends, 32 and 128
+//! certificates screened only 328 and 404 more than 8, so the default keeps 8.
 
 mod dual;
 mod eval;
