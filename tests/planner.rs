@@ -762,3 +762,24 @@ fn cli_plan_from_reports_what_is_wrong_with_its_input() {
     ];
     fails(&args, "the plan has 3 robots, the world tiny has 2");
 }
+
+#[test]
+fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
+    let mut w = bend();
+    w.planner.blend_handover = true;
+    w.planner.joint_handover = true;
+    let plan = plan(&w, 2);
+    verify_plan(&w, &plan, 0.01);
+    let s = &plan.stats;
+    assert!(
+        s.handover_pairs > 0,
+        "no joint solve saved any of the {} handover failures blends left",
+        s.handover_failures - s.handover_blends
+    );
+    assert!(s.handover_blends + s.handover_pairs <= s.handover_failures);
+    // Switched off, no joint solve runs.
+    w.planner.joint_handover = false;
+    let plan = plan(&w, 2);
+    verify_plan(&w, &plan, 0.01);
+    assert_eq!(plan.stats.handover_pairs, 0);
+}

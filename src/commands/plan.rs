@@ -124,11 +124,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     writeln!(
         out,
-        "routing: {} solves of eq. (5), {} more skipped by dual certificates; {} handover failures, {} saved by blends",
+        "routing: {} solves of eq. (5), {} more skipped by dual certificates; {} handover failures, {} saved by blends, {} by joint solves",
         count(|s| s.socp_solves as u64),
         count(|s| s.socp_screened as u64),
         count(|s| s.handover_failures),
         count(|s| s.handover_blends),
+        count(|s| s.handover_pairs),
     )?;
     if let Some(path) = &args.out {
         let file =

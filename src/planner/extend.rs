@@ -67,6 +67,9 @@ pub struct ExtendSettings {
     /// On a handover failure, look for a blend `θ α + (1 − θ) α'` of the old and the new
     /// α that certifies both x_{k−1} and x_k before stopping the walk.
     pub blend_handover: bool,
+    /// On a handover failure that no blend saves, solve eq. (5) jointly at x_{k−1} and
+    /// x_k ([`NetworkOracle::solve_pair`]) for one α that certifies both.
+    pub joint_handover: bool,
 }
 
 /// Counters of EXTEND.
@@ -82,6 +85,8 @@ pub struct ExtendCounters {
     pub handover_failures: u64,
     /// Of those, the ones a blend of the old and the new α saved (the walk went on).
     pub handover_blends: u64,
+    /// Of those, the ones a joint solve at both states saved.
+    pub handover_pairs: u64,
     /// Times robots were frozen against an obstacle.
     pub freezes: u64,
     /// α switches served by a recently solved α instead of a new solve of eq. (5).
@@ -454,6 +459,16 @@ impl Extender {
                                     self.counters.handover_blends += 1;
                                 }
                             }
+                            if !ok && self.settings.joint_handover {
+                                ok = network.solve_pair(
+                                    &self.prev,
+                                    &self.next,
+                                    &mut out.pool[out.used],
+                                ) >= 0.0;
+                                if ok {
+                                    self.counters.handover_pairs += 1;
+                                }
+                            }
                         }
                     }
                     if !ok {
@@ -617,6 +632,7 @@ pub(crate) mod tests {
             update,
             freeze_blocked: false,
             blend_handover: false,
+            joint_handover: false,
         }
     }
 

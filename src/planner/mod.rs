@@ -212,6 +212,10 @@ pub struct PlannerSettings {
     /// saved 1025 of 4242 of them.
     /// Default true.
     pub blend_handover: bool,
+    /// When no blend saves a handover, EXTEND solves eq. (5) jointly at x_{k−1} and x_k
+    /// for one α that certifies both ([`extend::ExtendSettings::joint_handover`]), about
+    /// twice the work of a solve. Default true.
+    pub joint_handover: bool,
 }
 
 impl Default for PlannerSettings {
@@ -241,6 +245,7 @@ impl Default for PlannerSettings {
             sample_free_space: true,
             freeze_blocked_robots: true,
             blend_handover: true,
+            joint_handover: true,
         }
     }
 }
@@ -446,6 +451,8 @@ pub struct PlanStats {
     pub handover_failures: u64,
     /// Of those, the ones saved by a blend of the old and the new α.
     pub handover_blends: u64,
+    /// Of those, the ones saved by a joint solve at both states.
+    pub handover_pairs: u64,
     /// Closed-form reliability (margin) checks.
     pub reliability_checks: u64,
     /// Rate-matrix fills (configurations whose R̄, R̃ were computed).
@@ -476,6 +483,7 @@ impl PlanStats {
         self.alpha_cache_hits += o.alpha_cache_hits;
         self.handover_failures += o.handover_failures;
         self.handover_blends += o.handover_blends;
+        self.handover_pairs += o.handover_pairs;
         self.reliability_checks += o.reliability_checks;
         self.rate_fills += o.rate_fills;
         self.los_queries += o.los_queries;
@@ -903,6 +911,7 @@ impl<'w> Planner<'w> {
             update: settings.routing_update,
             freeze_blocked: settings.freeze_blocked_robots,
             blend_handover: settings.blend_handover,
+            joint_handover: settings.joint_handover,
         };
         Self {
             world,
@@ -1086,6 +1095,7 @@ impl<'w> Planner<'w> {
         s.alpha_cache_hits = e.cache_hits;
         s.handover_failures = e.handover_failures;
         s.handover_blends = e.handover_blends;
+        s.handover_pairs = e.handover_pairs;
         s.reliability_checks = n.reliability_checks;
         s.rate_fills = n.rate_fills;
         s.los_queries = n.los_queries;

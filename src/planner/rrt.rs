@@ -437,6 +437,7 @@ mod tests {
                 update: RoutingUpdate::Lazy,
                 freeze_blocked: false,
                 blend_handover: false,
+                joint_handover: false,
             },
         );
         let bounds = Bounds {
@@ -533,6 +534,7 @@ mod tests {
                     update: RoutingUpdate::Lazy,
                     freeze_blocked: false,
                     blend_handover: false,
+                    joint_handover: false,
                 },
             );
             // Little goal bias, so the goal tree has work to do.
@@ -671,6 +673,7 @@ mod real_network_tests {
                 update,
                 freeze_blocked: false,
                 blend_handover: false,
+                joint_handover: false,
             },
         );
         let bounds = Bounds {

@@ -134,6 +134,7 @@ mod tests {
                 update: RoutingUpdate::Lazy,
                 freeze_blocked: false,
                 blend_handover: false,
+                joint_handover: false,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());
@@ -176,6 +177,7 @@ mod tests {
                 update: RoutingUpdate::Lazy,
                 freeze_blocked: false,
                 blend_handover: false,
+                joint_handover: false,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());

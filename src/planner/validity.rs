@@ -72,6 +72,13 @@ pub trait NetworkOracle {
     fn proves_infeasible(&mut self) -> bool {
         false
     }
+    /// Solves eq. (5) jointly at configurations `a` and `b`: one α whose robust margin
+    /// holds at both, the largest smaller one. Writes α and returns that smaller margin;
+    /// afterwards the loaded configuration is unspecified. The default has no joint
+    /// solve and returns −∞ without touching α.
+    fn solve_pair(&mut self, _a: &[f64], _b: &[f64], _alpha: &mut DMatrix<f64>) -> f64 {
+        f64::NEG_INFINITY
+    }
     /// Number of network nodes N+1 (α is (N+1)×(N+1)).
     fn n_nodes(&self) -> usize;
 }
@@ -244,6 +251,9 @@ pub struct NetworkCounters {
     /// Solves saved because a dual certificate proved the configuration infeasible
     /// ([`NetworkOracle::proves_infeasible`]).
     pub socp_screened: u64,
+    /// Joint solves at two configurations ([`NetworkOracle::solve_pair`]), also counted
+    /// in `socp_solves`.
+    pub pair_solves: u64,
 }
 
 impl std::ops::AddAssign for NetworkCounters {
@@ -256,6 +266,7 @@ impl std::ops::AddAssign for NetworkCounters {
         self.socp_solves += o.socp_solves;
         self.socp_secs += o.socp_secs;
         self.socp_screened += o.socp_screened;
+        self.pair_solves += o.pair_solves;
     }
 }
 
@@ -274,6 +285,9 @@ pub struct RadioNetwork<'g, L: LinkGeometry + ?Sized> {
     nodes: Vec<Point>,
     rbar: DMatrix<f64>,
     rvar: DMatrix<f64>,
+    /// The first configuration's rates during a joint solve.
+    pair_rbar: DMatrix<f64>,
+    pair_rvar: DMatrix<f64>,
     abar: Vec<f64>,
     avar: Vec<f64>,
     solution: RoutingSolution,
@@ -327,6 +341,8 @@ impl<'g, L: LinkGeometry + ?Sized> RadioNetwork<'g, L> {
             nodes,
             rbar: DMatrix::zeros(n1, n1),
             rvar: DMatrix::zeros(n1, n1),
+            pair_rbar: DMatrix::zeros(n1, n1),
+            pair_rvar: DMatrix::zeros(n1, n1),
             abar: vec![0.0; n1],
             avar: vec![0.0; n1],
             solution: RoutingSolution::empty(n),
@@ -431,6 +447,33 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
         }
         self.counters.socp_secs += t0.elapsed().as_secs_f64();
         proven
+    }
+
+    fn solve_pair(&mut self, a: &[f64], b: &[f64], alpha: &mut DMatrix<f64>) -> f64 {
+        if self.method != RoutingMethod::Robust {
+            // The baselines keep Alg. 2's single-state solves.
+            return f64::NEG_INFINITY;
+        }
+        self.load(a);
+        std::mem::swap(&mut self.rbar, &mut self.pair_rbar);
+        std::mem::swap(&mut self.rvar, &mut self.pair_rvar);
+        self.load(b);
+        let t0 = Instant::now();
+        let solved = self.routing.solve_pair_into(
+            (&self.pair_rbar, &self.pair_rvar),
+            (&self.rbar, &self.rvar),
+            &self.a_min,
+            self.eps,
+            &mut self.solution,
+        );
+        self.counters.socp_solves += 1;
+        self.counters.pair_solves += 1;
+        self.counters.socp_secs += t0.elapsed().as_secs_f64();
+        if solved.is_err() {
+            return f64::NEG_INFINITY;
+        }
+        alpha.copy_from(&self.solution.alpha);
+        self.solution.a_delta
     }
 
     fn n_nodes(&self) -> usize {

@@ -370,6 +370,9 @@ pub struct RoutingStats {
     pub screens: u64,
     /// Of those, the ones a dual certificate proved infeasible (a solve saved).
     pub screened: u64,
+    /// Joint solves at two configurations ([`RoutingProblem::solve_pair_into`]), also
+    /// counted in `solves`.
+    pub pair_solves: u64,
 }
 
 /// How far below zero a certificate's bound must be to screen a configuration out.
@@ -390,6 +393,7 @@ impl PatternCache {
         mask: &[u64],
         settings: &RoutingSettings,
         lp: bool,
+        copies: usize,
         clock: u64,
         stats: &mut RoutingStats,
     ) -> usize {
@@ -397,7 +401,7 @@ impl PatternCache {
             Some(idx) => idx,
             None => {
                 stats.pattern_builds += 1;
-                let pat = Pattern::build(n1, mask, settings.half_duplex, lp);
+                let pat = Pattern::build(n1, mask, settings.half_duplex, lp, copies);
                 if self.entries.len() < settings.max_patterns {
                     self.entries.push(pat);
                     self.entries.len() - 1
@@ -425,6 +429,8 @@ pub struct RoutingProblem {
     clarabel: DefaultSettings<f64>,
     socp: PatternCache,
     lp: PatternCache,
+    /// Joint (two-configuration) SOCP patterns of [`RoutingProblem::solve_pair_into`].
+    joint: PatternCache,
     mask: Vec<u64>,
     rhat: DMatrix<f64>,
     tree: TreeScratch,
@@ -448,6 +454,7 @@ impl RoutingProblem {
             clarabel,
             socp: PatternCache::default(),
             lp: PatternCache::default(),
+            joint: PatternCache::default(),
             mask: vec![0; mask_words(n1)],
             rhat: DMatrix::zeros(n1, n1),
             tree: TreeScratch::default(),
@@ -574,7 +581,7 @@ impl RoutingProblem {
                 RoutingStatus::Optimal
             }
             RoutingMethod::Robust => {
-                self.solve_conic(false, rbar, rbar, rvar, a_min, kappa, &mut out.alpha)
+                self.solve_conic(false, &[(rbar, rbar, rvar)], a_min, kappa, &mut out.alpha)
             }
             RoutingMethod::Discounted => {
                 for j in 0..n1 {
@@ -584,7 +591,7 @@ impl RoutingProblem {
                 }
                 let rhat = std::mem::replace(&mut self.rhat, DMatrix::zeros(0, 0));
                 let status =
-                    self.solve_conic(true, rbar, &rhat, rvar, a_min, kappa, &mut out.alpha);
+                    self.solve_conic(true, &[(rbar, &rhat, rvar)], a_min, kappa, &mut out.alpha);
                 self.rhat = rhat;
                 status
             }
@@ -593,15 +600,59 @@ impl RoutingProblem {
         Ok(())
     }
 
-    /// Solves the SOCP (or, with `lp`, the LP on the discounted rates `rates`) and writes
-    /// the projected α. Links are pruned by `rbar < r_min` (and, in the LP, `rates ≤ 0`).
+    /// Solves eq. (5) *jointly* at two configurations: one α and one a_Δ with every
+    /// robot's chance constraint holding at both, i.e. the α with the largest smaller
+    /// margin `min(a_Δ at A, a_Δ at B)`. The SOCP has both configurations' cone blocks over
+    /// the same variables (about twice the rows of one solve). EXTEND uses it where the α
+    /// re-solved at one state does not hold one step back (a handover). `out.a_delta` is
+    /// the smaller robust margin of the returned α at the two. Always the robust method;
+    /// no dual certificate is kept (its bound is for the joint problem).
     #[allow(clippy::too_many_arguments)]
+    pub fn solve_pair_into(
+        &mut self,
+        (rbar_a, rvar_a): (&DMatrix<f64>, &DMatrix<f64>),
+        (rbar_b, rvar_b): (&DMatrix<f64>, &DMatrix<f64>),
+        a_min: &[f64],
+        eps: f64,
+        out: &mut RoutingSolution,
+    ) -> Result<(), RoutingError> {
+        self.settings.validate()?;
+        validate_input(self.n_robots, rbar_a, rvar_a, a_min, eps)?;
+        validate_input(self.n_robots, rbar_b, rvar_b, a_min, eps)?;
+        let n1 = self.n_robots + 1;
+        if out.alpha.shape() != (n1, n1) {
+            out.alpha = DMatrix::zeros(n1, n1);
+        }
+        let kappa = norm_ppf(eps);
+        self.clock += 1;
+        self.stats.solves += 1;
+        self.stats.pair_solves += 1;
+        self.stats.last_iterations = 0;
+        self.stats.last_solver_a_delta = f64::NAN;
+        self.stats.last_setup_secs = 0.0;
+        self.stats.last_iterate_secs = 0.0;
+        out.status = self.solve_conic(
+            false,
+            &[(rbar_a, rbar_a, rvar_a), (rbar_b, rbar_b, rvar_b)],
+            a_min,
+            kappa,
+            &mut out.alpha,
+        );
+        out.a_delta = robust_margin(&out.alpha, rbar_a, rvar_a, a_min, kappa).min(robust_margin(
+            &out.alpha, rbar_b, rvar_b, a_min, kappa,
+        ));
+        Ok(())
+    }
+
+    /// Solves the SOCP (or, with `lp`, the LP on the discounted rates) and writes the
+    /// projected α. `states` holds per configuration (R̄ for pruning, the rates the
+    /// constraints use, R̃); two configurations make the joint problem of
+    /// [`solve_pair_into`](Self::solve_pair_into). A link is kept when some configuration
+    /// has `R̄ ≥ r_min` (and, in the LP, positive discounted rate).
     fn solve_conic(
         &mut self,
         lp: bool,
-        rbar: &DMatrix<f64>,
-        rates: &DMatrix<f64>,
-        rvar: &DMatrix<f64>,
+        states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
         a_min: &[f64],
         kappa: f64,
         alpha: &mut DMatrix<f64>,
@@ -611,11 +662,13 @@ impl RoutingProblem {
         let r_min = self.settings.r_min;
         self.mask.fill(0);
         let mut any = false;
-        for i in 1..n1 {
-            for j in 0..n1 {
-                if j != i && rbar[(i, j)] >= r_min && !(lp && rates[(i, j)] <= 0.0) {
-                    set_bit(&mut self.mask, link_bit(n1, i, j));
-                    any = true;
+        for &(rbar, rates, _) in states {
+            for i in 1..n1 {
+                for j in 0..n1 {
+                    if j != i && rbar[(i, j)] >= r_min && !(lp && rates[(i, j)] <= 0.0) {
+                        set_bit(&mut self.mask, link_bit(n1, i, j));
+                        any = true;
+                    }
                 }
             }
         }
@@ -624,17 +677,29 @@ impl RoutingProblem {
             // No link survives pruning: α = 0 is the only routing.
             return RoutingStatus::Optimal;
         }
-        let cache = if lp { &mut self.lp } else { &mut self.socp };
+        let copies = states.len();
+        let cache = if lp {
+            &mut self.lp
+        } else if copies > 1 {
+            &mut self.joint
+        } else {
+            &mut self.socp
+        };
         let idx = cache.lookup(
             n1,
             &self.mask,
             &self.settings,
             lp,
+            copies,
             self.clock,
             &mut self.stats,
         );
         let pat = &mut cache.entries[idx];
-        let unit = pat.fill(rates, rvar, a_min, kappa);
+        let unit = match states {
+            [(_, rates, rvar)] => pat.fill(rates, rvar, a_min, kappa),
+            [(_, ra, va), (_, rb, vb)] => pat.fill_copies(&[(ra, va), (rb, vb)], a_min, kappa),
+            _ => unreachable!("one or two configurations"),
+        };
 
         let mut updated = false;
         if self.settings.reuse_solver

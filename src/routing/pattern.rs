@@ -13,6 +13,10 @@
 //! In the LP variant the cone block of robot i is the single R₊ row
 //! `ā_i − a_i,min − a_Δ ≥ 0`, with discounted rates.
 //!
+//! A *joint* pattern ([`Pattern::build`] with `copies` = 2) holds the cone blocks twice,
+//! one copy per configuration, over the same α and a_Δ: its optimum is the α with the
+//! largest smaller margin at both configurations (the handover of `extend.rs`).
+//!
 //! The sparsity pattern depends only on the kept link set (the mask), so it is built once
 //! per mask; [`Pattern::fill`] rewrites the numeric values in place for new rates.
 
@@ -55,8 +59,12 @@ pub(crate) struct Pattern {
     pub mask: Vec<u64>,
     /// Kept links (i, j), in column order.
     pub links: Vec<(usize, usize)>,
+    /// Configurations the cone blocks are repeated for (1, or 2 for a joint pattern).
+    pub copies: usize,
+    /// Slots of link e in copy c at `e * copies + c`.
     slots: Vec<LinkSlots>,
-    /// (row, robot) of the rows whose right-hand side is −a_i,min.
+    /// (row, robot) of the rows whose right-hand side is −a_i,min (isolated robots once, then
+    /// every copy's margin rows).
     amin_rows: Vec<(usize, usize)>,
     pub p: CscMatrix<f64>,
     pub q: Vec<f64>,
@@ -73,15 +81,17 @@ pub(crate) struct Pattern {
 #[derive(Clone, Copy)]
 enum Slot {
     Const(f64),
-    MeanI,
-    SdI,
-    MeanJ,
-    SdJ,
+    MeanI(usize),
+    SdI(usize),
+    MeanJ(usize),
+    SdJ(usize),
 }
 
 impl Pattern {
-    /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`.
-    pub fn build(n1: usize, mask: &[u64], half_duplex: bool, lp: bool) -> Self {
+    /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`, with the
+    /// margin rows (and cones) repeated for `copies` configurations.
+    pub fn build(n1: usize, mask: &[u64], half_duplex: bool, lp: bool, copies: usize) -> Self {
+        assert!(copies >= 1, "a pattern needs one configuration");
         let n = n1 - 1;
         let mut links = Vec::new();
         for i in 1..n1 {
@@ -114,24 +124,27 @@ impl Pattern {
             }
         }
         let n_nonneg_fixed = row;
-        // margin_row[i]: first row of robot i's cone block; next_sd[i]: next free row in it.
-        let mut margin_row = vec![NONE; n1];
-        let mut next_sd = vec![NONE; n1];
+        // margin_row[c * n1 + i]: first row of robot i's cone block in copy c;
+        // next_sd: next free row in it.
+        let mut margin_row = vec![NONE; copies * n1];
+        let mut next_sd = vec![NONE; copies * n1];
         let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
         let mut n_lp_rows = 0;
-        for i in 1..n1 {
-            if degree[i] == 0 {
-                continue;
-            }
-            margin_row[i] = row;
-            amin_rows.push((row, i));
-            next_sd[i] = row + 1;
-            if lp {
-                row += 1;
-                n_lp_rows += 1;
-            } else {
-                row += 1 + degree[i];
-                cones.push(SecondOrderConeT(1 + degree[i]));
+        for c in 0..copies {
+            for i in 1..n1 {
+                if degree[i] == 0 {
+                    continue;
+                }
+                margin_row[c * n1 + i] = row;
+                amin_rows.push((row, i));
+                next_sd[c * n1 + i] = row + 1;
+                if lp {
+                    row += 1;
+                    n_lp_rows += 1;
+                } else {
+                    row += 1 + degree[i];
+                    cones.push(SecondOrderConeT(1 + degree[i]));
+                }
             }
         }
         let m = row;
@@ -144,8 +157,8 @@ impl Pattern {
         let mut colptr = Vec::with_capacity(n_vars + 1);
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
-        let mut slots = Vec::with_capacity(n_links);
-        let mut col: Vec<(usize, Slot)> = Vec::with_capacity(8);
+        let mut slots = Vec::with_capacity(n_links * copies);
+        let mut col: Vec<(usize, Slot)> = Vec::with_capacity(3 + 4 * copies);
         colptr.push(0);
         for (e, &(i, j)) in links.iter().enumerate() {
             col.clear();
@@ -154,25 +167,30 @@ impl Pattern {
             if half_duplex && j >= 1 {
                 col.push((budget_row0 + j - 1, Slot::Const(1.0)));
             }
-            col.push((margin_row[i], Slot::MeanI));
-            if !lp {
-                col.push((next_sd[i], Slot::SdI));
-                next_sd[i] += 1;
-            }
-            if j >= 1 {
-                col.push((margin_row[j], Slot::MeanJ));
+            for c in 0..copies {
+                let (ri, rj) = (c * n1 + i, c * n1 + j);
+                col.push((margin_row[ri], Slot::MeanI(c)));
                 if !lp {
-                    col.push((next_sd[j], Slot::SdJ));
-                    next_sd[j] += 1;
+                    col.push((next_sd[ri], Slot::SdI(c)));
+                    next_sd[ri] += 1;
+                }
+                if j >= 1 {
+                    col.push((margin_row[rj], Slot::MeanJ(c)));
+                    if !lp {
+                        col.push((next_sd[rj], Slot::SdJ(c)));
+                        next_sd[rj] += 1;
+                    }
                 }
             }
             col.sort_by_key(|&(r, _)| r);
-            let mut s = LinkSlots {
+            let empty = LinkSlots {
                 mean_i: NONE,
                 sd_i: NONE,
                 mean_j: NONE,
                 sd_j: NONE,
             };
+            let first = slots.len();
+            slots.resize(first + copies, empty);
             for &(r, slot) in &col {
                 let k = rowval.len();
                 rowval.push(r);
@@ -182,13 +200,12 @@ impl Pattern {
                 });
                 match slot {
                     Slot::Const(_) => {}
-                    Slot::MeanI => s.mean_i = k,
-                    Slot::SdI => s.sd_i = k,
-                    Slot::MeanJ => s.mean_j = k,
-                    Slot::SdJ => s.sd_j = k,
+                    Slot::MeanI(c) => slots[first + c].mean_i = k,
+                    Slot::SdI(c) => slots[first + c].sd_i = k,
+                    Slot::MeanJ(c) => slots[first + c].mean_j = k,
+                    Slot::SdJ(c) => slots[first + c].sd_j = k,
                 }
             }
-            slots.push(s);
             colptr.push(rowval.len());
         }
         // a_Δ column: +1 in every row of the form ā_i − a_i,min − a_Δ ≥ 0.
@@ -208,6 +225,7 @@ impl Pattern {
         Pattern {
             mask: mask.to_vec(),
             links,
+            copies,
             slots,
             amin_rows,
             p: CscMatrix::zeros((n_vars, n_vars)),
@@ -232,10 +250,21 @@ impl Pattern {
         a_min: &[f64],
         kappa: f64,
     ) -> f64 {
-        let unit = self
-            .links
+        self.fill_copies(&[(rbar, rvar)], a_min, kappa)
+    }
+
+    /// [`fill`](Self::fill) with the rates of each copy's configuration; the unit is the
+    /// largest kept R̄ over all of them, since a_Δ is shared.
+    pub fn fill_copies(
+        &mut self,
+        rates: &[(&DMatrix<f64>, &DMatrix<f64>)],
+        a_min: &[f64],
+        kappa: f64,
+    ) -> f64 {
+        assert_eq!(rates.len(), self.copies, "one (R̄, R̃) per copy");
+        let unit = rates
             .iter()
-            .map(|&(i, j)| rbar[(i, j)])
+            .flat_map(|(rbar, _)| self.links.iter().map(|&(i, j)| rbar[(i, j)]))
             .fold(0.0, f64::max);
         let unit = if unit > 0.0 && unit.is_finite() {
             unit
@@ -244,17 +273,21 @@ impl Pattern {
         };
         let inv = 1.0 / unit;
         let nz = &mut self.a.nzval;
-        for (&(i, j), s) in self.links.iter().zip(&self.slots) {
-            let r = rbar[(i, j)] * inv;
-            nz[s.mean_i] = -r;
-            if s.mean_j != NONE {
-                nz[s.mean_j] = r;
-            }
-            if s.sd_i != NONE {
-                let sd = -kappa * rvar[(i, j)].sqrt() * inv;
-                nz[s.sd_i] = sd;
-                if s.sd_j != NONE {
-                    nz[s.sd_j] = sd;
+        let copies = self.copies;
+        for (e, &(i, j)) in self.links.iter().enumerate() {
+            for (c, (rbar, rvar)) in rates.iter().enumerate() {
+                let s = &self.slots[e * copies + c];
+                let r = rbar[(i, j)] * inv;
+                nz[s.mean_i] = -r;
+                if s.mean_j != NONE {
+                    nz[s.mean_j] = r;
+                }
+                if s.sd_i != NONE {
+                    let sd = -kappa * rvar[(i, j)].sqrt() * inv;
+                    nz[s.sd_i] = sd;
+                    if s.sd_j != NONE {
+                        nz[s.sd_j] = sd;
+                    }
                 }
             }
         }
@@ -272,6 +305,10 @@ impl Pattern {
     /// row unit cancels in the normalisation. Returns false when z gives no usable
     /// certificate (Σλ not positive and finite).
     pub fn dual_certificate(&self, z: &[f64], cert: &mut DualCertificate) -> bool {
+        // A joint pattern's duals bound the joint problem, not eq. (5) at one state.
+        if self.copies != 1 {
+            return false;
+        }
         let total: f64 = self.amin_rows.iter().map(|&(r, _)| z[r]).sum();
         if !(total > 0.0 && total.is_finite()) {
             return false;

@@ -455,3 +455,79 @@ fn planning_settings_lose_almost_no_slack() {
         }
     }
 }
+
+#[test]
+fn joint_solves_certify_both_configurations_and_beat_every_blend() {
+    // The joint optimum is the best α for min(margin at A, margin at B): no blend of the
+    // two single-state optima can beat it, neither single optimum is below it, and with
+    // A = B it is the single optimum.
+    use rand::SeedableRng;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let (n, eps) = (5, 0.8);
+    let kappa = norm_ppf(eps);
+    let mut prob = RoutingProblem::new(n, tight());
+    let mut out = RoutingSolution::empty(n);
+    let mut mix = DMatrix::zeros(n + 1, n + 1);
+    let mut joint_beats_blends = 0;
+    for case in 0..150 {
+        let (ra, va) = random_instance(&mut rng, n + 1);
+        // B: a nearby configuration where some links flip between weak and strong, as
+        // when line of sight changes within a step.
+        let mut rb = perturbed(&mut rng, &ra, 0.2);
+        let mut vb = perturbed(&mut rng, &va, 0.4);
+        for _ in 0..2 {
+            use rand::RngExt;
+            let (i, j) = (rng.random_range(1..=n), rng.random_range(0..=n));
+            if i != j {
+                rb[(i, j)] *= 0.3;
+                vb[(i, j)] *= 0.09;
+            }
+        }
+        let mut a_min = vec![0.0; n + 1];
+        a_min[n] = 0.1 + 0.1 * (case % 5) as f64;
+        let sa = prob.solve(&ra, &va, &a_min, eps).unwrap();
+        let sb = prob.solve(&rb, &vb, &a_min, eps).unwrap();
+        prob.solve_pair_into((&ra, &va), (&rb, &vb), &a_min, eps, &mut out)
+            .unwrap();
+        let (ma, mb) = (
+            robust_margin(&out.alpha, &ra, &va, &a_min, kappa),
+            robust_margin(&out.alpha, &rb, &vb, &a_min, kappa),
+        );
+        assert_eq!(out.a_delta, ma.min(mb), "case {case}");
+        assert!(
+            out.a_delta <= sa.a_delta.min(sb.a_delta) + 1e-8,
+            "case {case}: joint {} above a single optimum ({}, {})",
+            out.a_delta,
+            sa.a_delta,
+            sb.a_delta
+        );
+        let mut best_blend = f64::NEG_INFINITY;
+        for t in 0..=16 {
+            let th = t as f64 / 16.0;
+            mix.copy_from(&(&sa.alpha * th + &sb.alpha * (1.0 - th)));
+            let m = robust_margin(&mix, &ra, &va, &a_min, kappa)
+                .min(robust_margin(&mix, &rb, &vb, &a_min, kappa));
+            best_blend = best_blend.max(m);
+        }
+        assert!(
+            out.a_delta >= best_blend - 1e-7,
+            "case {case}: joint {} below a blend {best_blend}",
+            out.a_delta
+        );
+        if out.a_delta > best_blend + 1e-4 {
+            joint_beats_blends += 1;
+        }
+        // The same configuration twice is eq. (5) itself.
+        prob.solve_pair_into((&ra, &va), (&ra, &va), &a_min, eps, &mut out)
+            .unwrap();
+        assert!(
+            (out.a_delta - sa.a_delta).abs() < 1e-6,
+            "case {case}: {} vs {}",
+            out.a_delta,
+            sa.a_delta
+        );
+    }
+    // The instances must include handovers that no blend solves as well.
+    assert!(joint_beats_blends >= 20, "only {joint_beats_blends}");
+    assert_eq!(prob.stats().pair_solves, 300);
+}
