@@ -14,7 +14,10 @@
 //!   own `update_*`);
 //! - `warm_tol1e-6`: `warm` with planning tolerances (gap and feasibility 1e-6);
 //! - `warm_rmin0`, `warm_rmin0.1`: `warm` with no pruning / pruning below R̄ = 0.1;
-//! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls.
+//! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls;
+//! - `planning`, `pair_planning`: the planner's settings ([`RoutingSettings::planning`]),
+//!   one solve per instance, and the joint solve of two consecutive instances of the walk
+//!   (`solve_pair_into`, a handover of EXTEND).
 //!
 //! Run: `cargo bench --bench routing` (add a filter such as `warm/8`).
 
@@ -213,6 +216,45 @@ fn bench(c: &mut Criterion) {
                 st.solves,
                 st.pattern_builds,
                 st.solver_builds,
+                st.iterations as f64 / st.solves.max(1) as f64
+            );
+        }
+        for pair in [false, true] {
+            let mut prob = RoutingProblem::new(n, RoutingSettings::planning());
+            let mut out = relaynet::routing::RoutingSolution::empty(n);
+            let mut k = 0;
+            let name = if pair { "pair_planning" } else { "planning" };
+            group.bench_function(BenchmarkId::new(name, n), |b| {
+                b.iter(|| {
+                    let x = &insts[k % insts.len()];
+                    let y = &insts[(k + 1) % insts.len()];
+                    k += 1;
+                    let solved = if pair {
+                        prob.solve_pair_into(
+                            (&x.rbar, &x.rvar),
+                            (&y.rbar, &y.rvar),
+                            &x.a_min,
+                            EPS,
+                            &mut out,
+                        )
+                    } else {
+                        prob.solve_into(
+                            RoutingMethod::Robust,
+                            &x.rbar,
+                            &x.rvar,
+                            &x.a_min,
+                            EPS,
+                            &mut out,
+                        )
+                    };
+                    black_box(solved.map(|()| out.a_delta).ok())
+                })
+            });
+            let st = prob.stats();
+            eprintln!(
+                "routing_n{n}/{name}: {} solves, {} pattern builds, {:.1} iterations/solve",
+                st.solves,
+                st.pattern_builds,
                 st.iterations as f64 / st.solves.max(1) as f64
             );
         }

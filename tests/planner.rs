@@ -768,9 +768,9 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
     let mut w = bend();
     w.planner.blend_handover = true;
     w.planner.joint_handover = true;
-    let plan = plan(&w, 2);
-    verify_plan(&w, &plan, 0.01);
-    let s = &plan.stats;
+    let joint = plan(&w, 2);
+    verify_plan(&w, &joint, 0.01);
+    let s = &joint.stats;
     assert!(
         s.handover_pairs > 0,
         "no joint solve saved any of the {} handover failures blends left",
@@ -779,7 +779,7 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
     assert!(s.handover_blends + s.handover_pairs <= s.handover_failures);
     // Switched off, no joint solve runs.
     w.planner.joint_handover = false;
-    let plan = plan(&w, 2);
-    verify_plan(&w, &plan, 0.01);
-    assert_eq!(plan.stats.handover_pairs, 0);
+    let alone = plan(&w, 2);
+    verify_plan(&w, &alone, 0.01);
+    assert_eq!(alone.stats.handover_pairs, 0);
 }

@@ -23,7 +23,12 @@
 //! both. The robust margin `min_i (ā_i − a_i,min − κ√ã_i)` is concave in α (ā is linear,
 //! √ã a norm), so `min(margin at x_{k−1}, margin at x_k)` is concave in θ; a grid of
 //! θ = t/16 finds the blends that certify both, and the best one becomes α at the switch
-//! state. Like any switch it is certified at both ends of its segment.
+//! state. Like any switch it is certified at both ends of its segment. When no blend
+//! does, [`ExtendSettings::joint_handover`] solves eq. (5) *jointly* at x_{k−1} and x_k
+//! ([`NetworkOracle::solve_pair`]: both states' cones over one α and one a_Δ), which
+//! finds the best α for both states where the blends search only the line between α and
+//! α'. A link that flips between the two states is then carried in part by others at
+//! both.
 //!
 //! Before a solve, a configuration that a dual certificate of an earlier infeasible solve
 //! already proves infeasible ([`NetworkOracle::proves_infeasible`]) stops the walk without

@@ -103,6 +103,12 @@
 //! 15 948 solves (19%) and the plan took 9.96 s instead of 11.55 s, with the same tree.
 //! With the earlier solver settings (1e-8, refinement on) and no blends, 32 and 128
 //! certificates screened only 328 and 404 more than 8, so the default keeps 8.
+//!
+//! **Joint solves** ([`RoutingProblem::solve_pair_into`]). For two configurations A and
+//! B, the SOCP above with both configurations' cone blocks over the same α and a_Δ
+//! maximises `min(margin at A, margin at B)`. EXTEND solves it where the α re-solved at
+//! x_k does not hold at x_{k−1} (a handover). Its patterns are cached apart, keyed by the
+//! union of the two link sets.
 
 mod dual;
 mod eval;
@@ -638,9 +644,8 @@ impl RoutingProblem {
             kappa,
             &mut out.alpha,
         );
-        out.a_delta = robust_margin(&out.alpha, rbar_a, rvar_a, a_min, kappa).min(robust_margin(
-            &out.alpha, rbar_b, rvar_b, a_min, kappa,
-        ));
+        out.a_delta = robust_margin(&out.alpha, rbar_a, rvar_a, a_min, kappa)
+            .min(robust_margin(&out.alpha, rbar_b, rvar_b, a_min, kappa));
         Ok(())
     }
 
