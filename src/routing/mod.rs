@@ -391,24 +391,22 @@ struct PatternCache {
 }
 
 impl PatternCache {
-    /// Index of the pattern for `mask`, building it (and evicting the least recently used
-    /// beyond `cap`) on a miss.
+    /// Index of the pattern for `mask`, made by `build` (evicting the least recently used
+    /// beyond `cap` patterns) on a miss.
     fn lookup(
         &mut self,
-        n1: usize,
         mask: &[u64],
-        settings: &RoutingSettings,
-        lp: bool,
-        copies: usize,
+        cap: usize,
         clock: u64,
         stats: &mut RoutingStats,
+        build: impl FnOnce() -> Pattern,
     ) -> usize {
         let idx = match self.entries.iter().position(|p| p.mask == mask) {
             Some(idx) => idx,
             None => {
                 stats.pattern_builds += 1;
-                let pat = Pattern::build(n1, mask, settings.half_duplex, lp, copies);
-                if self.entries.len() < settings.max_patterns {
+                let pat = build();
+                if self.entries.len() < cap {
                     self.entries.push(pat);
                     self.entries.len() - 1
                 } else {
@@ -613,7 +611,6 @@ impl RoutingProblem {
     /// re-solved at one state does not hold one step back (a handover). `out.a_delta` is
     /// the smaller robust margin of the returned α at the two. Always the robust method;
     /// no dual certificate is kept (its bound is for the joint problem).
-    #[allow(clippy::too_many_arguments)]
     pub fn solve_pair_into(
         &mut self,
         (rbar_a, rvar_a): (&DMatrix<f64>, &DMatrix<f64>),
@@ -690,14 +687,13 @@ impl RoutingProblem {
         } else {
             &mut self.socp
         };
+        let (mask, half_duplex) = (&self.mask, self.settings.half_duplex);
         let idx = cache.lookup(
-            n1,
-            &self.mask,
-            &self.settings,
-            lp,
-            copies,
+            mask,
+            self.settings.max_patterns,
             self.clock,
             &mut self.stats,
+            || Pattern::build(n1, mask, half_duplex, lp, copies),
         );
         let pat = &mut cache.entries[idx];
         let unit = match states {
