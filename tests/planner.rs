@@ -498,6 +498,9 @@ fn backtracking_mission(
     // The tight solver settings under which seeds 1–40 hold a re-plan that wins; under
     // the planning ones none of 60 seeds did, so the test would have nothing to check.
     w.planner.routing_settings = RoutingSettings::default();
+    // Joint handovers (session 10) make the bend easy enough that re-plans rarely win;
+    // these tests are about backtracking, so they keep the search it was shown on.
+    w.planner.joint_handover = false;
     let m = plan_mission(&w, seed);
     (w, m)
 }
