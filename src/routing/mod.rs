@@ -565,12 +565,7 @@ impl RoutingProblem {
         }
         let kappa = norm_ppf(eps);
         let k = self.settings.discount_k.unwrap_or(kappa);
-        self.clock += 1;
-        self.stats.solves += 1;
-        self.stats.last_iterations = 0;
-        self.stats.last_solver_a_delta = f64::NAN;
-        self.stats.last_setup_secs = 0.0;
-        self.stats.last_iterate_secs = 0.0;
+        self.begin_solve();
         out.status = match method {
             RoutingMethod::SingleRoute => {
                 single_route_alpha(
@@ -604,6 +599,16 @@ impl RoutingProblem {
         Ok(())
     }
 
+    /// Counts a solve and clears the last solve's figures.
+    fn begin_solve(&mut self) {
+        self.clock += 1;
+        self.stats.solves += 1;
+        self.stats.last_iterations = 0;
+        self.stats.last_solver_a_delta = f64::NAN;
+        self.stats.last_setup_secs = 0.0;
+        self.stats.last_iterate_secs = 0.0;
+    }
+
     /// Solves eq. (5) *jointly* at two configurations: one α and one a_Δ with every
     /// robot's chance constraint holding at both, i.e. the α with the largest smaller
     /// margin `min(a_Δ at A, a_Δ at B)`. The SOCP has both configurations' cone blocks over
@@ -627,13 +632,8 @@ impl RoutingProblem {
             out.alpha = DMatrix::zeros(n1, n1);
         }
         let kappa = norm_ppf(eps);
-        self.clock += 1;
-        self.stats.solves += 1;
+        self.begin_solve();
         self.stats.pair_solves += 1;
-        self.stats.last_iterations = 0;
-        self.stats.last_solver_a_delta = f64::NAN;
-        self.stats.last_setup_secs = 0.0;
-        self.stats.last_iterate_secs = 0.0;
         out.status = self.solve_conic(
             false,
             &[(rbar_a, rbar_a, rvar_a), (rbar_b, rbar_b, rvar_b)],
