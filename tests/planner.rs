@@ -501,6 +501,10 @@ fn backtracking_mission(
     // Joint handovers (session 10) make the bend easy enough that re-plans rarely win;
     // these tests are about backtracking, so they keep the search it was shown on.
     w.planner.joint_handover = false;
+    // Likewise the goal tree and the walks of session 10 (session 11 changed both).
+    w.planner.goal_tree_radius_m = 4.0;
+    w.planner.goal_tree_geodesic = false;
+    w.planner.halt_on_blocked_leader = false;
     let m = plan_mission(&w, seed);
     (w, m)
 }

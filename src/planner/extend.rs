@@ -34,6 +34,14 @@
 //! already proves infeasible ([`NetworkOracle::proves_infeasible`]) stops the walk without
 //! one: the solve would have returned a_Δ < 0 too, so the walk is the same.
 //!
+//! **Obstacles.** A step that collides ends the walk, as in Alg. 2, unless
+//! [`ExtendSettings::freeze_blocked`] is set: then the robots whose own swept disk hits an
+//! obstacle stop where they are (a kink state marks the turn) and the others walk on.
+//! [`ExtendSettings::halt_on_blocked`] names one robot, the leader, whose block ends the
+//! walk all the same: relays that walk on while the leader is pinned against a wall add
+//! tree nodes that differ from their parent only in the relays, at the place that every
+//! later sample towards the goal picks again.
+//!
 //! **Extend versus connect.** Alg. 2 walks until `x_to` or an invalid state (RRT-Connect's
 //! "connect"); that is the default because verified states are expensive to find and a
 //! long valid walk is worth keeping. `max_extend_m` bounds one call (classic "extend") by
@@ -69,6 +77,9 @@ pub struct ExtendSettings {
     /// When a robot's swept disk hits an obstacle, stop that robot and walk on with the
     /// others (a kink state marks the change of direction) instead of ending the walk.
     pub freeze_blocked: bool,
+    /// With `freeze_blocked`: a robot (the leader) whose block ends the walk instead of
+    /// freezing it, so that the others do not walk on without it.
+    pub halt_on_blocked: Option<usize>,
     /// On a handover failure, look for a blend `θ α + (1 − θ) α'` of the old and the new
     /// α that certifies both x_{k−1} and x_k before stopping the walk.
     pub blend_handover: bool,
@@ -367,7 +378,11 @@ impl Extender {
                     if self.settings.freeze_blocked {
                         self.blocked.clear();
                         geometry.blocked_robots(&self.prev, &self.next, &mut self.blocked);
-                        if !self.blocked.is_empty() {
+                        let halt = self
+                            .settings
+                            .halt_on_blocked
+                            .is_some_and(|l| self.blocked.contains(&l));
+                        if !self.blocked.is_empty() && !halt {
                             for &i in &self.blocked {
                                 self.target[2 * i] = self.prev[2 * i];
                                 self.target[2 * i + 1] = self.prev[2 * i + 1];
@@ -549,6 +564,19 @@ pub(crate) mod tests {
                 self.state_is_free(&y)
             })
         }
+        fn blocked_robots(&mut self, a: &[f64], b: &[f64], out: &mut Vec<usize>) {
+            for i in 0..a.len() / 2 {
+                let (pa, pb) = (robot(a, i), robot(b, i));
+                let hit = (0..=50).any(|k| {
+                    let s = k as f64 / 50.0;
+                    let p = pa + s * (pb - pa);
+                    !self.disk_free(p.x, p.y)
+                });
+                if hit {
+                    out.push(i);
+                }
+            }
+        }
     }
 
     /// A fake network: "rate" of node i is `range − distance(i, i−1)` along a chain from
@@ -636,6 +664,7 @@ pub(crate) mod tests {
             max_extend_m: None,
             update,
             freeze_blocked: false,
+            halt_on_blocked: None,
             blend_handover: false,
             joint_handover: false,
         }
@@ -822,5 +851,55 @@ pub(crate) mod tests {
         let status = ext.extend(&mut geo, &mut net, &from, &alpha, &to, |_| false, &mut out);
         assert_eq!(status, ExtendStatus::Reached);
         assert!((out.last().unwrap()[1] - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_blocked_leader_ends_the_walk_only_when_asked() {
+        // Robot 0 walks into the obstacle (surface at x = 3.8), robot 1 passes above it.
+        let (mut geo, mut net) = toy(2);
+        net.range = 100.0;
+        net.tolerance = 100.0;
+        let from = [1.0, 5.0, 1.0, 8.0];
+        let to = [9.0, 5.0, 9.0, 8.0];
+        let alpha = solved_alpha(&mut net, &from);
+        let mut out = ExtendPath::new(4, net.n_nodes());
+        let walk = |halt: Option<usize>, out: &mut ExtendPath| {
+            let mut ext = Extender::new(
+                4,
+                ExtendSettings {
+                    freeze_blocked: true,
+                    halt_on_blocked: halt,
+                    ..settings(RoutingUpdate::Lazy)
+                },
+            );
+            let (mut g, mut n) = toy(2);
+            n.range = 100.0;
+            n.tolerance = 100.0;
+            ext.extend(&mut g, &mut n, &from, &alpha, &to, |_| false, out)
+        };
+        // Frozen, robot 0 waits at the obstacle and robot 1 walks on to its target (the
+        // walk did not reach `to`, so it only advanced).
+        assert_eq!(walk(None, &mut out), ExtendStatus::Advanced);
+        let last = out.last().unwrap().to_vec();
+        assert!(
+            last[0] <= 3.8 + 1e-9 && last[0] > 3.65,
+            "robot 0 at {}",
+            last[0]
+        );
+        assert!((last[2] - 9.0).abs() < 1e-12, "robot 1 at {}", last[2]);
+        verify(&out, &from, &alpha, &mut geo, &mut net);
+        // A robot that is not blocked does not halt anything.
+        assert_eq!(walk(Some(1), &mut out), ExtendStatus::Advanced);
+        assert!((out.last().unwrap()[2] - 9.0).abs() < 1e-12);
+        // Halting on robot 0: the walk ends where it is blocked, robot 1 beside it.
+        assert_eq!(walk(Some(0), &mut out), ExtendStatus::Advanced);
+        let last = out.last().unwrap().to_vec();
+        assert!(
+            last[0] <= 3.8 + 1e-9 && last[0] > 3.65,
+            "robot 0 at {}",
+            last[0]
+        );
+        assert!((last[2] - last[0]).abs() < 1e-9, "robot 1 at {}", last[2]);
+        verify(&out, &from, &alpha, &mut geo, &mut net);
     }
 }

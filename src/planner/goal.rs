@@ -224,6 +224,36 @@ impl DistanceField {
     }
 }
 
+/// Distances to one goal around the walls: the 8-connected grid distance of
+/// [`DistanceField`] on `grid`, from the nearest free cell of a point on a blocked cell
+/// (within `snap` steps; a disk in a doorway can sit on a conservatively inflated cell).
+#[derive(Clone, Debug)]
+pub struct GoalDistance {
+    grid: OccupancyGrid,
+    field: Option<DistanceField>,
+    snap: usize,
+}
+
+impl GoalDistance {
+    /// One Dijkstra from `goal` over `grid`.
+    pub fn new(grid: OccupancyGrid, goal: Point, snap: usize) -> Self {
+        let field = nearest_free_cell(&grid, cell_of(&grid, goal), snap)
+            .map(|c| DistanceField::new(&grid, c));
+        Self { grid, field, snap }
+    }
+
+    /// The distance from `p` to the goal, metres; infinite when no path is known.
+    pub fn at(&self, p: Point) -> f64 {
+        let Some(field) = &self.field else {
+            return f64::INFINITY;
+        };
+        nearest_free_cell(&self.grid, cell_of(&self.grid, p), self.snap)
+            .map_or(f64::INFINITY, |c| {
+                field.distance(c) * self.grid.resolution_m
+            })
+    }
+}
+
 /// The free cell nearest (in steps of a breadth-first search) to `from`, within
 /// `max_steps` rings; `from` itself when free.
 pub fn nearest_free_cell(grid: &OccupancyGrid, from: Cell, max_steps: usize) -> Option<Cell> {
@@ -683,6 +713,27 @@ mod tests {
         // A blocked source reaches nothing.
         let blocked = DistanceField::new(&g, (1, 6));
         assert!(blocked.distance((0, 0)).is_infinite());
+    }
+
+    #[test]
+    fn goal_distances_go_round_walls() {
+        // A wall from the top down to row 1 between the goal (column 1) and column 3.
+        let g = grid_from(&[".#...", ".#...", ".#...", "....."]);
+        let d = GoalDistance::new(g.clone(), Point::new(0.5, 3.5), 1);
+        // In the plane (3.5, 3.5) is 3 m from the goal; round the wall's end, without
+        // cutting its corner, it is 7 + √2.
+        let behind = d.at(Point::new(3.5, 3.5));
+        assert!(
+            (behind - (7.0 + std::f64::consts::SQRT_2)).abs() < 1e-9,
+            "{behind}"
+        );
+        assert!((d.at(Point::new(0.5, 0.5)) - 3.0).abs() < 1e-9);
+        // A point on the wall counts from its nearest free cell.
+        assert!(d.at(Point::new(1.5, 2.5)).is_finite());
+        // A goal walled in beyond `snap` reaches nothing.
+        let boxed = grid_from(&["###", "#.#", "###"]);
+        let d = GoalDistance::new(boxed, Point::new(0.5, 0.5), 0);
+        assert!(d.at(Point::new(1.5, 1.5)).is_infinite());
     }
 
     #[test]

@@ -152,8 +152,13 @@ pub struct PlannerSettings {
     pub chain_push: f64,
     /// Once a tree node's leader is within this distance of the goal, a goal tree rooted
     /// at a refined chain configuration x_g is grown towards the tree's new nodes
-    /// ([`rrt::GoalTree`]; `chain` sampler only, 0 disables), metres. Default 4.
+    /// ([`rrt::GoalTree`]; `chain` sampler only, 0 disables), metres. Default 6.
     pub goal_tree_radius_m: f64,
+    /// Measure `goal_tree_radius_m` around the walls (the grid distance on the inflated
+    /// grid) instead of in the plane: a leader in the room beside the goal's corridor is
+    /// near in the plane, but no short motion joins it to the goal tree, while a leader
+    /// in the doorway that leads there may be farther in the plane. Default true.
+    pub goal_tree_geodesic: bool,
     /// `chain` sampler: clearance from walls of the paths the chain is laid along, on top
     /// of the robot radius, metres. Default 0.2.
     pub chain_clearance_m: f64,
@@ -204,6 +209,15 @@ pub struct PlannerSettings {
     /// towards a random sample drives some robot into a wall at the first step. Default
     /// true.
     pub freeze_blocked_robots: bool,
+    /// With `freeze_blocked_robots`: a walk in which the leader hits an obstacle ends
+    /// there, instead of freezing the leader and walking on with the relays. Otherwise
+    /// tree nodes pile up where the leader is pinned against the wall nearest the goal:
+    /// every sample towards the goal picks them, and each walk adds relay moves with the
+    /// leader in place (22–27% of all nodes in one 0.5 m cell on the N = 5, a_min = 0.41
+    /// waypoint-7 probe of session 11). The follow steps of the `chain` sampler still
+    /// move relays with the leader waiting, by aiming the leader where it is. Default
+    /// true.
+    pub halt_on_blocked_leader: bool,
     /// When a re-solved α does not hold one step back (a handover failure), EXTEND tries
     /// blends of the old and the new α that hold at both states before it stops
     /// ([`extend::ExtendSettings::blend_handover`]). A handover fails where a link
@@ -231,7 +245,8 @@ impl Default for PlannerSettings {
             chain_bias: 0.5,
             chain_spread_m: 0.5,
             chain_push: 0.2,
-            goal_tree_radius_m: 4.0,
+            goal_tree_radius_m: 6.0,
+            goal_tree_geodesic: true,
             chain_clearance_m: 0.2,
             chain_refine_iterations: 60,
             max_extend_m: None,
@@ -244,6 +259,7 @@ impl Default for PlannerSettings {
             smoothing_iterations: 100,
             sample_free_space: true,
             freeze_blocked_robots: true,
+            halt_on_blocked_leader: true,
             blend_handover: true,
             joint_handover: true,
         }
@@ -855,6 +871,9 @@ pub struct Planner<'w> {
     free_cells: Option<Option<Arc<FreeCells>>>,
     /// The chain sampler's grid and the base's distance field. Built on first use.
     chain_map: Option<Option<Arc<ChainMap>>>,
+    /// The distance field from the last goal asked for on the inflated grid, which
+    /// decides when the goal tree grows ([`Planner::goal_distance`]).
+    goal_field: Option<(Point, Arc<goal::GoalDistance>)>,
     /// The chain refiner's network counters and wall time in the current subtask.
     refine_cost: (NetworkCounters, f64),
     /// The final configuration of the last solved subtask and the α EXTEND verified there.
@@ -910,6 +929,9 @@ impl<'w> Planner<'w> {
             max_extend_m: settings.max_extend_m,
             update: settings.routing_update,
             freeze_blocked: settings.freeze_blocked_robots,
+            halt_on_blocked: settings
+                .halt_on_blocked_leader
+                .then(|| world.team.leader - 1),
             blend_handover: settings.blend_handover,
             joint_handover: settings.joint_handover,
         };
@@ -923,6 +945,7 @@ impl<'w> Planner<'w> {
             grids: None,
             free_cells: None,
             chain_map: None,
+            goal_field: None,
             refine_cost: Default::default(),
             carried: None,
             try_state: TryState::default(),
@@ -991,6 +1014,22 @@ impl<'w> Planner<'w> {
             self.chain_map = Some(map.map(Arc::new));
         }
         self.chain_map.clone().flatten()
+    }
+
+    /// The leader's distances to `goal` around the walls on the inflated grid, kept for
+    /// the tries that follow (one Dijkstra per goal).
+    fn goal_distance(&mut self, goal: Point) -> Arc<goal::GoalDistance> {
+        if let Some((g, d)) = &self.goal_field
+            && *g == goal
+        {
+            return d.clone();
+        }
+        let radius = self.world.team.radius_m;
+        let res = self.settings.grid_resolution_m;
+        let snap = ((2.0 * radius / res).ceil() as usize) + 2;
+        let d = Arc::new(goal::GoalDistance::new(self.grids()[0].clone(), goal, snap));
+        self.goal_field = Some((goal, d.clone()));
+        d
     }
 
     /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
@@ -1279,8 +1318,15 @@ impl<'w> Planner<'w> {
 
         let mut sampler = self.build_sampler(start, waypoint, goal, plan, &mut timing)?;
         let near = self.settings.goal_tree_radius_m;
-        let near_goal =
-            move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < near;
+        let to_goal = self
+            .settings
+            .goal_tree_geodesic
+            .then(|| self.goal_distance(goal));
+        let near_goal = move |x: &[f64]| {
+            let p = Point::new(x[2 * leader], x[2 * leader + 1]);
+            (p - goal).norm() < near && to_goal.as_ref().is_none_or(|d| d.at(p) < near)
+        };
+        let near_goal = &near_goal;
         let deadline = (timeout_secs.is_finite() && timeout_secs >= 0.0)
             .then(|| t0 + Duration::from_secs_f64(timeout_secs));
         let unit = self.settings.restart_iterations.filter(|&u| u > 0);
