@@ -213,8 +213,8 @@ pub struct PlannerSettings {
     /// there, instead of freezing the leader and walking on with the relays. Otherwise
     /// tree nodes pile up where the leader is pinned against the wall nearest the goal:
     /// every sample towards the goal picks them, and each walk adds relay moves with the
-    /// leader in place (22–27% of all nodes in one 0.5 m cell on the N = 5, a_min = 0.41
-    /// waypoint-7 probe of session 11). The follow steps of the `chain` sampler still
+    /// leader in place (22–28% of all nodes in one 1 × 0.5 m patch on the N = 5,
+    /// a_min = 0.41 waypoint-7 probe of session 11). The follow steps of the `chain` sampler still
     /// move relays with the leader waiting, by aiming the leader where it is. Default
     /// true.
     pub halt_on_blocked_leader: bool,
@@ -981,9 +981,7 @@ impl<'w> Planner<'w> {
     /// building) is never sampled. `None` when there is no such cell.
     fn free_cells(&mut self) -> Option<Arc<FreeCells>> {
         if self.free_cells.is_none() {
-            let radius = self.world.team.radius_m;
-            let res = self.settings.grid_resolution_m;
-            let snap = ((2.0 * radius / res).ceil() as usize) + 2;
+            let snap = self.snap_cells(2);
             let world = self.world;
             let grid = &self.grids()[0];
             let seeds: Vec<goal::Cell> = std::iter::once(world.team.base)
@@ -1003,7 +1001,7 @@ impl<'w> Planner<'w> {
         if self.chain_map.is_none() {
             let radius = self.world.team.radius_m;
             let res = self.settings.grid_resolution_m;
-            let snap = ((2.0 * radius / res).ceil() as usize) + 4;
+            let snap = self.snap_cells(4);
             let base = self.world.team.base;
             let clear = self
                 .world
@@ -1016,6 +1014,14 @@ impl<'w> Planner<'w> {
         self.chain_map.clone().flatten()
     }
 
+    /// How many grid steps a point may be snapped to a free cell: a robot's diameter in
+    /// cells plus `extra`, so a disk in a doorway finds the cells the inflation closed.
+    fn snap_cells(&self, extra: usize) -> usize {
+        let radius = self.world.team.radius_m;
+        let res = self.settings.grid_resolution_m;
+        ((2.0 * radius / res).ceil() as usize) + extra
+    }
+
     /// The leader's distances to `goal` around the walls on the inflated grid, kept for
     /// the tries that follow (one Dijkstra per goal).
     fn goal_distance(&mut self, goal: Point) -> Arc<goal::GoalDistance> {
@@ -1024,9 +1030,7 @@ impl<'w> Planner<'w> {
         {
             return d.clone();
         }
-        let radius = self.world.team.radius_m;
-        let res = self.settings.grid_resolution_m;
-        let snap = ((2.0 * radius / res).ceil() as usize) + 2;
+        let snap = self.snap_cells(2);
         let d = Arc::new(goal::GoalDistance::new(self.grids()[0].clone(), goal, snap));
         self.goal_field = Some((goal, d.clone()));
         d
@@ -1034,10 +1038,8 @@ impl<'w> Planner<'w> {
 
     /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
     pub fn shortest_path(&mut self, from: Point, to: Point) -> Option<Vec<Point>> {
-        let radius = self.world.team.radius_m;
-        let res = self.settings.grid_resolution_m;
+        let snap = self.snap_cells(2);
         let grids = self.grids();
-        let snap = ((2.0 * radius / res).ceil() as usize) + 2;
         grids
             .iter()
             .find_map(|grid| goal::grid_route(grid, from, to, snap))
