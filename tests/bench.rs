@@ -50,6 +50,9 @@ fn fake(spec: &TrialSpec) -> TrialResult {
         samples: rng.random_range(10..100_000),
         restarts: rng.random_range(0..20),
         backtracks: rng.random_range(0..3),
+        handover_failures: rng.random_range(0..1000),
+        handover_blends: rng.random_range(0..300),
+        handover_pairs: rng.random_range(0..300),
         time_split: bench::TimeSplit {
             socp_secs: rng.random_range(0.0..1.0),
             nn_secs: rng.random_range(0.0..1.0),
@@ -195,8 +198,8 @@ fn resume_upgrades_files_from_before_the_last_columns() {
     sweep(&cfg, &full, false).unwrap();
     let reference = keyed(&full);
     let text = std::fs::read_to_string(&full).unwrap();
-    // The file as relaynet wrote it before the `restarts` column (32 columns) and before
-    // the `backtracks` column (33), cut after 10 rows.
+    // The file as relaynet wrote it before the `restarts` column (32 columns), before the
+    // `backtracks` column (33) and before the handover columns (34), cut after 10 rows.
     for width in bench::LEGACY_WIDTHS {
         let legacy: String = text
             .lines()
@@ -213,12 +216,12 @@ fn resume_upgrades_files_from_before_the_last_columns() {
         let read = bench::read_rows(&path).unwrap();
         assert!(read.legacy, "{width}");
         assert_eq!(read.rows.len(), 10);
-        assert!(read.rows.iter().all(|r| r.backtracks.is_none()));
-        assert!(
-            read.rows
-                .iter()
-                .all(|r| r.restarts.is_some() == (width > 32))
-        );
+        assert!(read.rows.iter().all(|r| r.handover_failures.is_none()
+            && r.handover_blends.is_none()
+            && r.handover_pairs.is_none()));
+        assert!(read.rows.iter().all(
+            |r| r.restarts.is_some() == (width > 32) && r.backtracks.is_some() == (width > 33)
+        ));
 
         let outcome = sweep(&cfg, &path, true).unwrap();
         assert_eq!((outcome.skipped, outcome.ran), (10, 17));
@@ -230,11 +233,19 @@ fn resume_upgrades_files_from_before_the_last_columns() {
         }
         let rows = keyed(&path);
         assert_eq!(rows.len(), reference.len());
-        assert_eq!(rows.values().filter(|r| r.backtracks.is_none()).count(), 10);
+        assert_eq!(
+            rows.values()
+                .filter(|r| r.handover_failures.is_none())
+                .count(),
+            10
+        );
         for (key, row) in &rows {
             let mut row = row.clone();
             row.restarts = reference[key].restarts;
             row.backtracks = reference[key].backtracks;
+            row.handover_failures = reference[key].handover_failures;
+            row.handover_blends = reference[key].handover_blends;
+            row.handover_pairs = reference[key].handover_pairs;
             assert_eq!(&row, &reference[key], "{width} {key:?}");
         }
     }

@@ -323,6 +323,15 @@ pub struct TrialResult {
     ///
     /// [`PlannerSettings::backtrack_iterations`]: crate::planner::PlannerSettings::backtrack_iterations
     pub backtracks: usize,
+    /// Handover failures of EXTEND over all attempted subtasks: a re-solved α that did not
+    /// hold one step back ([`PlanStats::handover_failures`]).
+    ///
+    /// [`PlanStats::handover_failures`]: crate::planner::PlanStats::handover_failures
+    pub handover_failures: u64,
+    /// Of those, the ones a blend of the old and the new α saved.
+    pub handover_blends: u64,
+    /// Of those, the ones a joint solve of eq. (5) at both states saved.
+    pub handover_pairs: u64,
     /// Where the planning time went, over all attempted subtasks.
     pub time_split: TimeSplit,
     /// Simulator metrics, when the sweep simulates solved missions.

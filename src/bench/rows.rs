@@ -90,10 +90,20 @@ pub struct Row {
     /// start. Empty in rows read from a file written before this column existed.
     #[serde(default)]
     pub backtracks: Option<usize>,
+    /// Handover failures of EXTEND over the attempted subtasks. This and the next two are
+    /// empty in rows read from a file written before these columns existed.
+    #[serde(default)]
+    pub handover_failures: Option<u64>,
+    /// Of those, the ones a blend of the old and the new α saved.
+    #[serde(default)]
+    pub handover_blends: Option<u64>,
+    /// Of those, the ones a joint solve at both states saved.
+    #[serde(default)]
+    pub handover_pairs: Option<u64>,
 }
 
 /// The CSV header, in column order.
-pub const HEADER: [&str; 34] = [
+pub const HEADER: [&str; 37] = [
     "variant",
     "sampler",
     "routing_update",
@@ -128,13 +138,17 @@ pub const HEADER: [&str; 34] = [
     "fraction_below",
     "restarts",
     "backtracks",
+    "handover_failures",
+    "handover_blends",
+    "handover_pairs",
 ];
 
 /// Files written by earlier versions have the first this many columns of [`HEADER`]:
-/// before the `restarts` column (32) and before the `backtracks` column (33). They are
+/// before the `restarts` column (32), before the `backtracks` column (33) and before the
+/// handover columns (34). They are
 /// read as they are, the missing columns empty; a sweep that resumes one first rewrites it
 /// with the full header ([`write_rows_atomic`]).
-pub const LEGACY_WIDTHS: [usize; 2] = [32, 33];
+pub const LEGACY_WIDTHS: [usize; 3] = [32, 33, 34];
 
 /// The identity of a trial in a sweep: (variant, N, a_min in millionths, trial).
 pub type RowKey = (String, usize, i64, usize);
@@ -199,6 +213,9 @@ impl Row {
             fraction_below: sim.map(|s| join(&s.fraction_below)).unwrap_or_default(),
             restarts: Some(result.restarts),
             backtracks: Some(result.backtracks),
+            handover_failures: Some(result.handover_failures),
+            handover_blends: Some(result.handover_blends),
+            handover_pairs: Some(result.handover_pairs),
         }
     }
 
@@ -257,6 +274,9 @@ impl Row {
             samples: self.samples,
             restarts: self.restarts.unwrap_or(0),
             backtracks: self.backtracks.unwrap_or(0),
+            handover_failures: self.handover_failures.unwrap_or(0),
+            handover_blends: self.handover_blends.unwrap_or(0),
+            handover_pairs: self.handover_pairs.unwrap_or(0),
             time_split: self.time_split(),
             sim: self.simulated.then(|| SimMetrics {
                 fraction_below: self.fractions_below(),
@@ -525,6 +545,9 @@ pub(crate) mod tests {
             samples: 5000,
             restarts: 3,
             backtracks: 1,
+            handover_failures: 40,
+            handover_blends: 12,
+            handover_pairs: 9,
             time_split: TimeSplit {
                 socp_secs: 0.25,
                 smoothing_secs: 1e-3,

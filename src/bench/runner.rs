@@ -79,6 +79,9 @@ fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
     result.samples += stats.samples;
     result.restarts += stats.restarts;
     result.backtracks += stats.backtracks;
+    result.handover_failures += stats.handover_failures;
+    result.handover_blends += stats.handover_blends;
+    result.handover_pairs += stats.handover_pairs;
     result.time_split += stats.time;
 }
 
@@ -106,6 +109,9 @@ fn fold_plans<'a>(
         samples: 0,
         restarts: 0,
         backtracks: 0,
+        handover_failures: 0,
+        handover_blends: 0,
+        handover_pairs: 0,
         time_split: Default::default(),
         sim: None,
     };

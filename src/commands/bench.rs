@@ -50,7 +50,7 @@ pub struct Args {
     #[arg(long, short, default_value = "results.csv")]
     pub out: PathBuf,
     /// Continue the sweep in `--out`, skipping the trials it already holds. A file from
-    /// before the `restarts` or `backtracks` column gets the full header first.
+    /// before its last columns (`restarts`, `backtracks`, the handover counts) gets the full header first.
     #[arg(long)]
     pub resume: bool,
     /// Plan and fly each mission in the simulator (which plans each subtask from where the
