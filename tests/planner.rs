@@ -790,3 +790,48 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
     verify_plan(&w, &alone, 0.01);
     assert_eq!(alone.stats.handover_pairs, 0);
 }
+
+/// The chain takes the route whose chain configuration at the goal carries the rate, not
+/// the shortest one. On the benchmark floor, the shortest way from the base to waypoint 7
+/// crosses two rooms and has more corners than a team of 4 has relays; the south corridor
+/// is longer, with one corner, and leaves a_Δ ≥ 0 at a_min = 0.31.
+#[test]
+fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
+    let mut world = relaynet::world::World::load(&path).unwrap();
+    world.team.robots.truncate(4);
+    world.team.leader = 4;
+    world.requirements.leader_rate = 0.31;
+    let goal = world.mission.waypoints[6];
+    let start = world.team.robots.clone();
+    let mut planner = Planner::new(&world);
+    let choices = planner.chain_route_choices(goal);
+    assert!(choices.len() >= 2, "{} routes", choices.len());
+    let len = |g: &[Point]| relaynet::planner::goal::polyline_length(g);
+    // Shortest first, and each route is another way.
+    assert!(
+        choices[1..]
+            .iter()
+            .all(|c| len(&c.gamma) >= len(&choices[0].gamma))
+    );
+    assert!(choices[0].a_delta < 0.0, "{}", choices[0].a_delta);
+    let (_, k) = planner.chain_route(goal, &start).unwrap();
+    let taken = &choices[k];
+    assert!(
+        k > 0 && taken.a_delta >= 0.0,
+        "route {k}: {}",
+        taken.a_delta
+    );
+    // The south corridor: no vertex in the rooms (y in 2..16 west of the east corridor).
+    assert!(
+        taken.gamma.iter().all(|q| q.y < 2.0 || q.x > 32.0),
+        "{:?}",
+        taken.gamma
+    );
+    assert_eq!(taken.chain[3], goal);
+    // With one route allowed, the shortest is taken.
+    world.planner.chain_routes = 1;
+    let mut one = Planner::new(&world);
+    assert_eq!(one.chain_route_choices(goal).len(), 1);
+    assert_eq!(one.chain_route(goal, &start).unwrap().1, 0);
+}

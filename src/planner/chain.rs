@@ -65,7 +65,10 @@
 //!
 //! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
 //! world on a grid inflated by the radius plus a clearance, so relays are not guided along
-//! the walls. The guides are computed lazily, for the stops of a route (every 0.25 m) that
+//! the walls. The planner may hand the sampler a field that steers round the shortest
+//! route to the goal instead ([`ChainMap::avoiding`]), when the chain configuration
+//! [`ChainMap::chain_at`] the goal on that other route has more a_Δ; γ(q) then follows the
+//! other corridors for every q. The guides are computed lazily, for the stops of a route (every 0.25 m) that
 //! are sampled.
 
 use std::collections::HashMap;
@@ -91,7 +94,7 @@ const AHEAD_M: f64 = 2.0;
 /// A leader farther than this from π does not move the frontier, metres.
 const ON_ROUTE_M: f64 = 1.0;
 /// Gap between neighbouring relays' disks when a chain must be packed, metres.
-const PACK_GAP_M: f64 = 0.3;
+pub(super) const PACK_GAP_M: f64 = 0.3;
 /// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]).
 const REFINE_BELOW: f64 = 0.1;
 /// A climb re-solves eq. (5) after this many moves.
@@ -274,6 +277,63 @@ impl ChainMap {
             base,
             base_cell,
         })
+    }
+
+    /// The same grid and base with a field that steers around `avoid`: a cell within
+    /// `within_m` of one of these paths costs `factor` times as much to cross, so the
+    /// shortest paths take another corridor wherever one exists that is not more than
+    /// `factor` times as long, and share only what they must (the ends).
+    pub fn avoiding(&self, avoid: &[Vec<Point>], within_m: f64, factor: f64) -> Self {
+        let g = &self.grid;
+        let weight: Vec<f64> = (0..g.width * g.height)
+            .map(|k| {
+                let p = goal::cell_center(g, (k % g.width, k / g.width));
+                let near = avoid
+                    .iter()
+                    .any(|path| goal::distance_to_polyline(path, p) <= within_m);
+                if near { factor } else { 1.0 }
+            })
+            .collect();
+        Self {
+            grid: self.grid.clone(),
+            field: DistanceField::weighted(g, self.base_cell, Some(&weight)),
+            base: self.base,
+            base_cell: self.base_cell,
+        }
+    }
+
+    /// C(q) before refinement, for a team of `n` with the leader (0-based) at `q`: the
+    /// relays in index order on γ(q), one at each corner when they suffice and fit,
+    /// otherwise at equal (or packed) links; a relay that does not fit stands at the base.
+    /// `None` when q is unreachable.
+    pub fn chain_at(
+        &self,
+        q: Point,
+        n: usize,
+        leader: usize,
+        min_spacing_m: f64,
+        snap: usize,
+    ) -> Option<Vec<Point>> {
+        let gamma = self.path_from_base(q, snap)?;
+        let len = goal::polyline_length(&gamma);
+        let corners = (len / n as f64 >= min_spacing_m)
+            .then(|| corner_slots(&gamma, n - 1, min_spacing_m))
+            .flatten();
+        let mut r = 0;
+        Some(
+            (0..n)
+                .map(|i| {
+                    if i == leader {
+                        return q;
+                    }
+                    r += 1;
+                    match &corners {
+                        Some(c) => c[r - 1],
+                        None => slot_of_rank(&gamma, r, n, min_spacing_m).unwrap_or(self.base),
+                    }
+                })
+                .collect(),
+        )
     }
 
     /// The grid.
@@ -1088,6 +1148,51 @@ mod tests {
             0.3,
         )
         .expect("a route exists")
+    }
+
+    /// A square ring corridor 2 m wide round a 10 × 10 m block: x, y ∈ [0, 14].
+    fn ring() -> OccupancyGrid {
+        let (w, h) = (140, 140);
+        let mut occupied = vec![true; w * h];
+        for r in 0..h {
+            for c in 0..w {
+                let (x, y) = ((c as f64 + 0.5) * 0.1, (r as f64 + 0.5) * 0.1);
+                let inner = (0.4..13.6).contains(&x) && (0.4..13.6).contains(&y);
+                let block = (1.6..12.4).contains(&x) && (1.6..12.4).contains(&y);
+                occupied[r * w + c] = !inner || block;
+            }
+        }
+        OccupancyGrid {
+            width: w,
+            height: h,
+            resolution_m: 0.1,
+            origin: Point::origin(),
+            occupied,
+        }
+    }
+
+    #[test]
+    fn a_field_that_avoids_a_route_takes_the_other_way_round() {
+        let map = ChainMap::new(ring(), Point::new(1.0, 1.0), 6).unwrap();
+        // The goal is off the diagonal, so the shortest way is east then north.
+        let goal = Point::new(13.0, 10.0);
+        let first = map.path_from_base(goal, 6).unwrap();
+        assert!(first.iter().all(|p| p.x > 0.9 && p.y < 10.5), "{first:?}");
+        let alt = map.avoiding(std::slice::from_ref(&first), 1.5, 3.0);
+        let second = alt.path_from_base(goal, 6).unwrap();
+        // North along the west side, then east along the top and down to the goal.
+        assert!(second.iter().any(|p| p.y > 12.0), "{second:?}");
+        assert!(second.iter().all(|p| p.x < 1.6 || p.y > 9.5), "{second:?}");
+        for w in second.windows(2) {
+            assert!(goal::grid_line_is_free(alt.grid(), w[0], w[1]));
+        }
+        // Avoiding nothing is the plain field.
+        let same = map.avoiding(&[], 1.5, 3.0).path_from_base(goal, 6).unwrap();
+        assert_eq!(same, first);
+        // The chain on the long way: the leader at the goal, one relay per corner.
+        let chain = alt.chain_at(goal, 3, 2, 0.7, 6).unwrap();
+        assert_eq!(chain[2], goal);
+        assert!(chain[..2].iter().all(|p| p.y > 12.0), "{chain:?}");
     }
 
     #[test]

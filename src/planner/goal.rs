@@ -161,6 +161,12 @@ impl DistanceField {
     /// Dijkstra over `grid` from `source` (which must be free; otherwise nothing is
     /// reachable).
     pub fn new(grid: &OccupancyGrid, source: Cell) -> Self {
+        Self::weighted(grid, source, None)
+    }
+
+    /// Dijkstra with a cost factor per cell (row-major, ≥ 1): a step costs its length
+    /// times the mean factor of the two cells it joins. `None` weighs every cell 1.
+    pub fn weighted(grid: &OccupancyGrid, source: Cell, weight: Option<&[f64]>) -> Self {
         let w = grid.width;
         let n = grid.width * grid.height;
         let mut dist = vec![f64::INFINITY; n];
@@ -183,7 +189,7 @@ impl DistanceField {
             closed[i] = true;
             for (nb, cost) in neighbours(grid, (i % w, i / w)) {
                 let j = nb.1 * w + nb.0;
-                let cand = gc + cost;
+                let cand = gc + weight.map_or(cost, |f| cost * 0.5 * (f[i] + f[j]));
                 if !closed[j] && cand < dist[j] {
                     dist[j] = cand;
                     parent[j] = i;

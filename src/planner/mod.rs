@@ -29,6 +29,15 @@
 //! needs long searches, solved 9/10 with geometric restarts where Luby's took 170–280 s
 //! per trial.
 //!
+//! The `chain` sampler lays the chain along one of a few **routes** from the base to the
+//! goal ([`PlannerSettings::chain_routes`], [`Planner::chain_route_choices`]): the
+//! shortest γ, then the shortest paths on fields that make cells near the routes found so
+//! far cost 3× more. The route whose chain configuration at the goal has the largest a_Δ
+//! of eq. (5) is taken (the shortest unless another has 0.01 more), and X̃_g lies on it.
+//! On the benchmark floor, the shortest way to waypoint 7 crosses two rooms and leaves
+//! a team of 4 at a_min = 0.31 with a_Δ = −0.047; the south corridor, 2.8 m longer with
+//! one corner, leaves +0.048 (`cargo run --release --example routes`).
+//!
 //! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
 //! each subtask from the final configuration of the previous one. The output is a
 //! [`SubtaskPlan`]: straight joint-space segments between consecutive [`PlanState`]s, state
@@ -162,6 +171,15 @@ pub struct PlannerSettings {
     /// `chain` sampler: clearance from walls of the paths the chain is laid along, on top
     /// of the robot radius, metres. Default 0.2.
     pub chain_clearance_m: f64,
+    /// `chain` sampler: how many routes from the base to each goal the chain may be laid
+    /// along. The first is the shortest; each next one is the shortest path on a field
+    /// where cells near the earlier ones cost 3× as much (another corridor where there is
+    /// one). The chain configuration at the goal on each route is scored by eq. (5)'s
+    /// a_Δ, and the best route (the shortest unless another leaves 0.01 more slack)
+    /// guides the chain, X̃_g and the goal tree's root. The shortest route is often not
+    /// the one that carries the rate: through rooms its corners outnumber the relays,
+    /// while a longer corridor has one corner. 1 keeps the shortest. Default 3.
+    pub chain_routes: usize,
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
     /// below 0.1 (0 disables). Default 60.
     pub chain_refine_iterations: usize,
@@ -248,6 +266,7 @@ impl Default for PlannerSettings {
             goal_tree_radius_m: 6.0,
             goal_tree_geodesic: true,
             chain_clearance_m: 0.2,
+            chain_routes: 3,
             chain_refine_iterations: 60,
             max_extend_m: None,
             grid_resolution_m: 0.1,
@@ -329,6 +348,12 @@ impl PlannerSettings {
                 format!("{} must be ≥ 0", self.chain_clearance_m),
             );
         }
+        if self.chain_routes == 0 {
+            return err(
+                "chain_routes",
+                "0 routes: at least 1 (the shortest path) is needed".into(),
+            );
+        }
         if let Some(m) = self.max_extend_m
             && !positive(m)
         {
@@ -367,6 +392,13 @@ pub const DEFAULT_RESTART_ITERATIONS: u64 = 3000;
 /// which is merely slow from its first start rarely shares it, and short against the
 /// 2·10⁵ to 3·10⁵ iterations that 300 s allow at N = 7 or 8.
 pub const DEFAULT_BACKTRACK_ITERATIONS: u64 = 25_000;
+
+/// [`PlannerSettings::chain_routes`]: cells this close to an earlier route cost more…
+const ROUTE_AVOID_M: f64 = 1.5;
+/// …by this factor.
+const ROUTE_AVOID_FACTOR: f64 = 3.0;
+/// Another route replaces the shortest only with at least this much more a_Δ at the goal.
+const ROUTE_MARGIN: f64 = 0.01;
 
 /// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
 pub fn luby(i: u64) -> u64 {
@@ -439,6 +471,9 @@ pub struct PlanStats {
     /// 1 when the next subtask went on from a re-plan of this one (0 otherwise). Its
     /// states are then that re-plan's; its time and work stay those of its first plan.
     pub replans: usize,
+    /// The route from the base the `chain` sampler laid the chain along
+    /// ([`PlannerSettings::chain_routes`]): 0 the shortest, k the k-th alternative.
+    pub chain_route: usize,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
     /// SOCP solves that EXTEND skipped because a dual certificate of an earlier solve
@@ -579,6 +614,24 @@ impl std::ops::AddAssign for TimeSplit {
         self.prediction_secs += o.prediction_secs;
         self.smoothing_secs += o.smoothing_secs;
     }
+}
+
+/// The chain map of the route a subtask's chain takes, and its index among the
+/// [`RouteChoice`]s (0 = the shortest).
+pub type TakenRoute = (Arc<ChainMap>, usize);
+
+/// One route from the base to a goal that the `chain` sampler may lay the chain along
+/// ([`Planner::chain_route_choices`]).
+#[derive(Clone, Debug)]
+pub struct RouteChoice {
+    /// The chain map whose distance field leads along this route.
+    pub map: Arc<ChainMap>,
+    /// The route, string-pulled, base first (empty when the goal is unreachable).
+    pub gamma: Vec<Point>,
+    /// The chain configuration at the goal, robot 1 first (empty when unreachable).
+    pub chain: Vec<Point>,
+    /// eq. (5)'s a_Δ there.
+    pub a_delta: f64,
 }
 
 /// The plan of one subtask: the leader goes to one waypoint.
@@ -871,6 +924,9 @@ pub struct Planner<'w> {
     free_cells: Option<Option<Arc<FreeCells>>>,
     /// The chain sampler's grid and the base's distance field. Built on first use.
     chain_map: Option<Option<Arc<ChainMap>>>,
+    /// Per goal: the chain map of the route the chain is laid along, and its index among
+    /// the routes tried ([`Planner::chain_route`]).
+    chain_routes: Vec<(Point, Option<TakenRoute>)>,
     /// The distance field from the last goal asked for on the inflated grid, which
     /// decides when the goal tree grows ([`Planner::goal_distance`]).
     goal_field: Option<(Point, Arc<goal::GoalDistance>)>,
@@ -945,6 +1001,7 @@ impl<'w> Planner<'w> {
             grids: None,
             free_cells: None,
             chain_map: None,
+            chain_routes: Vec::new(),
             goal_field: None,
             refine_cost: Default::default(),
             carried: None,
@@ -1012,6 +1069,91 @@ impl<'w> Planner<'w> {
             self.chain_map = Some(map.map(Arc::new));
         }
         self.chain_map.clone().flatten()
+    }
+
+    /// The chain map of the route from the base to `goal` that the chain is laid along
+    /// ([`PlannerSettings::chain_routes`]), and its index (0 = the shortest): the first
+    /// of [`Planner::chain_route_choices`] unless another has [`ROUTE_MARGIN`] more
+    /// a_Δ. The choice is the same for every attempt and seed, and kept per goal.
+    pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
+        if let Some((_, c)) = self.chain_routes.iter().find(|(g, _)| *g == goal) {
+            return c.clone();
+        }
+        let choices = self.chain_route_choices(goal);
+        self.network.load(&flatten(start));
+        let out = choices.first().map(|plain| {
+            let best = (1..choices.len())
+                .max_by(|&a, &b| {
+                    choices[a]
+                        .a_delta
+                        .total_cmp(&choices[b].a_delta)
+                        .then(b.cmp(&a))
+                })
+                .filter(|&k| choices[k].a_delta > plain.a_delta + ROUTE_MARGIN)
+                .unwrap_or(0);
+            (choices[best].map.clone(), best)
+        });
+        self.chain_routes.push((goal, out.clone()));
+        out
+    }
+
+    /// The routes from the base to `goal` the chain may take, shortest first: each next
+    /// one is the shortest path on a field where cells within [`ROUTE_AVOID_M`] of the
+    /// earlier ones cost [`ROUTE_AVOID_FACTOR`] times as much, until one keeps to the
+    /// earlier corridors or [`PlannerSettings::chain_routes`] are found. Each is scored
+    /// by eq. (5)'s a_Δ at its chain configuration at the goal (before refinement, so
+    /// without randomness). Empty when the chain map cannot be built. Leaves the network
+    /// loaded at the last configuration scored.
+    pub fn chain_route_choices(&mut self, goal: Point) -> Vec<RouteChoice> {
+        let Some(plain) = self.chain_map() else {
+            return Vec::new();
+        };
+        let n = self.world.n_robots();
+        let leader = self.world.team.leader - 1;
+        let min_spacing = 2.0 * self.world.team.radius_m + chain::PACK_GAP_M;
+        let snap = self.snap_cells(4);
+        let mut maps = vec![plain.clone()];
+        let mut avoid: Vec<Vec<Point>> = Vec::new();
+        if let Some(gamma) = plain.path_from_base(goal, snap) {
+            avoid.push(gamma);
+        }
+        while maps.len() < self.settings.chain_routes && !avoid.is_empty() {
+            let alt = plain.avoiding(&avoid, ROUTE_AVOID_M, ROUTE_AVOID_FACTOR);
+            let Some(next) = alt.path_from_base(goal, snap) else {
+                break;
+            };
+            // The same corridors as a route already tried: no other route is left.
+            let len = goal::polyline_length(&next);
+            let k = (len / 0.5).ceil().max(1.0) as usize;
+            let same = avoid.iter().any(|p| {
+                (0..=k).all(|j| {
+                    let q = goal::point_at(&next, len * j as f64 / k as f64);
+                    goal::distance_to_polyline(p, q) <= ROUTE_AVOID_M
+                })
+            });
+            if same {
+                break;
+            }
+            avoid.push(next);
+            maps.push(Arc::new(alt));
+        }
+        let mut alpha = DMatrix::zeros(n + 1, n + 1);
+        maps.into_iter()
+            .map(|map| {
+                let gamma = map.path_from_base(goal, snap).unwrap_or_default();
+                let chain = map.chain_at(goal, n, leader, min_spacing, snap);
+                let a_delta = chain.as_ref().map_or(f64::NEG_INFINITY, |pts| {
+                    self.network.load(&flatten(pts));
+                    self.network.solve(&mut alpha)
+                });
+                RouteChoice {
+                    map,
+                    gamma,
+                    chain: chain.unwrap_or_default(),
+                    a_delta,
+                }
+            })
+            .collect()
     }
 
     /// How many grid steps a point may be snapped to a free cell: a robot's diameter in
@@ -1188,7 +1330,26 @@ impl<'w> Planner<'w> {
             )),
             SamplerKind::Predicted | SamplerKind::Chain => {
                 let tp = Instant::now();
-                let predicted = self.predict_goal(start, goal);
+                let route = (self.settings.sampler == SamplerKind::Chain)
+                    .then(|| self.chain_route(goal, start))
+                    .flatten();
+                // X̃_g lies on the route the chain takes, when that is not the shortest.
+                let predicted = match &route {
+                    Some((map, k)) if *k > 0 => {
+                        let snap = self.snap_cells(4);
+                        map.path_from_base(goal, snap).map(|gamma| {
+                            goal::predicted_goal(
+                                gamma,
+                                start,
+                                world.team.leader,
+                                goal,
+                                self.settings.goal_region_m,
+                                tol,
+                            )
+                        })
+                    }
+                    _ => self.predict_goal(start, goal),
+                };
                 timing(Stage::Prediction, tp.elapsed().as_secs_f64());
                 let Some(predicted) = predicted else {
                     return Err(SubtaskOutcome::UnreachableGoal(format!(
@@ -1217,7 +1378,10 @@ impl<'w> Planner<'w> {
                             iterations,
                         )
                     });
-                    let chain = self.chain_map().and_then(|map| {
+                    if let Some((_, k)) = &route {
+                        plan.stats.chain_route = *k;
+                    }
+                    let chain = route.and_then(|(map, _)| {
                         let c = ChainSampler::new(
                             s.clone(),
                             map,

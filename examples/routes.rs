@@ -1,0 +1,67 @@
+//! The routes from the base that the `chain` sampler may lay the relay chain along, for
+//! each waypoint of a world's mission, with eq. (5)'s a_Δ at the chain configuration at
+//! the waypoint (`[planner] chain_routes`), and the one the planner takes.
+//!
+//! The team is the world's, or, as `relaynet bench` builds it, its first N robots with
+//! the leader ℓ = N at a_ℓ,min = RATE:
+//!
+//! ```sh
+//! cargo run --release --example routes -- worlds/benchmark.toml --robots 4 --rate 0.31
+//! ```
+
+use anyhow::{Result, bail};
+use clap::Parser;
+use relaynet::planner::Planner;
+use relaynet::world::World;
+
+#[derive(Parser)]
+#[command(about = "The chain's routes to each waypoint and their a_Δ")]
+struct Args {
+    /// World file (TOML).
+    world: std::path::PathBuf,
+    /// Use the first N robots, the leader being robot N (as `relaynet bench` does).
+    #[arg(long)]
+    robots: Option<usize>,
+    /// The leader's rate a_ℓ,min (default: the world's).
+    #[arg(long)]
+    rate: Option<f64>,
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let mut world = World::load(&args.world)?;
+    if let Some(n) = args.robots {
+        if n == 0 || n > world.team.robots.len() {
+            bail!(
+                "--robots {n}: the world has {} robot starts",
+                world.team.robots.len()
+            );
+        }
+        world.team.robots.truncate(n);
+        world.team.leader = n;
+    }
+    if let Some(rate) = args.rate {
+        world.requirements.leader_rate = rate;
+    }
+    let mut planner = Planner::new(&world);
+    let start = world.team.robots.clone();
+    for (w, &goal) in world.mission.waypoints.iter().enumerate() {
+        let choices = planner.chain_route_choices(goal);
+        let taken = planner.chain_route(goal, &start).map(|(_, k)| k);
+        println!("waypoint {} at ({:.1}, {:.1}):", w + 1, goal.x, goal.y);
+        for (k, c) in choices.iter().enumerate() {
+            let mark = if taken == Some(k) { '*' } else { ' ' };
+            let corners: Vec<String> = c.gamma[1..c.gamma.len().saturating_sub(1)]
+                .iter()
+                .map(|p| format!("({:.1},{:.1})", p.x, p.y))
+                .collect();
+            println!(
+                " {mark} route {k}: a_delta = {:+.4}, {:.1} m, corners {}",
+                c.a_delta,
+                relaynet::planner::goal::polyline_length(&c.gamma),
+                corners.join(" ")
+            );
+        }
+    }
+    Ok(())
+}
