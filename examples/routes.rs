@@ -1,6 +1,7 @@
 //! The routes from the base that the `chain` sampler may lay the relay chain along, for
 //! each waypoint of a world's mission, with eq. (5)'s a_Δ at the chain configuration at
-//! the waypoint (`[planner] chain_routes`), and the one the planner takes.
+//! the waypoint, and the one a planner with `[planner] chain_routes = K` takes
+//! (`--routes K`, default 3; the default planner takes the shortest).
 //!
 //! The team is the world's, or, as `relaynet bench` builds it, its first N robots with
 //! the leader ℓ = N at a_ℓ,min = RATE:
@@ -25,6 +26,9 @@ struct Args {
     /// The leader's rate a_ℓ,min (default: the world's).
     #[arg(long)]
     rate: Option<f64>,
+    /// Routes to try per waypoint (`[planner] chain_routes`; the default planner tries 1).
+    #[arg(long, default_value_t = 3)]
+    routes: usize,
 }
 
 fn main() -> Result<()> {
@@ -43,6 +47,10 @@ fn main() -> Result<()> {
     if let Some(rate) = args.rate {
         world.requirements.leader_rate = rate;
     }
+    if args.routes == 0 {
+        bail!("--routes 0: at least 1 (the shortest path) is needed");
+    }
+    world.planner.chain_routes = args.routes;
     let mut planner = Planner::new(&world);
     let start = world.team.robots.clone();
     for (w, &goal) in world.mission.waypoints.iter().enumerate() {

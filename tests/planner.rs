@@ -802,6 +802,7 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
     world.team.robots.truncate(4);
     world.team.leader = 4;
     world.requirements.leader_rate = 0.31;
+    world.planner.chain_routes = 3;
     let goal = world.mission.waypoints[6];
     let start = world.team.robots.clone();
     let mut planner = Planner::new(&world);

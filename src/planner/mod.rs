@@ -29,11 +29,11 @@
 //! needs long searches, solved 9/10 with geometric restarts where Luby's took 170–280 s
 //! per trial.
 //!
-//! The `chain` sampler lays the chain along one of a few **routes** from the base to the
-//! goal ([`PlannerSettings::chain_routes`], [`Planner::chain_route_choices`]): the
-//! shortest γ, then the shortest paths on fields that make cells near the routes found so
-//! far cost 3× more. The route whose chain configuration at the goal has the largest a_Δ
-//! of eq. (5) is taken (the shortest unless another has 0.01 more), and X̃_g lies on it.
+//! The `chain` sampler can lay the chain along one of a few **routes** from the base to
+//! the goal ([`PlannerSettings::chain_routes`], off by default; [`Planner::chain_route_choices`]):
+//! the shortest γ, then the shortest paths on fields that make cells near the routes found
+//! so far cost 3× more. The route whose chain configuration at the goal has the largest
+//! a_Δ of eq. (5) is taken (the shortest unless another has 0.01 more), and X̃_g lies on it.
 //! On the benchmark floor, the shortest way to waypoint 7 crosses two rooms and leaves
 //! a team of 4 at a_min = 0.31 with a_Δ = −0.047; the south corridor, 2.8 m longer with
 //! one corner, leaves +0.048 (`cargo run --release --example routes`).
@@ -178,7 +178,13 @@ pub struct PlannerSettings {
     /// a_Δ, and the best route (the shortest unless another leaves 0.01 more slack)
     /// guides the chain, X̃_g and the goal tree's root. The shortest route is often not
     /// the one that carries the rate: through rooms its corners outnumber the relays,
-    /// while a longer corridor has one corner. 1 keeps the shortest. Default 3.
+    /// while a longer corridor has one corner. With 3, on the benchmark's full budget
+    /// (session 12), N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1) and three cells no
+    /// team had solved began to solve, but N = 7 at 0.61 fell from 10/10 to 2 of its first
+    /// 5 trials: there a team of 7 must move its whole chain out of the rooms into the
+    /// south corridor between waypoints 6 and 7, while the shortest route's chain also
+    /// holds. So the default keeps the shortest; the switch is not yet aware of what it
+    /// costs to get onto the other route. Default 1.
     pub chain_routes: usize,
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
     /// below 0.1 (0 disables). Default 60.
@@ -266,7 +272,7 @@ impl Default for PlannerSettings {
             goal_tree_radius_m: 6.0,
             goal_tree_geodesic: true,
             chain_clearance_m: 0.2,
-            chain_routes: 3,
+            chain_routes: 1,
             chain_refine_iterations: 60,
             max_extend_m: None,
             grid_resolution_m: 0.1,
@@ -1078,6 +1084,12 @@ impl<'w> Planner<'w> {
     pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
         if let Some((_, c)) = self.chain_routes.iter().find(|(g, _)| *g == goal) {
             return c.clone();
+        }
+        if self.settings.chain_routes == 1 {
+            // The shortest route, with no solve: the plans are those without routes.
+            let out = self.chain_map().map(|m| (m, 0));
+            self.chain_routes.push((goal, out.clone()));
+            return out;
         }
         let choices = self.chain_route_choices(goal);
         self.network.load(&flatten(start));
