@@ -1079,7 +1079,7 @@ impl<'w> Planner<'w> {
 
     /// The chain map of the route from the base to `goal` that the chain is laid along
     /// ([`PlannerSettings::chain_routes`]), and its index (0 = the shortest): the first
-    /// of [`Planner::chain_route_choices`] unless another has [`ROUTE_MARGIN`] more
+    /// of [`Planner::chain_route_choices`] unless another has 0.01 more
     /// a_Δ. The choice is the same for every attempt and seed, and kept per goal.
     pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
         if let Some((_, c)) = self.chain_routes.iter().find(|(g, _)| *g == goal) {
@@ -1110,8 +1110,8 @@ impl<'w> Planner<'w> {
     }
 
     /// The routes from the base to `goal` the chain may take, shortest first: each next
-    /// one is the shortest path on a field where cells within [`ROUTE_AVOID_M`] of the
-    /// earlier ones cost [`ROUTE_AVOID_FACTOR`] times as much, until one keeps to the
+    /// one is the shortest path on a field where cells within 1.5 m of the
+    /// earlier ones cost 3 times as much, until one keeps to the
     /// earlier corridors or [`PlannerSettings::chain_routes`] are found. Each is scored
     /// by eq. (5)'s a_Δ at its chain configuration at the goal (before refinement, so
     /// without randomness). Empty when the chain map cannot be built. Leaves the network
