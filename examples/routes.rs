@@ -35,14 +35,9 @@ fn main() -> Result<()> {
     let args = Args::parse();
     let mut world = World::load(&args.world)?;
     if let Some(n) = args.robots {
-        if n == 0 || n > world.team.robots.len() {
-            bail!(
-                "--robots {n}: the world has {} robot starts",
-                world.team.robots.len()
-            );
-        }
-        world.team.robots.truncate(n);
-        world.team.leader = n;
+        world
+            .keep_first_robots(n)
+            .map_err(|e| anyhow::anyhow!("--robots {n}: {e}"))?;
     }
     if let Some(rate) = args.rate {
         world.requirements.leader_rate = rate;

@@ -61,8 +61,8 @@ impl<'w> PlannerRunner<'w> {
     /// the variant's planner switches and the sweep's subtask timeout.
     pub fn trial_world(&self, spec: &TrialSpec) -> World {
         let mut w = self.world.clone();
-        w.team.robots.truncate(spec.n_robots);
-        w.team.leader = spec.n_robots;
+        w.keep_first_robots(spec.n_robots)
+            .expect("the sweep checks N against the world's robots");
         w.requirements.leader_rate = spec.a_min;
         w.requirements.confidence = self.confidence;
         w.mission.subtask_timeout_secs = self.timeout_secs;

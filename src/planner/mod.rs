@@ -180,10 +180,10 @@ pub struct PlannerSettings {
     /// the one that carries the rate: through rooms its corners outnumber the relays,
     /// while a longer corridor has one corner. With 3, on the benchmark's full budget
     /// (session 12), N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1) and three cells no
-    /// team had solved began to solve, but N = 7 at 0.61 fell from 10/10 to 2 of its first
-    /// 5 trials: there a team of 7 must move its whole chain out of the rooms into the
-    /// south corridor between waypoints 6 and 7, while the shortest route's chain also
-    /// holds. So the default keeps the shortest; the switch is not yet aware of what it
+    /// team had solved began to solve, but N = 7 at 0.61 fell from 10/10 to 5/10 (and
+    /// N = 8 at 0.61 to 5 of 8), every failure at waypoint 7: there the team must move
+    /// most of its chain out of the rooms into the south corridor between waypoints 6
+    /// and 7, while the shortest route's chain also holds. So the default keeps the shortest; the switch is not yet aware of what it
     /// costs to get onto the other route. Default 1.
     pub chain_routes: usize,
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is

@@ -122,6 +122,21 @@ impl World {
         self.team.robots.len()
     }
 
+    /// Keeps the team of the first `n` robot starts, with robot `n` as the leader (the
+    /// team rule of `relaynet bench`); an error names the range when `n` is not in
+    /// 1..=N.
+    pub fn keep_first_robots(&mut self, n: usize) -> Result<(), String> {
+        if n == 0 || n > self.team.robots.len() {
+            return Err(format!(
+                "the world has {} robot starts, so no team of {n}",
+                self.team.robots.len()
+            ));
+        }
+        self.team.robots.truncate(n);
+        self.team.leader = n;
+        Ok(())
+    }
+
     /// Requirements a_i,min for nodes 0..=N (entry 0 is 0 and ignored).
     pub fn a_min(&self) -> Vec<f64> {
         (0..=self.n_robots())
