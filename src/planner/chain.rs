@@ -315,21 +315,14 @@ impl ChainMap {
         snap: usize,
     ) -> Option<Vec<Point>> {
         let gamma = self.path_from_base(q, snap)?;
-        let len = goal::polyline_length(&gamma);
-        let corners = (len / n as f64 >= min_spacing_m)
-            .then(|| corner_slots(&gamma, n - 1, min_spacing_m))
-            .flatten();
-        let mut r = 0;
+        let mut slots = rank_slots(&gamma, n, min_spacing_m).into_iter();
         Some(
             (0..n)
                 .map(|i| {
                     if i == leader {
-                        return q;
-                    }
-                    r += 1;
-                    match &corners {
-                        Some(c) => c[r - 1],
-                        None => slot_of_rank(&gamma, r, n, min_spacing_m).unwrap_or(self.base),
+                        q
+                    } else {
+                        slots.next().flatten().unwrap_or(self.base)
                     }
                 })
                 .collect(),
@@ -370,6 +363,22 @@ fn slot_of_rank(gamma: &[Point], r: usize, n: usize, min_spacing_m: f64) -> Opti
         len - (n - r) as f64 * min_spacing_m
     };
     (s >= 0.0).then(|| goal::point_at(gamma, s))
+}
+
+/// The slots of ranks 1..n−1 of a team of `n` on γ: a relay at every corner when there
+/// are enough relays and room for them, otherwise equal (or packed) links; `None` for a
+/// rank a packed chain has no room for.
+fn rank_slots(gamma: &[Point], n: usize, min_spacing_m: f64) -> Vec<Option<Point>> {
+    let len = goal::polyline_length(gamma);
+    let corners = (len / n as f64 >= min_spacing_m)
+        .then(|| corner_slots(gamma, n - 1, min_spacing_m))
+        .flatten();
+    (1..n)
+        .map(|r| match &corners {
+            Some(c) => Some(c[r - 1]),
+            None => slot_of_rank(gamma, r, n, min_spacing_m),
+        })
+        .collect()
 }
 
 /// Relay slots on γ that keep every hop in line of sight: one relay at each interior
@@ -707,21 +716,14 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         rng: &mut StdRng,
     ) -> Vec<Point> {
         let n = self.rank.len();
-        let len = goal::polyline_length(gamma);
-        // A relay at every corner keeps each hop in line of sight, when there are
-        // enough relays and room for them; otherwise equal (or packed) links.
-        let corners = (len / n as f64 >= self.min_spacing_m)
-            .then(|| corner_slots(gamma, n - 1, self.min_spacing_m))
-            .flatten();
+        // A relay at every corner keeps each hop in line of sight.
+        let slots = rank_slots(gamma, n, self.min_spacing_m);
         let mut pts: Vec<Point> = (0..n)
             .map(|i| {
                 if i == self.leader {
                     q
-                } else if let Some(c) = &corners {
-                    c[self.rank[i] - 1]
                 } else {
-                    slot_of_rank(gamma, self.rank[i], n, self.min_spacing_m)
-                        .unwrap_or(self.start[i])
+                    slots[self.rank[i] - 1].unwrap_or(self.start[i])
                 }
             })
             .collect();
