@@ -1,7 +1,8 @@
 //! The routes from the base that the `chain` sampler may lay the relay chain along, for
 //! each waypoint of a world's mission, with eq. (5)'s a_Δ at the chain configuration at
-//! the waypoint, and the one a planner with `[planner] chain_routes = K` takes
-//! (`--routes K`, default 3; the default planner takes the shortest).
+//! the waypoint, and the ones (`*`) a mission's subtask searches along with
+//! `[planner] chain_routes = K` (`--routes K`, default 3 as in the planner): the
+//! shortest, and the best when it has 0.01 more a_Δ.
 //!
 //! The team is the world's, or, as `relaynet bench` builds it, its first N robots with
 //! the leader ℓ = N at a_ℓ,min = RATE:
@@ -26,7 +27,7 @@ struct Args {
     /// The leader's rate a_ℓ,min (default: the world's).
     #[arg(long)]
     rate: Option<f64>,
-    /// Routes to try per waypoint (`[planner] chain_routes`; the default planner tries 1).
+    /// Routes to score per waypoint (`[planner] chain_routes`, default 3).
     #[arg(long, default_value_t = 3)]
     routes: usize,
 }
@@ -50,10 +51,14 @@ fn main() -> Result<()> {
     let start = world.team.robots.clone();
     for (w, &goal) in world.mission.waypoints.iter().enumerate() {
         let choices = planner.chain_route_choices(goal);
-        let taken = planner.chain_route(goal, &start).map(|(_, k)| k);
+        let taken: Vec<usize> = planner
+            .chain_route_options(goal, &start)
+            .iter()
+            .map(|(_, k)| *k)
+            .collect();
         println!("waypoint {} at ({:.1}, {:.1}):", w + 1, goal.x, goal.y);
         for (k, c) in choices.iter().enumerate() {
-            let mark = if taken == Some(k) { '*' } else { ' ' };
+            let mark = if taken.contains(&k) { '*' } else { ' ' };
             let corners: Vec<String> = c.gamma[1..c.gamma.len().saturating_sub(1)]
                 .iter()
                 .map(|p| format!("({:.1},{:.1})", p.x, p.y))

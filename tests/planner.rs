@@ -791,8 +791,8 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
     assert_eq!(alone.stats.handover_pairs, 0);
 }
 
-/// The chain takes the route whose chain configuration at the goal carries the rate, not
-/// the shortest one. On the benchmark floor, the shortest way from the base to waypoint 7
+/// The chain may take the route whose chain configuration at the goal carries the rate,
+/// not only the shortest one. On the benchmark floor, the shortest way from the base to waypoint 7
 /// crosses two rooms and has more corners than a team of 4 has relays; the south corridor
 /// is longer, with one corner, and leaves a_Δ ≥ 0 at a_min = 0.31.
 #[test]
@@ -830,9 +830,103 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
         taken.gamma
     );
     assert_eq!(taken.chain[3], goal);
+    // A mission searches along the shortest and the corridor.
+    let options: Vec<usize> = planner
+        .chain_route_options(goal, &start)
+        .iter()
+        .map(|(_, k)| *k)
+        .collect();
+    assert_eq!(options, [0, k]);
     // With one route allowed, the shortest is taken.
     world.planner.chain_routes = 1;
     let mut one = Planner::new(&world);
     assert_eq!(one.chain_route_choices(goal).len(), 1);
     assert_eq!(one.chain_route(goal, &start).unwrap().1, 0);
+}
+
+/// A ring of 2.5 m corridors round a 25 × 5 m block, the goal at the far end of the north
+/// corridor. Baffles weave that corridor: it is the shortest way (31.5 m), but its
+/// corners outnumber the relays, and the chain along the south corridor (39.8 m, two
+/// corners) leaves more slack at the goal. Restarts every few iterations, so that the
+/// subtask's attempts alternate between the routes.
+fn woven_ring(chain_routes: usize) -> World {
+    let mut walls = vec![vec![
+        p(2.5, 2.5),
+        p(27.5, 2.5),
+        p(27.5, 7.5),
+        p(2.5, 7.5),
+        p(2.5, 2.5),
+    ]];
+    for (i, x) in (5..26).step_by(3).enumerate() {
+        let x = x as f64;
+        walls.push(if i % 2 == 0 {
+            vec![p(x, 7.5), p(x, 9.0)]
+        } else {
+            vec![p(x, 10.0), p(x, 8.5)]
+        });
+    }
+    let mut w = world(
+        walls,
+        (30.0, 10.0),
+        p(1.0, 9.0),
+        vec![p(1.0, 7.0), p(1.8, 7.0), p(1.0, 8.0), p(1.8, 8.0)],
+        4,
+        0.21,
+        vec![p(29.0, 9.0)],
+    );
+    w.planner.chain_routes = chain_routes;
+    w.planner.restart_iterations = Some(20);
+    w
+}
+
+#[test]
+fn a_mission_searches_along_each_route_worth_a_start() {
+    let w = woven_ring(3);
+    let goal = w.mission.waypoints[0];
+    let mut planner = Planner::new(&w);
+    let choices = planner.chain_route_choices(goal);
+    let options: Vec<usize> = planner
+        .chain_route_options(goal, &w.team.robots)
+        .iter()
+        .map(|(_, k)| *k)
+        .collect();
+    assert_eq!(
+        options,
+        [0, 1],
+        "scores {:?}",
+        choices.iter().map(|c| c.a_delta)
+    );
+    assert!(choices[1].a_delta > choices[0].a_delta + 0.01);
+    // Some seeds go on along each route.
+    let mut seen = [None, None];
+    for seed in 1..=30 {
+        let m = plan_mission(&w, seed);
+        assert!(m.solved, "seed {seed}");
+        let s = &m.subtasks[0];
+        let k = s.stats.chain_route;
+        if seen[k].is_some() {
+            continue;
+        }
+        verify_plan(&w, s, 0.01);
+        // X̃_g lies on the route of the search that solved the subtask.
+        let gamma = &s.predicted_goal.as_ref().expect("X̃_g").gamma;
+        let south = gamma.iter().any(|q| q.y < 2.5);
+        assert_eq!(south, k == 1, "seed {seed}: route {k}, γ {gamma:?}");
+        if k == 0 {
+            // The shortest route's start keeps the stream and schedule it has alone: the
+            // very path, found after the other route's attempts.
+            let alone = plan_mission(&woven_ring(1), seed);
+            assert_eq!(
+                serde_json::to_string(&s.states).unwrap(),
+                serde_json::to_string(&alone.subtasks[0].states).unwrap(),
+                "seed {seed}"
+            );
+            assert!(s.stats.samples > alone.subtasks[0].stats.samples);
+        }
+        seen[k] = Some(seed);
+        if seen.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    assert!(seen.iter().all(Option::is_some), "routes taken: {seen:?}");
 }

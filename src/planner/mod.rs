@@ -30,13 +30,15 @@
 //! per trial.
 //!
 //! The `chain` sampler can lay the chain along one of a few **routes** from the base to
-//! the goal ([`PlannerSettings::chain_routes`], off by default; [`Planner::chain_route_choices`]):
-//! the shortest γ, then the shortest paths on fields that make cells near the routes found
-//! so far cost 3× more. The route whose chain configuration at the goal has the largest
-//! a_Δ of eq. (5) is taken (the shortest unless another has 0.01 more), and X̃_g lies on it.
-//! On the benchmark floor, the shortest way to waypoint 7 crosses two rooms and leaves
-//! a team of 4 at a_min = 0.31 with a_Δ = −0.047; the south corridor, 2.8 m longer with
-//! one corner, leaves +0.048 (`cargo run --release --example routes`).
+//! the goal ([`PlannerSettings::chain_routes`]; [`Planner::chain_route_choices`]): the
+//! shortest γ, then the shortest paths on fields that make cells near the routes found so
+//! far cost 3× more. Each is scored by eq. (5)'s a_Δ at its chain configuration at the
+//! goal. When the best has 0.01 more than the shortest, a mission searches along both
+//! ([`Planner::chain_route_options`]), each with its own start in the portfolio that
+//! backtracking uses, and X̃_g lies on the route of the search. On the benchmark floor,
+//! the shortest way to waypoint 7 crosses two rooms and leaves a team of 4 at
+//! a_min = 0.31 with a_Δ = −0.047; the south corridor, 2.8 m longer with one corner,
+//! leaves +0.048 (`cargo run --release --example routes`).
 //!
 //! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
 //! each subtask from the final configuration of the previous one. The output is a
@@ -175,16 +177,16 @@ pub struct PlannerSettings {
     /// along. The first is the shortest; each next one is the shortest path on a field
     /// where cells near the earlier ones cost 3× as much (another corridor where there is
     /// one). The chain configuration at the goal on each route is scored by eq. (5)'s
-    /// a_Δ, and the best route (the shortest unless another leaves 0.01 more slack)
-    /// guides the chain, X̃_g and the goal tree's root. The shortest route is often not
-    /// the one that carries the rate: through rooms its corners outnumber the relays,
-    /// while a longer corridor has one corner. With 3, on the benchmark's full budget
-    /// (session 12), N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1) and three cells no
-    /// team had solved began to solve, but N = 7 at 0.61 fell from 10/10 to 5/10 (and
-    /// N = 8 at 0.61 to 5 of 8), every failure at waypoint 7: there the team must move
-    /// most of its chain out of the rooms into the south corridor between waypoints 6
-    /// and 7, while the shortest route's chain also holds. So the default keeps the shortest; the switch is not yet aware of what it
-    /// costs to get onto the other route. Default 1.
+    /// a_Δ. The shortest route is often not the one that carries the rate: through rooms
+    /// its corners outnumber the relays, while a longer corridor has one corner. When
+    /// the best route leaves 0.01 more slack than the shortest, a mission's subtask
+    /// searches along both, as two starts with their own RNG streams and restart
+    /// schedules that share its iterations ([`Planner::chain_route_options`]): the
+    /// score is taken before refinement and says nothing of getting the team onto the
+    /// other route, so a wrong guess costs half the iterations, not the subtask. Session
+    /// 12 took the best route alone: N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1)
+    /// but N = 7 at 0.61 5/10 (10/10), failing where the team had to leave the rooms
+    /// that the previous waypoint's chain stood in. Default 3.
     pub chain_routes: usize,
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
     /// below 0.1 (0 disables). Default 60.
@@ -272,7 +274,7 @@ impl Default for PlannerSettings {
             goal_tree_radius_m: 6.0,
             goal_tree_geodesic: true,
             chain_clearance_m: 0.2,
-            chain_routes: 1,
+            chain_routes: 3,
             chain_refine_iterations: 60,
             max_extend_m: None,
             grid_resolution_m: 0.1,
@@ -702,6 +704,12 @@ fn start_seed(seed: u64, waypoint: usize, j: usize) -> u64 {
     subtask_seed(replan_seed(seed, waypoint, j), 0)
 }
 
+/// The seed of subtask `waypoint`'s attempts along route `k` ≥ 1 from the first start,
+/// apart from the streams of re-plans and new starts (which have j ≥ 1).
+fn route_seed(seed: u64, waypoint: usize, k: usize) -> u64 {
+    subtask_seed(replan_seed(seed, waypoint, 0), k)
+}
+
 /// [`plan_mission`] from waypoint `first` (0-based) on, the team starting at `start`:
 /// subtask k keeps its index and its seed, so starting where a mission left the team
 /// after waypoint `first − 1` replans the rest of that mission's subtasks. Waypoint
@@ -712,40 +720,58 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
     let backtrack = planner.settings.backtrack_iterations.filter(|&b| b > 0);
     let mut start = start.to_vec();
     let mut subtasks: Vec<SubtaskPlan> = Vec::new();
-    // Per planned subtask: its start and the α carried into it.
-    let mut starts: Vec<(Vec<Point>, Carried)> = Vec::new();
+    // Per planned subtask: its start, the α carried into it and the route it took.
+    let mut starts: Vec<(Vec<Point>, Carried, usize)> = Vec::new();
     let mut solved = true;
     for waypoint in first..world.mission.waypoints.len() {
         let t0 = Instant::now();
         let mut work = PlanStats::default();
         // The first subtask planned here has no previous one to re-plan.
         let portfolio = backtrack.filter(|_| !subtasks.is_empty());
-        let mut pool = vec![Start {
-            robots: start.clone(),
-            carried: planner.carried.clone(),
-            rng: StdRng::seed_from_u64(subtask_seed(seed, waypoint)),
-            attempt: 0,
-            spent: 0,
-            cache: AlphaCache::default(),
-            replan: None,
-        }];
+        // One start per route the chain may take, from where the team stands: route 0
+        // (the shortest) has the stream it would have alone.
+        let goal = world.mission.waypoints[waypoint];
+        let routes = if planner.settings.sampler == SamplerKind::Chain {
+            planner.chain_route_options(goal, &start).len().max(1)
+        } else {
+            1
+        };
+        let mut pool: Vec<Start> = (0..routes)
+            .map(|k| Start {
+                robots: start.clone(),
+                carried: planner.carried.clone(),
+                rng: StdRng::seed_from_u64(match k {
+                    0 => subtask_seed(seed, waypoint),
+                    k => route_seed(seed, waypoint, k),
+                }),
+                attempt: 0,
+                spent: 0,
+                cache: AlphaCache::default(),
+                replan: None,
+                route: k,
+            })
+            .collect();
         // Start 0 goes on with the cache the previous subtask left, as it would alone.
         planner.extender.swap_alpha_cache(&mut pool[0].cache);
+        // With more than one start, a try is one restart attempt.
+        let per_attempt = (portfolio.is_some() || routes > 1).then_some(1);
         let mut replans = 0;
         let mut attempts = 0u64;
         let (mut plan, from) = loop {
-            // The first start keeps half of the iterations, and the new ones share the
-            // other half, the one that has had the fewest first (the oldest on a tie):
-            // with equal shares, first starts that needed 10⁵ iterations were starved by
-            // new ones that were no better.
-            let newer: u64 = pool[1..].iter().map(|s| s.spent).sum();
-            let j = if pool.len() == 1 || pool[0].spent <= newer {
-                0
+            // The first start (one per route) keeps half of the iterations, and the new
+            // ones share the other half; within each, the one that has had the fewest
+            // goes first (the oldest on a tie): with equal shares, first starts that
+            // needed 10⁵ iterations were starved by new ones that were no better.
+            let first: u64 = pool[..routes].iter().map(|s| s.spent).sum();
+            let newer: u64 = pool[routes..].iter().map(|s| s.spent).sum();
+            let group = if pool.len() == routes || first <= newer {
+                0..routes
             } else {
-                (1..pool.len())
-                    .min_by_key(|&j| pool[j].spent)
-                    .expect("more than one start")
+                routes..pool.len()
             };
+            let j = group
+                .min_by_key(|&j| pool[j].spent)
+                .expect("a start in each group");
             let iterations_before = pool.iter().map(|s| s.spent).sum();
             let s = &mut pool[j];
             planner.carried = s.carried.clone();
@@ -753,7 +779,8 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             planner.try_state = TryState {
                 first_attempt: s.attempt,
                 iterations_before,
-                backtrack_after: portfolio.map(|_| 1),
+                backtrack_after: per_attempt,
+                route: Some(s.route),
                 ..TryState::default()
             };
             let left = (timeout - t0.elapsed().as_secs_f64()).max(0.0);
@@ -775,10 +802,10 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             // that failed doubles the wait all the same).
             let Some(b) = portfolio else { continue };
             let share = |k: usize| b.saturating_mul(1u64 << (k.min(62) as u32));
-            let due = if pool.len() == 1 {
-                pool[0].spent >= share(replans)
+            let due = if pool.len() == routes {
+                pool.iter().map(|s| s.spent).sum::<u64>() >= share(replans)
             } else {
-                pool[1..].iter().all(|s| s.spent >= share(replans - 1))
+                pool[routes..].iter().all(|s| s.spent >= share(replans - 1))
             };
             if !due {
                 continue;
@@ -786,14 +813,16 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             let share = share(replans);
             replans += 1;
             let k = subtasks.len() - 1;
-            let (prev_start, prev_carried) = starts[k].clone();
+            let (prev_start, prev_carried, prev_route) = starts[k].clone();
             planner.carried = prev_carried;
             let mut prev_rng = StdRng::seed_from_u64(replan_seed(seed, waypoint - 1, replans));
             let left = (timeout - t0.elapsed().as_secs_f64()).max(0.0);
             let mut cache = AlphaCache::default();
             planner.extender.swap_alpha_cache(&mut cache);
-            // At most one share: the previous subtask may have been the hard one.
+            // At most one share: the previous subtask may have been the hard one. It
+            // keeps its route.
             planner.try_state.max_iterations = Some(share);
+            planner.try_state.route = Some(prev_route);
             let prev = planner.plan_subtask(&prev_start, waypoint - 1, &mut prev_rng, left);
             planner.try_state = TryState::default();
             planner.extender.swap_alpha_cache(&mut cache);
@@ -810,6 +839,7 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
                     spent: 0,
                     cache,
                     replan: Some(prev),
+                    route: 0,
                 });
             }
         };
@@ -833,7 +863,7 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         plan.stats.backtracks = replans;
         plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
         let ok = plan.outcome == SubtaskOutcome::Solved;
-        starts.push((start.clone(), chosen.carried));
+        starts.push((start.clone(), chosen.carried, chosen.route));
         if let Some(last) = plan.states.last() {
             start = last.robots.clone();
         }
@@ -869,6 +899,8 @@ struct Start {
     cache: AlphaCache,
     /// The re-plan of the previous subtask that ended here (`None` for the first start).
     replan: Option<SubtaskPlan>,
+    /// The route of [`Planner::chain_route_options`] the chain is laid along from here.
+    route: usize,
 }
 
 /// The α a subtask may start with ([`Planner`]'s `carried`).
@@ -930,9 +962,8 @@ pub struct Planner<'w> {
     free_cells: Option<Option<Arc<FreeCells>>>,
     /// The chain sampler's grid and the base's distance field. Built on first use.
     chain_map: Option<Option<Arc<ChainMap>>>,
-    /// Per goal: the chain map of the route the chain is laid along, and its index among
-    /// the routes tried ([`Planner::chain_route`]).
-    chain_routes: Vec<(Point, Option<TakenRoute>)>,
+    /// Per goal: the routes the chain is laid along ([`Planner::chain_route_options`]).
+    chain_routes: Vec<(Point, Vec<TakenRoute>)>,
     /// The distance field from the last goal asked for on the inflated grid, which
     /// decides when the goal tree grows ([`Planner::goal_distance`]).
     goal_field: Option<(Point, Arc<goal::GoalDistance>)>,
@@ -962,6 +993,9 @@ struct TryState {
     max_iterations: Option<u64>,
     /// Set when the try stopped for a backtrack: the attempt the next try begins with.
     stopped_at: Option<u64>,
+    /// The route of [`Planner::chain_route_options`] this try lays the chain along
+    /// (`None`: the last).
+    route: Option<usize>,
 }
 
 /// Flat configuration of robot positions.
@@ -1077,36 +1111,55 @@ impl<'w> Planner<'w> {
         self.chain_map.clone().flatten()
     }
 
-    /// The chain map of the route from the base to `goal` that the chain is laid along
-    /// ([`PlannerSettings::chain_routes`]), and its index (0 = the shortest): the first
-    /// of [`Planner::chain_route_choices`] unless another has 0.01 more
-    /// a_Δ. The choice is the same for every attempt and seed, and kept per goal.
-    pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
+    /// The routes to `goal` that a subtask's searches lay the chain along
+    /// ([`PlannerSettings::chain_routes`]), each with its index among
+    /// [`Planner::chain_route_choices`]: the shortest, then the choice with the most a_Δ
+    /// when it has 0.01 more than the shortest. [`plan_mission`] gives each its own
+    /// start, with its own RNG stream and restart schedule, so a route that scored well
+    /// but is hard to reach from where the team stands costs a share of the iterations,
+    /// not the subtask. Empty when the chain map cannot be built. The same for every
+    /// attempt and seed, and kept per goal.
+    pub fn chain_route_options(&mut self, goal: Point, start: &[Point]) -> Vec<TakenRoute> {
         if let Some((_, c)) = self.chain_routes.iter().find(|(g, _)| *g == goal) {
             return c.clone();
         }
-        if self.settings.chain_routes == 1 {
+        let out = if self.settings.chain_routes == 1 {
             // The shortest route, with no solve: the plans are those without routes.
-            let out = self.chain_map().map(|m| (m, 0));
-            self.chain_routes.push((goal, out.clone()));
-            return out;
-        }
-        let choices = self.chain_route_choices(goal);
-        self.network.load(&flatten(start));
-        let out = choices.first().map(|plain| {
-            let best = (1..choices.len())
-                .max_by(|&a, &b| {
-                    choices[a]
-                        .a_delta
-                        .total_cmp(&choices[b].a_delta)
-                        .then(b.cmp(&a))
-                })
-                .filter(|&k| choices[k].a_delta > plain.a_delta + ROUTE_MARGIN)
-                .unwrap_or(0);
-            (choices[best].map.clone(), best)
-        });
+            self.chain_map().map(|m| vec![(m, 0)]).unwrap_or_default()
+        } else {
+            let choices = self.chain_route_choices(goal);
+            self.network.load(&flatten(start));
+            match choices.first() {
+                None => Vec::new(),
+                Some(plain) => {
+                    let best = (1..choices.len())
+                        .max_by(|&a, &b| {
+                            choices[a]
+                                .a_delta
+                                .total_cmp(&choices[b].a_delta)
+                                .then(b.cmp(&a))
+                        })
+                        .filter(|&k| choices[k].a_delta > plain.a_delta + ROUTE_MARGIN);
+                    std::iter::once(0)
+                        .chain(best)
+                        .map(|k| (choices[k].map.clone(), k))
+                        .collect()
+                }
+            }
+        };
         self.chain_routes.push((goal, out.clone()));
         out
+    }
+
+    /// The route of [`Planner::chain_route_options`] that this search takes: the one its
+    /// start in [`plan_mission`] names, or else the last (the one with the most a_Δ at
+    /// the goal).
+    pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
+        let options = self.chain_route_options(goal, start);
+        match self.try_state.route {
+            Some(k) => options.get(k).or(options.last()).cloned(),
+            None => options.last().cloned(),
+        }
     }
 
     /// The routes from the base to `goal` the chain may take, shortest first: each next
