@@ -183,7 +183,8 @@ pub struct PlannerSettings {
     /// searches along both, as two starts with their own RNG streams and restart
     /// schedules that share its iterations ([`Planner::chain_route_options`]): the
     /// score is taken before refinement and says nothing of getting the team onto the
-    /// other route, so a wrong guess costs half the iterations, not the subtask. Session
+    /// other route, so a wrong guess costs half the iterations, not the subtask. The
+    /// routes are scored only once the shortest route's first attempt has failed. Session
     /// 12 took the best route alone: N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1)
     /// but N = 7 at 0.61 5/10 (10/10), failing where the team had to leave the rooms
     /// that the previous waypoint's chain stood in. Default 3.
@@ -728,33 +729,28 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         let mut work = PlanStats::default();
         // The first subtask planned here has no previous one to re-plan.
         let portfolio = backtrack.filter(|_| !subtasks.is_empty());
-        // One start per route the chain may take, from where the team stands: route 0
-        // (the shortest) has the stream it would have alone.
+        // One start per route the chain may take, from where the team stands
+        // ([`Planner::chain_route_options`]): the shortest route's has the stream it
+        // would have alone. The others join once its first attempt has failed, so a
+        // subtask solved at once pays for no scoring and has the plan it has alone.
         let goal = world.mission.waypoints[waypoint];
-        let routes = if planner.settings.sampler == SamplerKind::Chain {
-            planner.chain_route_options(goal, &start).len().max(1)
-        } else {
-            1
-        };
-        let mut pool: Vec<Start> = (0..routes)
-            .map(|k| Start {
-                robots: start.clone(),
-                carried: planner.carried.clone(),
-                rng: StdRng::seed_from_u64(match k {
-                    0 => subtask_seed(seed, waypoint),
-                    k => route_seed(seed, waypoint, k),
-                }),
-                attempt: 0,
-                spent: 0,
-                cache: AlphaCache::default(),
-                replan: None,
-                route: k,
-            })
-            .collect();
+        let mut routes = 1;
+        let mut routes_pending =
+            planner.settings.sampler == SamplerKind::Chain && planner.settings.chain_routes > 1;
+        let mut pool = vec![Start {
+            robots: start.clone(),
+            carried: planner.carried.clone(),
+            rng: StdRng::seed_from_u64(subtask_seed(seed, waypoint)),
+            attempt: 0,
+            spent: 0,
+            cache: AlphaCache::default(),
+            replan: None,
+            route: 0,
+        }];
         // Start 0 goes on with the cache the previous subtask left, as it would alone.
         planner.extender.swap_alpha_cache(&mut pool[0].cache);
         // With more than one start, a try is one restart attempt.
-        let per_attempt = (portfolio.is_some() || routes > 1).then_some(1);
+        let per_attempt = (portfolio.is_some() || routes_pending).then_some(1);
         let mut replans = 0;
         let mut attempts = 0u64;
         let (mut plan, from) = loop {
@@ -796,6 +792,23 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             work.add_work(&plan.stats);
             s.attempt = next_attempt;
             s.spent += plan.stats.samples as u64;
+            if std::mem::take(&mut routes_pending) {
+                let options = planner.chain_route_options(goal, &pool[0].robots).len();
+                for k in 1..options {
+                    let first = Start {
+                        robots: pool[0].robots.clone(),
+                        carried: pool[0].carried.clone(),
+                        rng: StdRng::seed_from_u64(route_seed(seed, waypoint, k)),
+                        attempt: 0,
+                        spent: 0,
+                        cache: AlphaCache::default(),
+                        replan: None,
+                        route: k,
+                    };
+                    pool.insert(k, first);
+                }
+                routes = options.max(1);
+            }
             // One more start, from a re-plan of the previous subtask (a fresh seed, from
             // that subtask's own start), once the first start has had b iterations, and
             // then once every new start has had b·2^(k−1) (k re-plans so far; a re-plan
@@ -1117,8 +1130,9 @@ impl<'w> Planner<'w> {
     /// when it has 0.01 more than the shortest. [`plan_mission`] gives each its own
     /// start, with its own RNG stream and restart schedule, so a route that scored well
     /// but is hard to reach from where the team stands costs a share of the iterations,
-    /// not the subtask. Empty when the chain map cannot be built. The same for every
-    /// attempt and seed, and kept per goal.
+    /// not the subtask (it scores them once the shortest route's first attempt has
+    /// failed). Empty when the chain map cannot be built. The same for every attempt and
+    /// seed, and kept per goal.
     pub fn chain_route_options(&mut self, goal: Point, start: &[Point]) -> Vec<TakenRoute> {
         if let Some((_, c)) = self.chain_routes.iter().find(|(g, _)| *g == goal) {
             return c.clone();
@@ -1155,6 +1169,10 @@ impl<'w> Planner<'w> {
     /// start in [`plan_mission`] names, or else the last (the one with the most a_Δ at
     /// the goal).
     pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
+        if self.try_state.route == Some(0) {
+            // The shortest, without scoring the others.
+            return self.chain_map().map(|m| (m, 0));
+        }
         let options = self.chain_route_options(goal, start);
         match self.try_state.route {
             Some(k) => options.get(k).or(options.last()).cloned(),
