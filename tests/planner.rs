@@ -816,7 +816,14 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
             .all(|c| len(&c.gamma) >= len(&choices[0].gamma))
     );
     assert!(choices[0].a_delta < 0.0, "{}", choices[0].a_delta);
-    let (_, k) = planner.chain_route(goal, &start).unwrap();
+    // A mission searches along the shortest and the best, the corridor.
+    let options: Vec<usize> = planner
+        .chain_route_options(goal, &start)
+        .iter()
+        .map(|(_, k)| *k)
+        .collect();
+    assert_eq!(options.len(), 2, "{options:?}");
+    let k = options[1];
     let taken = &choices[k];
     assert!(
         k > 0 && taken.a_delta >= 0.0,
@@ -830,13 +837,9 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
         taken.gamma
     );
     assert_eq!(taken.chain[3], goal);
-    // A mission searches along the shortest and the corridor.
-    let options: Vec<usize> = planner
-        .chain_route_options(goal, &start)
-        .iter()
-        .map(|(_, k)| *k)
-        .collect();
-    assert_eq!(options, [0, k]);
+    assert_eq!(options[0], 0);
+    // A subtask planned alone keeps the shortest.
+    assert_eq!(planner.chain_route(goal, &start).unwrap().1, 0);
     // With one route allowed, the shortest is taken.
     world.planner.chain_routes = 1;
     let mut one = Planner::new(&world);

@@ -187,7 +187,8 @@ pub struct PlannerSettings {
     /// routes are scored only once the shortest route's first attempt has failed. Session
     /// 12 took the best route alone: N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1)
     /// but N = 7 at 0.61 5/10 (10/10), failing where the team had to leave the rooms
-    /// that the previous waypoint's chain stood in. Default 3.
+    /// that the previous waypoint's chain stood in. A subtask planned alone
+    /// ([`Planner::plan_subtask`], as `relaynet run` does) keeps the shortest. Default 3.
     pub chain_routes: usize,
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
     /// below 0.1 (0 disables). Default 60.
@@ -1007,7 +1008,7 @@ struct TryState {
     /// Set when the try stopped for a backtrack: the attempt the next try begins with.
     stopped_at: Option<u64>,
     /// The route of [`Planner::chain_route_options`] this try lays the chain along
-    /// (`None`: the last).
+    /// (`None`: the shortest).
     route: Option<usize>,
 }
 
@@ -1166,17 +1167,16 @@ impl<'w> Planner<'w> {
     }
 
     /// The route of [`Planner::chain_route_options`] that this search takes: the one its
-    /// start in [`plan_mission`] names, or else the last (the one with the most a_Δ at
-    /// the goal).
+    /// start in [`plan_mission`] names, or else the shortest (a subtask planned alone,
+    /// as `relaynet run` plans them, has no second start to hedge a switch with).
     pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
-        if self.try_state.route == Some(0) {
-            // The shortest, without scoring the others.
-            return self.chain_map().map(|m| (m, 0));
-        }
-        let options = self.chain_route_options(goal, start);
         match self.try_state.route {
-            Some(k) => options.get(k).or(options.last()).cloned(),
-            None => options.last().cloned(),
+            Some(k) if k > 0 => {
+                let options = self.chain_route_options(goal, start);
+                options.get(k).or(options.last()).cloned()
+            }
+            // The shortest, without scoring the others.
+            _ => self.chain_map().map(|m| (m, 0)),
         }
     }
 
