@@ -407,7 +407,8 @@ pub const DEFAULT_BACKTRACK_ITERATIONS: u64 = 25_000;
 const ROUTE_AVOID_M: f64 = 1.5;
 /// …by this factor.
 const ROUTE_AVOID_FACTOR: f64 = 3.0;
-/// Another route replaces the shortest only with at least this much more a_Δ at the goal.
+/// Another route gets a start beside the shortest only with at least this much more a_Δ
+/// at the goal.
 const ROUTE_MARGIN: f64 = 0.01;
 
 /// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
@@ -759,9 +760,9 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             // ones share the other half; within each, the one that has had the fewest
             // goes first (the oldest on a tie): with equal shares, first starts that
             // needed 10⁵ iterations were starved by new ones that were no better.
-            let first: u64 = pool[..routes].iter().map(|s| s.spent).sum();
+            let first_spent: u64 = pool[..routes].iter().map(|s| s.spent).sum();
             let newer: u64 = pool[routes..].iter().map(|s| s.spent).sum();
-            let group = if pool.len() == routes || first <= newer {
+            let group = if pool.len() == routes || first_spent <= newer {
                 0..routes
             } else {
                 routes..pool.len()
@@ -796,7 +797,7 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             if std::mem::take(&mut routes_pending) {
                 let options = planner.chain_route_options(goal, &pool[0].robots).len();
                 for k in 1..options {
-                    let first = Start {
+                    let along = Start {
                         robots: pool[0].robots.clone(),
                         carried: pool[0].carried.clone(),
                         rng: StdRng::seed_from_u64(route_seed(seed, waypoint, k)),
@@ -806,7 +807,7 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
                         replan: None,
                         route: k,
                     };
-                    pool.insert(k, first);
+                    pool.insert(k, along);
                 }
                 routes = options.max(1);
             }
