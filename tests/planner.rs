@@ -933,3 +933,41 @@ fn a_mission_searches_along_each_route_worth_a_start() {
     }
     assert!(seen.iter().all(Option::is_some), "routes taken: {seen:?}");
 }
+
+#[test]
+fn re_planned_starts_search_along_each_route_too() {
+    // Two waypoints: the first just inside the ring, the second across it at a rate only
+    // the south route carries well. Backtracking after 10 iterations re-plans the first
+    // subtask early and often, and each re-plan that solves adds a start per route. So
+    // the south route keeps about half of the second subtask's iterations; with the
+    // re-planned starts on the shortest route alone (session 13) it got about a quarter.
+    let mut w = woven_ring(3);
+    w.requirements.leader_rate = 0.32;
+    w.mission.waypoints = vec![p(3.5, 9.0), p(29.0, 9.0)];
+    w.planner.backtrack_iterations = Some(10);
+    w.planner.max_iterations = Some(2_000);
+    let goal = w.mission.waypoints[1];
+    let mut planner = Planner::new(&w);
+    let options = planner.chain_route_options(goal, &w.team.robots);
+    assert_eq!(options.len(), 2);
+    let m = plan_mission(&w, 1);
+    let second = &m.subtasks[1];
+    assert!(
+        second.stats.backtracks >= 3,
+        "{:?}",
+        second.stats.backtracks
+    );
+    let shares = &second.stats.route_samples;
+    assert_eq!(shares.len(), 2, "{shares:?}");
+    let searched: usize = shares.iter().sum();
+    // The re-plans' samples are the rest.
+    assert!(searched < second.stats.samples, "{shares:?}");
+    let south = shares[1] as f64 / searched as f64;
+    assert!(
+        (0.4..=0.6).contains(&south),
+        "south share {south}: {shares:?}"
+    );
+    // A lone subtask has its samples on the one route it takes.
+    let lone = &plan_mission(&woven_ring(1), 1).subtasks[0].stats;
+    assert_eq!(lone.route_samples, [lone.samples]);
+}

@@ -485,6 +485,11 @@ pub struct PlanStats {
     /// The route from the base the `chain` sampler laid the chain along
     /// ([`PlannerSettings::chain_routes`]): 0 the shortest, k the k-th alternative.
     pub chain_route: usize,
+    /// Random states drawn by this subtask's searches along each route of
+    /// [`Planner::chain_route_options`], in its order (the re-plans of the previous
+    /// subtask not included): the share of the budget each route got. One entry, at the
+    /// route taken, for a subtask planned alone.
+    pub route_samples: Vec<usize>,
     /// SOCP solves (eq. 5).
     pub socp_solves: usize,
     /// SOCP solves that EXTEND skipped because a dual certificate of an earlier solve
@@ -755,6 +760,7 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         let per_attempt = (portfolio.is_some() || routes_pending).then_some(1);
         let mut replans = 0;
         let mut attempts = 0u64;
+        let mut route_samples: Vec<usize> = Vec::new();
         let (mut plan, from) = loop {
             // The first start (one per route) keeps half of the iterations, and the new
             // ones share the other half; within each, the one that has had the fewest
@@ -787,6 +793,10 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             planner.try_state = TryState::default();
             planner.extender.swap_alpha_cache(&mut s.cache);
             attempts += stopped.map_or(plan.stats.restarts as u64 + 1, |a| a - s.attempt);
+            if route_samples.len() <= s.route {
+                route_samples.resize(s.route + 1, 0);
+            }
+            route_samples[s.route] += plan.stats.samples;
             let Some(next_attempt) = stopped.filter(|_| plan.outcome == SubtaskOutcome::Timeout)
             else {
                 break (plan, j);
@@ -817,10 +827,13 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             // that failed doubles the wait all the same).
             let Some(b) = portfolio else { continue };
             let share = |k: usize| b.saturating_mul(1u64 << (k.min(62) as u32));
+            // A re-plan adds one start per route, which split its share between them.
             let due = if pool.len() == routes {
                 pool.iter().map(|s| s.spent).sum::<u64>() >= share(replans)
             } else {
-                pool[routes..].iter().all(|s| s.spent >= share(replans - 1))
+                pool[routes..]
+                    .iter()
+                    .all(|s| s.spent >= share(replans - 1) / routes as u64)
             };
             if !due {
                 continue;
@@ -843,19 +856,33 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             planner.extender.swap_alpha_cache(&mut cache);
             work.add_work(&prev.stats);
             // A re-plan that failed adds no start; the next share is still twice as long.
+            // One that solved adds a start per route, as the first start has: with the
+            // shortest route's alone, a better route got a quarter of the iterations
+            // once backtracking began.
             if prev.outcome == SubtaskOutcome::Solved
                 && let Some(last) = prev.states.last()
             {
-                pool.push(Start {
-                    robots: last.robots.clone(),
-                    carried: planner.carried.clone(),
-                    rng: StdRng::seed_from_u64(start_seed(seed, waypoint, replans)),
-                    attempt: 0,
-                    spent: 0,
-                    cache,
-                    replan: Some(prev),
-                    route: 0,
-                });
+                let seed0 = start_seed(seed, waypoint, replans);
+                for k in 0..routes {
+                    pool.push(Start {
+                        robots: last.robots.clone(),
+                        carried: planner.carried.clone(),
+                        rng: StdRng::seed_from_u64(if k == 0 {
+                            seed0
+                        } else {
+                            subtask_seed(seed0, k)
+                        }),
+                        attempt: 0,
+                        spent: 0,
+                        cache: if k == 0 {
+                            std::mem::take(&mut cache)
+                        } else {
+                            AlphaCache::default()
+                        },
+                        replan: Some(prev.clone()),
+                        route: k,
+                    });
+                }
             }
         };
         let mut chosen = pool.swap_remove(from);
@@ -876,6 +903,7 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
         plan.stats.add_work(&work);
         plan.stats.restarts = attempts.saturating_sub(1) as usize;
         plan.stats.backtracks = replans;
+        plan.stats.route_samples = route_samples;
         plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
         let ok = plan.outcome == SubtaskOutcome::Solved;
         starts.push((start.clone(), chosen.carried, chosen.route));
@@ -1347,6 +1375,9 @@ impl<'w> Planner<'w> {
         s.socp_solves = (n.socp_solves + rn.socp_solves) as usize;
         s.socp_screened = n.socp_screened as usize;
         s.samples = r.iterations as usize;
+        let route = self.try_state.route.unwrap_or(0);
+        s.route_samples = vec![0; route + 1];
+        s.route_samples[route] = s.samples;
         s.path_length_raw_m = raw.0;
         s.path_duration_raw_secs = raw.1;
         let path: StatePath = plan
