@@ -95,6 +95,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         {
             writeln!(out, "    {why}")?;
         }
+        if st.route_samples.len() > 1 {
+            let searched: usize = st.route_samples.iter().sum();
+            let shares: Vec<String> = st
+                .route_samples
+                .iter()
+                .map(|&n| format!("{:.0}%", 100.0 * n as f64 / searched.max(1) as f64))
+                .collect();
+            writeln!(
+                out,
+                "    searched {} routes, shortest first ({} of its own samples); went on along route {} (0: the shortest)",
+                st.route_samples.len(),
+                shares.join(" / "),
+                st.chain_route
+            )?;
+        }
         if st.replans > 0 {
             writeln!(
                 out,
