@@ -102,12 +102,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 .iter()
                 .map(|&n| format!("{:.0}%", 100.0 * n as f64 / searched.max(1) as f64))
                 .collect();
+            let taken = match s.outcome {
+                SubtaskOutcome::Solved => {
+                    format!("; went on along route {} (0: the shortest)", st.chain_route)
+                }
+                _ => String::new(),
+            };
             writeln!(
                 out,
-                "    searched {} routes, shortest first ({} of its own samples); went on along route {} (0: the shortest)",
+                "    searched {} routes, shortest first ({} of its own samples){taken}",
                 st.route_samples.len(),
                 shares.join(" / "),
-                st.chain_route
             )?;
         }
         if st.replans > 0 {
