@@ -186,7 +186,7 @@ pub struct PlannerSettings {
     /// other route, so a wrong guess costs half the iterations, not the subtask. The
     /// routes are scored only once the shortest route's first attempt has failed. Each
     /// new start that backtracking adds from a re-plan of the previous subtask is a start
-    /// per route too (since session 14), so the routes keep equal shares of the
+    /// per route too (since session 14), so the routes keep about equal shares of the
     /// iterations ([`PlanStats::route_samples`]). Session
     /// 12 took the best route alone: N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1)
     /// but N = 7 at 0.61 5/10 (10/10), failing where the team had to leave the rooms
