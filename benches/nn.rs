@@ -1,6 +1,7 @@
-//! NEAREST in the joint space: the planner's brute-force scan over a flat array
-//! ([`relaynet::planner::nn::FlatPoints`]) against a k-d tree (`kiddo` 5, incremental
-//! `KdTree`, squared Euclidean), for 10³–10⁵ nodes at 2N = 6..16.
+//! NEAREST in the joint space: the brute-force scan over a flat array
+//! ([`relaynet::planner::nn::FlatPoints`]), the planner's exact bucket k-d tree
+//! ([`relaynet::planner::nn::ExactKdTree`], the scan's answers) and a k-d tree of
+//! `kiddo` 5 (incremental `KdTree`, squared Euclidean), for 10³–10⁵ nodes at 2N = 6..16.
 //!
 //! `cargo bench --bench nn` (criterion; `-- --quick` for a short run). Points are uniform in
 //! [0, 50]^{2N}, as RRT samples over a map are; queries are fresh uniform points.
@@ -9,7 +10,7 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use kiddo::{KdTree, SquaredEuclidean};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use relaynet::planner::nn::FlatPoints;
+use relaynet::planner::nn::{ExactKdTree, FlatPoints};
 
 fn points<const K: usize>(rng: &mut StdRng, n: usize) -> Vec<[f64; K]> {
     (0..n)
@@ -29,8 +30,10 @@ fn bench_dim<const K: usize>(c: &mut Criterion) {
         let queries = points::<K>(&mut rng, 256);
         let mut flat = FlatPoints::new(K);
         let mut tree: KdTree<f64, K> = KdTree::with_capacity(n);
+        let mut exact = ExactKdTree::new(K);
         for (i, p) in data.iter().enumerate() {
             flat.push(p);
+            exact.push(p);
             tree.add(p, i as u64);
         }
         // Both must agree before their speed means anything.
@@ -43,12 +46,19 @@ fn bench_dim<const K: usize>(c: &mut Criterion) {
                 nn.distance
             );
             assert_eq!(flat.get(nn.item as usize), flat.get(i));
+            assert_eq!(exact.nearest(q), Some((i, d)));
         }
         let mut k = 0;
         group.bench_with_input(BenchmarkId::new("brute_force", n), &n, |b, _| {
             b.iter(|| {
                 k = (k + 1) % queries.len();
                 flat.nearest(&queries[k])
+            })
+        });
+        group.bench_with_input(BenchmarkId::new("exact_kd", n), &n, |b, _| {
+            b.iter(|| {
+                k = (k + 1) % queries.len();
+                exact.nearest(&queries[k])
             })
         });
         group.bench_with_input(BenchmarkId::new("kiddo", n), &n, |b, _| {

@@ -1,22 +1,23 @@
 //! NEAREST(T, x̂) in the joint space R^{2N}, Euclidean norm.
 //!
-//! `benches/nn.rs` measures a brute-force scan over a flat array ([`FlatPoints`]) against
-//! an incremental k-d tree (`kiddo` 5) for 10³–10⁵ nodes at 2N = 6..16. On this machine
-//! (2 shared cores, medians of criterion runs) the k-d tree won everywhere except at
-//! 10³ nodes and 2N = 16, where they tied (24 µs each):
+//! `benches/nn.rs` measures a brute-force scan over a flat array ([`FlatPoints`]), our
+//! exact bucket k-d tree ([`ExactKdTree`]) and an incremental k-d tree of `kiddo` 5 for
+//! 10³–10⁵ uniform nodes at 2N = 6..16. On this machine (2 shared cores, criterion
+//! `--quick` medians, session 14):
 //!
-//! | 2N | 10³ scan / kd | 10⁴ scan / kd | 10⁵ scan / kd |
+//! | 2N | 10³ scan / exact / kiddo | 10⁴ | 10⁵ |
 //! |---|---|---|---|
-//! | 6  | 20 µs / 1.4 µs | 87 µs / 4.3 µs | 0.92 ms / 12 µs |
-//! | 10 | 12 µs / 8.8 µs | 150 µs / 27 µs | 2.9 ms / 0.14 ms |
-//! | 16 | 24 µs / 24 µs | 270 µs / 135 µs | 6.9 ms / 2.1 ms |
+//! | 6  | 3.8 / 1.7 / 0.78 µs | 38 / 4.1 / 1.6 µs | 383 / 13 / 2.9 µs |
+//! | 10 | 5.7 / 8.7 / 3.5 µs | 60 / 51 / 9.9 µs | 680 / 301 / 35 µs |
+//! | 16 | 8.6 / 14 / 8.0 µs | 86 / 208 / 68 µs | 1.2 / 6.4 / 0.57 ms |
 //!
-//! [`NearestIndex::new`] picks a kiddo tree for 2N ≤ 16 (one instantiation per even
-//! dimension, chosen at run time) and the scan beyond. **The RRT nevertheless uses the
-//! scan** ([`NearestIndex::scan`]): EXTEND freezes robots against walls, so many nodes share
-//! exact coordinates, and kiddo 5 panics when more than its bucket size (32) of points
-//! share one value on an axis. On the planner's trees (10²–10⁴ nodes) the scan costs
-//! 10–300 µs per query, a small share of a subtask (see the plan statistics).
+//! kiddo is fastest, but the RRT cannot use it: EXTEND freezes robots against walls, so
+//! many nodes share exact coordinates, and kiddo 5 panics when more than its bucket
+//! size (32) of points share one value on an axis. [`ExactKdTree`] stands that, and
+//! returns exactly the scan's node (ties included), so plans do not change with the
+//! index. Its pruning uses only the distance to each split plane, which is weak in
+//! high dimension: the RRT indexes with it at 2N ≤ 6 and scans beyond.
+//! [`NearestIndex::new`] (kiddo for 2N ≤ 16) is for callers without duplicates.
 
 /// Points of dimension `dim` stored contiguously.
 #[derive(Clone, Debug, Default)]
@@ -86,6 +87,175 @@ impl FlatPoints {
     }
 }
 
+/// Points per leaf of [`ExactKdTree`] before it splits.
+const LEAF_SIZE: usize = 24;
+
+/// One node of [`ExactKdTree`]: a leaf of point slots, or a split on one axis (slots
+/// with `x[axis] < value` to the left, the others to the right).
+#[derive(Clone, Debug)]
+enum KdNode {
+    Leaf(Vec<u32>),
+    Split {
+        axis: usize,
+        value: f64,
+        left: u32,
+        right: u32,
+    },
+}
+
+/// An incremental bucket k-d tree that returns exactly what [`FlatPoints::nearest`]
+/// returns: the least squared distance, computed term by term in the same order, and
+/// on ties the point added first. kiddo cannot stand in: it panics when more than its
+/// bucket size of points share one coordinate, which frozen robots make common. Here
+/// a leaf whose points all coincide simply grows, and a split always separates two
+/// distinct values.
+///
+/// Pruning is exact in floating point: a point beyond a split at distance d_s along its
+/// axis has a computed squared distance of at least fl(d_s)², because rounding is
+/// monotone, so only subtrees with fl(d_s)² strictly above the best distance are skipped.
+#[derive(Clone, Debug)]
+pub struct ExactKdTree {
+    points: FlatPoints,
+    nodes: Vec<KdNode>,
+}
+
+impl ExactKdTree {
+    /// An empty tree of `dim`-dimensional points.
+    pub fn new(dim: usize) -> Self {
+        Self {
+            points: FlatPoints::new(dim),
+            nodes: vec![KdNode::Leaf(Vec::new())],
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Adds a point; returns its slot (the order of addition).
+    pub fn push(&mut self, x: &[f64]) -> usize {
+        let slot = self.points.push(x);
+        let mut n = 0;
+        loop {
+            match &mut self.nodes[n] {
+                KdNode::Split {
+                    axis,
+                    value,
+                    left,
+                    right,
+                } => n = if x[*axis] < *value { *left } else { *right } as usize,
+                KdNode::Leaf(slots) => {
+                    slots.push(slot as u32);
+                    if slots.len() > LEAF_SIZE {
+                        self.split(n);
+                    }
+                    return slot;
+                }
+            }
+        }
+    }
+
+    /// Splits leaf `n` on its axis of widest spread, at a value that leaves points on
+    /// both sides; a leaf of coincident points stays as it is.
+    fn split(&mut self, n: usize) {
+        let KdNode::Leaf(slots) = &self.nodes[n] else {
+            return;
+        };
+        let dim = self.points.dim();
+        let mut best: Option<(usize, f64)> = None;
+        for axis in 0..dim {
+            let (lo, hi) = slots
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &i| {
+                    let v = self.points.get(i as usize)[axis];
+                    (lo.min(v), hi.max(v))
+                });
+            if hi > lo && best.is_none_or(|(_, w)| hi - lo > w) {
+                best = Some((axis, hi - lo));
+            }
+        }
+        let Some((axis, _)) = best else {
+            return;
+        };
+        let mut values: Vec<f64> = slots
+            .iter()
+            .map(|&i| self.points.get(i as usize)[axis])
+            .collect();
+        values.sort_by(f64::total_cmp);
+        let lo = values[0];
+        // The median, or the least value above the minimum when the median is it.
+        let mut value = values[values.len() / 2];
+        if value == lo {
+            value = *values.iter().find(|&&v| v > lo).expect("a spread axis");
+        }
+        let (l, r): (Vec<u32>, Vec<u32>) = slots
+            .iter()
+            .partition(|&&i| self.points.get(i as usize)[axis] < value);
+        let left = self.nodes.len() as u32;
+        self.nodes.push(KdNode::Leaf(l));
+        self.nodes.push(KdNode::Leaf(r));
+        self.nodes[n] = KdNode::Split {
+            axis,
+            value,
+            left,
+            right: left + 1,
+        };
+    }
+
+    /// Slot and squared Euclidean distance of the point nearest to `q` (the first added
+    /// on ties); `None` when empty.
+    pub fn nearest(&self, q: &[f64]) -> Option<(usize, f64)> {
+        assert_eq!(q.len(), self.points.dim(), "query of the wrong dimension");
+        if self.is_empty() {
+            return None;
+        }
+        let mut best = (usize::MAX, f64::INFINITY);
+        self.search(0, q, &mut best);
+        Some(best)
+    }
+
+    fn search(&self, n: usize, q: &[f64], best: &mut (usize, f64)) {
+        match &self.nodes[n] {
+            KdNode::Leaf(slots) => {
+                for &i in slots {
+                    let i = i as usize;
+                    let mut d = 0.0;
+                    for (a, b) in self.points.get(i).iter().zip(q) {
+                        let e = a - b;
+                        d += e * e;
+                    }
+                    if d < best.1 || (d == best.1 && i < best.0) {
+                        *best = (i, d);
+                    }
+                }
+            }
+            KdNode::Split {
+                axis,
+                value,
+                left,
+                right,
+            } => {
+                let off = q[*axis] - value;
+                let (near, far) = if off < 0.0 {
+                    (*left, *right)
+                } else {
+                    (*right, *left)
+                };
+                self.search(near as usize, q, best);
+                if off * off <= best.1 {
+                    self.search(far as usize, q, best);
+                }
+            }
+        }
+    }
+}
+
 /// kiddo's incremental k-d tree with its default bucket size (32).
 type Kd<const K: usize> = kiddo::KdTree<f64, K>;
 
@@ -98,6 +268,8 @@ macro_rules! kd_index {
         pub enum NearestIndex {
             /// The scan, for dimensions without a k-d tree instantiation.
             Scan(FlatPoints, Vec<usize>),
+            /// [`ExactKdTree`]: the scan's answers, faster on large trees.
+            Exact(ExactKdTree, Vec<usize>),
             $(
                 #[doc = concat!("A k-d tree in dimension ", stringify!($k), ".")]
                 $variant(Box<Kd<$k>>),
@@ -108,6 +280,11 @@ macro_rules! kd_index {
             /// An empty brute-force index for dimension `dim`.
             pub fn scan(dim: usize) -> Self {
                 NearestIndex::Scan(FlatPoints::new(dim), Vec::new())
+            }
+
+            /// An empty [`ExactKdTree`] index for dimension `dim`.
+            pub fn exact(dim: usize) -> Self {
+                NearestIndex::Exact(ExactKdTree::new(dim), Vec::new())
             }
 
             /// An empty index for dimension `dim`: a k-d tree where one exists.
@@ -127,6 +304,10 @@ macro_rules! kd_index {
                         points.push(x);
                         ids.push(id);
                     }
+                    NearestIndex::Exact(tree, ids) => {
+                        tree.push(x);
+                        ids.push(id);
+                    }
                     $(NearestIndex::$variant(tree) => {
                         let p: &[f64; $k] = x.try_into().expect("point of the index's dimension");
                         tree.add(p, id as u64);
@@ -138,6 +319,7 @@ macro_rules! kd_index {
             pub fn nearest(&self, q: &[f64]) -> Option<usize> {
                 match self {
                     NearestIndex::Scan(points, ids) => points.nearest(q).map(|(i, _)| ids[i]),
+                    NearestIndex::Exact(tree, ids) => tree.nearest(q).map(|(i, _)| ids[i]),
                     $(NearestIndex::$variant(tree) => {
                         if tree.size() == 0 {
                             return None;
@@ -196,6 +378,57 @@ mod tests {
             assert_eq!(pts.get(i), &all[i]);
         }
         assert!(FlatPoints::new(2).nearest(&[0.0, 0.0]).is_none());
+    }
+
+    #[test]
+    fn the_exact_tree_gives_the_scans_answer_with_duplicates_and_ties() {
+        let mut s = 7u64;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for dim in [2, 6, 16] {
+            let mut tree = ExactKdTree::new(dim);
+            let mut flat = FlatPoints::new(dim);
+            assert!(tree.nearest(&vec![0.0; dim]).is_none());
+            for i in 0..3000 {
+                // Coarse values make many exact ties and shared coordinates; every
+                // fifth point repeats an earlier one, and axis 0 is often frozen.
+                let x: Vec<f64> = if i % 5 == 4 {
+                    flat.get(i / 2).to_vec()
+                } else {
+                    (0..dim)
+                        .map(|a| {
+                            if a == 0 && i % 3 == 0 {
+                                0.5
+                            } else {
+                                (next() * 8.0).floor() / 8.0
+                            }
+                        })
+                        .collect()
+                };
+                assert_eq!(tree.push(&x), flat.push(&x));
+                if i % 7 == 0 {
+                    let q: Vec<f64> = (0..dim).map(|_| (next() * 16.0).floor() / 16.0).collect();
+                    assert_eq!(tree.nearest(&q), flat.nearest(&q), "dim {dim}, {i} points");
+                }
+            }
+            // 400 copies of one point: the leaf grows instead of splitting forever.
+            for _ in 0..400 {
+                tree.push(&vec![0.25; dim]);
+                flat.push(&vec![0.25; dim]);
+            }
+            for _ in 0..200 {
+                let q: Vec<f64> = (0..dim).map(|_| next()).collect();
+                assert_eq!(tree.nearest(&q), flat.nearest(&q), "dim {dim}");
+            }
+            assert_eq!(
+                tree.nearest(&vec![0.25; dim]),
+                flat.nearest(&vec![0.25; dim])
+            );
+        }
     }
 
     #[test]

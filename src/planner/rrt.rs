@@ -31,6 +31,9 @@ pub struct Tree {
     alphas: Vec<DMatrix<f64>>,
 }
 
+/// The largest joint dimension 2N whose trees index nodes in an [`ExactKdTree`](super::nn::ExactKdTree).
+const EXACT_TREE_MAX_DIM: usize = 6;
+
 /// Parent of the root.
 pub const NO_PARENT: usize = usize::MAX;
 
@@ -39,7 +42,13 @@ impl Tree {
     pub fn new(root: &[f64], alpha: DMatrix<f64>) -> Self {
         let mut points = FlatPoints::new(root.len());
         points.push(root);
-        let mut index = NearestIndex::scan(root.len());
+        // The exact k-d tree beats the scan from 10³ nodes at 2N = 6 (benches/nn.rs), but
+        // its split-plane pruning loses to it at 2N ≥ 10; both give the same node.
+        let mut index = if root.len() <= EXACT_TREE_MAX_DIM {
+            NearestIndex::exact(root.len())
+        } else {
+            NearestIndex::scan(root.len())
+        };
         index.add(root, 0);
         Self {
             points,
@@ -101,8 +110,8 @@ impl Tree {
             }
             let id = self.points.push(path.state(k));
             // A switch state at the parent's very position (α changed on the first step)
-            // stays out of the index: NEAREST finds the parent there, and kiddo must not
-            // see many exact duplicates.
+            // stays out of the index: NEAREST finds the parent there (the first added
+            // wins a tie).
             if self.points.get(parent) != path.state(k) {
                 self.index.add(path.state(k), id);
             }
