@@ -348,16 +348,21 @@ kd_index!(
 mod tests {
     use super::*;
 
-    #[test]
-    fn nearest_matches_a_naive_search() {
-        let mut pts = FlatPoints::new(3);
-        let mut s = 1u64;
-        let mut next = || {
+    /// Uniform numbers in [0, 1) from a seeded LCG (the tests need no rand).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
             s = s
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    #[test]
+    fn nearest_matches_a_naive_search() {
+        let mut pts = FlatPoints::new(3);
+        let mut next = uniform(1);
         let all: Vec<[f64; 3]> = (0..200).map(|_| [next(), next(), next()]).collect();
         for p in &all {
             pts.push(p);
@@ -382,13 +387,7 @@ mod tests {
 
     #[test]
     fn the_exact_tree_gives_the_scans_answer_with_duplicates_and_ties() {
-        let mut s = 7u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(7);
         for dim in [2, 6, 16] {
             let mut tree = ExactKdTree::new(dim);
             let mut flat = FlatPoints::new(dim);
@@ -433,13 +432,7 @@ mod tests {
 
     #[test]
     fn kd_index_agrees_with_the_scan_in_every_dimension() {
-        let mut s = 3u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(3);
         for dim in [2, 4, 6, 8, 10, 12, 14, 16, 18] {
             let mut index = NearestIndex::new(dim);
             let mut flat = FlatPoints::new(dim);
