@@ -963,6 +963,8 @@ fn re_planned_starts_search_along_each_route_too() {
     // The re-plans' samples are the rest.
     assert!(searched < second.stats.samples, "{shares:?}");
     let south = shares[1] as f64 / searched as f64;
+    // `-- --nocapture` shows it (the README quotes it).
+    eprintln!("south route's share of the second subtask's samples: {south:.3} {shares:?}");
     assert!(
         (0.4..=0.6).contains(&south),
         "south share {south}: {shares:?}"

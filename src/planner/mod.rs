@@ -865,10 +865,12 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
             if prev.outcome == SubtaskOutcome::Solved
                 && let Some(last) = prev.states.last()
             {
+                let robots = last.robots.clone();
                 let seed0 = start_seed(seed, waypoint, replans);
+                let mut prev = Some(prev);
                 for k in 0..routes {
                     pool.push(Start {
-                        robots: last.robots.clone(),
+                        robots: robots.clone(),
                         carried: planner.carried.clone(),
                         rng: StdRng::seed_from_u64(if k == 0 {
                             seed0
@@ -882,7 +884,12 @@ pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]
                         } else {
                             AlphaCache::default()
                         },
-                        replan: Some(prev.clone()),
+                        // The last start takes the re-plan, the others a copy.
+                        replan: if k + 1 == routes {
+                            prev.take()
+                        } else {
+                            prev.clone()
+                        },
                         route: k,
                     });
                 }
