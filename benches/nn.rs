@@ -4,7 +4,11 @@
 //! `kiddo` 5 (incremental `KdTree`, squared Euclidean), for 10³–10⁵ nodes at 2N = 6..16.
 //!
 //! `cargo bench --bench nn` (criterion; `-- --quick` for a short run). Points are uniform in
-//! [0, 50]^{2N}, as RRT samples over a map are; queries are fresh uniform points.
+//! [0, 50]^{2N}, as RRT samples over a map are; queries are fresh uniform points. (A
+//! tight cluster of points grown by short random steps, queried from afar, defeats every
+//! k-d tree here, kiddo's too: at 10⁵ points and 2N = 10 the scan took 0.45 ms, kiddo
+//! 0.82 ms, the exact tree 2.6 ms. On the planner's own trees at 2N = 6 the exact tree
+//! took NEAREST from 71 s to 47 s of a 300 s subtask, README, session 14.)
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use kiddo::{KdTree, SquaredEuclidean};
@@ -74,6 +78,7 @@ fn bench_dim<const K: usize>(c: &mut Criterion) {
 fn nearest(c: &mut Criterion) {
     bench_dim::<6>(c);
     bench_dim::<10>(c);
+    bench_dim::<12>(c);
     bench_dim::<16>(c);
 }
 

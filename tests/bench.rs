@@ -11,7 +11,7 @@ use rand::{RngExt as _, SeedableRng};
 
 use relaynet::bench::{
     self, BenchError, OutputPaths, Row, Shard, SimMetrics, SweepConfig, TrialOutcome, TrialResult,
-    TrialSpec, Variant,
+    TrialRunner, TrialSpec, Variant,
 };
 use relaynet::planner::PlannerSettings;
 
@@ -530,4 +530,48 @@ fn real_planner_rows_do_not_depend_on_jobs() {
     let two = run("2", "two.csv");
     assert_eq!(one.len(), 3);
     assert_eq!(one, two);
+}
+
+#[test]
+fn a_simulated_trial_plans_what_the_planning_trial_plans() {
+    // `bench --simulate` flies the mission `bench` plans: the same seed, the same plan
+    // (no `[sim.replan]` in the benchmark world), so the planning columns agree.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/benchmark.toml");
+    let world = relaynet::world::World::load(path).expect("worlds/benchmark.toml");
+    assert!(!world.sim.replan.enabled);
+    let spec = bench::TrialSpec {
+        global_index: 0,
+        variant: Variant::default_of(&world.planner),
+        n_robots: 3,
+        a_min: 0.11,
+        trial: 1,
+        seed: bench::trial_seed(7, 3, 0.11, 1),
+    };
+    let run = |simulate| {
+        bench::PlannerRunner::new(&world, 3, 0.8, 300.0, simulate)
+            .unwrap()
+            .run_trial(&spec)
+            .unwrap()
+    };
+    let (planned, flown) = (run(false), run(true));
+    assert_eq!(planned.outcome, TrialOutcome::Solved);
+    assert_eq!(flown.outcome, planned.outcome);
+    assert_eq!(flown.subtask_secs.len(), planned.subtask_secs.len());
+    assert_eq!(
+        (
+            flown.tree_nodes,
+            flown.samples,
+            flown.socp_solves,
+            flown.backtracks
+        ),
+        (
+            planned.tree_nodes,
+            planned.samples,
+            planned.socp_solves,
+            planned.backtracks
+        )
+    );
+    let sim = flown.sim.expect("a solved simulated trial has its metrics");
+    assert_eq!(sim.fraction_below.len(), 3);
+    assert!(planned.sim.is_none());
 }

@@ -618,6 +618,45 @@ fn levine_mission_meets_its_reliability_budget_over_five_seeds() {
 }
 
 #[test]
+fn a_run_flies_the_plan_that_relaynet_plan_makes_with_its_seed() {
+    // `relaynet plan --seed S` and `relaynet run --seed S` give the same plan: the
+    // mission is planned whole (with backtracking), then flown.
+    let w = levine();
+    let seed = 3;
+    let mission = relaynet::planner::plan_mission(&w, seed);
+    assert!(mission.solved);
+
+    #[derive(Default)]
+    struct Plans(Vec<SubtaskPlan>);
+    impl Observer for Plans {
+        fn subtask_planned(&mut self, p: &SubtaskPlan) {
+            self.0.push(p.clone());
+        }
+    }
+    let mut flown = Plans::default();
+    let r = sim::run_mission(&w, seed, &RunOptions::default(), &mut flown).expect("mission");
+    assert_eq!(flown.0.len(), mission.subtasks.len());
+    for (a, b) in flown.0.iter().zip(&mission.subtasks) {
+        assert_eq!(a.waypoint, b.waypoint);
+        let poses = |p: &SubtaskPlan| {
+            p.states
+                .iter()
+                .map(|s| s.robots.clone())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(poses(a), poses(b), "waypoint {}", a.waypoint);
+        assert_eq!(a.stats.tree_nodes, b.stats.tree_nodes);
+    }
+    let nodes: usize = mission.subtasks.iter().map(|p| p.stats.tree_nodes).sum();
+    assert_eq!(r.planning.tree_nodes, nodes);
+    assert_eq!(
+        (r.planning.plans, r.planning.superseded),
+        (mission.subtasks.len(), 0)
+    );
+    assert_eq!(r.waypoints_reached, r.waypoints_total);
+}
+
+#[test]
 fn replanning_reacts_to_a_harsher_truth() {
     // The truth charges every wall and adds 6 dB of correlated shadowing that the planner
     // does not model, so windows of 10 samples fall short and trigger re-plans.
@@ -643,6 +682,9 @@ fn replanning_reacts_to_a_harsher_truth() {
     assert_eq!(obs.0, r.replans);
     assert!(r.waypoints.iter().all(|wp| wp.replans <= 1));
     assert_eq!(r.planning.plans, r.waypoints_total + r.replans);
+    // A re-plan that ends the subtask elsewhere makes the rest of the mission plan
+    // stale; it is planned again, at most once per re-plan.
+    assert!(r.planning.superseded <= r.replans * r.waypoints_total);
     assert_eq!(r.waypoints_reached, r.waypoints_total);
     assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
 }

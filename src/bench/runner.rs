@@ -13,9 +13,9 @@ use crate::world::World;
 ///
 /// Without simulation a trial is [`plan_mission`] with the trial's seed, exactly what
 /// `relaynet plan` does on the trial's world. With simulation it is [`run_mission`] with
-/// the trial's seed, which plans each subtask from where the simulated team stands (and
-/// re-plans if the world's `[sim.replan]` asks for it); the planning columns then count
-/// every plan it made.
+/// the trial's seed, which plans the same mission and flies it, so the planning columns
+/// are the same unless the world's `[sim.replan]` re-plans on a shortfall; they then
+/// count every plan it made, the stale ones included.
 pub struct PlannerRunner<'w> {
     world: &'w World,
     confidence: f64,
@@ -131,16 +131,22 @@ fn fold_plans<'a>(
     result
 }
 
-/// Keeps the plans a simulated mission makes (their statistics and outcomes).
+/// Keeps the plans a simulated mission makes (their statistics and outcomes), and the
+/// work of the stale ones a re-plan replaced unflown.
 #[derive(Default)]
 struct PlanCollector {
     plans: Vec<(usize, SubtaskOutcome, PlanStats)>,
+    superseded: Vec<PlanStats>,
 }
 
 impl Observer for PlanCollector {
     fn subtask_planned(&mut self, plan: &SubtaskPlan) {
         self.plans
             .push((plan.waypoint, plan.outcome.clone(), plan.stats.clone()));
+    }
+
+    fn subtask_superseded(&mut self, plan: &SubtaskPlan) {
+        self.superseded.push(plan.stats.clone());
     }
 }
 
@@ -165,6 +171,10 @@ impl TrialRunner for PlannerRunner<'_> {
             .map_err(|e| TrialError(format!("simulation: {e}")))?;
         let plans = collector.plans.iter().map(|(w, o, s)| (*w, o, s));
         let mut result = fold_plans(subtasks, plans);
+        // Stale plans cost planning time but do not decide the outcome.
+        for stats in &collector.superseded {
+            add_stats(&mut result, stats);
+        }
         if result.outcome == TrialOutcome::Solved {
             let mut nodes: Vec<_> = report.nodes.iter().collect();
             nodes.sort_by_key(|n| n.id);

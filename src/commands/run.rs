@@ -186,9 +186,13 @@ fn table(r: &Report, n_robots: usize) -> String {
     }
     let _ = writeln!(
         s,
-        "planning {:.2} s wall ({} plans); simulation {:.3} s wall, {} real time (planning excluded)",
+        "planning {:.2} s wall ({} plans{}); simulation {:.3} s wall, {} real time (planning excluded)",
         r.planning_time_secs,
         r.planning.plans,
+        match r.planning.superseded {
+            0 => String::new(),
+            k => format!(", {k} made stale by re-plans"),
+        },
         r.sim_wall_secs,
         r.realtime_factor
             .map_or("n/a".into(), |f| format!("{f:.0}×"))

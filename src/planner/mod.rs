@@ -15,7 +15,9 @@
 //! - [`goal`]: Alg. 3's X̃_g: A* path γ from the base to the goal, N−1 equal segments,
 //!   Hungarian assignment of the relays, enlargement by d̃_g.
 //! - [`validity`]: the geometry and network checks behind small traits.
-//! - [`nn`]: NEAREST (brute force over a flat array, measured in `benches/nn.rs`).
+//! - [`nn`]: NEAREST (brute force over a flat array, and an exact bucket k-d tree with
+//!   the same answers: from the root at 2N ≤ 6, from 4 096 nodes at 2N ≤ 12; measured in
+//!   `benches/nn.rs`).
 //! - [`smoothing`]: shortcuts verified by EXTEND (beyond the paper).
 //!
 //! Beyond the paper, a subtask **restarts** (fresh trees, fresh sampler, the RNG stream

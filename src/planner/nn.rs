@@ -110,9 +110,11 @@ enum KdNode {
 /// a leaf whose points all coincide simply grows, and a split always separates two
 /// distinct values.
 ///
-/// Pruning is exact in floating point: a point beyond a split at distance d_s along its
-/// axis has a computed squared distance of at least fl(d_s)², because rounding is
-/// monotone, so only subtrees with fl(d_s)² strictly above the best distance are skipped.
+/// Pruning is exact in floating point. A point of a cell that lies d_a from the query
+/// along each axis a has computed squared terms of at least fl(d_a²), because rounding
+/// is monotone, so the cell's bound, summed in the distance's order, is at most the
+/// point's computed distance; only cells whose bound is strictly above the best distance
+/// are skipped, and a leaf stops summing a point once it is strictly above.
 #[derive(Clone, Debug)]
 pub struct ExactKdTree {
     points: FlatPoints,
@@ -216,11 +218,23 @@ impl ExactKdTree {
             return None;
         }
         let mut best = (usize::MAX, f64::INFINITY);
-        self.search(0, q, &mut best);
+        // The root's cell is the whole space: q is inside it on every axis.
+        let mut off2 = [0.0; MAX_STACK_DIM];
+        if q.len() <= MAX_STACK_DIM {
+            self.search(0, q, &mut off2[..q.len()], &mut best);
+        } else {
+            self.search(0, q, &mut vec![0.0; q.len()], &mut best);
+        }
         Some(best)
     }
 
-    fn search(&self, n: usize, q: &[f64], best: &mut (usize, f64)) {
+    /// Searches node `n`, whose cell lies `off2[a]` (squared) from `q` along each axis
+    /// `a`: the incremental cell distance of Arya and Mount, which prunes on every axis
+    /// split on so far, where the split plane alone bounds one. The bound is summed
+    /// term by term in the same order as a point's distance, so it is a lower bound
+    /// on the computed distance of every point in the cell (rounding is monotone), and
+    /// the pruning stays exact.
+    fn search(&self, n: usize, q: &[f64], off2: &mut [f64], best: &mut (usize, f64)) {
         match &self.nodes[n] {
             KdNode::Leaf(slots) => {
                 for &i in slots {
@@ -247,14 +261,21 @@ impl ExactKdTree {
                 } else {
                     (*right, *left)
                 };
-                self.search(near as usize, q, best);
-                if off * off <= best.1 {
-                    self.search(far as usize, q, best);
+                self.search(near as usize, q, off2, best);
+                let old = off2[*axis];
+                off2[*axis] = off * off;
+                let bound = off2.iter().fold(0.0, |s, &t| s + t);
+                if bound <= best.1 {
+                    self.search(far as usize, q, off2, best);
                 }
+                off2[*axis] = old;
             }
         }
     }
 }
+
+/// Dimensions up to this keep [`ExactKdTree::nearest`]'s cell offsets on the stack.
+const MAX_STACK_DIM: usize = 32;
 
 /// kiddo's incremental k-d tree with its default bucket size (32).
 type Kd<const K: usize> = kiddo::KdTree<f64, K>;
@@ -292,6 +313,35 @@ macro_rules! kd_index {
                 match dim {
                     $($k => NearestIndex::$variant(Box::new(Kd::<$k>::new())),)*
                     _ => NearestIndex::Scan(FlatPoints::new(dim), Vec::new()),
+                }
+            }
+
+            /// Number of points.
+            pub fn len(&self) -> usize {
+                match self {
+                    NearestIndex::Scan(_, ids) | NearestIndex::Exact(_, ids) => ids.len(),
+                    $(NearestIndex::$variant(tree) => tree.size() as usize,)*
+                }
+            }
+
+            /// True when empty.
+            pub fn is_empty(&self) -> bool {
+                self.len() == 0
+            }
+
+            /// Moves a scan's points into an [`ExactKdTree`] in the order they were added,
+            /// so every answer stays the same (ties to the first added); other indices
+            /// are left as they are.
+            pub fn into_exact(self) -> Self {
+                match self {
+                    NearestIndex::Scan(points, ids) => {
+                        let mut tree = ExactKdTree::new(points.dim());
+                        for i in 0..points.len() {
+                            tree.push(points.get(i));
+                        }
+                        NearestIndex::Exact(tree, ids)
+                    }
+                    other => other,
                 }
             }
 
@@ -428,6 +478,27 @@ mod tests {
                 flat.nearest(&vec![0.25; dim])
             );
         }
+    }
+
+    #[test]
+    fn a_scan_moved_into_the_exact_tree_answers_the_same() {
+        let mut next = uniform(11);
+        let dim = 10;
+        let mut index = NearestIndex::scan(dim);
+        // Ids out of order and coarse values, so ties decide answers.
+        for i in 0..2000 {
+            let x: Vec<f64> = (0..dim).map(|_| (next() * 4.0).floor()).collect();
+            index.add(&x, 3 * i + 1);
+        }
+        let queries: Vec<Vec<f64>> = (0..300)
+            .map(|_| (0..dim).map(|_| (next() * 8.0).floor() / 2.0).collect())
+            .collect();
+        let before: Vec<_> = queries.iter().map(|q| index.nearest(q)).collect();
+        let index = index.into_exact();
+        assert!(matches!(index, NearestIndex::Exact(..)));
+        assert_eq!(index.len(), 2000);
+        let after: Vec<_> = queries.iter().map(|q| index.nearest(q)).collect();
+        assert_eq!(before, after);
     }
 
     #[test]

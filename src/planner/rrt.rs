@@ -31,8 +31,19 @@ pub struct Tree {
     alphas: Vec<DMatrix<f64>>,
 }
 
-/// The largest joint dimension 2N whose trees index nodes in an [`ExactKdTree`](super::nn::ExactKdTree).
+/// The largest joint dimension 2N whose trees index nodes in an
+/// [`ExactKdTree`](super::nn::ExactKdTree) from the root.
 const EXACT_TREE_MAX_DIM: usize = 6;
+
+/// Up to this 2N, a tree that starts with the scan moves to the exact k-d tree at
+/// [`EXACT_TREE_FROM_NODES`] nodes; beyond it the scan stays (`cargo bench --bench nn`,
+/// uniform points: at 2N = 10 the tree takes 4.5 µs against the scan's 3.6 µs at 10³
+/// nodes and 14 against 36 µs at 10⁴; at 2N = 12, 6.2 against 3.9 and 29 against
+/// 40 µs; at 2N = 16 it loses at every size).
+const EXACT_TREE_LATE_MAX_DIM: usize = 12;
+
+/// The index size at which a scan moves to the exact k-d tree.
+const EXACT_TREE_FROM_NODES: usize = 4096;
 
 /// Parent of the root.
 pub const NO_PARENT: usize = usize::MAX;
@@ -42,8 +53,8 @@ impl Tree {
     pub fn new(root: &[f64], alpha: DMatrix<f64>) -> Self {
         let mut points = FlatPoints::new(root.len());
         points.push(root);
-        // The exact k-d tree beats the scan from 10³ nodes at 2N = 6 (benches/nn.rs), but
-        // its split-plane pruning loses to it at 2N ≥ 10; both give the same node.
+        // The exact k-d tree beats the scan from 10³ nodes at 2N = 6 (benches/nn.rs); up to
+        // 2N = 12 only on larger trees (`add_path` moves them); both give the same node.
         let mut index = if root.len() <= EXACT_TREE_MAX_DIM {
             NearestIndex::exact(root.len())
         } else {
@@ -114,6 +125,14 @@ impl Tree {
             // wins a tie).
             if self.points.get(parent) != path.state(k) {
                 self.index.add(path.state(k), id);
+            }
+            let dim = self.points.dim();
+            if dim <= EXACT_TREE_LATE_MAX_DIM
+                && self.index.len() >= EXACT_TREE_FROM_NODES
+                && matches!(self.index, NearestIndex::Scan(..))
+            {
+                let scan = std::mem::replace(&mut self.index, NearestIndex::scan(dim));
+                self.index = scan.into_exact();
             }
             self.parent.push(parent);
             self.alpha_of.push(alpha);

@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::Point;
-use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
+use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan, plan_mission_from};
 use crate::radio::RadioModel;
 use crate::world::World;
 
@@ -203,6 +203,23 @@ impl<'w> Simulator<'w> {
             self.replans += 1;
         }
         self.planning.plans += 1;
+        self.planning.planning_time_secs += wall_secs;
+        self.planning.tree_nodes += plan.stats.tree_nodes;
+        self.planning.socp_solves += plan.stats.socp_solves;
+        self.planning.random_states += plan.stats.samples;
+    }
+
+    /// Records a plan that a re-plan made stale before it was flown (the driver planned
+    /// its waypoint again from where the re-plan left the team): its work counts in the
+    /// totals and in its waypoint's entry, and in [`PlanningTotals::superseded`], not in
+    /// [`PlanningTotals::plans`].
+    pub fn note_superseded(&mut self, plan: &SubtaskPlan) {
+        let wall_secs = plan.stats.planning_time_secs;
+        let entry = self.waypoint_entry(plan.waypoint, plan);
+        entry.planning_time_secs += wall_secs;
+        entry.tree_nodes += plan.stats.tree_nodes;
+        entry.socp_solves += plan.stats.socp_solves;
+        self.planning.superseded += 1;
         self.planning.planning_time_secs += wall_secs;
         self.planning.tree_nodes += plan.stats.tree_nodes;
         self.planning.socp_solves += plan.stats.socp_solves;
@@ -617,10 +634,19 @@ fn outcome_reason(outcome: &SubtaskOutcome) -> String {
     }
 }
 
-/// Plans and simulates the whole mission: for each waypoint, asks the planner for the
-/// subtask from the team's simulated configuration and executes it (re-planning on a
-/// shortfall when `[sim.replan] enabled`). The mission stops at the first subtask the
-/// planner does not solve. Calls every [`Observer`] hook.
+/// Plans and simulates the whole mission.
+///
+/// The mission is planned first, as `relaynet plan` plans it with the same seed
+/// ([`plan_mission_from`]: each subtask from where the previous one ends, with
+/// backtracking and route starts), and then flown subtask by subtask. On a shortfall
+/// (`[sim.replan] enabled`) the driver asks the planner for the same waypoint again from
+/// the simulated configuration, with draws from the run's planner stream; when that moves
+/// where the team ends the subtask, the rest of the mission is planned again from there
+/// (the stale plans count in [`PlanningTotals::superseded`]). The mission stops at the
+/// first subtask the planner does not solve. Calls every [`Observer`] hook; a subtask's
+/// plan reaches [`Observer::subtask_planned`] when its execution begins.
+///
+/// [`PlanningTotals::superseded`]: super::PlanningTotals::superseded
 pub fn run_mission(
     world: &World,
     seed: u64,
@@ -629,24 +655,45 @@ pub fn run_mission(
 ) -> Result<Report, SimError> {
     let mut sim = Simulator::new(world, seed, options)?;
     observer.world(world);
-    let mut planner = Planner::new(world);
-    let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
-    let timeout = options
-        .subtask_timeout_secs
-        .unwrap_or(world.mission.subtask_timeout_secs);
+    // The planning budget the run asks for, in the world the mission planner reads it from.
+    let timed;
+    let world = match options.subtask_timeout_secs {
+        Some(t) if t != world.mission.subtask_timeout_secs => {
+            let mut w = world.clone();
+            w.mission.subtask_timeout_secs = t;
+            timed = w;
+            &timed
+        }
+        _ => world,
+    };
+    let timeout = world.mission.subtask_timeout_secs;
     let replan = &world.sim.replan;
+    let mut replanner = Planner::new(world);
+    let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
 
-    let mut plan_once =
-        |sim: &mut Simulator<'_>, observer: &mut dyn Observer, waypoint: usize, is_replan: bool| {
-            let t0 = Instant::now();
-            let plan = planner.plan_subtask(sim.robots(), waypoint, &mut rng, timeout);
-            sim.note_plan(&plan, t0.elapsed().as_secs_f64(), is_replan);
-            observer.subtask_planned(&plan);
-            plan
-        };
-
+    // The plans of waypoints `first..`, from where the team stood at `first`.
+    let mut first = 0;
+    let mut mission = plan_mission_from(world, seed, 0, sim.robots()).subtasks;
     for waypoint in 0..world.mission.waypoints.len() {
-        let mut plan = plan_once(&mut sim, observer, waypoint, false);
+        // A re-plan on a shortfall moved where the team ended the last subtask.
+        let stale = mission
+            .get(waypoint - first)
+            .and_then(|p| p.states.first())
+            .is_some_and(|s| !same_pose(&s.robots, sim.robots()));
+        if stale {
+            for old in mission.drain(waypoint - first..) {
+                sim.note_superseded(&old);
+                observer.subtask_superseded(&old);
+            }
+            first = waypoint;
+            mission = plan_mission_from(world, seed, waypoint, sim.robots()).subtasks;
+        }
+        let Some(mut plan) = mission.get(waypoint - first).cloned() else {
+            // The mission plan ended at an earlier failure.
+            break;
+        };
+        sim.note_plan(&plan, plan.stats.planning_time_secs, false);
+        observer.subtask_planned(&plan);
         if plan.outcome != SubtaskOutcome::Solved {
             let reason = outcome_reason(&plan.outcome);
             sim.emit(
@@ -670,7 +717,10 @@ pub fn run_mission(
             };
             replans += 1;
             sim.emit(&SimEvent::Replanned { subtask: waypoint }, observer);
-            let fresh = plan_once(&mut sim, observer, waypoint, true);
+            let t0 = Instant::now();
+            let fresh = replanner.plan_subtask(sim.robots(), waypoint, &mut rng, timeout);
+            sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
+            observer.subtask_planned(&fresh);
             plan = if fresh.outcome == SubtaskOutcome::Solved {
                 fresh
             } else {
@@ -679,4 +729,12 @@ pub fn run_mission(
         }
     }
     Ok(sim.into_report(observer))
+}
+
+/// Two team configurations agree within [`START_TOLERANCE_M`] per robot.
+fn same_pose(a: &[Point], b: &[Point]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| (p - q).norm() <= START_TOLERANCE_M)
 }

@@ -49,8 +49,9 @@
 //! to fail 0.02 % failed 1.5 %.
 //!
 //! [`Simulator`] executes any plan (a test can hand-build one through a wall);
-//! [`run_mission`] asks the [`Planner`](crate::planner::Planner) for each subtask from the
-//! current simulated state and executes it.
+//! [`run_mission`] plans the mission as `relaynet plan` does with the same seed
+//! ([`plan_mission_from`](crate::planner::plan_mission_from), with backtracking) and
+//! flies it, re-planning from the simulated state on a shortfall.
 
 mod channel;
 mod metrics;
@@ -339,8 +340,12 @@ pub struct ChannelSample<'a> {
 pub trait Observer {
     /// Once, before anything else.
     fn world(&mut self, world: &World) {}
-    /// A subtask was planned (solved or not).
+    /// A subtask's plan is about to be flown, or a re-plan on a shortfall was made
+    /// (solved or not).
     fn subtask_planned(&mut self, plan: &SubtaskPlan) {}
+    /// A plan of the mission plan was made stale, unflown, by a re-plan on a shortfall
+    /// ([`run_mission`] plans the rest again).
+    fn subtask_superseded(&mut self, plan: &SubtaskPlan) {}
     /// A physics step; `robots` are x_1..x_N.
     fn step(&mut self, t_secs: f64, step: u64, robots: &[Point]) {}
     /// A channel sample.

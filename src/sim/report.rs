@@ -14,7 +14,7 @@
 //! | `collisions`, `collision_events` | contact episodes with time, robot, what, where |
 //! | `mission_duration_secs`, `samples`, `steps` | simulated time, channel samples, physics steps |
 //! | `planning_time_secs`, `sim_wall_secs`, `realtime_factor` | wall clock: planning, simulation (planning excluded), simulated / simulation wall seconds |
-//! | `replans`, `routing_changes`, `planning`, `sim` | re-plans, α switches, planner totals, the `[sim]` settings used |
+//! | `replans`, `routing_changes`, `planning`, `sim` | re-plans, α switches, planner totals (`plans` flown or re-planned, `superseded` stale ones, time, nodes, solves, states), the `[sim]` settings used |
 //!
 //! Only the three wall-clock keys (and `planning_time_secs` inside `waypoints` and
 //! `planning`) differ between two runs of the same world and seed;
@@ -105,8 +105,13 @@ pub struct CollisionRecord {
 /// Planner totals over the mission.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct PlanningTotals {
-    /// Calls to the planner.
+    /// Subtask plans the mission flew or asked for on a shortfall: one per waypoint
+    /// planned, plus one per re-plan.
     pub plans: usize,
+    /// Subtask plans of the mission plan that a re-plan made stale before they were
+    /// flown: the rest of the mission was planned again from where the re-plan left the
+    /// team. Their work counts in the totals below.
+    pub superseded: usize,
     /// Wall time, seconds.
     pub planning_time_secs: f64,
     /// RRT nodes.
