@@ -728,7 +728,17 @@ fn route_seed(seed: u64, waypoint: usize, k: usize) -> u64 {
 /// after waypoint `first − 1` replans the rest of that mission's subtasks. Waypoint
 /// `first` has no previous subtask here, so it does not backtrack.
 pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &[Point]) -> MissionPlan {
-    let mut planner = Planner::new(world);
+    Planner::new(world).plan_mission_from(seed, first, start)
+}
+
+/// [`Planner::plan_mission_from`].
+fn plan_mission_with(
+    planner: &mut Planner<'_>,
+    seed: u64,
+    first: usize,
+    start: &[Point],
+) -> MissionPlan {
+    let world = planner.world;
     let timeout = world.mission.subtask_timeout_secs;
     let backtrack = planner.settings.backtrack_iterations.filter(|&b| b > 0);
     let mut start = start.to_vec();
@@ -1164,6 +1174,15 @@ impl<'w> Planner<'w> {
             self.chain_map = Some(map.map(Arc::new));
         }
         self.chain_map.clone().flatten()
+    }
+
+    /// [`plan_mission_from`] with this planner: what a fresh planner would plan, except
+    /// that the α carried from this planner's last solved subtask serves a start at that
+    /// subtask's end (as it serves each subtask of a mission), and the per-goal routes and
+    /// maps already built are reused. The simulator's driver plans the rest of a mission
+    /// this way after a re-plan on a shortfall.
+    pub fn plan_mission_from(&mut self, seed: u64, first: usize, start: &[Point]) -> MissionPlan {
+        plan_mission_with(self, seed, first, start)
     }
 
     /// The routes to `goal` that a subtask's searches lay the chain along

@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::Point;
-use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan, plan_mission_from};
+use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
 use crate::radio::RadioModel;
 use crate::world::World;
 
@@ -637,7 +637,7 @@ fn outcome_reason(outcome: &SubtaskOutcome) -> String {
 /// Plans and simulates the whole mission.
 ///
 /// The mission is planned first, as `relaynet plan` plans it with the same seed
-/// ([`plan_mission_from`]: each subtask from where the previous one ends, with
+/// ([`Planner::plan_mission_from`]: each subtask from where the previous one ends, with
 /// backtracking and route starts), and then flown subtask by subtask. On a shortfall
 /// (`[sim.replan] enabled`) the driver asks the planner for the same waypoint again from
 /// the simulated configuration, with draws from the run's planner stream; when that moves
@@ -668,12 +668,14 @@ pub fn run_mission(
     };
     let timeout = world.mission.subtask_timeout_secs;
     let replan = &world.sim.replan;
-    let mut replanner = Planner::new(world);
+    // One planner for the mission and its re-plans: the rest of a mission planned after
+    // a re-plan starts with the α that re-plan ended with.
+    let mut planner = Planner::new(world);
     let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
 
     // The plans of waypoints `first..`, from where the team stood at `first`.
     let mut first = 0;
-    let mut mission = plan_mission_from(world, seed, 0, sim.robots()).subtasks;
+    let mut mission = planner.plan_mission_from(seed, 0, sim.robots()).subtasks;
     for waypoint in 0..world.mission.waypoints.len() {
         // A re-plan on a shortfall moved where the team ended the last subtask.
         let stale = mission
@@ -686,7 +688,9 @@ pub fn run_mission(
                 observer.subtask_superseded(&old);
             }
             first = waypoint;
-            mission = plan_mission_from(world, seed, waypoint, sim.robots()).subtasks;
+            mission = planner
+                .plan_mission_from(seed, waypoint, sim.robots())
+                .subtasks;
         }
         let Some(mut plan) = mission.get(waypoint - first).cloned() else {
             // The mission plan ended at an earlier failure.
@@ -718,7 +722,7 @@ pub fn run_mission(
             replans += 1;
             sim.emit(&SimEvent::Replanned { subtask: waypoint }, observer);
             let t0 = Instant::now();
-            let fresh = replanner.plan_subtask(sim.robots(), waypoint, &mut rng, timeout);
+            let fresh = planner.plan_subtask(sim.robots(), waypoint, &mut rng, timeout);
             sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
             observer.subtask_planned(&fresh);
             plan = if fresh.outcome == SubtaskOutcome::Solved {
