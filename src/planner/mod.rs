@@ -193,7 +193,8 @@ pub struct PlannerSettings {
     /// 12 took the best route alone: N = 4 at a_min = 0.31 solved 10/10 (8/10 with 1)
     /// but N = 7 at 0.61 5/10 (10/10), failing where the team had to leave the rooms
     /// that the previous waypoint's chain stood in. A subtask planned alone
-    /// ([`Planner::plan_subtask`], as `relaynet run` does) keeps the shortest. Default 3.
+    /// ([`Planner::plan_subtask`], as `relaynet run` re-plans on a shortfall) keeps the
+    /// shortest. Default 3.
     pub chain_routes: usize,
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
     /// below 0.1 (0 disables). Default 60.
@@ -1228,7 +1229,8 @@ impl<'w> Planner<'w> {
 
     /// The route of [`Planner::chain_route_options`] that this search takes: the one its
     /// start in [`plan_mission`] names, or else the shortest (a subtask planned alone,
-    /// as `relaynet run` plans them, has no second start to hedge a switch with).
+    /// as `relaynet run` re-plans one on a shortfall, has no second start to hedge a
+    /// switch with).
     pub fn chain_route(&mut self, goal: Point, start: &[Point]) -> Option<TakenRoute> {
         match self.try_state.route {
             Some(k) if k > 0 => {
