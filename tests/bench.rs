@@ -31,6 +31,7 @@ fn fake(spec: &TrialSpec) -> TrialResult {
     let subtask_secs: Vec<f64> = (0..attempted)
         .map(|_| rng.random_range(0.01..2.0))
         .collect();
+    let subtask_routes: Vec<usize> = (0..attempted).map(|_| rng.random_range(0..2)).collect();
     let sim = solved.then(|| SimMetrics {
         fraction_below: (0..spec.n_robots)
             .map(|_| rng.random_range(0.0..0.2))
@@ -53,6 +54,7 @@ fn fake(spec: &TrialSpec) -> TrialResult {
         handover_failures: rng.random_range(0..1000),
         handover_blends: rng.random_range(0..300),
         handover_pairs: rng.random_range(0..300),
+        subtask_routes,
         time_split: bench::TimeSplit {
             socp_secs: rng.random_range(0.0..1.0),
             nn_secs: rng.random_range(0.0..1.0),
@@ -199,7 +201,8 @@ fn resume_upgrades_files_from_before_the_last_columns() {
     let reference = keyed(&full);
     let text = std::fs::read_to_string(&full).unwrap();
     // The file as relaynet wrote it before the `restarts` column (32 columns), before the
-    // `backtracks` column (33) and before the handover columns (34), cut after 10 rows.
+    // `backtracks` column (33), before the handover columns (34) and before the
+    // `subtask_routes` column (37), cut after 10 rows.
     for width in bench::LEGACY_WIDTHS {
         let legacy: String = text
             .lines()
@@ -216,9 +219,10 @@ fn resume_upgrades_files_from_before_the_last_columns() {
         let read = bench::read_rows(&path).unwrap();
         assert!(read.legacy, "{width}");
         assert_eq!(read.rows.len(), 10);
-        assert!(read.rows.iter().all(|r| r.handover_failures.is_none()
-            && r.handover_blends.is_none()
-            && r.handover_pairs.is_none()));
+        assert!(read.rows.iter().all(|r| r.subtask_routes.is_empty()
+            && r.handover_failures.is_some() == (width > 34)
+            && r.handover_blends.is_some() == (width > 34)
+            && r.handover_pairs.is_some() == (width > 34)));
         assert!(read.rows.iter().all(
             |r| r.restarts.is_some() == (width > 32) && r.backtracks.is_some() == (width > 33)
         ));
@@ -235,7 +239,7 @@ fn resume_upgrades_files_from_before_the_last_columns() {
         assert_eq!(rows.len(), reference.len());
         assert_eq!(
             rows.values()
-                .filter(|r| r.handover_failures.is_none())
+                .filter(|r| r.subtask_routes.is_empty())
                 .count(),
             10
         );
@@ -246,6 +250,7 @@ fn resume_upgrades_files_from_before_the_last_columns() {
             row.handover_failures = reference[key].handover_failures;
             row.handover_blends = reference[key].handover_blends;
             row.handover_pairs = reference[key].handover_pairs;
+            row.subtask_routes = reference[key].subtask_routes.clone();
             assert_eq!(&row, &reference[key], "{width} {key:?}");
         }
     }
@@ -571,6 +576,8 @@ fn a_simulated_trial_plans_what_the_planning_trial_plans() {
             planned.backtracks
         )
     );
+    assert_eq!(flown.subtask_routes, planned.subtask_routes);
+    assert_eq!(planned.subtask_routes.len(), planned.subtask_secs.len());
     let sim = flown.sim.expect("a solved simulated trial has its metrics");
     assert_eq!(sim.fraction_below.len(), 3);
     assert!(planned.sim.is_none());

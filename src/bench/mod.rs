@@ -332,6 +332,12 @@ pub struct TrialResult {
     pub handover_blends: u64,
     /// Of those, the ones a joint solve of eq. (5) at both states saved.
     pub handover_pairs: u64,
+    /// The route from the base each attempted subtask's chain was laid along, in order
+    /// ([`PlanStats::chain_route`]: 0 the shortest, k the k-th alternative; for an
+    /// unsolved subtask, that of its last search).
+    ///
+    /// [`PlanStats::chain_route`]: crate::planner::PlanStats::chain_route
+    pub subtask_routes: Vec<usize>,
     /// Where the planning time went, over all attempted subtasks.
     pub time_split: TimeSplit,
     /// Simulator metrics, when the sweep simulates solved missions.

@@ -100,10 +100,14 @@ pub struct Row {
     /// Of those, the ones a joint solve at both states saved.
     #[serde(default)]
     pub handover_pairs: Option<u64>,
+    /// The route each attempted subtask's chain was laid along (0 the shortest),
+    /// `;`-separated. Empty in rows read from a file written before this column existed.
+    #[serde(default)]
+    pub subtask_routes: String,
 }
 
 /// The CSV header, in column order.
-pub const HEADER: [&str; 37] = [
+pub const HEADER: [&str; 38] = [
     "variant",
     "sampler",
     "routing_update",
@@ -141,14 +145,15 @@ pub const HEADER: [&str; 37] = [
     "handover_failures",
     "handover_blends",
     "handover_pairs",
+    "subtask_routes",
 ];
 
 /// Files written by earlier versions have the first this many columns of [`HEADER`]:
-/// before the `restarts` column (32), before the `backtracks` column (33) and before the
-/// handover columns (34). They are
+/// before the `restarts` column (32), before the `backtracks` column (33), before the
+/// handover columns (34) and before the `subtask_routes` column (37). They are
 /// read as they are, the missing columns empty; a sweep that resumes one first rewrites it
 /// with the full header ([`write_rows_atomic`]).
-pub const LEGACY_WIDTHS: [usize; 3] = [32, 33, 34];
+pub const LEGACY_WIDTHS: [usize; 4] = [32, 33, 34, 37];
 
 /// The identity of a trial in a sweep: (variant, N, a_min in millionths, trial).
 pub type RowKey = (String, usize, i64, usize);
@@ -162,6 +167,13 @@ fn join(values: &[f64]) -> String {
 }
 
 fn split(field: &str) -> Option<Vec<f64>> {
+    if field.is_empty() {
+        return Some(Vec::new());
+    }
+    field.split(';').map(|t| t.parse().ok()).collect()
+}
+
+fn split_counts(field: &str) -> Option<Vec<usize>> {
     if field.is_empty() {
         return Some(Vec::new());
     }
@@ -216,6 +228,12 @@ impl Row {
             handover_failures: Some(result.handover_failures),
             handover_blends: Some(result.handover_blends),
             handover_pairs: Some(result.handover_pairs),
+            subtask_routes: result
+                .subtask_routes
+                .iter()
+                .map(|k| k.to_string())
+                .collect::<Vec<_>>()
+                .join(";"),
         }
     }
 
@@ -232,6 +250,11 @@ impl Row {
     /// Each attempted subtask's planning time.
     pub fn subtask_times(&self) -> Vec<f64> {
         split(&self.subtask_secs).unwrap_or_default()
+    }
+
+    /// The route of each attempted subtask (empty for rows from before the column).
+    pub fn routes(&self) -> Vec<usize> {
+        split_counts(&self.subtask_routes).unwrap_or_default()
     }
 
     /// Per-node fractions below threshold (empty unless simulated).
@@ -277,6 +300,7 @@ impl Row {
             handover_failures: self.handover_failures.unwrap_or(0),
             handover_blends: self.handover_blends.unwrap_or(0),
             handover_pairs: self.handover_pairs.unwrap_or(0),
+            subtask_routes: self.routes(),
             time_split: self.time_split(),
             sim: self.simulated.then(|| SimMetrics {
                 fraction_below: self.fractions_below(),
@@ -305,6 +329,12 @@ impl Row {
             return Err(format!(
                 "fraction_below `{}` is not a ;-list of numbers",
                 self.fraction_below
+            ));
+        }
+        if split_counts(&self.subtask_routes).is_none() {
+            return Err(format!(
+                "subtask_routes `{}` is not a ;-list of route indices",
+                self.subtask_routes
             ));
         }
         if self.variant().is_none() {
@@ -548,6 +578,7 @@ pub(crate) mod tests {
             handover_failures: 40,
             handover_blends: 12,
             handover_pairs: 9,
+            subtask_routes: vec![0, 1, 0],
             time_split: TimeSplit {
                 socp_secs: 0.25,
                 smoothing_secs: 1e-3,

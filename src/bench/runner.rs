@@ -74,6 +74,7 @@ impl<'w> PlannerRunner<'w> {
 /// Adds one plan's statistics to a trial's.
 fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
     result.subtask_secs.push(stats.planning_time_secs);
+    result.subtask_routes.push(stats.chain_route);
     result.tree_nodes += stats.tree_nodes;
     result.socp_solves += stats.socp_solves;
     result.samples += stats.samples;
@@ -112,6 +113,7 @@ fn fold_plans<'a>(
         handover_failures: 0,
         handover_blends: 0,
         handover_pairs: 0,
+        subtask_routes: Vec::with_capacity(subtasks),
         time_split: Default::default(),
         sim: None,
     };
