@@ -114,7 +114,7 @@ enum KdNode {
 /// along each axis a has computed squared terms of at least fl(d_a²), because rounding
 /// is monotone, so the cell's bound, summed in the distance's order, is at most the
 /// point's computed distance; only cells whose bound is strictly above the best distance
-/// are skipped, and a leaf stops summing a point once it is strictly above.
+/// are skipped.
 #[derive(Clone, Debug)]
 pub struct ExactKdTree {
     points: FlatPoints,
@@ -485,7 +485,7 @@ mod tests {
         let mut next = uniform(11);
         let dim = 10;
         let mut index = NearestIndex::scan(dim);
-        // Ids out of order and coarse values, so ties decide answers.
+        // Ids that are not the slots, and coarse values, so ties decide answers.
         for i in 0..2000 {
             let x: Vec<f64> = (0..dim).map(|_| (next() * 4.0).floor()).collect();
             index.add(&x, 3 * i + 1);
