@@ -166,14 +166,8 @@ fn join(values: &[f64]) -> String {
         .join(";")
 }
 
-fn split(field: &str) -> Option<Vec<f64>> {
-    if field.is_empty() {
-        return Some(Vec::new());
-    }
-    field.split(';').map(|t| t.parse().ok()).collect()
-}
-
-fn split_counts(field: &str) -> Option<Vec<usize>> {
+/// A `;`-list of values (empty for an empty field); `None` when one does not parse.
+fn split<T: std::str::FromStr>(field: &str) -> Option<Vec<T>> {
     if field.is_empty() {
         return Some(Vec::new());
     }
@@ -254,7 +248,7 @@ impl Row {
 
     /// The route of each attempted subtask (empty for rows from before the column).
     pub fn routes(&self) -> Vec<usize> {
-        split_counts(&self.subtask_routes).unwrap_or_default()
+        split(&self.subtask_routes).unwrap_or_default()
     }
 
     /// Per-node fractions below threshold (empty unless simulated).
@@ -319,19 +313,19 @@ impl Row {
                 self.outcome, self.solved
             ));
         }
-        if split(&self.subtask_secs).is_none() {
+        if split::<f64>(&self.subtask_secs).is_none() {
             return Err(format!(
                 "subtask_secs `{}` is not a ;-list of numbers",
                 self.subtask_secs
             ));
         }
-        if split(&self.fraction_below).is_none() {
+        if split::<f64>(&self.fraction_below).is_none() {
             return Err(format!(
                 "fraction_below `{}` is not a ;-list of numbers",
                 self.fraction_below
             ));
         }
-        if split_counts(&self.subtask_routes).is_none() {
+        if split::<usize>(&self.subtask_routes).is_none() {
             return Err(format!(
                 "subtask_routes `{}` is not a ;-list of route indices",
                 self.subtask_routes

@@ -193,20 +193,14 @@ impl<'w> Simulator<'w> {
     /// Records a plan's outcome and statistics in the report (the mission driver calls
     /// this for every plan it asks for; `wall_secs` is the planning wall time).
     pub fn note_plan(&mut self, plan: &SubtaskPlan, wall_secs: f64, replan: bool) {
+        self.add_work(plan, wall_secs);
         let entry = self.waypoint_entry(plan.waypoint, plan);
         entry.outcome = plan.outcome.clone();
-        entry.planning_time_secs += wall_secs;
-        entry.tree_nodes += plan.stats.tree_nodes;
-        entry.socp_solves += plan.stats.socp_solves;
         if replan {
             entry.replans += 1;
             self.replans += 1;
         }
         self.planning.plans += 1;
-        self.planning.planning_time_secs += wall_secs;
-        self.planning.tree_nodes += plan.stats.tree_nodes;
-        self.planning.socp_solves += plan.stats.socp_solves;
-        self.planning.random_states += plan.stats.samples;
     }
 
     /// Records a plan that a re-plan made stale before it was flown (the driver planned
@@ -214,12 +208,16 @@ impl<'w> Simulator<'w> {
     /// totals and in its waypoint's entry, and in [`PlanningTotals::superseded`], not in
     /// [`PlanningTotals::plans`].
     pub fn note_superseded(&mut self, plan: &SubtaskPlan) {
-        let wall_secs = plan.stats.planning_time_secs;
+        self.add_work(plan, plan.stats.planning_time_secs);
+        self.planning.superseded += 1;
+    }
+
+    /// A plan's work, in its waypoint's entry and in the totals.
+    fn add_work(&mut self, plan: &SubtaskPlan, wall_secs: f64) {
         let entry = self.waypoint_entry(plan.waypoint, plan);
         entry.planning_time_secs += wall_secs;
         entry.tree_nodes += plan.stats.tree_nodes;
         entry.socp_solves += plan.stats.socp_solves;
-        self.planning.superseded += 1;
         self.planning.planning_time_secs += wall_secs;
         self.planning.tree_nodes += plan.stats.tree_nodes;
         self.planning.socp_solves += plan.stats.socp_solves;
