@@ -5,6 +5,8 @@ use nalgebra::DMatrix;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use relaynet::Point;
+use relaynet::planner::chain::search_goal;
+use relaynet::planner::validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
 use relaynet::planner::{
     PlanState, Planner, PlannerSettings, RestartSchedule, RoutingUpdate, SamplerKind,
     SubtaskOutcome, SubtaskPlan, luby, plan_mission,
@@ -184,8 +186,10 @@ fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
         for i in 0..n {
             assert!(
                 world.map.capsule_is_free(a.robots[i], b.robots[i], r),
-                "segment {k}: robot {} sweeps a wall",
-                i + 1
+                "segment {k}: robot {} sweeps a wall, {:?} to {:?}",
+                i + 1,
+                a.robots[i],
+                b.robots[i]
             );
         }
         let d = (0..n)
@@ -505,6 +509,9 @@ fn backtracking_mission(
     w.planner.goal_tree_radius_m = 4.0;
     w.planner.goal_tree_geodesic = false;
     w.planner.halt_on_blocked_leader = false;
+    // And the goal tree's root as it was before session 16's goal search, with which
+    // no seed in 1..=40 went on from a re-plan.
+    w.planner.goal_search_solves = 0;
     let m = plan_mission(&w, seed);
     (w, m)
 }
@@ -791,18 +798,116 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
     assert_eq!(alone.stats.handover_pairs, 0);
 }
 
-/// The chain may take the route whose chain configuration at the goal carries the rate,
-/// not only the shortest one. On the benchmark floor, the shortest way from the base to waypoint 7
-/// crosses two rooms and has more corners than a team of 4 has relays; the south corridor
-/// is longer, with one corner, and leaves a_Δ ≥ 0 at a_min = 0.31.
-#[test]
-fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
+/// The benchmark world with a bench team: the first `n` robots, leader n at `a_min`.
+fn benchmark_team(n: usize, a_min: f64) -> World {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
     let mut world = relaynet::world::World::load(&path).unwrap();
-    world.team.robots.truncate(4);
-    world.team.leader = 4;
-    world.requirements.leader_rate = 0.31;
+    world.keep_first_robots(n).unwrap();
+    world.requirements.leader_rate = a_min;
     world.planner.chain_routes = 3;
+    world
+}
+
+/// eq. (5)'s a_Δ at a team configuration.
+fn a_delta_at(world: &World, pts: &[Point]) -> f64 {
+    let mut net = WorldNetwork::new(
+        world,
+        world.planner.routing,
+        world.planner.routing_settings.clone(),
+    );
+    let x: Vec<f64> = pts.iter().flat_map(|q| [q.x, q.y]).collect();
+    let n1 = pts.len() + 1;
+    let mut alpha = DMatrix::zeros(n1, n1);
+    net.load(&x);
+    net.solve(&mut alpha)
+}
+
+/// The goal tree's root comes from a search on eq. (5)'s a_Δ, because the chain itself
+/// (relays at corners, hops equalised) can be infeasible where a nearby configuration is
+/// not. On the benchmark floor, a team of 5 at a_min = 0.51 has no reliable chain at
+/// waypoint 6 on any route, yet the search finds a reliable configuration near the
+/// shortest route's.
+#[test]
+fn the_goal_search_finds_a_reliable_configuration_where_the_chain_has_none() {
+    let world = benchmark_team(5, 0.51);
+    let goal = world.mission.waypoints[5];
+    let mut planner = Planner::new(&world);
+    let choices = planner.chain_route_choices(goal);
+    assert!(choices.len() >= 2, "{} routes", choices.len());
+    for (k, c) in choices.iter().enumerate() {
+        assert!(
+            c.a_delta < 0.0,
+            "route {k}: the chain has a_Δ {}",
+            c.a_delta
+        );
+        assert_eq!(c.a_delta.to_bits(), a_delta_at(&world, &c.chain).to_bits());
+    }
+    let mut geometry = MapGeometry::new(&world.map, world.team.radius_m);
+    let mut network = WorldNetwork::new(
+        &world,
+        world.planner.routing,
+        world.planner.routing_settings.clone(),
+    );
+    let leader = world.team.leader - 1;
+    let slack = 0.5 * world.mission.goal_tolerance_m;
+    let search = |geometry: &mut MapGeometry, network: &mut WorldNetwork, seed: u64| {
+        let mut x: Vec<f64> = choices[0].chain.iter().flat_map(|q| [q.x, q.y]).collect();
+        let mut alpha = DMatrix::zeros(6, 6);
+        let mut rng = StdRng::seed_from_u64(seed);
+        let a = search_goal(
+            geometry,
+            network,
+            &mut alpha,
+            &mut x,
+            leader,
+            slack,
+            world.planner.goal_search_solves,
+            0.1,
+            &mut rng,
+        );
+        (a, x, alpha)
+    };
+    let (a, x, alpha) = search(&mut geometry, &mut network, 1);
+    assert!(a > 0.0, "the search ends at a_Δ {a}");
+    // Its result is free, its leader well inside X_g, and α certifies it.
+    assert!(geometry.state_is_free(&x));
+    let off = (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm();
+    assert!(off <= slack + 1e-12, "{off}");
+    network.load(&x);
+    assert!((network.margin(&alpha) - a).abs() < 1e-9);
+    let pts: Vec<Point> = x.chunks_exact(2).map(|q| Point::new(q[0], q[1])).collect();
+    assert_eq!(a.to_bits(), a_delta_at(&world, &pts).to_bits());
+    // The same seed, the same configuration.
+    let (again, y, _) = search(&mut geometry, &mut network, 1);
+    assert_eq!(again.to_bits(), a.to_bits());
+    assert_eq!(x, y);
+    // Without solves, the chain is returned as it is.
+    let mut x0: Vec<f64> = choices[0].chain.iter().flat_map(|q| [q.x, q.y]).collect();
+    let start = x0.clone();
+    let mut alpha = DMatrix::zeros(6, 6);
+    let mut rng = StdRng::seed_from_u64(1);
+    let a0 = search_goal(
+        &mut geometry,
+        &mut network,
+        &mut alpha,
+        &mut x0,
+        leader,
+        slack,
+        0,
+        0.1,
+        &mut rng,
+    );
+    assert_eq!(a0.to_bits(), choices[0].a_delta.to_bits());
+    assert_eq!(x0, start);
+}
+
+/// The chain may take the route whose chain configuration at the goal carries the rate,
+/// not only the shortest one. On the benchmark floor, the shortest way from the base to
+/// waypoint 7 crosses two rooms and has more corners than a team of 4 has relays; the
+/// south corridor is longer, with one corner, and leaves a_Δ ≥ 0 at a_min = 0.31.
+#[test]
+fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
+    let mut world = benchmark_team(4, 0.31);
     let goal = world.mission.waypoints[6];
     let start = world.team.robots.clone();
     let mut planner = Planner::new(&world);
@@ -897,7 +1002,7 @@ fn a_mission_searches_along_each_route_worth_a_start() {
         options,
         [0, 1],
         "scores {:?}",
-        choices.iter().map(|c| c.a_delta)
+        choices.iter().map(|c| c.a_delta).collect::<Vec<_>>()
     );
     assert!(choices[1].a_delta > choices[0].a_delta + 0.01);
     // Some seeds go on along each route.

@@ -217,6 +217,29 @@ fn capsule_does_not_tunnel_through_a_thin_wall() {
 }
 
 #[test]
+fn a_capsule_of_zero_length_is_its_disk() {
+    // A robot that stands still during a segment sweeps only its disk. Before session 16
+    // a zero-length capsule near a wall counted as crossing it (the point lies on every
+    // line), so a plan verifier rejected a relay standing 0.22 m from a corner.
+    let m = walls(&[&[(-1.0, 0.0), (1.0, 0.0), (1.0, 2.0)]]);
+    for (x, r) in [
+        (p(0.0, 0.25), 0.2),
+        (p(0.0, 0.15), 0.2),
+        (p(1.16, 2.12), 0.2),
+        (p(1.16, -0.16), 0.2),
+        (p(0.5, 0.0), 0.1),
+        (p(3.0, 3.0), 0.2),
+    ] {
+        assert_eq!(
+            m.capsule_is_free(x, x, r),
+            m.disk_is_free(x, r),
+            "{x:?}, r {r}"
+        );
+    }
+    assert!(m.capsule_is_free(p(1.16, -0.16), p(1.16, -0.16), 0.2));
+}
+
+#[test]
 fn capsule_does_not_tunnel_through_one_cell() {
     let mut g = OccupancyGrid::new(100, 100, 0.05, p(0.0, 0.0));
     g.set(50, 50, true); // covers [2.5, 2.55]²

@@ -59,17 +59,23 @@
 //! stop, with the leader moved, is kept while its a_Δ ≥ 0.02 and climbed from first
 //! otherwise, so consecutive stops differ by the leader's step and a few relay moves.
 //! A climb judges each relay move by the margin of a fixed α (a lower bound of a_Δ, one
-//! rate fill) and re-solves eq. (5) every 10 moves. The refined configuration at the goal
-//! also roots the planner's goal tree ([`StateSampler::goal_config`],
-//! [`GoalTree`](super::rrt::GoalTree)), and pushes near the goal aim at it.
+//! rate fill) and re-solves eq. (5) every 10 moves.
+//!
+//! The goal configuration x_g roots the planner's goal tree
+//! ([`StateSampler::goal_config`], [`GoalTree`](super::rrt::GoalTree)), and pushes near
+//! the goal aim at it. It comes from a stronger search ([`search_goal`]): moves of one
+//! or two robots, the leader included (within half the goal tolerance), from metres down
+//! to centimetres, each judged by a solve of eq. (5). Where the chain at a far goal is
+//! infeasible, the climb's fixed-α judgement cannot see the way out, and the goal tree
+//! was never rooted.
 //!
 //! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
 //! world on a grid inflated by the radius plus a clearance, so relays are not guided along
 //! the walls. The planner may hand the sampler a field that steers round the shortest
 //! route to the goal instead ([`ChainMap::avoiding`]), when the chain configuration
 //! [`ChainMap::chain_at`] the goal on that other route has more a_Δ; γ(q) then follows the
-//! other corridors for every q. The guides are computed lazily, for the stops of a route (every 0.25 m) that
-//! are sampled.
+//! other corridors for every q. The guides are computed lazily, for the stops of a route
+//! (every 0.25 m) that are sampled.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -95,12 +101,11 @@ const AHEAD_M: f64 = 2.0;
 const ON_ROUTE_M: f64 = 1.0;
 /// Gap between neighbouring relays' disks when a chain must be packed, metres.
 pub(super) const PACK_GAP_M: f64 = 0.3;
-/// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]).
+/// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]); the
+/// search for x_g stops once it reaches it.
 const REFINE_BELOW: f64 = 0.1;
 /// A climb re-solves eq. (5) after this many moves.
 const RESOLVE_EVERY: usize = 10;
-/// Rounds of refinement of the goal tree's root.
-const GOAL_CLIMBS: usize = 10;
 /// A neighbouring stop's configuration with at least this a_Δ is kept as it is.
 const STICK_ABOVE: f64 = 0.02;
 /// Largest displacement of one refinement move, metres.
@@ -121,6 +126,99 @@ const CANDIDATES: usize = 48;
 const PUSH_MIN_M: f64 = 0.25;
 /// …and at most, metres.
 const PUSH_MAX_M: f64 = 1.5;
+
+/// Solves of eq. (5) that [`search_goal`] may spend on one goal configuration by default
+/// ([`PlannerSettings::goal_search_solves`](super::PlannerSettings::goal_search_solves)).
+pub const GOAL_SOLVES: usize = 1200;
+/// Rounds of the hill climb on x_g when the goal search is off.
+const GOAL_CLIMBS: usize = 10;
+/// [`search_goal`]'s first move radius, metres; it shrinks by [`GOAL_STEP_DECAY`] every
+/// eighth of the budget down to [`GOAL_STEP_MIN_M`]. Moves of metres let a relay jump to
+/// another corner or hop length; on waypoints 6 and 7 of the benchmark (N = 3 to 5 at
+/// their hardest rates, 6 searches each) starting at 6 m gave a mean a_Δ 0.15 higher
+/// (summed over 18 routes) than starting at 1 m.
+const GOAL_STEP_M: f64 = 6.0;
+const GOAL_STEP_DECAY: f64 = 0.7;
+const GOAL_STEP_MIN_M: f64 = 0.05;
+
+/// Local search for a goal configuration with the most a_Δ, from the chain configuration
+/// `x` at the goal: each move displaces one or two robots (the leader too, within
+/// `leader_slack_m` of where it stands in `x`) uniformly in a disk whose radius shrinks
+/// from 6 m to 5 cm, and is kept when the state is free and eq. (5)'s a_Δ grows. Stops
+/// after `solves` solves or once a_Δ ≥ `enough`. Returns the final a_Δ (−∞ when no free
+/// state was found); `alpha` ends as the α solved at `x`.
+///
+/// Every move is judged by a solve, not by the margin of a fixed α as in
+/// [`Refiner::climb`]: at an optimum of eq. (5) the robust margins of the robots are
+/// tight together, and the robots a move does not touch keep theirs, so a fixed α's
+/// margin cannot rise above a_Δ by moving one robot. On the benchmark floor, N = 5 at
+/// a_min = 0.51, the chain on the shortest route to waypoint 6 has a_Δ = −0.032, and the
+/// planner's 600 climbing moves left it there in every attempt of a mission. 1 200 solves
+/// of this search reach +0.031 on average over 6 searches (400: +0.017 in one). At N = 3,
+/// a_min = 0.31, the same chain has −0.070; 1 200 solves average +0.030 over 8 searches,
+/// 400 solves +0.002.
+#[allow(clippy::too_many_arguments)]
+pub fn search_goal<G, N>(
+    geometry: &mut G,
+    network: &mut N,
+    alpha: &mut DMatrix<f64>,
+    x: &mut [f64],
+    leader: usize,
+    leader_slack_m: f64,
+    solves: usize,
+    enough: f64,
+    rng: &mut StdRng,
+) -> f64
+where
+    G: GeometryChecker + ?Sized,
+    N: NetworkOracle + ?Sized,
+{
+    let n = x.len() / 2;
+    let goal = Point::new(x[2 * leader], x[2 * leader + 1]);
+    let mut score = |y: &[f64], alpha: &mut DMatrix<f64>| {
+        let l = Point::new(y[2 * leader], y[2 * leader + 1]);
+        if (l - goal).norm() > leader_slack_m || !geometry.state_is_free(y) {
+            return f64::NEG_INFINITY;
+        }
+        network.load(y);
+        network.solve(alpha)
+    };
+    let mut best = score(x, alpha);
+    if n == 0 || solves == 0 {
+        return best;
+    }
+    let mut y = x.to_vec();
+    let mut trial = alpha.clone();
+    let mut step = GOAL_STEP_M;
+    let decay_every = (solves / 8).max(1);
+    for it in 1..=solves {
+        if best >= enough {
+            break;
+        }
+        y.copy_from_slice(x);
+        let moved = if n > 1 && rng.random::<f64>() < 0.5 {
+            2
+        } else {
+            1
+        };
+        for _ in 0..moved {
+            let i = rng.random_range(0..n);
+            let q = in_disk(rng, Point::new(y[2 * i], y[2 * i + 1]), step);
+            y[2 * i] = q.x;
+            y[2 * i + 1] = q.y;
+        }
+        let a = score(&y, &mut trial);
+        if a > best {
+            best = a;
+            x.copy_from_slice(&y);
+            alpha.copy_from(&trial);
+        }
+        if it % decay_every == 0 {
+            step = (step * GOAL_STEP_DECAY).max(GOAL_STEP_MIN_M);
+        }
+    }
+    best
+}
 
 /// Local improvement of a chain configuration on eq. (5)'s a_Δ: random moves of one relay
 /// at a time within 0.5 m, kept when the state is free and a_Δ grows (a hill
@@ -452,6 +550,10 @@ pub struct ChainSampler<'w, S> {
     p_chain: f64,
     p_push: f64,
     spread_m: f64,
+    /// Solves [`search_goal`] may spend on x_g (0: the stops' hill climb instead).
+    goal_solves: usize,
+    /// How far x_g's leader may move from the goal in [`search_goal`], metres.
+    goal_slack_m: f64,
     min_spacing_m: f64,
     snap: usize,
     refiner: Option<Refiner<'w>>,
@@ -613,6 +715,8 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
             p_chain,
             p_push: 0.0,
             spread_m,
+            goal_solves: 0,
+            goal_slack_m: 0.0,
             min_spacing_m,
             snap,
             refiner: None,
@@ -641,6 +745,15 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
     /// ahead on that route ([`StateSampler::direct`]).
     pub fn with_push(mut self, p_push: f64) -> Self {
         self.p_push = p_push;
+        self
+    }
+
+    /// Finds x_g by [`search_goal`] with up to `solves` solves of eq. (5), its leader
+    /// within `slack_m` of the goal. Without it (or with 0 solves), x_g is hill-climbed
+    /// like a guide stop.
+    pub fn with_goal_search(mut self, solves: usize, slack_m: f64) -> Self {
+        self.goal_solves = solves;
+        self.goal_slack_m = slack_m;
         self
     }
 
@@ -819,8 +932,10 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         let last = self.routes[0].stops.len() - 1;
         let pts = self.stop(last, rng).to_vec();
         let mut x: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
-        // x_g roots a whole tree: worth a longer climb than a guide stop.
-        if let Some(refiner) = &mut self.refiner {
+        // x_g roots a whole tree: worth a search by solves, not a guide stop's climb.
+        if let Some(refiner) = &mut self.refiner
+            && self.goal_solves == 0
+        {
             let t0 = Instant::now();
             let mut a = refiner.score(&x);
             for _ in 0..GOAL_CLIMBS {
@@ -829,6 +944,21 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
                 }
                 a = refiner.climb(&mut x, a, self.leader, rng);
             }
+            self.refine_secs += t0.elapsed().as_secs_f64();
+        } else if let Some(refiner) = &mut self.refiner {
+            let t0 = Instant::now();
+            let r = &mut *refiner;
+            search_goal(
+                &mut r.geometry,
+                &mut r.network,
+                &mut r.alpha,
+                &mut x,
+                self.leader,
+                self.goal_slack_m,
+                self.goal_solves,
+                REFINE_BELOW,
+                rng,
+            );
             self.refine_secs += t0.elapsed().as_secs_f64();
         }
         // Pushes near the goal aim at x_g from now on.

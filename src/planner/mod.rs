@@ -42,6 +42,11 @@
 //! a_min = 0.31 with a_Δ = −0.047; the south corridor, 2.8 m longer with one corner,
 //! leaves +0.048 (`cargo run --release --example routes`).
 //!
+//! The goal tree's root x_g is found by a local search on eq. (5)'s a_Δ from the chain
+//! configuration at the goal ([`chain::search_goal`], since session 16). Where the chain
+//! is infeasible (a_Δ < 0 at far waypoints and high a_min) the search usually finds a
+//! reliable configuration nearby, so the subtask gets its goal tree.
+//!
 //! [`Planner::plan_subtask`] plans one waypoint; [`plan_mission`] plans a whole mission,
 //! each subtask from the final configuration of the previous one. The output is a
 //! [`SubtaskPlan`]: straight joint-space segments between consecutive [`PlanState`]s, state
@@ -164,8 +169,8 @@ pub struct PlannerSettings {
     /// along a route towards the guide ahead, instead of drawing a sample. Default 0.2.
     pub chain_push: f64,
     /// Once a tree node's leader is within this distance of the goal, a goal tree rooted
-    /// at a refined chain configuration x_g is grown towards the tree's new nodes
-    /// ([`rrt::GoalTree`]; `chain` sampler only, 0 disables), metres. Default 6.
+    /// at a goal configuration x_g ([`chain::search_goal`]) is grown towards the tree's
+    /// new nodes ([`rrt::GoalTree`]; `chain` sampler only, 0 disables), metres. Default 6.
     pub goal_tree_radius_m: f64,
     /// Measure `goal_tree_radius_m` around the walls (the grid distance on the inflated
     /// grid) instead of in the plane: a leader in the room beside the goal's corridor is
@@ -184,8 +189,8 @@ pub struct PlannerSettings {
     /// the best route leaves 0.01 more slack than the shortest, a mission's subtask
     /// searches along both, as two starts with their own RNG streams and restart
     /// schedules that share its iterations ([`Planner::chain_route_options`]): the
-    /// score is taken before refinement and says nothing of getting the team onto the
-    /// other route, so a wrong guess costs half the iterations, not the subtask. The
+    /// score is taken before the goal search and says nothing of getting the team onto
+    /// the other route, so a wrong guess costs half the iterations, not the subtask. The
     /// routes are scored only once the shortest route's first attempt has failed. Each
     /// new start that backtracking adds from a re-plan of the previous subtask is a start
     /// per route too (since session 14), so the routes keep about equal shares of the
@@ -199,6 +204,10 @@ pub struct PlannerSettings {
     /// `chain` sampler: hill-climbing moves on a_Δ for a chain configuration whose a_Δ is
     /// below 0.1 (0 disables). Default 60.
     pub chain_refine_iterations: usize,
+    /// `chain` sampler: solves of eq. (5) that the search for the goal tree's root x_g
+    /// may spend ([`chain::search_goal`]); it stops early at a_Δ = 0.1. 0 hill-climbs x_g
+    /// like a guide stop, as sessions 1–15 did. Default 1200.
+    pub goal_search_solves: usize,
     /// Bound on the Euclidean joint-space length of one EXTEND, metres; absent walks to
     /// the sample as Alg. 2 does ("connect"). Default absent.
     pub max_extend_m: Option<f64>,
@@ -284,6 +293,7 @@ impl Default for PlannerSettings {
             chain_clearance_m: 0.2,
             chain_routes: 3,
             chain_refine_iterations: 60,
+            goal_search_solves: chain::GOAL_SOLVES,
             max_extend_m: None,
             grid_resolution_m: 0.1,
             max_iterations: None,
@@ -416,6 +426,9 @@ const ROUTE_AVOID_FACTOR: f64 = 3.0;
 /// Another route gets a start beside the shortest only with at least this much more a_Δ
 /// at the goal.
 const ROUTE_MARGIN: f64 = 0.01;
+/// The goal configuration's leader may move this fraction of the goal tolerance δ from
+/// the goal ([`chain::search_goal`]), so x_g stays well inside X_g.
+const GOAL_SLACK: f64 = 0.5;
 
 /// Luby's sequence L_i (i ≥ 1): 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, …
 pub fn luby(i: u64) -> u64 {
@@ -1246,9 +1259,13 @@ impl<'w> Planner<'w> {
     /// one is the shortest path on a field where cells within 1.5 m of the
     /// earlier ones cost 3 times as much, until one keeps to the
     /// earlier corridors or [`PlannerSettings::chain_routes`] are found. Each is scored
-    /// by eq. (5)'s a_Δ at its chain configuration at the goal (before refinement, so
-    /// without randomness). Empty when the chain map cannot be built. Leaves the network
-    /// loaded at the last configuration scored.
+    /// by eq. (5)'s a_Δ at its chain configuration at the goal (before the goal search,
+    /// so without randomness). Scoring by the configuration [`chain::search_goal`] finds
+    /// instead chose worse (session 16): at waypoint 7 with N = 5 at a_min = 0.51 it found
+    /// a configuration through the rooms about as good as the corridor's, so the corridor
+    /// got no start, and 5 of 5 trials failed there (`docs/bench/s16-scored/`); the
+    /// score of the chain itself favours the route with fewer corners, which the team can
+    /// also reach. Empty when the chain map cannot be built. Leaves the network loaded at the last configuration scored.
     pub fn chain_route_choices(&mut self, goal: Point) -> Vec<RouteChoice> {
         let Some(plain) = self.chain_map() else {
             return Vec::new();
@@ -1540,7 +1557,14 @@ impl<'w> Planner<'w> {
                             self.settings.chain_bias,
                             self.settings.chain_spread_m,
                         )?;
-                        let c = c.with_push(self.settings.chain_push).with_walls(&world.map);
+                        // x_g's leader keeps well inside X_g.
+                        let c = c
+                            .with_push(self.settings.chain_push)
+                            .with_walls(&world.map)
+                            .with_goal_search(
+                                self.settings.goal_search_solves,
+                                GOAL_SLACK * world.mission.goal_tolerance_m,
+                            );
                         Some(match refiner {
                             Some(r) => c.with_refiner(r),
                             None => c,

@@ -272,6 +272,11 @@ impl WallMap {
 
     /// True when no wall is within `radius_m` of the segment a–b.
     pub(crate) fn capsule_is_free(&self, a: Point, b: Point, radius_m: f64) -> bool {
+        if a == b {
+            // A point "segment" is on the line of every wall, so `segments_intersect`
+            // would call it a crossing wherever a wall is near: it is the disk.
+            return self.disk_is_free(a, radius_m);
+        }
         let lo = Point::new(a.x.min(b.x) - radius_m, a.y.min(b.y) - radius_m);
         let hi = Point::new(a.x.max(b.x) + radius_m, a.y.max(b.y) + radius_m);
         let r2 = radius_m * radius_m;
