@@ -148,9 +148,9 @@ const GOAL_STEP_MIN_M: f64 = 0.05;
 /// after `solves` solves or once a_Δ ≥ `enough`. Returns the final a_Δ (−∞ when no free
 /// state was found); `alpha` ends as the α solved at `x`.
 ///
-/// Every move is judged by a solve, not by the margin of a fixed α as in
-/// [`Refiner::climb`]: at an optimum of eq. (5) the robust margins of the robots are
-/// tight together, and the robots a move does not touch keep theirs, so a fixed α's
+/// Every move is judged by a solve, not by the margin of a fixed α as in the guide
+/// stops' climb ([`Refiner`]): at an optimum of eq. (5) the robust margins of the robots
+/// are tight together, and the robots a move does not touch keep theirs, so a fixed α's
 /// margin cannot rise above a_Δ by moving one robot. On the benchmark floor, N = 5 at
 /// a_min = 0.51, the chain on the shortest route to waypoint 6 has a_Δ = −0.032, and the
 /// planner's 600 climbing moves left it there in every attempt of a mission. 1 200 solves
