@@ -134,9 +134,10 @@ pub const GOAL_SOLVES: usize = 1200;
 const GOAL_CLIMBS: usize = 10;
 /// [`search_goal`]'s first move radius, metres; it shrinks by [`GOAL_STEP_DECAY`] every
 /// eighth of the budget down to [`GOAL_STEP_MIN_M`]. Moves of metres let a relay jump to
-/// another corner or hop length; on waypoints 6 and 7 of the benchmark (N = 3 to 5 at
-/// their hardest rates, 6 searches each) starting at 6 m gave a mean a_Δ 0.15 higher
-/// (summed over 18 routes) than starting at 1 m.
+/// another corner or hop length. In a prototype of this search (session 16, moves in a
+/// square rather than a disk, not shipped), on waypoints 6 and 7 of the benchmark (N = 3
+/// to 5 at their hardest rates, 6 searches each), starting at 6 m gave a mean a_Δ about
+/// 0.15 higher (summed over 18 routes) than starting at 1 m.
 const GOAL_STEP_M: f64 = 6.0;
 const GOAL_STEP_DECAY: f64 = 0.7;
 const GOAL_STEP_MIN_M: f64 = 0.05;
@@ -153,10 +154,11 @@ const GOAL_STEP_MIN_M: f64 = 0.05;
 /// are tight together, and the robots a move does not touch keep theirs, so a fixed α's
 /// margin cannot rise above a_Δ by moving one robot. On the benchmark floor, N = 5 at
 /// a_min = 0.51, the chain on the shortest route to waypoint 6 has a_Δ = −0.032, and the
-/// planner's 600 climbing moves left it there in every attempt of a mission. 1 200 solves
-/// of this search reach +0.031 on average over 6 searches (400: +0.017 in one). At N = 3,
-/// a_min = 0.31, the same chain has −0.070; 1 200 solves average +0.030 over 8 searches,
-/// 400 solves +0.002.
+/// planner's 600 climbing moves left it there in every attempt of a mission (a debug
+/// print, session 16); the test `the_goal_search_finds_a_reliable_configuration_where_
+/// the_chain_has_none` checks that this search gets past 0 there. In the prototype,
+/// 1 200 solves reached +0.031 on average over 6 searches, and at N = 3, a_min = 0.31
+/// (chain −0.070), +0.030 over 8 searches where 400 solves averaged +0.002.
 #[allow(clippy::too_many_arguments)]
 pub fn search_goal<G, N>(
     geometry: &mut G,
