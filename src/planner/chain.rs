@@ -155,8 +155,8 @@ const GOAL_STEP_MIN_M: f64 = 0.05;
 /// margin cannot rise above a_Δ by moving one robot. On the benchmark floor, N = 5 at
 /// a_min = 0.51, the chain on the shortest route to waypoint 6 has a_Δ = −0.032, and the
 /// planner's 600 climbing moves left it there in every attempt of a mission (a debug
-/// print, session 16); the test `the_goal_search_finds_a_reliable_configuration_where_
-/// the_chain_has_none` checks that this search gets past 0 there. In the prototype,
+/// print, session 16); a test in `tests/planner.rs` checks that this search gets past 0
+/// there. In the prototype,
 /// 1 200 solves reached +0.031 on average over 6 searches, and at N = 3, a_min = 0.31
 /// (chain −0.070), +0.030 over 8 searches where 400 solves averaged +0.002.
 #[allow(clippy::too_many_arguments)]
