@@ -935,32 +935,29 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         let pts = self.stop(last, rng).to_vec();
         let mut x: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
         // x_g roots a whole tree: worth a search by solves, not a guide stop's climb.
-        if let Some(refiner) = &mut self.refiner
-            && self.goal_solves == 0
-        {
+        if let Some(r) = &mut self.refiner {
             let t0 = Instant::now();
-            let mut a = refiner.score(&x);
-            for _ in 0..GOAL_CLIMBS {
-                if a >= REFINE_BELOW {
-                    break;
+            if self.goal_solves == 0 {
+                let mut a = r.score(&x);
+                for _ in 0..GOAL_CLIMBS {
+                    if a >= REFINE_BELOW {
+                        break;
+                    }
+                    a = r.climb(&mut x, a, self.leader, rng);
                 }
-                a = refiner.climb(&mut x, a, self.leader, rng);
+            } else {
+                search_goal(
+                    &mut r.geometry,
+                    &mut r.network,
+                    &mut r.alpha,
+                    &mut x,
+                    self.leader,
+                    self.goal_slack_m,
+                    self.goal_solves,
+                    REFINE_BELOW,
+                    rng,
+                );
             }
-            self.refine_secs += t0.elapsed().as_secs_f64();
-        } else if let Some(refiner) = &mut self.refiner {
-            let t0 = Instant::now();
-            let r = &mut *refiner;
-            search_goal(
-                &mut r.geometry,
-                &mut r.network,
-                &mut r.alpha,
-                &mut x,
-                self.leader,
-                self.goal_slack_m,
-                self.goal_solves,
-                REFINE_BELOW,
-                rng,
-            );
             self.refine_secs += t0.elapsed().as_secs_f64();
         }
         // Pushes near the goal aim at x_g from now on.
