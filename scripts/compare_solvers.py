@@ -9,10 +9,13 @@
    per instance so that setup is always included, the default reuses one per N).
 
 It prints the median milliseconds per solve for each, side by side, for N = 3, 5, 8, 10 by
-default, and checks that the a_Δ agree. The script is self-contained: it makes its own
-venv (`.venv-solvers/` at the repository root, git-ignored) with cvxpy and clarabel from
-PyPI, and writes the instance files (JSON lines) into a temporary directory, or reads
-`--files`.
+default, and checks that the a_Δ agree. It writes the instance files (JSON lines) into a
+temporary directory, or reads `--files`.
+
+Python packages: on its first run the script creates a venv with numpy, scipy, cvxpy and
+clarabel from PyPI, about 0.5 GB, at `.venv-solvers/` in the repository root (git-ignored),
+or at `--venv DIR`, and says so before it installs anything. Delete the folder to remove
+it.
 
 Instances: N robots on a random walk (0.5 m steps) in a 30 m square with the sink at a
 corner; eq. (4) path loss (L0 = -51 dBm, n = 2.1, 7.6 dB per wall, 0 to 4 walls per pair,
@@ -22,6 +25,7 @@ channel, so symmetric). The walk makes consecutive
 instances similar, as the planner's EXTEND steps are.
 
 Usage: python3 scripts/compare_solvers.py [--sizes 3 5 8 10] [--count 60] [--relaynet PATH]
+                                         [--venv DIR]
 """
 
 import argparse
@@ -40,15 +44,25 @@ VENV = os.path.join(REPO, ".venv-solvers")
 PACKAGES = ["numpy", "scipy", "cvxpy", "clarabel"]
 
 
-def ensure_venv():
+def ensure_venv(venv):
     """Re-executes this script inside the solvers venv, creating it on first use."""
-    if os.path.realpath(sys.prefix) == os.path.realpath(VENV):
+    if os.path.realpath(sys.prefix) == os.path.realpath(venv):
         return
-    py = os.path.join(VENV, "bin", "python")
+    py = os.path.join(venv, "bin", "python")
     if not os.path.exists(py):
-        print(f"creating {VENV} with {' '.join(PACKAGES)} ...", file=sys.stderr)
-        subprocess.check_call([sys.executable, "-m", "venv", VENV])
-        subprocess.check_call([py, "-m", "pip", "install", "-q", *PACKAGES])
+        print(
+            f"compare_solvers: creating a Python venv at {venv} and installing "
+            f"{', '.join(PACKAGES)} from PyPI into it (about 0.5 GB, once; delete the "
+            f"folder to remove it, or pass --venv DIR to put it elsewhere)",
+            file=sys.stderr,
+            flush=True,
+        )
+        try:
+            subprocess.check_call([sys.executable, "-m", "venv", venv])
+            subprocess.check_call([py, "-m", "pip", "install", "-q", *PACKAGES])
+        except (OSError, subprocess.CalledProcessError) as e:
+            sys.exit(f"compare_solvers: could not set up {venv}: {e}")
+        print(f"compare_solvers: {venv} is ready", file=sys.stderr, flush=True)
     os.execv(py, [py, os.path.abspath(__file__), *sys.argv[1:]])
 
 
@@ -238,9 +252,6 @@ def ms(xs):
 
 
 def main():
-    ensure_venv()
-    import numpy as np
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[3, 5, 8, 10])
     ap.add_argument("--count", type=int, default=60, help="instances per size")
@@ -251,9 +262,16 @@ def main():
     ap.add_argument("--files", nargs="*", help="instance JSONL files instead of generated ones")
     ap.add_argument("--tol", type=float, default=1e-5, help="allowed |a_delta| disagreement")
     ap.add_argument("--keep", help="also write the generated instance files into this directory")
+    ap.add_argument(
+        "--venv",
+        default=VENV,
+        help="the venv with numpy, scipy, cvxpy and clarabel (created on first use, about 0.5 GB)",
+    )
     args = ap.parse_args()
     if not os.path.exists(args.relaynet):
         sys.exit(f"no relaynet binary at {args.relaynet}: cargo build --release, or pass --relaynet")
+    ensure_venv(os.path.abspath(args.venv))
+    import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
         files = args.files or []

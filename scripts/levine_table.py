@@ -2,49 +2,89 @@
 """Runs the Levine mission over several seeds and prints the Sec. IV table beside the
 paper's figures (README, "The Levine mission").
 
-usage: scripts/levine_table.py [--seeds 1..10] [--world worlds/levine.toml] [--bin PATH]
+usage: scripts/levine_table.py [--seeds 1..10] [--world WORLD] [--bin PATH] [--out DIR]
 
-Each seed runs `relaynet run WORLD --seed S --no-viz --report runs/levine-table/S.json`;
-the table averages each node's fraction of samples below its threshold over the seeds.
+Each seed runs `relaynet run WORLD --seed S --no-viz --report DIR/S.json`; the table
+averages each node's fraction of samples below its threshold over the seeds. It works from
+any directory: the defaults are the repository's worlds/levine.toml, the release binary
+($CARGO_TARGET_DIR or the repository's target/, else `relaynet` on PATH) and the
+repository's runs/levine-table/; paths given on the command line are relative to the
+current directory.
 """
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 PAPER = {1: 9.2, 2: 0.8, 3: 0.3, 4: 0.6, 5: 2.9}  # Sec. IV-A, percent of time below
 
 
 def seeds(spec):
-    if ".." in spec:
-        a, b = spec.split("..")
-        return list(range(int(a), int(b) + 1))
-    return [int(s) for s in spec.split(",")]
+    """`A..B` (inclusive) or `A,B,C`."""
+    try:
+        if ".." in spec:
+            a, b = spec.split("..")
+            out = list(range(int(a), int(b) + 1))
+        else:
+            out = [int(s) for s in spec.split(",")]
+    except ValueError:
+        out = []
+    if not out:
+        raise argparse.ArgumentTypeError(f"{spec!r}: give seeds as A..B or A,B,C")
+    return out
+
+
+def default_binary():
+    """The release binary of this checkout, else `relaynet` on PATH."""
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(REPO, "target"))
+    built = os.path.join(target, "release", "relaynet")
+    if os.path.exists(built):
+        return built
+    return shutil.which("relaynet") or built
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="1..10")
-    ap.add_argument("--world", default="worlds/levine.toml")
-    target = os.environ.get("CARGO_TARGET_DIR", "target")
-    ap.add_argument("--bin", default=os.path.join(target, "release", "relaynet"))
-    ap.add_argument("--out", default="runs/levine-table")
+    ap.add_argument("--seeds", default="1..10", help="A..B or A,B,C (default 1..10)")
+    ap.add_argument("--world", default=os.path.join(REPO, "worlds", "levine.toml"))
+    ap.add_argument("--bin", default=default_binary(), help="the relaynet binary")
+    ap.add_argument("--out", default=os.path.join(REPO, "runs", "levine-table"),
+                    help="where the per-seed reports go")
     args = ap.parse_args()
+    try:
+        seed_list = seeds(args.seeds)
+    except argparse.ArgumentTypeError as e:
+        ap.error(f"--seeds {e}")
+    if not (os.path.exists(args.bin) or shutil.which(args.bin)):
+        sys.exit(f"levine_table: no relaynet binary at {args.bin}: run `cargo build --release` "
+                 "in the repository, or pass --bin PATH")
+    if not os.path.isfile(args.world):
+        sys.exit(f"levine_table: no world file at {args.world}")
     os.makedirs(args.out, exist_ok=True)
     reports = []
-    for s in seeds(args.seeds):
+    for s in seed_list:
         path = os.path.join(args.out, f"{s}.json")
+        if os.path.exists(path):
+            os.remove(path)
         cmd = [args.bin, "run", args.world, "--seed", str(s), "--no-viz", "-q", "--report", path]
         rc = subprocess.run(cmd).returncode
         if rc == 2:
-            sys.exit(f"{' '.join(cmd)} failed with bad input")
+            sys.exit(f"levine_table: `{' '.join(cmd)}` failed with bad input (exit 2)")
+        if not os.path.exists(path):
+            sys.exit(f"levine_table: `{' '.join(cmd)}` exited {rc} and wrote no report")
         with open(path) as f:
             reports.append(json.load(f))
     n = len(reports)
     nodes = [node["id"] for node in reports[0]["nodes"]]
     roles = {node["id"]: node["role"] for node in reports[0]["nodes"]}
-    print(f"{args.world}: {n} seeds ({args.seeds}), ε = {reports[0]['confidence']}")
+    shown = os.path.relpath(os.path.abspath(args.world), REPO)
+    if shown.startswith(".."):
+        shown = args.world
+    print(f"{shown}: {n} seeds ({args.seeds}), ε = {reports[0]['confidence']}")
     print(f"{'node':>4}  {'role':<6}  {'ours: % below (mean, min–max)':<32}  {'predicted P':>11}  {'paper':>6}")
     for i in nodes:
         fr = [100 * next(x for x in r["nodes"] if x["id"] == i)["fraction_below"] for r in reports]
