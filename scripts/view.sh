@@ -7,7 +7,7 @@
 # into .venv-rerun/ first if it is missing (scripts/ci-setup.sh says when it installs).
 #
 # The native viewer needs a display. On a Linux machine without one (no $DISPLAY and no
-# $WAYLAND_DISPLAY: a server, CI, an SSH session) the script says so and serves the
+# $WAYLAND_DISPLAY: a server, CI, a login over SSH) the script says so and serves the
 # recording to the viewer's web version instead (`rerun --web-viewer`): open the URL it
 # prints in a browser. From another machine, forward both ports first, for example
 #
