@@ -48,7 +48,8 @@ if [ "$mode" = auto ]; then
     fi
 fi
 
-"$root/scripts/ci-setup.sh" >/dev/null
+# ci-setup.sh says what it installs, if anything, and where.
+"$root/scripts/ci-setup.sh" >&2
 rerun="$root/.venv-rerun/bin/rerun"
 
 if [ "$mode" = native ]; then
