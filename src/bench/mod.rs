@@ -366,14 +366,6 @@ where
     }
 }
 
-/// splitmix64's output function (Steele, Lea and Flood 2014): a bijective 64-bit mixer.
-pub fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 /// `a_min` in millionths: the exact key of a rate (CSV text and arguments round-trip to
 /// the same key).
 pub fn rate_key(a_min: f64) -> i64 {
@@ -383,9 +375,9 @@ pub fn rate_key(a_min: f64) -> i64 {
 /// The seed of trial `trial` of cell `(n_robots, a_min)`: splitmix64 chained over the
 /// base seed and each coordinate, so that nearby cells and trials get unrelated seeds.
 pub fn trial_seed(base: u64, n_robots: usize, a_min: f64, trial: usize) -> u64 {
-    let mut h = splitmix64(base);
+    let mut h = crate::seed::splitmix64(base);
     for v in [n_robots as u64, rate_key(a_min) as u64, trial as u64] {
-        h = splitmix64(h ^ v);
+        h = crate::seed::splitmix64(h ^ v);
     }
     h
 }

@@ -71,6 +71,7 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::Point;
+use crate::seed::{replan_seed, route_seed, start_seed, subtask_seed, along_route};
 use crate::routing::{RoutingMethod, RoutingSettings};
 use crate::world::{OccupancyGrid, World};
 use chain::{ChainMap, ChainSampler, Refiner};
@@ -693,7 +694,7 @@ pub struct SubtaskPlan {
 pub struct MissionPlan {
     /// World name.
     pub world: String,
-    /// The seed the subtask seeds derive from ([`subtask_seed`]).
+    /// The seed the subtask seeds derive from ([`crate::seed::subtask_seed`]).
     pub seed: u64,
     /// True when every subtask was solved.
     pub solved: bool,
@@ -703,38 +704,12 @@ pub struct MissionPlan {
     pub subtasks: Vec<SubtaskPlan>,
 }
 
-/// The seed of subtask `waypoint` of a mission planned with `seed` (SplitMix64 of both),
-/// so that every subtask has its own reproducible stream.
-pub fn subtask_seed(seed: u64, waypoint: usize) -> u64 {
-    let mut z = seed ^ (waypoint as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Plans every waypoint of `world`'s mission in order, each subtask from the final
 /// configuration of the previous one, under `subtask_timeout_secs`; stops at the first
 /// subtask that is not solved. A subtask may re-plan the one before it for a new start
 /// ([`PlannerSettings::backtrack_iterations`]).
 pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
     plan_mission_from(world, seed, 0, &world.team.robots)
-}
-
-/// The seed of the `j`-th re-plan of subtask `waypoint` (j ≥ 1) by backtracking.
-pub fn replan_seed(seed: u64, waypoint: usize, j: usize) -> u64 {
-    subtask_seed(subtask_seed(seed, waypoint), j)
-}
-
-/// The seed of subtask `waypoint`'s attempts from its `j`-th new start (j ≥ 1), apart
-/// from the streams of re-plans ([`replan_seed`]).
-fn start_seed(seed: u64, waypoint: usize, j: usize) -> u64 {
-    subtask_seed(replan_seed(seed, waypoint, j), 0)
-}
-
-/// The seed of subtask `waypoint`'s attempts along route `k` ≥ 1 from the first start,
-/// apart from the streams of re-plans and new starts (which have j ≥ 1).
-fn route_seed(seed: u64, waypoint: usize, k: usize) -> u64 {
-    subtask_seed(replan_seed(seed, waypoint, 0), k)
 }
 
 /// [`plan_mission`] from waypoint `first` (0-based) on, the team starting at `start`:
@@ -898,11 +873,7 @@ fn plan_mission_with(
                     pool.push(Start {
                         robots: robots.clone(),
                         carried: planner.carried.clone(),
-                        rng: StdRng::seed_from_u64(if k == 0 {
-                            seed0
-                        } else {
-                            subtask_seed(seed0, k)
-                        }),
+                        rng: StdRng::seed_from_u64(along_route(seed0, k)),
                         attempt: 0,
                         spent: 0,
                         cache: if k == 0 {

@@ -95,11 +95,6 @@ impl Tree {
         self.parent[i]
     }
 
-    /// Distinct α stored.
-    pub fn n_alphas(&self) -> usize {
-        self.alphas.len()
-    }
-
     /// NEAREST(T, x̂): the node closest in the Euclidean joint norm.
     pub fn nearest(&self, q: &[f64]) -> usize {
         self.index.nearest(q).unwrap_or(0)

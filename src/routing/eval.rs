@@ -26,8 +26,56 @@ fn check_dims(alpha: &DMatrix<f64>, rbar: &DMatrix<f64>, rvar: &DMatrix<f64>, le
     }
 }
 
-/// (ā_i, ã_i) of node `i ≥ 1`: outgoing minus incoming mean rate, and the sum of
-/// α² R̃ over every link touching `i` (links are independent).
+/// Eq. (1): the end-to-end rate of node `i ≥ 1` under routing `alpha` and link rates
+/// `rates`, what it sends minus what it relays for others,
+/// `a_i = Σ_j α_ij R_ij − Σ_{j≥1} α_ji R_ji`. Node 0 (the sink) does not transmit, so row 0
+/// of α never counts as incoming. With the mean rates R̄ this is ā_i; with sampled rates it
+/// is the measured â_i of the simulator.
+#[inline]
+pub fn node_rate(alpha: &DMatrix<f64>, rates: &DMatrix<f64>, i: usize) -> f64 {
+    let mut rate = 0.0;
+    for j in 0..alpha.nrows() {
+        if j == i {
+            continue;
+        }
+        let out = alpha[(i, j)];
+        if out != 0.0 {
+            rate += out * rates[(i, j)];
+        }
+        if j >= 1 {
+            let inc = alpha[(j, i)];
+            if inc != 0.0 {
+                rate -= inc * rates[(j, i)];
+            }
+        }
+    }
+    rate
+}
+
+/// ã_i of node `i ≥ 1`: the sum of α² R̃ over every link touching `i` (links are
+/// independent).
+#[inline]
+fn node_variance(alpha: &DMatrix<f64>, rvar: &DMatrix<f64>, i: usize) -> f64 {
+    let mut var = 0.0;
+    for j in 0..alpha.nrows() {
+        if j == i {
+            continue;
+        }
+        let out = alpha[(i, j)];
+        if out != 0.0 {
+            var += out * out * rvar[(i, j)];
+        }
+        if j >= 1 {
+            let inc = alpha[(j, i)];
+            if inc != 0.0 {
+                var += inc * inc * rvar[(j, i)];
+            }
+        }
+    }
+    var
+}
+
+/// (ā_i, ã_i) of node `i ≥ 1`.
 #[inline]
 fn node_moments(
     alpha: &DMatrix<f64>,
@@ -35,27 +83,7 @@ fn node_moments(
     rvar: &DMatrix<f64>,
     i: usize,
 ) -> (f64, f64) {
-    let n1 = alpha.nrows();
-    let (mut mean, mut var) = (0.0, 0.0);
-    for j in 0..n1 {
-        if j == i {
-            continue;
-        }
-        let out = alpha[(i, j)];
-        if out != 0.0 {
-            mean += out * rbar[(i, j)];
-            var += out * out * rvar[(i, j)];
-        }
-        // Node 0 does not transmit: row 0 of α never counts as incoming.
-        if j >= 1 {
-            let inc = alpha[(j, i)];
-            if inc != 0.0 {
-                mean -= inc * rbar[(j, i)];
-                var += inc * inc * rvar[(j, i)];
-            }
-        }
-    }
-    (mean, var)
+    (node_rate(alpha, rbar, i), node_variance(alpha, rvar, i))
 }
 
 /// Per-node (ā_i, ã_i) of eq. (1) for a fixed α (entry 0 is 0).

@@ -122,7 +122,7 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 pub use dual::DualCertificate;
-pub use eval::{end_to_end_moments, reliability, robust_margin};
+pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin};
 use pattern::{Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
 

@@ -21,7 +21,7 @@ use rand_distr::StandardNormal;
 
 use crate::Point;
 use crate::radio::{RadioModel, ShadowingModel};
-use crate::routing::end_to_end_moments;
+use crate::routing::{end_to_end_moments, node_rate};
 use crate::world::World;
 
 use super::{TruthChannel, TruthObstacles};
@@ -159,16 +159,7 @@ impl Channel {
         // Eq. (1) on the measured rates; node 0 (the sink) is 0 by convention.
         self.a_hat[0] = 0.0;
         for i in 1..n {
-            let mut a = 0.0;
-            for j in 0..n {
-                if j != i {
-                    a += alpha[(i, j)] * self.rhat[(i, j)];
-                    if j >= 1 {
-                        a -= alpha[(j, i)] * self.rhat[(j, i)];
-                    }
-                }
-            }
-            self.a_hat[i] = a;
+            self.a_hat[i] = node_rate(alpha, &self.rhat, i);
         }
     }
 }

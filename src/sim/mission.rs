@@ -7,6 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::Point;
+use crate::seed::stream_seed;
 use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
 use crate::radio::RadioModel;
 use crate::world::World;
@@ -26,14 +27,6 @@ const CHANNEL_STREAM: u64 = 0x6368_616e_6e65_6c00; // "channel"
 
 /// Tolerance on a plan's first state versus the team's position, metres.
 const START_TOLERANCE_M: f64 = 1e-6;
-
-/// SplitMix64 of `seed ^ stream`: the seed of one RNG stream of a run.
-pub fn stream_seed(seed: u64, stream: u64) -> u64 {
-    let mut z = (seed ^ stream).wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
 
 /// Options of one run that are not part of the world.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -183,11 +176,6 @@ impl<'w> Simulator<'w> {
     /// Physics steps so far.
     pub fn steps(&self) -> u64 {
         self.step
-    }
-
-    /// Fixed colliders in the Rapier world (wall segments, merged grid rectangles, bounds).
-    pub fn n_wall_colliders(&self) -> usize {
-        self.physics.n_walls()
     }
 
     /// Records a plan's outcome and statistics in the report (the mission driver calls

@@ -59,7 +59,7 @@ mod mission;
 mod physics;
 mod report;
 
-pub use mission::{RunOptions, Simulator, SubtaskExecution, run_mission, stream_seed};
+pub use mission::{RunOptions, Simulator, SubtaskExecution, run_mission};
 pub use physics::CONTACT_TOLERANCE_M;
 pub use report::{
     CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,

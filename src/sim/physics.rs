@@ -62,8 +62,6 @@ pub(crate) struct Physics {
     /// Scratch for the current scan.
     wall_now: Vec<bool>,
     robot_now: Vec<bool>,
-    /// Number of fixed wall colliders.
-    n_walls: usize,
 }
 
 fn vec2(p: Point) -> Vector {
@@ -89,10 +87,8 @@ impl Physics {
             .integration_parameters
             .normalized_contact_recycle_distance = 0.0;
 
-        let mut n_walls = 0;
-        let mut add_wall = |world: &mut PhysicsWorld, builder: ColliderBuilder| {
+        let add_wall = |world: &mut PhysicsWorld, builder: ColliderBuilder| {
             world.insert_collider(builder.user_data(WALL_TAG), None);
-            n_walls += 1;
         };
         if let Some(walls) = map.walls() {
             for [a, b] in walls {
@@ -164,13 +160,7 @@ impl Physics {
             robot_contact: vec![false; n * n],
             wall_now: vec![false; n],
             robot_now: vec![false; n * n],
-            n_walls,
         }
-    }
-
-    /// Number of fixed wall colliders (segments, merged rectangles and bound edges).
-    pub fn n_walls(&self) -> usize {
-        self.n_walls
     }
 
     /// Moves the team to `next`, the pose of step `step`, and appends the contact episodes
