@@ -54,7 +54,11 @@ pub fn route_seed(seed: u64, waypoint: usize, k: usize) -> u64 {
 /// The seed of the searches along route `k` from a start seeded `start`: route 0 keeps
 /// the start's own stream.
 pub fn along_route(start: u64, k: usize) -> u64 {
-    if k == 0 { start } else { subtask_seed(start, k) }
+    if k == 0 {
+        start
+    } else {
+        subtask_seed(start, k)
+    }
 }
 
 #[cfg(test)]

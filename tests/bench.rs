@@ -10,8 +10,8 @@ use rand::rngs::StdRng;
 use rand::{RngExt as _, SeedableRng};
 
 use relaynet::bench::{
-    self, BenchError, OutputPaths, Row, Shard, SimMetrics, SweepConfig, TrialOutcome, TrialResult,
-    TrialRunner, TrialSpec, Variant,
+    self, BenchError, OutputPaths, Row, Shard, SimMetrics, SubtaskOutcome, SweepConfig,
+    TrialResult, TrialRunner, TrialSpec, Variant,
 };
 use relaynet::planner::PlannerSettings;
 
@@ -40,22 +40,25 @@ fn fake(spec: &TrialSpec) -> TrialResult {
     });
     TrialResult {
         outcome: if solved {
-            TrialOutcome::Solved
+            SubtaskOutcome::Solved
         } else {
-            TrialOutcome::Timeout
+            SubtaskOutcome::Timeout
         },
         subtasks,
         subtask_secs,
-        tree_nodes: rng.random_range(10..100_000),
-        socp_solves: rng.random_range(10..10_000),
-        samples: rng.random_range(10..100_000),
-        restarts: rng.random_range(0..20),
-        backtracks: rng.random_range(0..3),
-        handover_failures: rng.random_range(0..1000),
-        handover_blends: rng.random_range(0..300),
-        handover_pairs: rng.random_range(0..300),
+        work: bench::Work {
+            tree_nodes: rng.random_range(10..100_000),
+            socp_solves: rng.random_range(10..10_000),
+            samples: rng.random_range(10..100_000),
+            restarts: rng.random_range(0..20),
+            backtracks: rng.random_range(0..3),
+            handover_failures: rng.random_range(0..1000),
+            handover_blends: rng.random_range(0..300),
+            handover_pairs: rng.random_range(0..300),
+            ..Default::default()
+        },
         subtask_routes,
-        time_split: bench::TimeSplit {
+        time: bench::TimeSplit {
             socp_secs: rng.random_range(0.0..1.0),
             nn_secs: rng.random_range(0.0..1.0),
             ..Default::default()
@@ -135,7 +138,7 @@ fn every_trial_is_written_exactly_once() {
     );
     for row in rows.values() {
         assert_eq!(row.subtasks_solved == row.subtasks, row.solved);
-        assert_eq!(row.simulated, row.solved);
+        assert_eq!(row.simulated(), row.solved);
         assert_eq!(
             row.seed,
             bench::trial_seed(42, row.n_robots, row.a_min, row.trial)
@@ -193,67 +196,38 @@ fn resume_after_a_cut_file_completes_the_same_rows() {
 }
 
 #[test]
-fn resume_upgrades_files_from_before_the_last_columns() {
+fn resume_refuses_a_file_with_other_columns_and_names_the_first_that_differs() {
     let dir = tempfile::tempdir().unwrap();
     let full = dir.path().join("full.csv");
     let cfg = config(2);
     sweep(&cfg, &full, false).unwrap();
-    let reference = keyed(&full);
     let text = std::fs::read_to_string(&full).unwrap();
-    // The file as relaynet wrote it before the `restarts` column (32 columns), before the
-    // `backtracks` column (33), before the handover columns (34) and before the
-    // `subtask_routes` column (37), cut after 10 rows.
-    for width in bench::LEGACY_WIDTHS {
-        let legacy: String = text
-            .lines()
-            .take(11)
-            .map(|l| {
-                format!(
-                    "{}\n",
-                    l.split(',').take(width).collect::<Vec<_>>().join(",")
-                )
-            })
-            .collect();
-        let path = dir.path().join(format!("legacy-{width}.csv"));
-        std::fs::write(&path, &legacy).unwrap();
-        let read = bench::read_rows(&path).unwrap();
-        assert!(read.legacy, "{width}");
-        assert_eq!(read.rows.len(), 10);
-        assert!(read.rows.iter().all(|r| r.subtask_routes.is_empty()
-            && r.handover_failures.is_some() == (width > 34)
-            && r.handover_blends.is_some() == (width > 34)
-            && r.handover_pairs.is_some() == (width > 34)));
-        assert!(read.rows.iter().all(
-            |r| r.restarts.is_some() == (width > 32) && r.backtracks.is_some() == (width > 33)
-        ));
-
-        let outcome = sweep(&cfg, &path, true).unwrap();
-        assert_eq!((outcome.skipped, outcome.ran), (10, 17));
-        // One header for the whole file, and every line has all its columns.
-        let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(text.lines().next().unwrap(), bench::HEADER.join(","));
-        for line in text.lines() {
-            assert_eq!(line.split(',').count(), bench::HEADER.len(), "{line}");
+    assert_eq!(text.lines().next().unwrap(), bench::header().join(","));
+    // The same file with the `reason` column dropped, as another tool might write it.
+    let at = bench::header().iter().position(|&c| c == "reason").unwrap();
+    let cut: String = text
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(at);
+            format!("{}\n", f.join(","))
+        })
+        .collect();
+    let path = dir.path().join("other.csv");
+    std::fs::write(&path, &cut).unwrap();
+    match sweep(&cfg, &path, true) {
+        Err(BenchError::Csv {
+            line: 1, problem, ..
+        }) => {
+            assert!(
+                problem.contains(&format!("column {} should be `reason`", at + 1)),
+                "{problem}"
+            );
         }
-        let rows = keyed(&path);
-        assert_eq!(rows.len(), reference.len());
-        assert_eq!(
-            rows.values()
-                .filter(|r| r.subtask_routes.is_empty())
-                .count(),
-            10
-        );
-        for (key, row) in &rows {
-            let mut row = row.clone();
-            row.restarts = reference[key].restarts;
-            row.backtracks = reference[key].backtracks;
-            row.handover_failures = reference[key].handover_failures;
-            row.handover_blends = reference[key].handover_blends;
-            row.handover_pairs = reference[key].handover_pairs;
-            row.subtask_routes = reference[key].subtask_routes.clone();
-            assert_eq!(&row, &reference[key], "{width} {key:?}");
-        }
+        other => panic!("expected a header error, got {other:?}"),
     }
+    // Nothing was written to it.
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), cut);
 }
 
 /// Fails trial 1 mod 5 with an error and trial 3 mod 5 with a panic.
@@ -523,9 +497,9 @@ fn real_planner_rows_do_not_depend_on_jobs() {
                         r.seed,
                         r.solved,
                         r.subtasks_solved,
-                        r.tree_nodes,
-                        r.socp_solves,
-                        r.samples,
+                        r.work.tree_nodes,
+                        r.work.socp_solves,
+                        r.work.samples,
                     ),
                 )
             })
@@ -559,21 +533,21 @@ fn a_simulated_trial_plans_what_the_planning_trial_plans() {
             .unwrap()
     };
     let (planned, flown) = (run(false), run(true));
-    assert_eq!(planned.outcome, TrialOutcome::Solved);
+    assert_eq!(planned.outcome, SubtaskOutcome::Solved);
     assert_eq!(flown.outcome, planned.outcome);
     assert_eq!(flown.subtask_secs.len(), planned.subtask_secs.len());
     assert_eq!(
         (
-            flown.tree_nodes,
-            flown.samples,
-            flown.socp_solves,
-            flown.backtracks
+            flown.work.tree_nodes,
+            flown.work.samples,
+            flown.work.socp_solves,
+            flown.work.backtracks
         ),
         (
-            planned.tree_nodes,
-            planned.samples,
-            planned.socp_solves,
-            planned.backtracks
+            planned.work.tree_nodes,
+            planned.work.samples,
+            planned.work.socp_solves,
+            planned.work.backtracks
         )
     );
     assert_eq!(flown.subtask_routes, planned.subtask_routes);

@@ -224,7 +224,7 @@ fn solves_an_open_field_and_the_plan_verifies() {
     let w = open_field();
     let plan = plan(&w, 1);
     verify_plan(&w, &plan, 0.01);
-    assert!(plan.stats.path_length_m <= plan.stats.path_length_raw_m + 1e-9);
+    assert!(plan.stats.path.path_length_m <= plan.stats.path.path_length_raw_m + 1e-9);
 }
 
 #[test]
@@ -283,10 +283,10 @@ fn lazy_routing_solves_far_fewer_socps_than_always() {
     let always = plan(&w, 4);
     verify_plan(&w, &always, 0.01);
     assert!(
-        3 * lazy.stats.socp_solves < always.stats.socp_solves,
+        3 * lazy.stats.work.socp_solves < always.stats.work.socp_solves,
         "lazy {} vs always {}",
-        lazy.stats.socp_solves,
-        always.stats.socp_solves
+        lazy.stats.work.socp_solves,
+        always.stats.work.socp_solves
     );
 }
 
@@ -311,13 +311,13 @@ fn the_infeasibility_screen_saves_solves_and_changes_nothing() {
             format!("{:?}", plain.tree_edges),
             "seed {seed}"
         );
-        assert_eq!(plain.stats.socp_screened, 0);
+        assert_eq!(plain.stats.work.socp_screened, 0);
         assert_eq!(
-            screened.stats.socp_solves + screened.stats.socp_screened,
-            plain.stats.socp_solves,
+            screened.stats.work.socp_solves + screened.stats.work.socp_screened,
+            plain.stats.work.socp_solves,
             "seed {seed}"
         );
-        if screened.stats.socp_screened > 0 {
+        if screened.stats.work.socp_screened > 0 {
             screened_any = true;
             break;
         }
@@ -331,13 +331,13 @@ fn blended_handovers_keep_walks_going_and_the_plan_verifies() {
     w.planner.blend_handover = true;
     let plan = plan(&w, 2);
     verify_plan(&w, &plan, 0.01);
-    assert!(plan.stats.handover_failures > 0);
+    assert!(plan.stats.work.handover_failures > 0);
     assert!(
-        plan.stats.handover_blends > 0,
+        plan.stats.work.handover_blends > 0,
         "no blend saved any of {} handover failures",
-        plan.stats.handover_failures
+        plan.stats.work.handover_failures
     );
-    assert!(plan.stats.handover_blends <= plan.stats.handover_failures);
+    assert!(plan.stats.work.handover_blends <= plan.stats.work.handover_failures);
 }
 
 #[test]
@@ -372,7 +372,7 @@ fn an_invalid_start_is_reported_at_once() {
         "{:?}",
         out.outcome
     );
-    assert_eq!(out.stats.samples, 0);
+    assert_eq!(out.stats.work.samples, 0);
     // Overlapping robots.
     let start = vec![p(1.5, 1.0), p(1.6, 1.0), p(3.5, 1.0)];
     let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
@@ -405,7 +405,7 @@ fn a_goal_inside_a_wall_is_rejected_at_once() {
         "{:?}",
         out.outcome
     );
-    assert_eq!(out.stats.samples, 0);
+    assert_eq!(out.stats.work.samples, 0);
     // Free, but walled off from the corridor: no path from the base.
     w.mission.waypoints[0] = p(10.0, 10.0);
     let mut planner = Planner::new(&w);
@@ -431,7 +431,7 @@ fn a_goal_beyond_the_team_ends_within_its_budget() {
         "{:?}",
         out.outcome
     );
-    assert_eq!(out.stats.samples, 300);
+    assert_eq!(out.stats.work.samples, 300);
 }
 
 #[test]
@@ -466,9 +466,9 @@ fn restarts_are_deterministic_and_still_verify() {
     w.planner.restart_iterations = Some(2);
     let a = plan(&w, 2);
     verify_plan(&w, &a, 0.01);
-    assert!(a.stats.restarts > 0, "no restart with a unit of 2");
+    assert!(a.stats.work.restarts > 0, "no restart with a unit of 2");
     let b = plan(&w, 2);
-    assert_eq!(a.stats.restarts, b.stats.restarts);
+    assert_eq!(a.stats.work.restarts, b.stats.work.restarts);
     assert_eq!(
         serde_json::to_string(&a.states).unwrap(),
         serde_json::to_string(&b.states).unwrap()
@@ -485,8 +485,8 @@ fn restarts_share_one_iteration_budget() {
     assert_eq!(out.outcome, SubtaskOutcome::Timeout);
     // Attempts of 7·L_k iterations: 224 after the first 15 (ΣL = 32), then 7, 7, 14, 7,
     // 7, 14 bring 280, and the 22nd attempt (7·4) is cut at the budget, after 20.
-    assert_eq!(out.stats.samples, 300);
-    assert_eq!(out.stats.restarts, 21);
+    assert_eq!(out.stats.work.samples, 300);
+    assert_eq!(out.stats.work.restarts, 21);
 }
 
 /// A two-waypoint mission on the bend whose second subtask backtracks: restart and
@@ -528,11 +528,11 @@ fn backtracking_replans_the_previous_subtask_and_the_mission_still_verifies() {
         .expect("no seed in 1..=40 went on from a re-planned start");
     let (first, second) = (&m.subtasks[0], &m.subtasks[1]);
     assert_eq!(
-        first.stats.backtracks, 0,
+        first.stats.work.backtracks, 0,
         "a mission's first subtask has no previous one"
     );
     assert!(
-        second.stats.backtracks > 0,
+        second.stats.work.backtracks > 0,
         "no backtrack with a budget of 4 iterations"
     );
     assert_eq!(
@@ -550,7 +550,10 @@ fn backtracking_replans_the_previous_subtask_and_the_mission_still_verifies() {
     assert!((m.planning_time_secs - sum).abs() < 1e-12);
     // Deterministic for a seed, backtracks included.
     let (_, again) = backtracking_mission(Some(4), seed);
-    assert_eq!(again.subtasks[1].stats.backtracks, second.stats.backtracks);
+    assert_eq!(
+        again.subtasks[1].stats.work.backtracks,
+        second.stats.work.backtracks
+    );
     for (a, b) in m.subtasks.iter().zip(&again.subtasks) {
         assert_eq!(
             serde_json::to_string(&a.states).unwrap(),
@@ -568,7 +571,7 @@ fn backtracking_never_abandons_the_first_start() {
     for seed in 1..=40 {
         let (w, m) = backtracking_mission(Some(4), seed);
         let (first, second) = (&m.subtasks[0], &m.subtasks[1]);
-        if !(m.solved && second.stats.backtracks > 0 && first.stats.replans == 0) {
+        if !(m.solved && second.stats.work.backtracks > 0 && first.stats.replans == 0) {
             continue;
         }
         let (_, plain) = backtracking_mission(None, seed);
@@ -582,8 +585,8 @@ fn backtracking_never_abandons_the_first_start() {
             );
         }
         // The other starts' attempts come on top of the plain search's.
-        assert!(second.stats.restarts > plain.subtasks[1].stats.restarts);
-        assert!(second.stats.samples > plain.subtasks[1].stats.samples);
+        assert!(second.stats.work.restarts > plain.subtasks[1].stats.work.restarts);
+        assert!(second.stats.work.samples > plain.subtasks[1].stats.work.samples);
         verify_plan(&w, second, 0.01);
         found = Some(seed);
         break;
@@ -599,11 +602,11 @@ fn without_a_backtrack_budget_no_subtask_is_replanned() {
     let (w, m) = backtracking_mission(None, 5);
     assert!(m.solved);
     for s in &m.subtasks {
-        assert_eq!((s.stats.backtracks, s.stats.replans), (0, 0));
+        assert_eq!((s.stats.work.backtracks, s.stats.replans), (0, 0));
         verify_plan(&w, s, 0.01);
     }
     assert!(
-        m.subtasks[1].stats.restarts > 0,
+        m.subtasks[1].stats.work.restarts > 0,
         "the restarts went on instead"
     );
 }
@@ -786,16 +789,16 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
     verify_plan(&w, &joint, 0.01);
     let s = &joint.stats;
     assert!(
-        s.handover_pairs > 0,
+        s.work.handover_pairs > 0,
         "no joint solve saved any of the {} handover failures blends left",
-        s.handover_failures - s.handover_blends
+        s.work.handover_failures - s.work.handover_blends
     );
-    assert!(s.handover_blends + s.handover_pairs <= s.handover_failures);
+    assert!(s.work.handover_blends + s.work.handover_pairs <= s.work.handover_failures);
     // Switched off, no joint solve runs.
     w.planner.joint_handover = false;
     let alone = plan(&w, 2);
     verify_plan(&w, &alone, 0.01);
-    assert_eq!(alone.stats.handover_pairs, 0);
+    assert_eq!(alone.stats.work.handover_pairs, 0);
 }
 
 /// The benchmark world with a bench team: the first `n` robots, leader n at `a_min`.
@@ -1029,7 +1032,7 @@ fn a_mission_searches_along_each_route_worth_a_start() {
                 serde_json::to_string(&alone.subtasks[0].states).unwrap(),
                 "seed {seed}"
             );
-            assert!(s.stats.samples > alone.subtasks[0].stats.samples);
+            assert!(s.stats.work.samples > alone.subtasks[0].stats.work.samples);
         }
         seen[k] = Some(seed);
         if seen.iter().all(Option::is_some) {
@@ -1058,15 +1061,15 @@ fn re_planned_starts_search_along_each_route_too() {
     let m = plan_mission(&w, 1);
     let second = &m.subtasks[1];
     assert!(
-        second.stats.backtracks >= 3,
+        second.stats.work.backtracks >= 3,
         "{:?}",
-        second.stats.backtracks
+        second.stats.work.backtracks
     );
     let shares = &second.stats.route_samples;
     assert_eq!(shares.len(), 2, "{shares:?}");
-    let searched: usize = shares.iter().sum();
+    let searched: u64 = shares.iter().sum();
     // The re-plans' samples are the rest.
-    assert!(searched < second.stats.samples, "{shares:?}");
+    assert!(searched < second.stats.work.samples, "{shares:?}");
     let south = shares[1] as f64 / searched as f64;
     // `-- --nocapture` shows it (the README quotes it).
     eprintln!("south route's share of the second subtask's samples: {south:.3} {shares:?}");
@@ -1076,5 +1079,5 @@ fn re_planned_starts_search_along_each_route_too() {
     );
     // A lone subtask has its samples on the one route it takes.
     let lone = &plan_mission(&woven_ring(1), 1).subtasks[0].stats;
-    assert_eq!(lone.route_samples, [lone.samples]);
+    assert_eq!(lone.route_samples, [lone.work.samples]);
 }

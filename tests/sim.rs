@@ -645,10 +645,14 @@ fn a_run_flies_the_plan_that_relaynet_plan_makes_with_its_seed() {
                 .collect::<Vec<_>>()
         };
         assert_eq!(poses(a), poses(b), "waypoint {}", a.waypoint);
-        assert_eq!(a.stats.tree_nodes, b.stats.tree_nodes);
+        assert_eq!(a.stats.work.tree_nodes, b.stats.work.tree_nodes);
     }
-    let nodes: usize = mission.subtasks.iter().map(|p| p.stats.tree_nodes).sum();
-    assert_eq!(r.planning.tree_nodes, nodes);
+    let nodes: u64 = mission
+        .subtasks
+        .iter()
+        .map(|p| p.stats.work.tree_nodes)
+        .sum();
+    assert_eq!(r.planning.work.tree_nodes, nodes);
     assert_eq!(
         (r.planning.plans, r.planning.superseded),
         (mission.subtasks.len(), 0)

@@ -158,8 +158,11 @@ fn synthetic_plan() -> SubtaskPlan {
             [Point::new(5.0, 3.0), Point::new(6.0, 5.0)],
         ],
         stats: PlanStats {
-            tree_nodes: 3,
-            socp_solves: 7,
+            work: relaynet::planner::Work {
+                tree_nodes: 3,
+                socp_solves: 7,
+                ..Default::default()
+            },
             ..Default::default()
         },
     }

@@ -41,10 +41,10 @@ mod runner;
 mod summary;
 mod sweep;
 
+pub use rows::header;
 pub use rows::{
     CsvAppender, ReadRows, Row, read_rows, read_rows_from_str, write_rows, write_rows_atomic,
 };
-pub use rows::{HEADER, LEGACY_WIDTHS};
 pub use runner::PlannerRunner;
 pub use summary::{
     CellSummary, SampleStats, VariantSummary, format_table, format_variant_table,
@@ -53,7 +53,7 @@ pub use summary::{
 pub use sweep::{SweepOutcome, run_sweep};
 
 /// Where a trial's planning time went, summed over its attempted subtasks.
-pub use crate::planner::TimeSplit;
+pub use crate::planner::{SubtaskOutcome, TimeSplit, Work};
 
 use std::path::PathBuf;
 
@@ -252,43 +252,6 @@ pub struct TrialSpec {
     pub seed: u64,
 }
 
-/// How a trial ended: the outcome of its first unsolved subtask, or `Solved`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum TrialOutcome {
-    /// Every subtask was solved.
-    Solved,
-    /// A subtask ran out of time.
-    Timeout,
-    /// A subtask's start configuration was invalid.
-    InvalidStart,
-    /// A subtask's goal cannot be reached.
-    UnreachableGoal,
-}
-
-impl TrialOutcome {
-    /// The CSV name.
-    pub fn name(self) -> &'static str {
-        match self {
-            TrialOutcome::Solved => "solved",
-            TrialOutcome::Timeout => "timeout",
-            TrialOutcome::InvalidStart => "invalid_start",
-            TrialOutcome::UnreachableGoal => "unreachable_goal",
-        }
-    }
-
-    /// Parses a CSV name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        [
-            Self::Solved,
-            Self::Timeout,
-            Self::InvalidStart,
-            Self::UnreachableGoal,
-        ]
-        .into_iter()
-        .find(|o| o.name() == s)
-    }
-}
-
 /// Reliability metrics of a simulated trial (Sec. IV, eq. 9).
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct SimMetrics {
@@ -301,45 +264,23 @@ pub struct SimMetrics {
 /// What a trial produced.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrialResult {
-    /// How it ended.
-    pub outcome: TrialOutcome,
+    /// How it ended: the outcome of its first unsolved subtask, or `Solved`.
+    pub outcome: SubtaskOutcome,
     /// Subtasks (waypoints) of the mission.
     pub subtasks: usize,
     /// Planning wall time of each attempted subtask, in order, seconds; the subtasks solved
     /// are all but the last when the trial is unsolved.
     pub subtask_secs: Vec<f64>,
-    /// RRT nodes over all attempted subtasks.
-    pub tree_nodes: usize,
-    /// SOCP solves over all attempted subtasks.
-    pub socp_solves: usize,
-    /// Random states drawn over all attempted subtasks.
-    pub samples: usize,
-    /// Search restarts over all attempted subtasks ([`PlannerSettings::restart_iterations`]).
-    ///
-    /// [`PlannerSettings::restart_iterations`]: crate::planner::PlannerSettings::restart_iterations
-    pub restarts: usize,
-    /// Backtracks over all attempted subtasks: re-plans of a previous subtask for a new
-    /// start ([`PlannerSettings::backtrack_iterations`]).
-    ///
-    /// [`PlannerSettings::backtrack_iterations`]: crate::planner::PlannerSettings::backtrack_iterations
-    pub backtracks: usize,
-    /// Handover failures of EXTEND over all attempted subtasks: a re-solved α that did not
-    /// hold one step back ([`PlanStats::handover_failures`]).
-    ///
-    /// [`PlanStats::handover_failures`]: crate::planner::PlanStats::handover_failures
-    pub handover_failures: u64,
-    /// Of those, the ones a blend of the old and the new α saved.
-    pub handover_blends: u64,
-    /// Of those, the ones a joint solve of eq. (5) at both states saved.
-    pub handover_pairs: u64,
     /// The route from the base each attempted subtask's chain was laid along, in order
     /// ([`PlanStats::chain_route`]: 0 the shortest, k the k-th alternative; for an
     /// unsolved subtask, that of its last search).
     ///
     /// [`PlanStats::chain_route`]: crate::planner::PlanStats::chain_route
     pub subtask_routes: Vec<usize>,
+    /// Planning work over all attempted subtasks.
+    pub work: Work,
     /// Where the planning time went, over all attempted subtasks.
-    pub time_split: TimeSplit,
+    pub time: TimeSplit,
     /// Simulator metrics, when the sweep simulates solved missions.
     pub sim: Option<SimMetrics>,
 }

@@ -7,16 +7,16 @@ use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use super::{
-    BenchError, SimMetrics, TimeSplit, TrialOutcome, TrialResult, TrialSpec, Variant, enum_name,
-    parse_enum, rate_key,
+    BenchError, SimMetrics, TrialResult, TrialSpec, Variant, enum_name, parse_enum, rate_key,
 };
+use crate::planner::{SubtaskOutcome, TimeSplit, Work};
 
-/// One finished trial, as a CSV record. Columns in this order; times are planning wall
-/// times in seconds.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// One finished trial, as a CSV record: the trial's identity and settings, how it
+/// ended, its planning work and time split ([`Work`], [`TimeSplit`], one column per
+/// field), the per-subtask lists and, for simulated trials, the reliability metrics.
+/// Times are planning wall times in seconds.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     /// `default` or the ablation switch, e.g. `sampler=uniform`.
     pub variant: String,
@@ -38,8 +38,8 @@ pub struct Row {
     pub confidence: f64,
     /// Per-subtask planning budget, seconds.
     pub timeout_secs: f64,
-    /// `solved`, `timeout`, `invalid_start` or `unreachable_goal`.
-    pub outcome: String,
+    /// How the trial ended (columns `outcome`, the kind, and `reason`).
+    pub outcome: SubtaskOutcome,
     /// Whether every subtask was solved.
     pub solved: bool,
     /// Subtasks (waypoints) of the mission.
@@ -50,64 +50,22 @@ pub struct Row {
     pub planning_time_secs: f64,
     /// The longest subtask's planning time.
     pub max_subtask_secs: f64,
-    /// RRT nodes over the attempted subtasks (every restart's trees).
-    pub tree_nodes: usize,
-    /// SOCP solves over the attempted subtasks.
-    pub socp_solves: usize,
-    /// Random states drawn over the attempted subtasks.
-    pub samples: usize,
-    /// Time in SOCP solves (eq. 5).
-    pub socp_secs: f64,
-    /// Time filling rate matrices (radio model, line of sight).
-    pub rates_secs: f64,
-    /// Time in reliability checks.
-    pub reliability_secs: f64,
-    /// Time in geometry checks.
-    pub geometry_secs: f64,
-    /// Time in NEAREST.
-    pub nn_secs: f64,
-    /// Time drawing samples.
-    pub sampling_secs: f64,
-    /// Time building the predicted goal (Alg. 3).
-    pub prediction_secs: f64,
-    /// Time smoothing.
-    pub smoothing_secs: f64,
-    /// Each attempted subtask's planning time, `;`-separated.
-    pub subtask_secs: String,
-    /// Whether the mission was simulated (only solved missions are).
-    pub simulated: bool,
-    /// Fraction of samples with some node below threshold (simulated rows).
-    pub union_fraction_below: Option<f64>,
-    /// Σ_i of the per-node fractions below threshold (simulated rows).
-    pub sum_fraction_below: Option<f64>,
-    /// Per-node fraction below threshold, nodes 1..N, `;`-separated (simulated rows).
-    pub fraction_below: String,
-    /// Search restarts over the attempted subtasks. Empty in rows read from a file written
-    /// before this column existed ([`LEGACY_WIDTHS`]).
-    #[serde(default)]
-    pub restarts: Option<usize>,
-    /// Backtracks over the attempted subtasks: re-plans of the subtask before for a new
-    /// start. Empty in rows read from a file written before this column existed.
-    #[serde(default)]
-    pub backtracks: Option<usize>,
-    /// Handover failures of EXTEND over the attempted subtasks. This and the next two are
-    /// empty in rows read from a file written before these columns existed.
-    #[serde(default)]
-    pub handover_failures: Option<u64>,
-    /// Of those, the ones a blend of the old and the new α saved.
-    #[serde(default)]
-    pub handover_blends: Option<u64>,
-    /// Of those, the ones a joint solve at both states saved.
-    #[serde(default)]
-    pub handover_pairs: Option<u64>,
-    /// The route each attempted subtask's chain was laid along (0 the shortest),
-    /// `;`-separated. Empty in rows read from a file written before this column existed.
-    #[serde(default)]
-    pub subtask_routes: String,
+    /// Planning work over the attempted subtasks (every restart and re-plan).
+    pub work: Work,
+    /// Where the planning time went, over the attempted subtasks.
+    pub time: TimeSplit,
+    /// Each attempted subtask's planning time (column `subtask_secs`, `;`-separated).
+    pub subtask_secs: Vec<f64>,
+    /// The route each attempted subtask's chain was laid along, 0 the shortest (column
+    /// `subtask_routes`, `;`-separated).
+    pub subtask_routes: Vec<usize>,
+    /// Reliability of the flown mission (simulated rows only; columns `simulated`,
+    /// `union_fraction_below`, `sum_fraction_below` and the `;`-list `fraction_below`).
+    pub sim: Option<SimMetrics>,
 }
 
-/// The CSV header, in column order.
-pub const HEADER: [&str; 38] = [
+/// The columns before the [`Work`] counters.
+const LEAD: [&str; 17] = [
     "variant",
     "sampler",
     "routing_update",
@@ -119,49 +77,42 @@ pub const HEADER: [&str; 38] = [
     "confidence",
     "timeout_secs",
     "outcome",
+    "reason",
     "solved",
     "subtasks",
     "subtasks_solved",
     "planning_time_secs",
     "max_subtask_secs",
-    "tree_nodes",
-    "socp_solves",
-    "samples",
-    "socp_secs",
-    "rates_secs",
-    "reliability_secs",
-    "geometry_secs",
-    "nn_secs",
-    "sampling_secs",
-    "prediction_secs",
-    "smoothing_secs",
+];
+
+/// The columns after the [`TimeSplit`].
+const TAIL: [&str; 6] = [
     "subtask_secs",
+    "subtask_routes",
     "simulated",
     "union_fraction_below",
     "sum_fraction_below",
     "fraction_below",
-    "restarts",
-    "backtracks",
-    "handover_failures",
-    "handover_blends",
-    "handover_pairs",
-    "subtask_routes",
 ];
 
-/// Files written by earlier versions have the first this many columns of [`HEADER`]:
-/// before the `restarts` column (32), before the `backtracks` column (33), before the
-/// handover columns (34) and before the `subtask_routes` column (37). They are
-/// read as they are, the missing columns empty; a sweep that resumes one first rewrites it
-/// with the full header ([`write_rows_atomic`]).
-pub const LEGACY_WIDTHS: [usize; 4] = [32, 33, 34, 37];
+/// The CSV header, in column order: [`Row`]'s own columns around every field of
+/// [`Work`] and [`TimeSplit`].
+pub fn header() -> Vec<&'static str> {
+    LEAD.iter()
+        .chain(Work::NAMES)
+        .chain(TimeSplit::NAMES)
+        .chain(TAIL.iter())
+        .copied()
+        .collect()
+}
 
 /// The identity of a trial in a sweep: (variant, N, a_min in millionths, trial).
 pub type RowKey = (String, usize, i64, usize);
 
-fn join(values: &[f64]) -> String {
+fn join<T: ToString>(values: &[T]) -> String {
     values
         .iter()
-        .map(|v| v.to_string())
+        .map(ToString::to_string)
         .collect::<Vec<_>>()
         .join(";")
 }
@@ -174,16 +125,20 @@ fn split<T: std::str::FromStr>(field: &str) -> Option<Vec<T>> {
     field.split(';').map(|t| t.parse().ok()).collect()
 }
 
+/// An optional number: empty when absent.
+fn opt_text(v: Option<f64>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_default()
+}
+
 impl Row {
     /// The row of a finished trial.
     pub fn new(spec: &TrialSpec, result: &TrialResult, confidence: f64, timeout_secs: f64) -> Self {
-        let solved = result.outcome == TrialOutcome::Solved;
+        let solved = result.outcome == SubtaskOutcome::Solved;
         let subtasks_solved = if solved {
             result.subtask_secs.len()
         } else {
             result.subtask_secs.len().saturating_sub(1)
         };
-        let sim = result.sim.as_ref();
         Self {
             variant: spec.variant.label.clone(),
             sampler: enum_name(&spec.variant.sampler),
@@ -195,39 +150,17 @@ impl Row {
             seed: spec.seed,
             confidence,
             timeout_secs,
-            outcome: result.outcome.name().into(),
+            outcome: result.outcome.clone(),
             solved,
             subtasks: result.subtasks,
             subtasks_solved,
             planning_time_secs: result.subtask_secs.iter().sum(),
             max_subtask_secs: result.subtask_secs.iter().copied().fold(0.0, f64::max),
-            tree_nodes: result.tree_nodes,
-            socp_solves: result.socp_solves,
-            samples: result.samples,
-            socp_secs: result.time_split.socp_secs,
-            rates_secs: result.time_split.rates_secs,
-            reliability_secs: result.time_split.reliability_secs,
-            geometry_secs: result.time_split.geometry_secs,
-            nn_secs: result.time_split.nn_secs,
-            sampling_secs: result.time_split.sampling_secs,
-            prediction_secs: result.time_split.prediction_secs,
-            smoothing_secs: result.time_split.smoothing_secs,
-            subtask_secs: join(&result.subtask_secs),
-            simulated: sim.is_some(),
-            union_fraction_below: sim.map(|s| s.union_fraction_below),
-            sum_fraction_below: sim.map(|s| s.fraction_below.iter().sum()),
-            fraction_below: sim.map(|s| join(&s.fraction_below)).unwrap_or_default(),
-            restarts: Some(result.restarts),
-            backtracks: Some(result.backtracks),
-            handover_failures: Some(result.handover_failures),
-            handover_blends: Some(result.handover_blends),
-            handover_pairs: Some(result.handover_pairs),
-            subtask_routes: result
-                .subtask_routes
-                .iter()
-                .map(|k| k.to_string())
-                .collect::<Vec<_>>()
-                .join(";"),
+            work: result.work,
+            time: result.time,
+            subtask_secs: result.subtask_secs.clone(),
+            subtask_routes: result.subtask_routes.clone(),
+            sim: result.sim.clone(),
         }
     }
 
@@ -241,33 +174,24 @@ impl Row {
         )
     }
 
-    /// Each attempted subtask's planning time.
-    pub fn subtask_times(&self) -> Vec<f64> {
-        split(&self.subtask_secs).unwrap_or_default()
+    /// Whether the mission was simulated (only solved missions are).
+    pub fn simulated(&self) -> bool {
+        self.sim.is_some()
     }
 
-    /// The route of each attempted subtask (empty for rows from before the column).
-    pub fn routes(&self) -> Vec<usize> {
-        split(&self.subtask_routes).unwrap_or_default()
+    /// Fraction of samples with some node below threshold (simulated rows).
+    pub fn union_fraction_below(&self) -> Option<f64> {
+        self.sim.as_ref().map(|s| s.union_fraction_below)
+    }
+
+    /// Σ_i of the per-node fractions below threshold (simulated rows).
+    pub fn sum_fraction_below(&self) -> Option<f64> {
+        self.sim.as_ref().map(|s| s.fraction_below.iter().sum())
     }
 
     /// Per-node fractions below threshold (empty unless simulated).
-    pub fn fractions_below(&self) -> Vec<f64> {
-        split(&self.fraction_below).unwrap_or_default()
-    }
-
-    /// Where the planning time went.
-    pub fn time_split(&self) -> TimeSplit {
-        TimeSplit {
-            socp_secs: self.socp_secs,
-            rates_secs: self.rates_secs,
-            reliability_secs: self.reliability_secs,
-            geometry_secs: self.geometry_secs,
-            nn_secs: self.nn_secs,
-            sampling_secs: self.sampling_secs,
-            prediction_secs: self.prediction_secs,
-            smoothing_secs: self.smoothing_secs,
-        }
+    pub fn fractions_below(&self) -> &[f64] {
+        self.sim.as_ref().map_or(&[], |s| &s.fraction_below)
     }
 
     /// The variant's switches, if its names parse.
@@ -283,61 +207,134 @@ impl Row {
     /// The trial result this row records (for checks and re-summaries).
     pub fn result(&self) -> TrialResult {
         TrialResult {
-            outcome: TrialOutcome::from_name(&self.outcome).unwrap_or(TrialOutcome::Timeout),
+            outcome: self.outcome.clone(),
             subtasks: self.subtasks,
-            subtask_secs: self.subtask_times(),
-            tree_nodes: self.tree_nodes,
-            socp_solves: self.socp_solves,
-            samples: self.samples,
-            restarts: self.restarts.unwrap_or(0),
-            backtracks: self.backtracks.unwrap_or(0),
-            handover_failures: self.handover_failures.unwrap_or(0),
-            handover_blends: self.handover_blends.unwrap_or(0),
-            handover_pairs: self.handover_pairs.unwrap_or(0),
-            subtask_routes: self.routes(),
-            time_split: self.time_split(),
-            sim: self.simulated.then(|| SimMetrics {
-                fraction_below: self.fractions_below(),
-                union_fraction_below: self.union_fraction_below.unwrap_or(f64::NAN),
-            }),
+            subtask_secs: self.subtask_secs.clone(),
+            subtask_routes: self.subtask_routes.clone(),
+            work: self.work,
+            time: self.time,
+            sim: self.sim.clone(),
         }
     }
 
-    /// Checks what serde cannot: known outcome, consistent flags, parsable lists.
-    fn check(&self) -> Result<(), String> {
-        let outcome = TrialOutcome::from_name(&self.outcome)
-            .ok_or_else(|| format!("unknown outcome `{}`", self.outcome))?;
-        if (outcome == TrialOutcome::Solved) != self.solved {
+    /// The fields as text, in the order of [`header`].
+    fn texts(&self) -> Vec<String> {
+        let mut out = vec![
+            self.variant.clone(),
+            self.sampler.clone(),
+            self.routing_update.clone(),
+            self.routing.clone(),
+            self.n_robots.to_string(),
+            self.a_min.to_string(),
+            self.trial.to_string(),
+            self.seed.to_string(),
+            self.confidence.to_string(),
+            self.timeout_secs.to_string(),
+            self.outcome.kind().to_owned(),
+            self.outcome.reason().unwrap_or_default().to_owned(),
+            self.solved.to_string(),
+            self.subtasks.to_string(),
+            self.subtasks_solved.to_string(),
+            self.planning_time_secs.to_string(),
+            self.max_subtask_secs.to_string(),
+        ];
+        out.extend(self.work.texts());
+        out.extend(self.time.texts());
+        out.extend([
+            join(&self.subtask_secs),
+            join(&self.subtask_routes),
+            self.simulated().to_string(),
+            opt_text(self.union_fraction_below()),
+            opt_text(self.sum_fraction_below()),
+            join(self.fractions_below()),
+        ]);
+        out
+    }
+
+    /// Parses a record in the order of [`header`]; the error names the column.
+    fn parse(rec: &csv::StringRecord) -> Result<Self, String> {
+        let f: Vec<&str> = rec.iter().collect();
+        let names = header();
+        if f.len() != names.len() {
             return Err(format!(
-                "outcome `{}` but solved = {}",
-                self.outcome, self.solved
+                "{} fields, the header has {}",
+                f.len(),
+                names.len()
             ));
         }
-        if split::<f64>(&self.subtask_secs).is_none() {
-            return Err(format!(
-                "subtask_secs `{}` is not a ;-list of numbers",
-                self.subtask_secs
-            ));
+        fn num<T: std::str::FromStr>(f: &[&str], k: usize) -> Result<T, String> {
+            f[k].parse()
+                .map_err(|_| format!("{}: `{}` is not a number", LEAD[k], f[k]))
         }
-        if split::<f64>(&self.fraction_below).is_none() {
-            return Err(format!(
-                "fraction_below `{}` is not a ;-list of numbers",
-                self.fraction_below
-            ));
+        let list = |k: usize| {
+            split::<f64>(f[k])
+                .ok_or_else(|| format!("{}: `{}` is not a ;-list of numbers", names[k], f[k]))
+        };
+        let outcome = SubtaskOutcome::from_kind(f[10], f[11])
+            .ok_or_else(|| format!("outcome: unknown outcome `{}`", f[10]))?;
+        let solved: bool = f[12]
+            .parse()
+            .map_err(|_| format!("solved: `{}` is not true or false", f[12]))?;
+        if (outcome == SubtaskOutcome::Solved) != solved {
+            return Err(format!("outcome `{}` but solved = {solved}", f[10]));
         }
-        if split::<usize>(&self.subtask_routes).is_none() {
-            return Err(format!(
-                "subtask_routes `{}` is not a ;-list of route indices",
-                self.subtask_routes
-            ));
-        }
-        if self.variant().is_none() {
+        let w0 = LEAD.len();
+        let t0 = w0 + Work::NAMES.len();
+        let l0 = t0 + TimeSplit::NAMES.len();
+        let work = Work::parse(&f[w0..t0])?;
+        let time = TimeSplit::parse(&f[t0..l0])?;
+        let subtask_secs = list(l0)?;
+        let subtask_routes = split::<usize>(f[l0 + 1]).ok_or_else(|| {
+            format!(
+                "subtask_routes: `{}` is not a ;-list of route indices",
+                f[l0 + 1]
+            )
+        })?;
+        let simulated: bool = f[l0 + 2]
+            .parse()
+            .map_err(|_| format!("simulated: `{}` is not true or false", f[l0 + 2]))?;
+        let fraction_below = list(l0 + 5)?;
+        let sim = if simulated {
+            let union = f[l0 + 3]
+                .parse()
+                .map_err(|_| format!("union_fraction_below: `{}` is not a number", f[l0 + 3]))?;
+            Some(SimMetrics {
+                fraction_below,
+                union_fraction_below: union,
+            })
+        } else {
+            None
+        };
+        let row = Self {
+            variant: f[0].to_owned(),
+            sampler: f[1].to_owned(),
+            routing_update: f[2].to_owned(),
+            routing: f[3].to_owned(),
+            n_robots: num(&f, 4)?,
+            a_min: num(&f, 5)?,
+            trial: num(&f, 6)?,
+            seed: num(&f, 7)?,
+            confidence: num(&f, 8)?,
+            timeout_secs: num(&f, 9)?,
+            outcome,
+            solved,
+            subtasks: num(&f, 13)?,
+            subtasks_solved: num(&f, 14)?,
+            planning_time_secs: num(&f, 15)?,
+            max_subtask_secs: num(&f, 16)?,
+            work,
+            time,
+            subtask_secs,
+            subtask_routes,
+            sim,
+        };
+        if row.variant().is_none() {
             return Err(format!(
                 "unknown planner switch in `{}`, `{}`, `{}`",
-                self.sampler, self.routing_update, self.routing
+                row.sampler, row.routing_update, row.routing
             ));
         }
-        Ok(())
+        Ok(row)
     }
 
     /// The row as one complete CSV line, newline included.
@@ -345,9 +342,9 @@ impl Row {
         let mut w = csv::WriterBuilder::new()
             .has_headers(false)
             .from_writer(Vec::new());
-        // Serialising plain fields into a Vec cannot fail.
-        if w.serialize(self).is_err() {
-            unreachable!("serialising a Row into memory failed");
+        // Writing text fields into a Vec cannot fail.
+        if w.write_record(self.texts()).is_err() {
+            unreachable!("writing a Row into memory failed");
         }
         w.into_inner()
             .unwrap_or_else(|_| unreachable!("flushing into memory failed"))
@@ -355,7 +352,7 @@ impl Row {
 }
 
 fn header_line() -> Vec<u8> {
-    let mut line = HEADER.join(",").into_bytes();
+    let mut line = header().join(",").into_bytes();
     line.push(b'\n');
     line
 }
@@ -369,8 +366,6 @@ pub struct ReadRows {
     pub valid_len: u64,
     /// Whether a partial last line (no newline) was dropped.
     pub dropped_partial: bool,
-    /// Whether the header is an earlier version's, without the last columns ([`LEGACY_WIDTHS`]).
-    pub legacy: bool,
 }
 
 /// Parses CSV text; `path` names it in errors. A last line without its newline is taken
@@ -389,34 +384,36 @@ pub fn read_rows_from_str(text: &str, path: &Path) -> Result<ReadRows, BenchErro
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .from_reader(complete.as_bytes());
-    let mut legacy = false;
     if !complete.is_empty() {
-        let header = reader.headers().map_err(|e| err(1, e.to_string()))?;
-        legacy = LEGACY_WIDTHS
-            .iter()
-            .any(|&w| header.iter().eq(HEADER[..w].iter().copied()));
-        if !legacy && header.iter().ne(HEADER.iter().copied()) {
+        let found = reader.headers().map_err(|e| err(1, e.to_string()))?;
+        let want = header();
+        if found.iter().ne(want.iter().copied()) {
+            let first = want
+                .iter()
+                .zip(found.iter().chain(std::iter::repeat("")))
+                .position(|(w, f)| *w != f)
+                .unwrap_or(want.len());
             return Err(err(
                 1,
                 format!(
-                    "header is not a relaynet bench header (expected `{}`)",
-                    HEADER.join(",")
+                    "header is not a relaynet bench header: column {} should be `{}` (expected `{}`)",
+                    first + 1,
+                    want.get(first).copied().unwrap_or("(end)"),
+                    want.join(",")
                 ),
             ));
         }
     }
     let mut rows = Vec::new();
-    for (i, rec) in reader.deserialize::<Row>().enumerate() {
+    for (i, rec) in reader.records().enumerate() {
         let line = i + 2;
-        let row = rec.map_err(|e| err(line, e.to_string()))?;
-        row.check().map_err(|p| err(line, p))?;
-        rows.push(row);
+        let rec = rec.map_err(|e| err(line, e.to_string()))?;
+        rows.push(Row::parse(&rec).map_err(|p| err(line, p))?);
     }
     Ok(ReadRows {
         rows,
         valid_len: complete.len() as u64,
         dropped_partial,
-        legacy,
     })
 }
 
@@ -514,9 +511,8 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BenchError> 
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-/// Writes a complete results CSV atomically and returns its length in bytes. Used by
-/// `bench-merge`, and by a sweep that resumes a file with the legacy header
-/// ([`LEGACY_WIDTHS`]), which it rewrites with the full header before appending.
+/// Writes a complete results CSV atomically and returns its length in bytes
+/// (`bench-merge`).
 pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<u64, BenchError> {
     let mut buf = Vec::new();
     write_rows(&mut buf, rows).map_err(|source| BenchError::Io {
@@ -533,18 +529,18 @@ pub(crate) mod tests {
     use crate::planner::PlannerSettings;
 
     #[test]
-    fn the_header_names_the_time_split_as_the_planner_does() {
-        // The CSV spells out TimeSplit's parts; they must not drift apart.
-        let at = HEADER
-            .iter()
-            .position(|&c| c == TimeSplit::NAMES[0])
-            .unwrap();
-        assert_eq!(HEADER[at..at + TimeSplit::NAMES.len()], TimeSplit::NAMES);
+    fn the_header_has_a_column_per_counter_and_time_part() {
+        let h = header();
+        let at = h.iter().position(|&c| c == Work::NAMES[0]).unwrap();
+        assert_eq!(h[at..at + Work::NAMES.len()], *Work::NAMES);
+        let at = h.iter().position(|&c| c == TimeSplit::NAMES[0]).unwrap();
+        assert_eq!(h[at..at + TimeSplit::NAMES.len()], *TimeSplit::NAMES);
+        let mut unique = h.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), h.len(), "duplicate column names");
         let row = sample_row(0, false);
-        assert_eq!(
-            row.time_split().values(),
-            [0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-3]
-        );
+        assert_eq!(row.texts().len(), h.len());
     }
 
     pub(crate) fn sample_row(trial: usize, sim: bool) -> Row {
@@ -557,23 +553,26 @@ pub(crate) mod tests {
             seed: u64::MAX - trial as u64,
         };
         let result = TrialResult {
-            outcome: if trial.is_multiple_of(2) {
-                TrialOutcome::Solved
-            } else {
-                TrialOutcome::Timeout
+            outcome: match trial % 3 {
+                0 => SubtaskOutcome::Solved,
+                1 => SubtaskOutcome::Timeout,
+                _ => SubtaskOutcome::UnreachableGoal("waypoint 3, \"in\" a wall, 1.0".into()),
             },
             subtasks: 8,
             subtask_secs: vec![0.1, 1.0 / 3.0, 2.5e-7],
-            tree_nodes: 1234,
-            socp_solves: 99,
-            samples: 5000,
-            restarts: 3,
-            backtracks: 1,
-            handover_failures: 40,
-            handover_blends: 12,
-            handover_pairs: 9,
+            work: Work {
+                tree_nodes: 1234,
+                socp_solves: 99,
+                samples: 5000,
+                restarts: 3,
+                backtracks: 1,
+                handover_failures: 40,
+                handover_blends: 12,
+                handover_pairs: 9,
+                ..Work::default()
+            },
             subtask_routes: vec![0, 1, 0],
-            time_split: TimeSplit {
+            time: TimeSplit {
                 socp_secs: 0.25,
                 smoothing_secs: 1e-3,
                 ..Default::default()
@@ -589,6 +588,7 @@ pub(crate) mod tests {
     #[test]
     fn csv_round_trip_is_exact() {
         let rows: Vec<Row> = (0..4).map(|t| sample_row(t, t % 3 == 0)).collect();
+        assert!(rows.iter().any(|r| r.outcome.reason().is_some()));
         let mut buf = Vec::new();
         write_rows(&mut buf, &rows).unwrap();
         let text = String::from_utf8(buf).unwrap();
@@ -603,16 +603,11 @@ pub(crate) mod tests {
         assert_eq!(back.rows[0].max_subtask_secs, 1.0 / 3.0);
         assert_eq!(back.rows[1].subtasks_solved, 2);
         assert_eq!(back.rows[0].subtasks_solved, 3);
-        assert_eq!(back.rows[0].sum_fraction_below, Some(0.092 + 0.008 + 0.003));
-        assert_eq!(back.rows[1].union_fraction_below, None);
-    }
-
-    #[test]
-    fn header_matches_the_row_fields() {
-        let mut w = csv::Writer::from_writer(Vec::new());
-        w.serialize(sample_row(0, true)).unwrap();
-        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
-        assert_eq!(text.lines().next().unwrap(), HEADER.join(","));
+        assert_eq!(
+            back.rows[0].sum_fraction_below(),
+            Some(0.092 + 0.008 + 0.003)
+        );
+        assert_eq!(back.rows[1].union_fraction_below(), None);
     }
 
     #[test]
@@ -637,7 +632,7 @@ pub(crate) mod tests {
         write_rows(&mut buf, &[sample_row(0, false)]).unwrap();
         let text = String::from_utf8(buf)
             .unwrap()
-            .replace(",solved,true,", ",timeout,true,");
+            .replace(",solved,,true,", ",timeout,,true,");
         match read_rows_from_str(&text, Path::new("x.csv")) {
             Err(BenchError::Csv { line: 2, .. }) => {}
             other => panic!("expected a line-2 error, got {other:?}"),

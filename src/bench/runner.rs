@@ -1,9 +1,7 @@
 //! The real trial runner: plans the whole mission of a cell's team with the planner of
 //! Sec. III (and, with `--simulate`, flies it in the simulator of Sec. IV).
 
-use super::{
-    BenchError, SimMetrics, TrialError, TrialOutcome, TrialResult, TrialRunner, TrialSpec,
-};
+use super::{BenchError, SimMetrics, TrialError, TrialResult, TrialRunner, TrialSpec};
 use crate::planner::{PlanStats, SubtaskOutcome, SubtaskPlan, plan_mission};
 use crate::sim::{Observer, RunOptions, run_mission};
 use crate::world::World;
@@ -75,24 +73,8 @@ impl<'w> PlannerRunner<'w> {
 fn add_stats(result: &mut TrialResult, stats: &PlanStats) {
     result.subtask_secs.push(stats.planning_time_secs);
     result.subtask_routes.push(stats.chain_route);
-    result.tree_nodes += stats.tree_nodes;
-    result.socp_solves += stats.socp_solves;
-    result.samples += stats.samples;
-    result.restarts += stats.restarts;
-    result.backtracks += stats.backtracks;
-    result.handover_failures += stats.handover_failures;
-    result.handover_blends += stats.handover_blends;
-    result.handover_pairs += stats.handover_pairs;
-    result.time_split += stats.time;
-}
-
-fn trial_outcome(outcome: &SubtaskOutcome) -> TrialOutcome {
-    match outcome {
-        SubtaskOutcome::Solved => TrialOutcome::Solved,
-        SubtaskOutcome::Timeout => TrialOutcome::Timeout,
-        SubtaskOutcome::InvalidStart(_) => TrialOutcome::InvalidStart,
-        SubtaskOutcome::UnreachableGoal(_) => TrialOutcome::UnreachableGoal,
-    }
+    result.work += stats.work;
+    result.time += stats.time;
 }
 
 /// Folds a sequence of plans into a trial result: the first unsolved plan decides the
@@ -102,19 +84,12 @@ fn fold_plans<'a>(
     plans: impl IntoIterator<Item = (usize, &'a SubtaskOutcome, &'a PlanStats)>,
 ) -> TrialResult {
     let mut result = TrialResult {
-        outcome: TrialOutcome::Solved,
+        outcome: SubtaskOutcome::Solved,
         subtasks,
         subtask_secs: Vec::with_capacity(subtasks),
-        tree_nodes: 0,
-        socp_solves: 0,
-        samples: 0,
-        restarts: 0,
-        backtracks: 0,
-        handover_failures: 0,
-        handover_blends: 0,
-        handover_pairs: 0,
         subtask_routes: Vec::with_capacity(subtasks),
-        time_split: Default::default(),
+        work: Default::default(),
+        time: Default::default(),
         sim: None,
     };
     let mut solved = std::collections::BTreeSet::new();
@@ -122,13 +97,13 @@ fn fold_plans<'a>(
         add_stats(&mut result, stats);
         if *outcome == SubtaskOutcome::Solved {
             solved.insert(waypoint);
-        } else if result.outcome == TrialOutcome::Solved {
-            result.outcome = trial_outcome(outcome);
+        } else if result.outcome == SubtaskOutcome::Solved {
+            result.outcome = outcome.clone();
         }
     }
-    if result.outcome == TrialOutcome::Solved && solved.len() < subtasks {
+    if result.outcome == SubtaskOutcome::Solved && solved.len() < subtasks {
         // Planning stops only at an unsolved subtask; guard the contract anyway.
-        result.outcome = TrialOutcome::Timeout;
+        result.outcome = SubtaskOutcome::Timeout;
     }
     result
 }
@@ -177,7 +152,7 @@ impl TrialRunner for PlannerRunner<'_> {
         for stats in &collector.superseded {
             add_stats(&mut result, stats);
         }
-        if result.outcome == TrialOutcome::Solved {
+        if result.outcome == SubtaskOutcome::Solved {
             let mut nodes: Vec<_> = report.nodes.iter().collect();
             nodes.sort_by_key(|n| n.id);
             result.sim = Some(SimMetrics {

@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::rows::{Row, write_atomic};
-use super::{BenchError, TimeSplit, rate_key};
+use super::{BenchError, TimeSplit, Work, rate_key};
 
 /// Mean, median, sample standard deviation and range of a sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,17 +83,14 @@ pub struct CellSummary {
     pub time: Option<SampleStats>,
     /// Median per-subtask planning time over the solved trials, seconds.
     pub median_subtask_secs: Option<f64>,
-    /// Mean RRT size over all trials.
-    pub mean_tree_nodes: f64,
-    /// Mean SOCP solves over all trials.
-    pub mean_socp_solves: f64,
-    /// Wall time per SOCP solve over all trials, milliseconds: how fast the machine was
-    /// (the same solves took 0.56 ms in one session and 0.97 ms in another on this
-    /// machine), which a wall-clock budget depends on. `None` without solves.
+    /// Mean of each planning counter over all trials, in the order of [`Work::NAMES`].
+    pub mean_work: Vec<f64>,
+    /// Wall time per SOCP solve over all trials, milliseconds: how fast the machine was,
+    /// which a wall-clock budget depends on. `None` without solves.
     pub socp_ms_per_solve: Option<f64>,
     /// Mean time per part of the planner over all trials, seconds, in the order of
     /// [`TimeSplit::NAMES`].
-    pub mean_time_split: [f64; 8],
+    pub mean_time_split: Vec<f64>,
     /// Trials simulated.
     pub simulated: usize,
     /// Mean union fraction below threshold over the simulated trials.
@@ -104,7 +101,34 @@ pub struct CellSummary {
     pub mean_fraction_below: Vec<f64>,
 }
 
+/// The mean of counter `name` ([`Work::NAMES`]) in `means` (0 for an unknown name).
+fn work_mean(means: &[f64], name: &str) -> f64 {
+    Work::NAMES
+        .iter()
+        .position(|&n| n == name)
+        .and_then(|k| means.get(k).copied())
+        .unwrap_or(0.0)
+}
+
+/// Per-field means of `records` (each in some record's `NAMES` order), 0 when empty.
+fn field_means(records: impl Iterator<Item = Vec<f64>>, width: usize) -> Vec<f64> {
+    let mut sum = vec![0.0; width];
+    let mut n = 0usize;
+    for r in records {
+        for (s, v) in sum.iter_mut().zip(r) {
+            *s += v;
+        }
+        n += 1;
+    }
+    sum.into_iter().map(|s| s / n.max(1) as f64).collect()
+}
+
 impl CellSummary {
+    /// The mean of counter `name` ([`Work::NAMES`]) over the cell's trials.
+    pub fn mean_work_of(&self, name: &str) -> f64 {
+        work_mean(&self.mean_work, name)
+    }
+
     /// solved / trials.
     pub fn solved_fraction(&self) -> f64 {
         self.solved as f64 / self.trials.max(1) as f64
@@ -166,10 +190,13 @@ pub fn summarize(rows: &[Row]) -> Vec<CellSummary> {
             let first = rs[0];
             let solved: Vec<&Row> = rs.iter().copied().filter(|r| r.solved).collect();
             let times: Vec<f64> = solved.iter().map(|r| r.planning_time_secs).collect();
-            let subtask: Vec<f64> = solved.iter().flat_map(|r| r.subtask_times()).collect();
-            let sim: Vec<&Row> = rs.iter().copied().filter(|r| r.simulated).collect();
+            let subtask: Vec<f64> = solved
+                .iter()
+                .flat_map(|r| r.subtask_secs.iter().copied())
+                .collect();
+            let sim: Vec<&Row> = rs.iter().copied().filter(|r| r.simulated()).collect();
             let per_node = sim.iter().map(|r| r.fractions_below()).collect::<Vec<_>>();
-            let nodes = per_node.iter().map(Vec::len).max().unwrap_or(0);
+            let nodes = per_node.iter().map(|v| v.len()).max().unwrap_or(0);
             let mean_fraction_below = (0..nodes)
                 .map(|i| mean(per_node.iter().filter_map(|v| v.get(i).copied())).unwrap_or(0.0))
                 .collect();
@@ -184,19 +211,21 @@ pub fn summarize(rows: &[Row]) -> Vec<CellSummary> {
                 solved: solved.len(),
                 time: SampleStats::of(&times),
                 median_subtask_secs: SampleStats::of(&subtask).map(|s| s.median),
-                mean_tree_nodes: mean(rs.iter().map(|r| r.tree_nodes as f64)).unwrap_or(0.0),
-                mean_socp_solves: mean(rs.iter().map(|r| r.socp_solves as f64)).unwrap_or(0.0),
+                mean_work: field_means(rs.iter().map(|r| r.work.values()), Work::NAMES.len()),
                 socp_ms_per_solve: {
-                    let solves: usize = rs.iter().map(|r| r.socp_solves).sum();
-                    let secs: f64 = rs.iter().map(|r| r.time_split().socp_secs).sum();
+                    let solves: u64 = rs.iter().map(|r| r.work.socp_solves).sum();
+                    let secs: f64 = rs.iter().map(|r| r.time.socp_secs).sum();
                     (solves > 0).then(|| 1e3 * secs / solves as f64)
                 },
-                mean_time_split: std::array::from_fn(|k| {
-                    mean(rs.iter().map(|r| r.time_split().values()[k])).unwrap_or(0.0)
-                }),
+                mean_time_split: field_means(
+                    rs.iter().map(|r| r.time.values()),
+                    TimeSplit::NAMES.len(),
+                ),
                 simulated: sim.len(),
-                mean_union_fraction_below: mean(sim.iter().filter_map(|r| r.union_fraction_below)),
-                mean_sum_fraction_below: mean(sim.iter().filter_map(|r| r.sum_fraction_below)),
+                mean_union_fraction_below: mean(
+                    sim.iter().filter_map(|r| r.union_fraction_below()),
+                ),
+                mean_sum_fraction_below: mean(sim.iter().filter_map(|r| r.sum_fraction_below())),
                 mean_fraction_below,
             }
         })
@@ -216,14 +245,21 @@ pub struct VariantSummary {
     pub time: Option<SampleStats>,
     /// Median per-subtask planning time over the solved trials, seconds.
     pub median_subtask_secs: Option<f64>,
-    /// Mean SOCP solves over all trials.
-    pub mean_socp_solves: f64,
+    /// Mean of each planning counter over all trials, in the order of [`Work::NAMES`].
+    pub mean_work: Vec<f64>,
     /// Trials simulated.
     pub simulated: usize,
     /// Mean union fraction below threshold over the simulated trials.
     pub mean_union_fraction_below: Option<f64>,
     /// Mean Σ_i fraction below threshold over the simulated trials.
     pub mean_sum_fraction_below: Option<f64>,
+}
+
+impl VariantSummary {
+    /// The mean of counter `name` ([`Work::NAMES`]) over the variant's trials.
+    pub fn mean_work_of(&self, name: &str) -> f64 {
+        work_mean(&self.mean_work, name)
+    }
 }
 
 /// One summary per variant, default first.
@@ -239,18 +275,23 @@ pub fn summarize_variants(rows: &[Row]) -> Vec<VariantSummary> {
         .map(|rs| {
             let solved: Vec<&Row> = rs.iter().copied().filter(|r| r.solved).collect();
             let times: Vec<f64> = solved.iter().map(|r| r.planning_time_secs).collect();
-            let subtask: Vec<f64> = solved.iter().flat_map(|r| r.subtask_times()).collect();
-            let sim: Vec<&Row> = rs.iter().copied().filter(|r| r.simulated).collect();
+            let subtask: Vec<f64> = solved
+                .iter()
+                .flat_map(|r| r.subtask_secs.iter().copied())
+                .collect();
+            let sim: Vec<&Row> = rs.iter().copied().filter(|r| r.simulated()).collect();
             VariantSummary {
                 variant: rs[0].variant.clone(),
                 trials: rs.len(),
                 solved: solved.len(),
                 time: SampleStats::of(&times),
                 median_subtask_secs: SampleStats::of(&subtask).map(|s| s.median),
-                mean_socp_solves: mean(rs.iter().map(|r| r.socp_solves as f64)).unwrap_or(0.0),
+                mean_work: field_means(rs.iter().map(|r| r.work.values()), Work::NAMES.len()),
                 simulated: sim.len(),
-                mean_union_fraction_below: mean(sim.iter().filter_map(|r| r.union_fraction_below)),
-                mean_sum_fraction_below: mean(sim.iter().filter_map(|r| r.sum_fraction_below)),
+                mean_union_fraction_below: mean(
+                    sim.iter().filter_map(|r| r.union_fraction_below()),
+                ),
+                mean_sum_fraction_below: mean(sim.iter().filter_map(|r| r.sum_fraction_below())),
             }
         })
         .collect()
@@ -262,7 +303,7 @@ pub fn median_subtask_secs(rows: &[Row]) -> Option<f64> {
     let v: Vec<f64> = rows
         .iter()
         .filter(|r| r.solved)
-        .flat_map(|r| r.subtask_times())
+        .flat_map(|r| r.subtask_secs.iter().copied())
         .collect();
     SampleStats::of(&v).map(|s| s.median)
 }
@@ -277,10 +318,9 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
     let mut s = String::from(
         "variant,sampler,routing_update,routing,n_robots,a_min,trials,solved,solved_fraction,\
          mean_secs,median_secs,std_secs,min_secs,max_secs,median_subtask_secs,\
-         mean_tree_nodes,mean_socp_solves,simulated,mean_union_fraction_below,\
-         mean_sum_fraction_below,mean_fraction_below",
+         simulated,mean_union_fraction_below,mean_sum_fraction_below,mean_fraction_below",
     );
-    for name in TimeSplit::NAMES {
+    for name in Work::NAMES.iter().chain(TimeSplit::NAMES) {
         let _ = write!(s, ",mean_{name}");
     }
     s.push_str(",socp_ms_per_solve\n");
@@ -293,7 +333,7 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
             .collect();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             c.variant,
             c.sampler,
             c.routing_update,
@@ -309,15 +349,13 @@ pub fn write_summary_csv(path: &Path, cells: &[CellSummary]) -> Result<(), Bench
             opt(t.map(|t| t.min)),
             opt(t.map(|t| t.max)),
             opt(c.median_subtask_secs),
-            c.mean_tree_nodes,
-            c.mean_socp_solves,
             c.simulated,
             opt(c.mean_union_fraction_below),
             opt(c.mean_sum_fraction_below),
             nodes.join(";"),
         );
         s.pop();
-        for v in c.mean_time_split {
+        for v in c.mean_work.iter().chain(&c.mean_time_split) {
             let _ = write!(s, ",{v}");
         }
         let _ = writeln!(s, ",{}", opt(c.socp_ms_per_solve));
@@ -346,7 +384,7 @@ pub(crate) fn write_variant_csv(path: &Path, vs: &[VariantSummary]) -> Result<()
             opt(t.map(|t| t.std)),
             opt(t.map(|t| t.max)),
             opt(v.median_subtask_secs),
-            v.mean_socp_solves,
+            v.mean_work_of("socp_solves"),
             v.simulated,
             opt(v.mean_union_fraction_below),
             opt(v.mean_sum_fraction_below),
@@ -443,7 +481,7 @@ pub fn format_variant_table(vs: &[VariantSummary]) -> String {
             secs(t.map(|t| t.mean)),
             secs(t.map(|t| t.median)),
             secs(v.median_subtask_secs),
-            v.mean_socp_solves,
+            v.mean_work_of("socp_solves"),
         );
         if sim {
             let _ = write!(
@@ -502,8 +540,8 @@ mod tests {
             .map(|t| crate::bench::rows::tests::sample_row(t, false))
             .collect();
         // 99 solves in 0.25 s and 1 in 0.15 s: 4 ms per solve over the cell.
-        rows[1].socp_solves = 1;
-        rows[1].socp_secs = 0.15;
+        rows[1].work.socp_solves = 1;
+        rows[1].time.socp_secs = 0.15;
         let cells = summarize(&rows);
         assert_eq!(cells.len(), 1);
         let ms = cells[0].socp_ms_per_solve.unwrap();
@@ -520,7 +558,7 @@ mod tests {
         assert_eq!(values.last().unwrap().parse::<f64>().unwrap(), ms);
         // No solves, no figure.
         for r in &mut rows {
-            r.socp_solves = 0;
+            r.work.socp_solves = 0;
         }
         assert_eq!(summarize(&rows)[0].socp_ms_per_solve, None);
         assert!(format_table(&summarize(&rows)).contains("socp_ms"));

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use indicatif::ProgressBar;
 
-use super::rows::{CsvAppender, Row, RowKey, read_rows, write_rows_atomic};
+use super::rows::{CsvAppender, Row, RowKey, read_rows};
 use super::{BenchError, SweepConfig, TrialRunner, TrialSpec, rate_key};
 
 /// What a sweep did.
@@ -54,7 +54,7 @@ fn check_resumable(config: &SweepConfig, row: &Row, spec: &TrialSpec) -> Result<
             "timeout {} s (this sweep: {} s)",
             row.timeout_secs, config.timeout_secs
         ))
-    } else if config.simulate && row.solved && !row.simulated {
+    } else if config.simulate && row.solved && !row.simulated() {
         Some("no simulator metrics (this sweep has --simulate)".to_owned())
     } else {
         None
@@ -146,14 +146,7 @@ pub fn run_sweep(
         .iter()
         .map(|t| (t.variant.label.clone(), t.n_robots, rate_key(t.a_min)))
         .collect();
-    // A file from before the last columns gets the full header first, so that every
-    // line of it has the same columns.
-    let valid_len = if existing.legacy && existing.valid_len > 0 {
-        write_rows_atomic(out, &existing.rows)?
-    } else {
-        existing.valid_len
-    };
-    let appender = CsvAppender::open(out, valid_len)?;
+    let appender = CsvAppender::open(out, existing.valid_len)?;
     let shared = Mutex::new(Shared {
         appender,
         rows: Vec::with_capacity(todo.len()),

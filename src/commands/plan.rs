@@ -9,7 +9,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, anyhow, bail};
 use relaynet::Point;
-use relaynet::planner::{SubtaskOutcome, plan_mission_from};
+use relaynet::planner::{
+    MissionPlan, SubtaskOutcome, SubtaskPlan, TimeSplit, Work, plan_mission_from,
+};
 use relaynet::viz::{self, VizArgs};
 use relaynet::world::World;
 
@@ -44,121 +46,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let start = start_of(&world, first, args.from.as_deref())?;
     let plan = plan_mission_from(&world, seed, first - 1, &start);
     let mut out = std::io::stdout().lock();
-    writeln!(
-        out,
-        "world {} ({} robots), seed {seed}",
-        world.name,
-        world.n_robots()
-    )?;
-    writeln!(
-        out,
-        "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>8} {:>10} {:>17} {:>15}",
-        "wp",
-        "goal",
-        "outcome",
-        "time_s",
-        "nodes",
-        "socp",
-        "samples",
-        "restarts",
-        "backtracks",
-        "length_m raw→sm",
-        "duration_s"
-    )?;
-    for s in &plan.subtasks {
-        let goal = world.mission.waypoints[s.waypoint];
-        let outcome = match &s.outcome {
-            SubtaskOutcome::Solved => "solved",
-            SubtaskOutcome::Timeout => "timeout",
-            SubtaskOutcome::InvalidStart(_) => "bad start",
-            SubtaskOutcome::UnreachableGoal(_) => "no goal",
-        };
-        let st = &s.stats;
-        writeln!(
-            out,
-            "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8} {:>10} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
-            s.waypoint + 1,
-            format!("({:.2}, {:.2})", goal.x, goal.y),
-            outcome,
-            st.planning_time_secs,
-            st.tree_nodes,
-            st.socp_solves,
-            st.samples,
-            st.restarts,
-            st.backtracks,
-            st.path_length_raw_m,
-            st.path_length_m,
-            st.path_duration_raw_secs,
-            st.path_duration_secs,
-        )?;
-        if let SubtaskOutcome::InvalidStart(why) | SubtaskOutcome::UnreachableGoal(why) = &s.outcome
-        {
-            writeln!(out, "    {why}")?;
-        }
-        if st.route_samples.len() > 1 {
-            let searched: usize = st.route_samples.iter().sum();
-            let shares: Vec<String> = st
-                .route_samples
-                .iter()
-                .map(|&n| format!("{:.0}%", 100.0 * n as f64 / searched.max(1) as f64))
-                .collect();
-            let taken = match s.outcome {
-                SubtaskOutcome::Solved => {
-                    format!("; went on along route {} (0: the shortest)", st.chain_route)
-                }
-                _ => String::new(),
-            };
-            writeln!(
-                out,
-                "    searched {} routes, shortest first ({} of its own samples){taken}",
-                st.route_samples.len(),
-                shares.join(" / "),
-            )?;
-        }
-        if st.replans > 0 {
-            writeln!(
-                out,
-                "    re-planned by waypoint {}'s backtracking: its path is the re-plan's, its time its first plan's",
-                s.waypoint + 2
-            )?;
-        }
-    }
-    let total = |f: fn(&relaynet::planner::PlanStats) -> f64| {
-        plan.subtasks.iter().map(|s| f(&s.stats)).sum::<f64>()
-    };
-    let time = plan.planning_time_secs.max(f64::MIN_POSITIVE);
-    writeln!(
-        out,
-        "total {:.3} s: socp {:.0}%, rates {:.0}%, reliability {:.0}%, geometry {:.0}%, nn {:.0}%, prediction {:.0}%, smoothing {:.0}%",
-        plan.planning_time_secs,
-        100.0 * total(|s| s.time.socp_secs) / time,
-        100.0 * total(|s| s.time.rates_secs) / time,
-        100.0 * total(|s| s.time.reliability_secs) / time,
-        100.0 * total(|s| s.time.geometry_secs) / time,
-        100.0 * total(|s| s.time.nn_secs) / time,
-        100.0 * total(|s| s.time.prediction_secs) / time,
-        100.0 * total(|s| s.time.smoothing_secs) / time,
-    )?;
-    let count = |f: fn(&relaynet::planner::PlanStats) -> u64| {
-        plan.subtasks.iter().map(|s| f(&s.stats)).sum::<u64>()
-    };
-    writeln!(
-        out,
-        "routing: {} solves of eq. (5), {} more skipped by dual certificates; {} handover failures, {} saved by blends, {} by joint solves",
-        count(|s| s.socp_solves as u64),
-        count(|s| s.socp_screened as u64),
-        count(|s| s.handover_failures),
-        count(|s| s.handover_blends),
-        count(|s| s.handover_pairs),
-    )?;
+    print_plan(&mut out, &world, &plan)?;
     if let Some(path) = &args.out {
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut w = std::io::BufWriter::new(file);
-        serde_json::to_writer(&mut w, &plan)
-            .with_context(|| format!("writing {}", path.display()))?;
-        w.flush()
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_plan(path, &plan)?;
         writeln!(out, "plan written to {}", path.display())?;
     }
     if let Some(mut recorder) = args.viz.open(None)? {
@@ -176,6 +66,135 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The plan's table: one line per subtask, its notes, and the totals.
+fn print_plan(out: &mut impl Write, world: &World, plan: &MissionPlan) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "world {} ({} robots), seed {}",
+        world.name,
+        world.n_robots(),
+        plan.seed
+    )?;
+    writeln!(
+        out,
+        "{:>3} {:>18} {:>9} {:>8} {:>7} {:>6} {:>7} {:>8} {:>10} {:>17} {:>15}",
+        "wp",
+        "goal",
+        "outcome",
+        "time_s",
+        "nodes",
+        "socp",
+        "samples",
+        "restarts",
+        "backtracks",
+        "length_m raw→sm",
+        "duration_s"
+    )?;
+    for s in &plan.subtasks {
+        print_subtask(out, world, s)?;
+    }
+    let mut work = Work::default();
+    let mut time = TimeSplit::default();
+    for s in &plan.subtasks {
+        work += s.stats.work;
+        time += s.stats.time;
+    }
+    let total = plan.planning_time_secs.max(f64::MIN_POSITIVE);
+    let parts: Vec<String> = TimeSplit::NAMES
+        .iter()
+        .zip(time.values())
+        .map(|(name, secs)| {
+            let part = name.trim_end_matches("_secs");
+            format!("{part} {:.0}%", 100.0 * secs / total)
+        })
+        .collect();
+    writeln!(
+        out,
+        "total {:.3} s: {}",
+        plan.planning_time_secs,
+        parts.join(", ")
+    )?;
+    writeln!(
+        out,
+        "routing: {} solves of eq. (5), {} more skipped by dual certificates; {} handover failures, {} saved by blends, {} by joint solves",
+        work.socp_solves,
+        work.socp_screened,
+        work.handover_failures,
+        work.handover_blends,
+        work.handover_pairs,
+    )
+}
+
+/// One subtask's line of the table, and its notes.
+fn print_subtask(out: &mut impl Write, world: &World, s: &SubtaskPlan) -> std::io::Result<()> {
+    let goal = world.mission.waypoints[s.waypoint];
+    let outcome = match &s.outcome {
+        SubtaskOutcome::Solved => "solved",
+        SubtaskOutcome::Timeout => "timeout",
+        SubtaskOutcome::InvalidStart(_) => "bad start",
+        SubtaskOutcome::UnreachableGoal(_) => "no goal",
+    };
+    let (st, w, p) = (&s.stats, &s.stats.work, &s.stats.path);
+    writeln!(
+        out,
+        "{:>3} {:>18} {:>9} {:>8.3} {:>7} {:>6} {:>7} {:>8} {:>10} {:>8.2}→{:<8.2} {:>6.1}→{:<6.1}",
+        s.waypoint + 1,
+        format!("({:.2}, {:.2})", goal.x, goal.y),
+        outcome,
+        st.planning_time_secs,
+        w.tree_nodes,
+        w.socp_solves,
+        w.samples,
+        w.restarts,
+        w.backtracks,
+        p.path_length_raw_m,
+        p.path_length_m,
+        p.path_duration_raw_secs,
+        p.path_duration_secs,
+    )?;
+    if let Some(why) = s.outcome.reason() {
+        writeln!(out, "    {why}")?;
+    }
+    if st.route_samples.len() > 1 {
+        let searched: u64 = st.route_samples.iter().sum();
+        let shares: Vec<String> = st
+            .route_samples
+            .iter()
+            .map(|&n| format!("{:.0}%", 100.0 * n as f64 / searched.max(1) as f64))
+            .collect();
+        let taken = match s.outcome {
+            SubtaskOutcome::Solved => {
+                format!("; went on along route {} (0: the shortest)", st.chain_route)
+            }
+            _ => String::new(),
+        };
+        writeln!(
+            out,
+            "    searched {} routes, shortest first ({} of its own samples){taken}",
+            st.route_samples.len(),
+            shares.join(" / "),
+        )?;
+    }
+    if st.replans > 0 {
+        writeln!(
+            out,
+            "    re-planned by waypoint {}'s backtracking: its path is the re-plan's, its time its first plan's",
+            s.waypoint + 2
+        )?;
+    }
+    Ok(())
+}
+
+/// Writes the plan as JSON to `path`.
+fn write_plan(path: &std::path::Path, plan: &MissionPlan) -> anyhow::Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    serde_json::to_writer(&mut w, plan).with_context(|| format!("writing {}", path.display()))?;
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The team's start for waypoint `first` (1-based): the world's start for the first

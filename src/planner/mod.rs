@@ -60,6 +60,7 @@ pub mod nn;
 pub mod rrt;
 pub mod sampler;
 pub mod smoothing;
+pub mod stats;
 pub mod validity;
 
 use std::sync::Arc;
@@ -71,14 +72,15 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::Point;
-use crate::seed::{replan_seed, route_seed, start_seed, subtask_seed, along_route};
 use crate::routing::{RoutingMethod, RoutingSettings};
+use crate::seed::{along_route, replan_seed, route_seed, start_seed, subtask_seed};
 use crate::world::{OccupancyGrid, World};
 use chain::{ChainMap, ChainSampler, Refiner};
 use extend::{AlphaCache, ExtendPath, ExtendSettings, Extender};
 use rrt::{GoalTree, Rrt, RrtStatus, Termination, Tree, solution_path};
 use sampler::{FreeCells, GoalBiasedSampler, PredictedGoalSampler, StateSampler, UniformSampler};
 use smoothing::StatePath;
+pub use stats::{PathFigures, PlanStats, TimeSplit, Work};
 use validity::{GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork};
 
 /// Which sampler RANDOMSTATE uses.
@@ -445,7 +447,8 @@ pub fn luby(i: u64) -> u64 {
     }
 }
 
-/// Outcome of one subtask (OMPL's PlannerStatus).
+/// Outcome of one subtask (OMPL's PlannerStatus), and of a benchmark trial (that of its
+/// first unsolved subtask). Serialised as `{"kind": "...", "reason": "..."}`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "kind", content = "reason")]
 pub enum SubtaskOutcome {
@@ -457,6 +460,52 @@ pub enum SubtaskOutcome {
     InvalidStart(String),
     /// The goal cannot be reached (e.g. inside an obstacle).
     UnreachableGoal(String),
+}
+
+impl SubtaskOutcome {
+    /// The snake_case name of the kind: `solved`, `timeout`, `invalid_start` or
+    /// `unreachable_goal`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            SubtaskOutcome::Solved => "solved",
+            SubtaskOutcome::Timeout => "timeout",
+            SubtaskOutcome::InvalidStart(_) => "invalid_start",
+            SubtaskOutcome::UnreachableGoal(_) => "unreachable_goal",
+        }
+    }
+
+    /// Why the subtask failed, for the kinds that say.
+    pub fn reason(&self) -> Option<&str> {
+        match self {
+            SubtaskOutcome::InvalidStart(r) | SubtaskOutcome::UnreachableGoal(r) => Some(r),
+            SubtaskOutcome::Solved | SubtaskOutcome::Timeout => None,
+        }
+    }
+
+    /// The outcome of kind `kind` ([`SubtaskOutcome::kind`]) with `reason`; `None` for an
+    /// unknown kind.
+    pub fn from_kind(kind: &str, reason: &str) -> Option<Self> {
+        Some(match kind {
+            "solved" => SubtaskOutcome::Solved,
+            "timeout" => SubtaskOutcome::Timeout,
+            "invalid_start" => SubtaskOutcome::InvalidStart(reason.to_owned()),
+            "unreachable_goal" => SubtaskOutcome::UnreachableGoal(reason.to_owned()),
+            _ => return None,
+        })
+    }
+}
+
+impl std::fmt::Display for SubtaskOutcome {
+    /// A sentence for people: `solved`, `ran out of its planning budget`, `invalid start:
+    /// …`, `goal unreachable: …`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SubtaskOutcome::Solved => write!(f, "solved"),
+            SubtaskOutcome::Timeout => write!(f, "ran out of its planning budget"),
+            SubtaskOutcome::InvalidStart(r) => write!(f, "invalid start: {r}"),
+            SubtaskOutcome::UnreachableGoal(r) => write!(f, "goal unreachable: {r}"),
+        }
+    }
 }
 
 /// One enlarged region X̃_i,g of Alg. 3: the points within `radius_m` of the polyline
@@ -480,176 +529,6 @@ pub struct PredictedGoal {
     pub gamma: Vec<Point>,
     /// One region per robot, in node order.
     pub regions: Vec<GoalRegion>,
-}
-
-/// Statistics of one subtask.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct PlanStats {
-    /// Wall time spent planning, seconds.
-    pub planning_time_secs: f64,
-    /// Nodes in the RRT (both trees).
-    pub tree_nodes: usize,
-    /// Nodes of them in the goal tree ([`rrt::GoalTree`]).
-    pub goal_tree_nodes: usize,
-    /// Restarts of the search ([`PlannerSettings::restart_iterations`]) from the same
-    /// start; the node counts add up every attempt's trees.
-    pub restarts: usize,
-    /// Re-plans of the previous subtask for a new start
-    /// ([`PlannerSettings::backtrack_iterations`]). The time and work of those re-plans
-    /// are this subtask's: its `planning_time_secs` is all the wall time from its first
-    /// attempt to its end.
-    pub backtracks: usize,
-    /// 1 when the next subtask went on from a re-plan of this one (0 otherwise). Its
-    /// states are then that re-plan's; its time and work stay those of its first plan.
-    pub replans: usize,
-    /// The route from the base the `chain` sampler laid the chain along
-    /// ([`PlannerSettings::chain_routes`]): 0 the shortest, k the k-th alternative.
-    pub chain_route: usize,
-    /// Random states drawn by this subtask's searches along each route of
-    /// [`Planner::chain_route_options`], in its order (the re-plans of the previous
-    /// subtask not included): the share of the budget each route got. One entry, at the
-    /// route taken, for a subtask planned alone.
-    pub route_samples: Vec<usize>,
-    /// SOCP solves (eq. 5).
-    pub socp_solves: usize,
-    /// SOCP solves that EXTEND skipped because a dual certificate of an earlier solve
-    /// proved the configuration infeasible.
-    pub socp_screened: usize,
-    /// Random states drawn.
-    pub samples: usize,
-    /// Joint-space path length before smoothing, metres.
-    pub path_length_raw_m: f64,
-    /// Joint-space path length after smoothing, metres.
-    pub path_length_m: f64,
-    /// Execution time before smoothing (robots move synchronously, the one with the
-    /// longest displacement at full speed), seconds.
-    pub path_duration_raw_secs: f64,
-    /// Execution time after smoothing, seconds.
-    pub path_duration_secs: f64,
-    /// EXTEND calls (tree growth and smoothing).
-    pub extend_calls: u64,
-    /// Δx steps EXTEND walked.
-    pub extend_steps: u64,
-    /// α switches kept along edges.
-    pub alpha_switches: u64,
-    /// Of those, switches to a recently solved α (no new solve of eq. 5).
-    pub alpha_cache_hits: u64,
-    /// Re-solved α that did not hold one step back.
-    pub handover_failures: u64,
-    /// Of those, the ones saved by a blend of the old and the new α.
-    pub handover_blends: u64,
-    /// Of those, the ones saved by a joint solve at both states.
-    pub handover_pairs: u64,
-    /// Closed-form reliability (margin) checks.
-    pub reliability_checks: u64,
-    /// Rate-matrix fills (configurations whose R̄, R̃ were computed).
-    pub rate_fills: u64,
-    /// Line-of-sight queries of those fills.
-    pub los_queries: u64,
-    /// Disk and capsule queries against the map.
-    pub obstacle_queries: u64,
-    /// Shortcuts kept by smoothing.
-    pub shortcuts: usize,
-    /// Where the planning time went (flattened into the JSON of `plan --out`).
-    #[serde(flatten)]
-    pub time: TimeSplit,
-}
-
-impl PlanStats {
-    /// Adds the search work of `o` (counters and time split; not the path's figures).
-    fn add_work(&mut self, o: &PlanStats) {
-        self.tree_nodes += o.tree_nodes;
-        self.goal_tree_nodes += o.goal_tree_nodes;
-        self.restarts += o.restarts;
-        self.socp_solves += o.socp_solves;
-        self.socp_screened += o.socp_screened;
-        self.samples += o.samples;
-        self.extend_calls += o.extend_calls;
-        self.extend_steps += o.extend_steps;
-        self.alpha_switches += o.alpha_switches;
-        self.alpha_cache_hits += o.alpha_cache_hits;
-        self.handover_failures += o.handover_failures;
-        self.handover_blends += o.handover_blends;
-        self.handover_pairs += o.handover_pairs;
-        self.reliability_checks += o.reliability_checks;
-        self.rate_fills += o.rate_fills;
-        self.los_queries += o.los_queries;
-        self.obstacle_queries += o.obstacle_queries;
-        self.time += o.time;
-    }
-
-    /// Takes the path's figures from `o` (the plan whose states are shown).
-    fn take_path(&mut self, o: &PlanStats) {
-        self.path_length_raw_m = o.path_length_raw_m;
-        self.path_length_m = o.path_length_m;
-        self.path_duration_raw_secs = o.path_duration_raw_secs;
-        self.path_duration_secs = o.path_duration_secs;
-        self.shortcuts = o.shortcuts;
-    }
-}
-
-/// Where planning time went, seconds (the planner's own accounting; the parts overlap
-/// where one calls another, e.g. smoothing runs EXTEND). One subtask's in [`PlanStats`];
-/// a bench trial's adds up its subtasks'.
-#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
-pub struct TimeSplit {
-    /// SOCP solves (eq. 5), the chain refiner's included.
-    pub socp_secs: f64,
-    /// Rate-matrix fills: radio model and line of sight.
-    pub rates_secs: f64,
-    /// Closed-form reliability checks.
-    pub reliability_secs: f64,
-    /// Disk, capsule and separation checks against the map.
-    pub geometry_secs: f64,
-    /// NEAREST.
-    pub nn_secs: f64,
-    /// Drawing samples.
-    pub sampling_secs: f64,
-    /// Building X̃_g and the sampling grid (rasterising, A*, assignment).
-    pub prediction_secs: f64,
-    /// Smoothing (its EXTEND work included).
-    pub smoothing_secs: f64,
-}
-
-impl TimeSplit {
-    /// Column names of the parts, in the order of [`TimeSplit::values`].
-    pub const NAMES: [&'static str; 8] = [
-        "socp_secs",
-        "rates_secs",
-        "reliability_secs",
-        "geometry_secs",
-        "nn_secs",
-        "sampling_secs",
-        "prediction_secs",
-        "smoothing_secs",
-    ];
-
-    /// The parts in the order of [`TimeSplit::NAMES`].
-    pub fn values(&self) -> [f64; 8] {
-        [
-            self.socp_secs,
-            self.rates_secs,
-            self.reliability_secs,
-            self.geometry_secs,
-            self.nn_secs,
-            self.sampling_secs,
-            self.prediction_secs,
-            self.smoothing_secs,
-        ]
-    }
-}
-
-impl std::ops::AddAssign for TimeSplit {
-    fn add_assign(&mut self, o: Self) {
-        self.socp_secs += o.socp_secs;
-        self.rates_secs += o.rates_secs;
-        self.reliability_secs += o.reliability_secs;
-        self.geometry_secs += o.geometry_secs;
-        self.nn_secs += o.nn_secs;
-        self.sampling_secs += o.sampling_secs;
-        self.prediction_secs += o.prediction_secs;
-        self.smoothing_secs += o.smoothing_secs;
-    }
 }
 
 /// The chain map of the route a subtask's chain takes, and its index among the
@@ -764,7 +643,7 @@ fn plan_mission_with(
         let per_attempt = (portfolio.is_some() || routes_pending).then_some(1);
         let mut replans = 0;
         let mut attempts = 0u64;
-        let mut route_samples: Vec<usize> = Vec::new();
+        let mut route_samples: Vec<u64> = Vec::new();
         let (mut plan, from) = loop {
             // The first start (one per route) keeps half of the iterations, and the new
             // ones share the other half; within each, the one that has had the fewest
@@ -796,18 +675,18 @@ fn plan_mission_with(
             let stopped = planner.try_state.stopped_at;
             planner.try_state = TryState::default();
             planner.extender.swap_alpha_cache(&mut s.cache);
-            attempts += stopped.map_or(plan.stats.restarts as u64 + 1, |a| a - s.attempt);
+            attempts += stopped.map_or(plan.stats.work.restarts + 1, |a| a - s.attempt);
             if route_samples.len() <= s.route {
                 route_samples.resize(s.route + 1, 0);
             }
-            route_samples[s.route] += plan.stats.samples;
+            route_samples[s.route] += plan.stats.work.samples;
             let Some(next_attempt) = stopped.filter(|_| plan.outcome == SubtaskOutcome::Timeout)
             else {
                 break (plan, j);
             };
             work.add_work(&plan.stats);
             s.attempt = next_attempt;
-            s.spent += plan.stats.samples as u64;
+            s.spent += plan.stats.work.samples;
             if std::mem::take(&mut routes_pending) {
                 let options = planner.chain_route_options(goal, &pool[0].robots).len();
                 for k in 1..options {
@@ -900,7 +779,7 @@ fn plan_mission_with(
             let old = subtasks
                 .last_mut()
                 .expect("a re-plan has a previous subtask");
-            old.stats.take_path(&prev.stats);
+            old.stats.path = prev.stats.path;
             old.stats.replans += 1;
             old.states = prev.states;
             old.predicted_goal = prev.predicted_goal;
@@ -908,8 +787,8 @@ fn plan_mission_with(
             start = chosen.robots.clone();
         }
         plan.stats.add_work(&work);
-        plan.stats.restarts = attempts.saturating_sub(1) as usize;
-        plan.stats.backtracks = replans;
+        plan.stats.work.restarts = attempts.saturating_sub(1);
+        plan.stats.work.backtracks = replans as u64;
         plan.stats.route_samples = route_samples;
         plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
         let ok = plan.outcome == SubtaskOutcome::Solved;
@@ -1393,33 +1272,42 @@ impl<'w> Planner<'w> {
         s.planning_time_secs = t0.elapsed().as_secs_f64();
         // The chain refiner's solves are SOCP work too; its time was inside sampling.
         let (rn, refine_secs) = self.refine_cost;
-        s.socp_solves = (n.socp_solves + rn.socp_solves) as usize;
-        s.socp_screened = n.socp_screened as usize;
-        s.samples = r.iterations as usize;
         let route = self.try_state.route.unwrap_or(0);
+        let samples = r.iterations;
         s.route_samples = vec![0; route + 1];
-        s.route_samples[route] = s.samples;
-        s.path_length_raw_m = raw.0;
-        s.path_duration_raw_secs = raw.1;
+        s.route_samples[route] = samples;
         let path: StatePath = plan
             .states
             .iter()
             .map(|st| (flatten(&st.robots), DMatrix::zeros(0, 0)))
             .collect();
-        s.path_length_m = smoothing::path_length(&path);
-        s.path_duration_secs = smoothing::path_duration_secs(&path, self.world.team.max_speed_mps);
-        s.extend_calls = e.calls;
-        s.extend_steps = e.steps;
-        s.alpha_switches = e.switches;
-        s.alpha_cache_hits = e.cache_hits;
-        s.handover_failures = e.handover_failures;
-        s.handover_blends = e.handover_blends;
-        s.handover_pairs = e.handover_pairs;
-        s.reliability_checks = n.reliability_checks;
-        s.rate_fills = n.rate_fills;
-        s.los_queries = n.los_queries;
-        s.obstacle_queries = g.queries;
-        s.shortcuts = shortcuts;
+        s.path = PathFigures {
+            path_length_raw_m: raw.0,
+            path_length_m: smoothing::path_length(&path),
+            path_duration_raw_secs: raw.1,
+            path_duration_secs: smoothing::path_duration_secs(&path, self.world.team.max_speed_mps),
+            shortcuts: shortcuts as u64,
+        };
+        s.work = Work {
+            tree_nodes: s.work.tree_nodes,
+            goal_tree_nodes: s.work.goal_tree_nodes,
+            restarts: s.work.restarts,
+            backtracks: 0,
+            samples,
+            socp_solves: n.socp_solves + rn.socp_solves,
+            socp_screened: n.socp_screened,
+            extend_calls: e.calls,
+            extend_steps: e.steps,
+            alpha_switches: e.switches,
+            alpha_cache_hits: e.cache_hits,
+            handover_failures: e.handover_failures,
+            handover_blends: e.handover_blends,
+            handover_pairs: e.handover_pairs,
+            reliability_checks: n.reliability_checks,
+            rate_fills: n.rate_fills,
+            los_queries: n.los_queries,
+            obstacle_queries: g.queries,
+        };
         s.time = TimeSplit {
             socp_secs: n.socp_secs + rn.socp_secs,
             rates_secs: n.rate_secs + rn.rate_secs,
@@ -1705,8 +1593,8 @@ impl<'w> Planner<'w> {
             sampler = self.build_sampler(start, waypoint, goal, plan, &mut timing)?;
         };
         self.refine_cost = refine;
-        plan.stats.restarts =
-            (attempt - first_attempt) as usize - usize::from(self.try_state.stopped_at.is_some());
+        plan.stats.work.restarts =
+            (attempt - first_attempt) - u64::from(self.try_state.stopped_at.is_some());
         plan.tree_edges = (1..tree.len())
             .map(|i| {
                 let (p, c) = (tree.x(tree.parent(i)), tree.x(i));
@@ -1717,8 +1605,8 @@ impl<'w> Planner<'w> {
             })
             .collect();
         let back = goal_tree.tree.as_ref();
-        plan.stats.tree_nodes = nodes.0 + nodes.1;
-        plan.stats.goal_tree_nodes = nodes.1;
+        plan.stats.work.tree_nodes = (nodes.0 + nodes.1) as u64;
+        plan.stats.work.goal_tree_nodes = nodes.1 as u64;
         if status == RrtStatus::Exhausted {
             return Ok(Solved {
                 outcome: SubtaskOutcome::Timeout,

@@ -7,9 +7,9 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::Point;
-use crate::seed::stream_seed;
 use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
 use crate::radio::RadioModel;
+use crate::seed::stream_seed;
 use crate::world::World;
 
 use super::channel::Channel;
@@ -204,12 +204,9 @@ impl<'w> Simulator<'w> {
     fn add_work(&mut self, plan: &SubtaskPlan, wall_secs: f64) {
         let entry = self.waypoint_entry(plan.waypoint, plan);
         entry.planning_time_secs += wall_secs;
-        entry.tree_nodes += plan.stats.tree_nodes;
-        entry.socp_solves += plan.stats.socp_solves;
+        entry.work += plan.stats.work;
         self.planning.planning_time_secs += wall_secs;
-        self.planning.tree_nodes += plan.stats.tree_nodes;
-        self.planning.socp_solves += plan.stats.socp_solves;
-        self.planning.random_states += plan.stats.samples;
+        self.planning.work += plan.stats.work;
     }
 
     fn waypoint_entry(&mut self, index: usize, plan: &SubtaskPlan) -> &mut WaypointReport {
@@ -227,8 +224,7 @@ impl<'w> Simulator<'w> {
                         arrival_secs: None,
                         planning_time_secs: 0.0,
                         replans: 0,
-                        tree_nodes: 0,
-                        socp_solves: 0,
+                        work: Default::default(),
                         path_length_m: 0.0,
                     },
                 );

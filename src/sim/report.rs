@@ -25,7 +25,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::planner::SubtaskOutcome;
+use crate::planner::{SubtaskOutcome, Work};
 
 use super::{Contact, SimError, SimSettings};
 
@@ -79,10 +79,10 @@ pub struct WaypointReport {
     pub planning_time_secs: f64,
     /// Re-plans on a reliability shortfall.
     pub replans: usize,
-    /// RRT nodes (all plans).
-    pub tree_nodes: usize,
-    /// SOCP solves (all plans).
-    pub socp_solves: usize,
+    /// The planner's work over all plans of this waypoint (flattened: `tree_nodes`,
+    /// `socp_solves`, …).
+    #[serde(flatten)]
+    pub work: Work,
     /// Joint-space length of the executed plan, metres.
     pub path_length_m: f64,
 }
@@ -114,12 +114,9 @@ pub struct PlanningTotals {
     pub superseded: usize,
     /// Wall time, seconds.
     pub planning_time_secs: f64,
-    /// RRT nodes.
-    pub tree_nodes: usize,
-    /// SOCP solves.
-    pub socp_solves: usize,
-    /// Random states drawn.
-    pub random_states: usize,
+    /// The planner's work over every plan (flattened: `tree_nodes`, `socp_solves`, …).
+    #[serde(flatten)]
+    pub work: Work,
 }
 
 /// One node at one channel sample (a row of `--samples-csv`).

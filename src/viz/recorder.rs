@@ -806,8 +806,8 @@ impl Recorder {
                 "subtask {} planned: {outcome}; {} states, {} tree nodes, {} SOCP solves, {:.3} s",
                 plan.waypoint + 1,
                 plan.states.len(),
-                plan.stats.tree_nodes,
-                plan.stats.socp_solves,
+                plan.stats.work.tree_nodes,
+                plan.stats.work.socp_solves,
                 plan.stats.planning_time_secs
             ))
             .with_level(level),
