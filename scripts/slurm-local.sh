@@ -118,7 +118,7 @@ EOF
 
 port_busy() { ss -Hltn "sport = :$1" 2>/dev/null | grep -q .; }
 
-# Starts a daemon in its own session and records its PID.
+# Starts a daemon detached from this shell (setsid) and records its PID.
 launch() {
     local name="$1"
     shift
