@@ -320,7 +320,7 @@ fn ablation_config(shard: Shard) -> SweepConfig {
 /// Summary CSV and merged rows of `files`, with the plots, into `out`.
 fn merged_outputs(files: &[PathBuf], out: &Path) -> (Vec<Row>, String, String) {
     let (rows, duplicates) = bench::merge_files(files).unwrap();
-    assert_eq!(duplicates, 0);
+    assert!(duplicates.is_empty(), "{duplicates:?}");
     let paths = OutputPaths::new(out);
     let outputs = bench::write_outputs(&paths, &rows, Some(0.61)).unwrap();
     for p in &outputs.written {
@@ -398,6 +398,70 @@ fn bench_merge_command_writes_the_merged_files() {
     ] {
         assert!(p.exists(), "{} not written", p.display());
     }
+}
+
+#[test]
+fn bench_merge_says_which_duplicate_trials_it_drops() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |shard: Shard, name: &str| {
+        let path = dir.path().join(name);
+        sweep(&SweepConfig { shard, ..config(1) }, &path, false).unwrap();
+        path
+    };
+    let half = run(Shard { index: 0, count: 2 }, "shard-0.csv");
+    let other = run(Shard { index: 1, count: 2 }, "shard-1.csv");
+    // The whole sweep again, as a resubmitted task of a one-task array would write it.
+    let whole = run(Shard::ALL, "whole.csv");
+    let merge = |files: &[&PathBuf]| {
+        let out = relaynet()
+            .arg("bench-merge")
+            .args(files)
+            .arg("--out")
+            .arg(dir.path().join("merged.csv"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+
+    let stderr = merge(&[&half, &other]);
+    assert!(!stderr.contains("duplicate"), "{stderr}");
+
+    let stderr = merge(&[&half, &whole]);
+    let held = keyed(&half);
+    assert_eq!(held.len(), 14);
+    let (rows, duplicates) = bench::merge_files(&[half.clone(), whole.clone()]).unwrap();
+    assert_eq!(rows.len(), 27);
+    assert_eq!(duplicates.len(), held.len());
+    assert!(
+        duplicates
+            .iter()
+            .all(|d| d.kept == half && d.dropped == whole)
+    );
+    let first = bench::read_rows(&whole)
+        .unwrap()
+        .rows
+        .into_iter()
+        .find(|r| held.contains_key(&r.key()))
+        .unwrap();
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("warning: dropped 14 duplicate trial(s)"))
+        .unwrap_or_else(|| panic!("no duplicate warning in: {stderr}"));
+    let named = format!(
+        "N = {} a_min = {} trial {} in {} (kept from {})",
+        first.n_robots,
+        first.a_min,
+        first.trial,
+        whole.display(),
+        half.display()
+    );
+    assert!(line.contains(&named), "{line}");
+    assert!(line.ends_with("; and 4 more"), "{line}");
 }
 
 // ---- The real planner through the `relaynet` binary. ----

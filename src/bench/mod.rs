@@ -595,14 +595,31 @@ pub fn write_outputs(
     })
 }
 
+/// A trial that [`merge_files`] found more than once: the row kept and the one dropped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Duplicate {
+    /// The trial's variant label (`default` or the ablation switch).
+    pub variant: String,
+    /// Team size N.
+    pub n_robots: usize,
+    /// The leader's rate a_min.
+    pub a_min: f64,
+    /// Trial index within the cell.
+    pub trial: usize,
+    /// The file whose row was kept (the first that held the trial).
+    pub kept: PathBuf,
+    /// The file whose row was dropped.
+    pub dropped: PathBuf,
+}
+
 /// Reads shard CSVs and combines them into the rows one unsharded run would give,
 /// sorted by variant (default first), N, a_min and trial. A trial present in several
-/// files is kept once (the first); the count of such duplicates is returned. Rows that
-/// cannot come from one sweep (another seed for the same trial, another confidence or
-/// timeout) are an error.
-pub fn merge_files(files: &[PathBuf]) -> Result<(Vec<Row>, usize), BenchError> {
-    let mut by_key: std::collections::BTreeMap<rows::RowKey, Row> = Default::default();
-    let mut duplicates = 0;
+/// files is kept once (the first); each dropped copy is returned, in the order read. Rows
+/// that cannot come from one sweep (another seed for the same trial, another confidence
+/// or timeout) are an error.
+pub fn merge_files(files: &[PathBuf]) -> Result<(Vec<Row>, Vec<Duplicate>), BenchError> {
+    let mut by_key: std::collections::BTreeMap<rows::RowKey, (Row, &PathBuf)> = Default::default();
+    let mut duplicates = Vec::new();
     let mut setting: Option<(f64, f64, PathBuf)> = None;
     for path in files {
         let read = read_rows(path)?;
@@ -630,10 +647,11 @@ pub fn merge_files(files: &[PathBuf]) -> Result<(Vec<Row>, usize), BenchError> {
             }
             match by_key.entry(row.key()) {
                 std::collections::btree_map::Entry::Vacant(e) => {
-                    e.insert(row);
+                    e.insert((row, path));
                 }
                 std::collections::btree_map::Entry::Occupied(e) => {
-                    if e.get().seed != row.seed {
+                    let (kept, kept_from) = e.get();
+                    if kept.seed != row.seed {
                         return Err(BenchError::Inconsistent(format!(
                             "{}: N = {}, a_min = {}, trial {} has seed {}, another file {}",
                             path.display(),
@@ -641,15 +659,22 @@ pub fn merge_files(files: &[PathBuf]) -> Result<(Vec<Row>, usize), BenchError> {
                             row.a_min,
                             row.trial,
                             row.seed,
-                            e.get().seed
+                            kept.seed
                         )));
                     }
-                    duplicates += 1;
+                    duplicates.push(Duplicate {
+                        variant: row.variant,
+                        n_robots: row.n_robots,
+                        a_min: row.a_min,
+                        trial: row.trial,
+                        kept: kept_from.to_path_buf(),
+                        dropped: path.clone(),
+                    });
                 }
             }
         }
     }
-    let mut rows: Vec<Row> = by_key.into_values().collect();
+    let mut rows: Vec<Row> = by_key.into_values().map(|(row, _)| row).collect();
     rows.sort_by(|a, b| {
         (
             summary::variant_rank(&a.variant),

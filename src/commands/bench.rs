@@ -222,11 +222,43 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The line that says which trials the merge dropped as duplicates (the first ten).
+fn duplicate_warning(duplicates: &[bench::Duplicate]) -> String {
+    const LISTED: usize = 10;
+    let mut list: Vec<String> = duplicates
+        .iter()
+        .take(LISTED)
+        .map(|d| {
+            let variant = if d.variant == "default" {
+                String::new()
+            } else {
+                format!("{} ", d.variant)
+            };
+            format!(
+                "{variant}N = {} a_min = {} trial {} in {} (kept from {})",
+                d.n_robots,
+                d.a_min,
+                d.trial,
+                d.dropped.display(),
+                d.kept.display()
+            )
+        })
+        .collect();
+    if duplicates.len() > LISTED {
+        list.push(format!("and {} more", duplicates.len() - LISTED));
+    }
+    format!(
+        "warning: dropped {} duplicate trial(s) that an earlier file already held: {}",
+        duplicates.len(),
+        list.join("; ")
+    )
+}
+
 /// Merges shards.
 pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
     let (rows, duplicates) = bench::merge_files(&args.files)?;
-    if duplicates > 0 {
-        eprintln!("{duplicates} trial(s) appeared in more than one file; kept the first");
+    if !duplicates.is_empty() {
+        eprintln!("{}", duplicate_warning(&duplicates));
     }
     let paths = OutputPaths::new(&args.out);
     bench::write_rows_atomic(&paths.rows, &rows)?;
