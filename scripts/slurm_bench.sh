@@ -147,18 +147,19 @@ queued_jobs() {
 }
 
 # Submits array ARRAY (e.g. 0-15 or 5) and a merge job after it and after the sweep's other
-# queued jobs.
+# queued jobs. The request is checked first; the sweep is recorded only once it passes.
 submit_array() {
     local array="$1" script
     script="$(realpath "$0")"
     command -v sbatch >/dev/null || die "sbatch is not on PATH (no Slurm here?)"
     find_relaynet
     resource_flags
-    mkdir -p "$OUT_DIR/logs"
     local check
     if ! check="$(sbatch --test-only --array="$array" "${FLAGS[@]}" "$script" 2>&1)"; then
         die "Slurm cannot run the tasks as requested (${FLAGS[*]}): ${check##*error: } (set CPUS_PER_TASK, MEM, TIME_LIMIT or PARTITION to fit the nodes)"
     fi
+    write_record
+    mkdir -p "$OUT_DIR/logs"
     local others job merge
     others="$(queued_jobs)"
     export OUT_DIR
@@ -180,7 +181,6 @@ cmd_submit() {
     resolve
     [ -n "$SHARDS" ] || SHARDS=4
     valid_shards "$SHARDS"
-    write_record
     submit_array "0-$((SHARDS - 1))"
 }
 
