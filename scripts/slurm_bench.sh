@@ -163,11 +163,11 @@ submit_array() {
     local others job merge
     others="$(queued_jobs)"
     export OUT_DIR
-    job="$(sbatch --parsable --array="$array" "${FLAGS[@]}" --job-name=relaynet-bench \
+    job="$(sbatch --parsable --export=ALL --array="$array" "${FLAGS[@]}" --job-name=relaynet-bench \
         --output="$OUT_DIR/logs/bench-%A_%a.log" "$script")"
     job="${job%%;*}"
     echo "array $job" >>"$JOBS_FILE"
-    merge="$(sbatch --parsable --dependency="afterany:$job${others:+:$others}" \
+    merge="$(sbatch --parsable --export=ALL --dependency="afterany:$job${others:+:$others}" \
         "${FLAGS[@]}" --cpus-per-task=1 --job-name=relaynet-merge \
         --output="$OUT_DIR/logs/bench-%j-merge.log" "$script" merge)"
     merge="${merge%%;*}"
