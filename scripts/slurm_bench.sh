@@ -46,6 +46,10 @@ declare -A DEFAULT=(
     [EXTRA]=""
     [SHARDS]=""
 )
+# Run from a checkout (not from Slurm's copy of this file), the default world is the
+# checkout's, whatever the working directory.
+HERE="$(dirname "$(realpath "$0")")"
+[ -f "$HERE/../worlds/benchmark.toml" ] && DEFAULT[WORLD]="$HERE/../worlds/benchmark.toml"
 
 say() { echo "slurm_bench: $*" >&2; }
 die() {
