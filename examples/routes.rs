@@ -47,7 +47,7 @@ fn main() -> Result<()> {
         bail!("--routes 0: at least 1 (the shortest path) is needed");
     }
     world.planner.chain_routes = args.routes;
-    let mut planner = Planner::new(&world);
+    let mut planner = Planner::try_new(&world)?;
     let start = world.team.robots.clone();
     for (w, &goal) in world.mission.waypoints.iter().enumerate() {
         let choices = planner.chain_route_choices(goal);
@@ -66,7 +66,7 @@ fn main() -> Result<()> {
             println!(
                 " {mark} route {k}: a_delta = {:+.4}, {:.1} m, corners {}",
                 c.a_delta,
-                relaynet::planner::goal::polyline_length(&c.gamma),
+                relaynet::planner::grid::polyline_length(&c.gamma),
                 corners.join(" ")
             );
         }

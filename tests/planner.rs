@@ -5,10 +5,10 @@ use nalgebra::DMatrix;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use relaynet::Point;
-use relaynet::planner::chain::search_goal;
+use relaynet::planner::sampling::chain::search_goal;
 use relaynet::planner::validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
 use relaynet::planner::{
-    PlanState, Planner, PlannerSettings, RestartSchedule, RoutingUpdate, SamplerKind,
+    PlanState, Planner, PlannerSettings, RestartSchedule, RoutingUpdate, SamplerKind, Start,
     SubtaskOutcome, SubtaskPlan, luby, plan_mission,
 };
 use relaynet::radio::RadioModel;
@@ -214,9 +214,9 @@ fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
 }
 
 fn plan(world: &World, seed: u64) -> SubtaskPlan {
-    let mut planner = Planner::new(world);
+    let mut planner = Planner::try_new(world).expect("valid settings");
     let mut rng = StdRng::seed_from_u64(seed);
-    planner.plan_subtask(&world.team.robots, 0, &mut rng, 60.0)
+    planner.plan_subtask(&Start::at(&world.team.robots), 0, &mut rng, 60.0)
 }
 
 #[test]
@@ -362,11 +362,11 @@ fn every_sampler_solves_the_open_field() {
 #[test]
 fn an_invalid_start_is_reported_at_once() {
     let w = bend();
-    let mut planner = Planner::new(&w);
+    let mut planner = Planner::try_new(&w).expect("valid settings");
     let mut rng = StdRng::seed_from_u64(1);
     // Robot 2 touches the corridor wall.
     let start = vec![p(1.5, 1.0), p(10.0, 1.9), p(3.5, 1.0)];
-    let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
+    let out = planner.plan_subtask(&Start::at(&start), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::InvalidStart(_)),
         "{:?}",
@@ -375,7 +375,7 @@ fn an_invalid_start_is_reported_at_once() {
     assert_eq!(out.stats.work.samples, 0);
     // Overlapping robots.
     let start = vec![p(1.5, 1.0), p(1.6, 1.0), p(3.5, 1.0)];
-    let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
+    let out = planner.plan_subtask(&Start::at(&start), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::InvalidStart(_)),
         "{:?}",
@@ -383,7 +383,7 @@ fn an_invalid_start_is_reported_at_once() {
     );
     // Out of range of the base: the network is infeasible.
     let start = vec![p(1.5, 1.0), p(2.5, 1.0), p(29.0, 19.0)];
-    let out = planner.plan_subtask(&start, 0, &mut rng, 1e6);
+    let out = planner.plan_subtask(&Start::at(&start), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::InvalidStart(_)),
         "{:?}",
@@ -397,9 +397,9 @@ fn a_goal_inside_a_wall_is_rejected_at_once() {
     // On the wall line.
     w.mission.waypoints[0] = p(28.0, 10.0);
     w.mission.subtask_timeout_secs = 1e6;
-    let mut planner = Planner::new(&w);
+    let mut planner = Planner::try_new(&w).expect("valid settings");
     let mut rng = StdRng::seed_from_u64(1);
-    let out = planner.plan_subtask(&w.team.robots, 0, &mut rng, 1e6);
+    let out = planner.plan_subtask(&Start::at(&w.team.robots), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::UnreachableGoal(_)),
         "{:?}",
@@ -408,8 +408,8 @@ fn a_goal_inside_a_wall_is_rejected_at_once() {
     assert_eq!(out.stats.work.samples, 0);
     // Free, but walled off from the corridor: no path from the base.
     w.mission.waypoints[0] = p(10.0, 10.0);
-    let mut planner = Planner::new(&w);
-    let out = planner.plan_subtask(&w.team.robots, 0, &mut rng, 1e6);
+    let mut planner = Planner::try_new(&w).expect("valid settings");
+    let out = planner.plan_subtask(&Start::at(&w.team.robots), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::UnreachableGoal(_)),
         "{:?}",
@@ -507,8 +507,6 @@ fn backtracking_mission(
     w.planner.joint_handover = false;
     // Likewise the goal tree and the walks of session 10 (session 11 changed both).
     w.planner.goal_tree_radius_m = 4.0;
-    w.planner.goal_tree_geodesic = false;
-    w.planner.halt_on_blocked_leader = false;
     // And the goal tree's root as it was before session 16's goal search, with which
     // no seed in 1..=40 went on from a re-plan.
     w.planner.goal_search_solves = 0;
@@ -834,7 +832,7 @@ fn a_delta_at(world: &World, pts: &[Point]) -> f64 {
 fn the_goal_search_finds_a_reliable_configuration_where_the_chain_has_none() {
     let world = benchmark_team(5, 0.51);
     let goal = world.mission.waypoints[5];
-    let mut planner = Planner::new(&world);
+    let mut planner = Planner::try_new(&world).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     assert!(choices.len() >= 2, "{} routes", choices.len());
     for (k, c) in choices.iter().enumerate() {
@@ -913,10 +911,10 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
     let mut world = benchmark_team(4, 0.31);
     let goal = world.mission.waypoints[6];
     let start = world.team.robots.clone();
-    let mut planner = Planner::new(&world);
+    let mut planner = Planner::try_new(&world).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     assert!(choices.len() >= 2, "{} routes", choices.len());
-    let len = |g: &[Point]| relaynet::planner::goal::polyline_length(g);
+    let len = |g: &[Point]| relaynet::planner::grid::polyline_length(g);
     // Shortest first, and each route is another way.
     assert!(
         choices[1..]
@@ -947,12 +945,12 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
     assert_eq!(taken.chain[3], goal);
     assert_eq!(options[0], 0);
     // A subtask planned alone keeps the shortest.
-    assert_eq!(planner.chain_route(goal, &start).unwrap().1, 0);
+    assert_eq!(planner.chain_route(goal, &start, 0).unwrap().1, 0);
     // With one route allowed, the shortest is taken.
     world.planner.chain_routes = 1;
-    let mut one = Planner::new(&world);
+    let mut one = Planner::try_new(&world).expect("valid settings");
     assert_eq!(one.chain_route_choices(goal).len(), 1);
-    assert_eq!(one.chain_route(goal, &start).unwrap().1, 0);
+    assert_eq!(one.chain_route(goal, &start, 0).unwrap().1, 0);
 }
 
 /// A ring of 2.5 m corridors round a 25 × 5 m block, the goal at the far end of the north
@@ -994,7 +992,7 @@ fn woven_ring(chain_routes: usize) -> World {
 fn a_mission_searches_along_each_route_worth_a_start() {
     let w = woven_ring(3);
     let goal = w.mission.waypoints[0];
-    let mut planner = Planner::new(&w);
+    let mut planner = Planner::try_new(&w).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     let options: Vec<usize> = planner
         .chain_route_options(goal, &w.team.robots)
@@ -1055,7 +1053,7 @@ fn re_planned_starts_search_along_each_route_too() {
     w.planner.backtrack_iterations = Some(10);
     w.planner.max_iterations = Some(2_000);
     let goal = w.mission.waypoints[1];
-    let mut planner = Planner::new(&w);
+    let mut planner = Planner::try_new(&w).expect("valid settings");
     let options = planner.chain_route_options(goal, &w.team.robots);
     assert_eq!(options.len(), 2);
     let m = plan_mission(&w, 1);

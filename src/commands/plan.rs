@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use anyhow::{Context, anyhow, bail};
 use relaynet::Point;
 use relaynet::planner::{
-    MissionPlan, SubtaskOutcome, SubtaskPlan, TimeSplit, Work, plan_mission_from,
+    MissionPlan, Start, SubtaskOutcome, SubtaskPlan, TimeSplit, Work, plan_mission_from,
 };
 use relaynet::viz::{self, VizArgs};
 use relaynet::world::World;
@@ -44,7 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let seed = args.seed.unwrap_or(world.seed);
     let first = args.from_waypoint.unwrap_or(1);
     let start = start_of(&world, first, args.from.as_deref())?;
-    let plan = plan_mission_from(&world, seed, first - 1, &start);
+    let plan = plan_mission_from(&world, seed, first - 1, &Start::at(&start));
     let mut out = std::io::stdout().lock();
     print_plan(&mut out, &world, &plan)?;
     if let Some(path) = &args.out {

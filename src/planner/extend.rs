@@ -49,7 +49,7 @@
 
 use nalgebra::DMatrix;
 
-use super::RoutingUpdate;
+use super::settings::RoutingUpdate;
 use super::validity::{GeometryChecker, NetworkOracle};
 
 /// How one EXTEND ended.
@@ -644,6 +644,13 @@ pub(crate) mod tests {
         }
         fn n_nodes(&self) -> usize {
             self.x.len().max(2)
+        }
+        fn moments(&mut self, _alpha: &DMatrix<f64>) -> (Vec<f64>, Vec<f64>) {
+            let n1 = self.x.len() / 2 + 1;
+            (vec![0.0; n1], vec![0.0; n1])
+        }
+        fn fork(&self) -> Self {
+            Self::new(self.x.len() / 2, self.range, self.tolerance)
         }
     }
 

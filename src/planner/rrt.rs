@@ -19,7 +19,7 @@ use rand::rngs::StdRng;
 
 use super::extend::{ExtendPath, ExtendStatus, Extender};
 use super::nn::{FlatPoints, NearestIndex};
-use super::sampler::StateSampler;
+use super::sampling::StateSampler;
 use super::validity::{GeometryChecker, NetworkOracle};
 
 /// The search tree T.
@@ -438,7 +438,7 @@ mod tests {
     use crate::planner::RoutingUpdate;
     use crate::planner::extend::ExtendSettings;
     use crate::planner::extend::tests::toy;
-    use crate::planner::sampler::{GoalBiasedSampler, UniformSampler};
+    use crate::planner::sampling::{GoalBiasedSampler, UniformSampler};
     use crate::world::Bounds;
     use crate::{Point, planner::extend::max_robot_distance};
 
@@ -636,8 +636,8 @@ mod real_network_tests {
     use crate::Point;
     use crate::planner::RoutingUpdate;
     use crate::planner::extend::ExtendSettings;
-    use crate::planner::goal::predicted_goal;
-    use crate::planner::sampler::{PredictedGoalSampler, UniformSampler};
+    use crate::planner::sampling::predicted_goal;
+    use crate::planner::sampling::{PredictedGoalSampler, UniformSampler};
     use crate::planner::validity::{GeometryChecker, RadioNetwork, motion_keeps_separation, robot};
     use crate::radio::{FreeSpace, RadioModel, RadioParams};
     use crate::routing::{RoutingMethod, RoutingSettings, reliability};

@@ -50,6 +50,13 @@ pub trait GeometryChecker {
     fn explain_state(&mut self, x: &[f64]) -> Option<String> {
         (!self.state_is_free(x)).then(|| "configuration not collision free".to_string())
     }
+    /// Counters since construction or the last [`reset_counters`](Self::reset_counters)
+    /// (the planner's statistics). The default counts nothing.
+    fn counters(&self) -> GeometryCounters {
+        GeometryCounters::default()
+    }
+    /// Zeroes the counters.
+    fn reset_counters(&mut self) {}
 }
 
 /// The network half of validity: `x ∉ X_inf` iff some α has robust margin ≥ 0.
@@ -81,6 +88,31 @@ pub trait NetworkOracle {
     }
     /// Number of network nodes N+1 (α is (N+1)×(N+1)).
     fn n_nodes(&self) -> usize;
+    /// (ā_i, ã_i) of eq. (1) for `alpha` at the loaded configuration, nodes 0..=N.
+    fn moments(&mut self, alpha: &DMatrix<f64>) -> (Vec<f64>, Vec<f64>);
+    /// A second oracle on the same model, with its own workspace and zeroed counters, for
+    /// a part of the planner that solves while the RRT holds this one (the chain
+    /// sampler's refiner). Results are those of a fresh oracle on the same model.
+    fn fork(&self) -> Self
+    where
+        Self: Sized;
+    /// Counters since construction or the last [`reset_counters`](Self::reset_counters)
+    /// (the planner's statistics). The default counts nothing.
+    fn counters(&self) -> NetworkCounters {
+        NetworkCounters::default()
+    }
+    /// Zeroes the counters.
+    fn reset_counters(&mut self) {}
+}
+
+/// A flat configuration `[x_1, y_1, .., x_N, y_N]` of robot positions.
+pub fn flatten(robots: &[Point]) -> Vec<f64> {
+    robots.iter().flat_map(|p| [p.x, p.y]).collect()
+}
+
+/// The robot positions of a flat configuration.
+pub fn unflatten(x: &[f64]) -> Vec<Point> {
+    x.chunks_exact(2).map(|p| Point::new(p[0], p[1])).collect()
 }
 
 /// Exact minimum over t ∈ [0, 1] of `|d0 + t (d1 − d0)|`: the closest approach of two
@@ -127,6 +159,7 @@ pub struct GeometryCounters {
 }
 
 /// [`GeometryChecker`] on a [`Map`]: disks of `radius_m`, separation `2·radius_m`.
+#[derive(Clone, Debug)]
 pub struct MapGeometry<'m> {
     map: &'m Map,
     radius_m: f64,
@@ -148,6 +181,14 @@ impl<'m> MapGeometry<'m> {
 }
 
 impl GeometryChecker for MapGeometry<'_> {
+    fn counters(&self) -> GeometryCounters {
+        self.counters
+    }
+
+    fn reset_counters(&mut self) {
+        self.counters = GeometryCounters::default();
+    }
+
     fn state_is_free(&mut self, x: &[f64]) -> bool {
         let t0 = Instant::now();
         let n = x.len() / 2;
@@ -384,6 +425,32 @@ impl<'g, L: LinkGeometry + ?Sized> RadioNetwork<'g, L> {
 }
 
 impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
+    fn moments(&mut self, alpha: &DMatrix<f64>) -> (Vec<f64>, Vec<f64>) {
+        let (abar, avar) = RadioNetwork::moments(self, alpha);
+        (abar.to_vec(), avar.to_vec())
+    }
+
+    fn fork(&self) -> Self {
+        Self::from_parts(
+            self.links,
+            self.radio.clone(),
+            self.nodes[0],
+            self.nodes.len() - 1,
+            self.a_min.clone(),
+            self.eps,
+            self.method,
+            self.routing.settings().clone(),
+        )
+    }
+
+    fn counters(&self) -> NetworkCounters {
+        self.counters
+    }
+
+    fn reset_counters(&mut self) {
+        self.counters = NetworkCounters::default();
+    }
+
     fn load(&mut self, x: &[f64]) {
         let t0 = Instant::now();
         for (i, node) in self.nodes.iter_mut().skip(1).enumerate() {

@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::Point;
-use crate::planner::{PlanState, Planner, SubtaskOutcome, SubtaskPlan};
+use crate::planner::{PlanState, Planner, Start, SubtaskOutcome, SubtaskPlan};
 use crate::radio::RadioModel;
 use crate::seed::stream_seed;
 use crate::world::World;
@@ -652,12 +652,16 @@ pub fn run_mission(
     let replan = &world.sim.replan;
     // One planner for the mission and its re-plans: the rest of a mission planned after
     // a re-plan starts with the α that re-plan ended with.
-    let mut planner = Planner::new(world);
+    let mut planner = Planner::try_new(world)?;
     let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
 
     // The plans of waypoints `first..`, from where the team stood at `first`.
     let mut first = 0;
-    let mut mission = planner.plan_mission_from(seed, 0, sim.robots()).subtasks;
+    let mut mission = planner
+        .plan_mission_from(seed, 0, &Start::at(sim.robots()))
+        .subtasks;
+    // Where the last flown plan left the team, with the α it verified there.
+    let mut here = Start::at(sim.robots());
     for waypoint in 0..world.mission.waypoints.len() {
         // A re-plan on a shortfall moved where the team ended the last subtask.
         let stale = mission
@@ -670,9 +674,7 @@ pub fn run_mission(
                 observer.subtask_superseded(&old);
             }
             first = waypoint;
-            mission = planner
-                .plan_mission_from(seed, waypoint, sim.robots())
-                .subtasks;
+            mission = planner.plan_mission_from(seed, waypoint, &here).subtasks;
         }
         let Some(mut plan) = mission.get(waypoint - first).cloned() else {
             // The mission plan ended at an earlier failure.
@@ -704,7 +706,7 @@ pub fn run_mission(
             replans += 1;
             sim.emit(&SimEvent::Replanned { subtask: waypoint }, observer);
             let t0 = Instant::now();
-            let fresh = planner.plan_subtask(sim.robots(), waypoint, &mut rng, timeout);
+            let fresh = planner.plan_subtask(&Start::at(sim.robots()), waypoint, &mut rng, timeout);
             sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
             observer.subtask_planned(&fresh);
             plan = if fresh.outcome == SubtaskOutcome::Solved {
@@ -713,8 +715,30 @@ pub fn run_mission(
                 remainder(&plan, seg, sim.robots())
             };
         }
+        here = start_after(&plan, sim.robots());
     }
     Ok(sim.into_report(observer))
+}
+
+/// The start of the next plan where the team stands after flying `plan`: with the α
+/// `plan` verified at its end when the team stands exactly there.
+fn start_after(plan: &SubtaskPlan, robots: &[Point]) -> Start {
+    let at_end = plan.states.last().is_some_and(|last| {
+        last.robots.len() == robots.len()
+            && last
+                .robots
+                .iter()
+                .zip(robots)
+                .all(|(a, b)| (a.x - b.x).abs() <= 1e-9 && (a.y - b.y).abs() <= 1e-9)
+    });
+    Start {
+        robots: robots.to_vec(),
+        alphas: if at_end {
+            plan.end_alphas()
+        } else {
+            Vec::new()
+        },
+    }
 }
 
 /// Two team configurations agree within [`START_TOLERANCE_M`] per robot.

@@ -367,6 +367,9 @@ pub enum SimError {
     /// A `[sim]` value is out of range.
     #[error(transparent)]
     Settings(#[from] SimSettingsError),
+    /// A `[planner]` value is out of range.
+    #[error(transparent)]
+    Planner(#[from] crate::planner::PlannerSettingsError),
     /// A plan's shape does not match the world (robot count, α size).
     #[error("plan of waypoint {waypoint}: {problem}")]
     PlanShape {

@@ -1,20 +1,16 @@
-//! The predicted goal configuration X̃_g of Alg. 3 (Sec. III-B).
+//! Grid algorithms on the rasterised map: A* ([`astar`]), Dijkstra distance fields
+//! ([`DistanceField`], [`GoalDistance`]), the free cells the team can reach
+//! ([`reachable_cells`]), string pulling ([`shorten`]), polyline arc length
+//! ([`split_polyline`], [`point_at`]) and the Hungarian method ([`hungarian`]).
 //!
-//! 1. γ: an obstacle-free shortest path for one robot from the base x_0 to the leader's goal
-//!    x_ℓ,g, by A* ([`astar`]) on the map rasterised and inflated by the robot radius
-//!    (8-connected, no corner cutting, octile heuristic), then shortened by string pulling
-//!    over free cells ([`shorten`]).
-//! 2. γ is split into N−1 segments γ_k of equal length ([`split_polyline`]).
-//! 3. The non-leader robots are assigned to segments, k(i), minimising
-//!    `Σ_{i≠0,ℓ} ‖γ_k(i)(s/2) − x_i,0‖` (distance to the segment's arc-length midpoint), by
-//!    the Hungarian method ([`hungarian`]): optimal, not greedy.
-//! 4. X̃_i,g = { x : min_s ‖x − γ_k(i)(s)‖ < d̃_g }, X̃_ℓ,g = { x : ‖x − x_ℓ,g‖ < δ }, and
-//!    X̃_g = Π_i X̃_i,g ([`PredictedGoal`]).
+//! Alg. 3's path γ is [`grid_route`]: A* for one robot from the base x_0 to the leader's
+//! goal x_ℓ,g on the map rasterised and inflated by the robot radius (8-connected, no
+//! corner cutting, octile heuristic), shortened by string pulling over free cells. The
+//! chain sampler's guides use the same grids and fields.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use super::{GoalRegion, PredictedGoal};
 use crate::Point;
 use crate::world::OccupancyGrid;
 
@@ -538,51 +534,6 @@ pub fn hungarian(cost: &[f64], n: usize) -> Vec<usize> {
     col
 }
 
-/// Builds X̃_g (Alg. 3, lines 1–3) from a path γ from the base to the leader's goal.
-///
-/// `robots` are the current positions x_i,0 (index 0 is node 1), `leader` is 1-based.
-pub fn predicted_goal(
-    gamma: Vec<Point>,
-    robots: &[Point],
-    leader: usize,
-    goal: Point,
-    enlarge_m: f64,
-    goal_tolerance_m: f64,
-) -> PredictedGoal {
-    let n = robots.len();
-    let others: Vec<usize> = (1..=n).filter(|&i| i != leader).collect();
-    let mut regions = Vec::with_capacity(n);
-    if !others.is_empty() {
-        let segments = split_polyline(&gamma, others.len());
-        let m = others.len();
-        let mids: Vec<Point> = segments
-            .iter()
-            .map(|s| point_at(s, polyline_length(s) / 2.0))
-            .collect();
-        let mut cost = vec![0.0; m * m];
-        for (r, &i) in others.iter().enumerate() {
-            for (c, mid) in mids.iter().enumerate() {
-                cost[r * m + c] = (robots[i - 1] - mid).norm();
-            }
-        }
-        let assignment = hungarian(&cost, m);
-        for (r, &i) in others.iter().enumerate() {
-            regions.push(GoalRegion {
-                node: i,
-                segment: segments[assignment[r]].clone(),
-                radius_m: enlarge_m,
-            });
-        }
-    }
-    regions.push(GoalRegion {
-        node: leader,
-        segment: vec![goal],
-        radius_m: goal_tolerance_m,
-    });
-    regions.sort_by_key(|r| r.node);
-    PredictedGoal { gamma, regions }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -847,28 +798,5 @@ mod tests {
         // Greedy row by row takes (0,0)=1 then (1,1)=100: 101. Optimal: 2 + 3 = 5.
         let cost = [1.0, 2.0, 3.0, 100.0];
         assert_eq!(hungarian(&cost, 2), vec![1, 0]);
-    }
-
-    #[test]
-    fn predicted_goal_assigns_every_relay_once() {
-        let gamma = vec![Point::new(0.0, 0.0), Point::new(9.0, 0.0)];
-        let robots = [
-            Point::new(8.0, 1.0),
-            Point::new(1.0, 1.0),
-            Point::new(0.0, 0.0),
-            Point::new(4.0, -1.0),
-        ];
-        let pg = predicted_goal(gamma, &robots, 3, Point::new(9.0, 0.0), 0.5, 0.3);
-        assert_eq!(pg.regions.len(), 4);
-        let seg_mid = |node: usize| {
-            let r = &pg.regions[node - 1];
-            point_at(&r.segment, polyline_length(&r.segment) / 2.0)
-        };
-        // Segments [0,3], [3,6], [6,9]: robot 2 (x=1) → first, robot 4 (x=4) → middle, robot 1 (x=8) → last.
-        assert!((seg_mid(2).x - 1.5).abs() < 1e-9);
-        assert!((seg_mid(4).x - 4.5).abs() < 1e-9);
-        assert!((seg_mid(1).x - 7.5).abs() < 1e-9);
-        assert_eq!(pg.regions[2].segment, vec![Point::new(9.0, 0.0)]);
-        assert_eq!(pg.regions[2].radius_m, 0.3);
     }
 }

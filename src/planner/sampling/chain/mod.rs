@@ -81,15 +81,24 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::DMatrix;
 use rand::RngExt;
 use rand::rngs::StdRng;
 
-use super::goal::{self, Cell, DistanceField};
-use super::sampler::{StateSampler, in_disk};
-use super::validity::{GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork};
 use crate::Point;
+use crate::planner::grid;
+use crate::planner::sampling::{StateSampler, in_disk};
+use crate::planner::validity::{
+    GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork,
+};
 use crate::world::{Map, OccupancyGrid};
+
+pub mod map;
+pub mod refine;
+
+pub use map::{ChainMap, PACK_GAP_M, TakenRoute, corner_slots};
+use map::{rank_slots, slot_of_rank};
+use refine::{GOAL_CLIMBS, REFINE_BELOW};
+pub use refine::{Refiner, search_goal};
 
 /// Spacing of the stops along π at which C(q) is computed, metres.
 const STOP_SPACING_M: f64 = 0.25;
@@ -99,17 +108,6 @@ const BEHIND_M: f64 = 1.0;
 const AHEAD_M: f64 = 2.0;
 /// A leader farther than this from π does not move the frontier, metres.
 const ON_ROUTE_M: f64 = 1.0;
-/// Gap between neighbouring relays' disks when a chain must be packed, metres.
-pub(super) const PACK_GAP_M: f64 = 0.3;
-/// A chain configuration whose best a_Δ is below this is refined ([`Refiner`]); the
-/// search for x_g stops once it reaches it.
-const REFINE_BELOW: f64 = 0.1;
-/// A climb re-solves eq. (5) after this many moves.
-const RESOLVE_EVERY: usize = 10;
-/// A neighbouring stop's configuration with at least this a_Δ is kept as it is.
-const STICK_ABOVE: f64 = 0.02;
-/// Largest displacement of one refinement move, metres.
-const REFINE_STEP_M: f64 = 0.5;
 /// A following push moves each relay at most this far towards its guide slot, metres…
 const FOLLOW_M: f64 = 0.5;
 /// …with this much noise, metres.
@@ -127,418 +125,8 @@ const PUSH_MIN_M: f64 = 0.25;
 /// …and at most, metres.
 const PUSH_MAX_M: f64 = 1.5;
 
-/// Solves of eq. (5) that [`search_goal`] may spend on one goal configuration by default
-/// ([`PlannerSettings::goal_search_solves`](super::PlannerSettings::goal_search_solves)).
-pub const GOAL_SOLVES: usize = 1200;
-/// Rounds of the hill climb on x_g when the goal search is off.
-const GOAL_CLIMBS: usize = 10;
-/// [`search_goal`]'s first move radius, metres; it shrinks by [`GOAL_STEP_DECAY`] every
-/// eighth of the budget down to [`GOAL_STEP_MIN_M`]. Moves of metres let a relay jump to
-/// another corner or hop length. In a prototype of this search (session 16, moves in a
-/// square rather than a disk, not shipped), on waypoints 6 and 7 of the benchmark (N = 3
-/// to 5 at their hardest rates, 6 searches each), starting at 6 m gave a mean a_Δ about
-/// 0.15 higher (summed over 18 routes) than starting at 1 m.
-const GOAL_STEP_M: f64 = 6.0;
-const GOAL_STEP_DECAY: f64 = 0.7;
-const GOAL_STEP_MIN_M: f64 = 0.05;
-
-/// Local search for a goal configuration with the most a_Δ, from the chain configuration
-/// `x` at the goal: each move displaces one or two robots (the leader too, within
-/// `leader_slack_m` of where it stands in `x`) uniformly in a disk whose radius shrinks
-/// from 6 m to 5 cm, and is kept when the state is free and eq. (5)'s a_Δ grows. Stops
-/// after `solves` solves or once a_Δ ≥ `enough`. Returns the final a_Δ (−∞ when no free
-/// state was found); `alpha` ends as the α solved at `x`.
-///
-/// Every move is judged by a solve, not by the margin of a fixed α as in the guide
-/// stops' climb ([`Refiner`]): at an optimum of eq. (5) the robust margins of the robots
-/// are tight together, and the robots a move does not touch keep theirs, so a fixed α's
-/// margin cannot rise above a_Δ by moving one robot. On the benchmark floor, N = 5 at
-/// a_min = 0.51, the chain on the shortest route to waypoint 6 has a_Δ = −0.032, and the
-/// planner's 600 climbing moves left it there in every attempt of a mission (a debug
-/// print, session 16); a test in `tests/planner.rs` checks that this search gets past 0
-/// there. In the prototype,
-/// 1 200 solves reached +0.031 on average over 6 searches, and at N = 3, a_min = 0.31
-/// (chain −0.070), +0.030 over 8 searches where 400 solves averaged +0.002.
-#[allow(clippy::too_many_arguments)]
-pub fn search_goal<G, N>(
-    geometry: &mut G,
-    network: &mut N,
-    alpha: &mut DMatrix<f64>,
-    x: &mut [f64],
-    leader: usize,
-    leader_slack_m: f64,
-    solves: usize,
-    enough: f64,
-    rng: &mut StdRng,
-) -> f64
-where
-    G: GeometryChecker + ?Sized,
-    N: NetworkOracle + ?Sized,
-{
-    let n = x.len() / 2;
-    let goal = Point::new(x[2 * leader], x[2 * leader + 1]);
-    let mut score = |y: &[f64], alpha: &mut DMatrix<f64>| {
-        let l = Point::new(y[2 * leader], y[2 * leader + 1]);
-        if (l - goal).norm() > leader_slack_m || !geometry.state_is_free(y) {
-            return f64::NEG_INFINITY;
-        }
-        network.load(y);
-        network.solve(alpha)
-    };
-    let mut best = score(x, alpha);
-    if n == 0 || solves == 0 {
-        return best;
-    }
-    let mut y = x.to_vec();
-    let mut trial = alpha.clone();
-    let mut step = GOAL_STEP_M;
-    let decay_every = (solves / 8).max(1);
-    for it in 1..=solves {
-        if best >= enough {
-            break;
-        }
-        y.copy_from_slice(x);
-        let moved = if n > 1 && rng.random::<f64>() < 0.5 {
-            2
-        } else {
-            1
-        };
-        for _ in 0..moved {
-            let i = rng.random_range(0..n);
-            let q = in_disk(rng, Point::new(y[2 * i], y[2 * i + 1]), step);
-            y[2 * i] = q.x;
-            y[2 * i + 1] = q.y;
-        }
-        let a = score(&y, &mut trial);
-        if a > best {
-            best = a;
-            x.copy_from_slice(&y);
-            alpha.copy_from(&trial);
-        }
-        if it % decay_every == 0 {
-            step = (step * GOAL_STEP_DECAY).max(GOAL_STEP_MIN_M);
-        }
-    }
-    best
-}
-
-/// Local improvement of a chain configuration on eq. (5)'s a_Δ: random moves of one relay
-/// at a time within 0.5 m, kept when the state is free and a_Δ grows (a hill
-/// climb). Equal links along γ are a good guess but not the optimum: where every hop is
-/// near its limit (far waypoints at high a_min), the guess can have a_Δ < 0 where a
-/// nearby configuration has a_Δ > 0, and the RRT would have to find it by chance.
-/// Refinement runs only on configurations with a_Δ below 0.1, so it costs nothing
-/// on easy subtasks. It has its own network oracle and geometry, because the RRT holds the
-/// planner's while it samples.
-pub struct Refiner<'w> {
-    network: WorldNetwork<'w>,
-    geometry: MapGeometry<'w>,
-    alpha: DMatrix<f64>,
-    iterations: usize,
-}
-
-impl<'w> Refiner<'w> {
-    /// Up to `iterations` moves per configuration.
-    pub fn new(network: WorldNetwork<'w>, geometry: MapGeometry<'w>, iterations: usize) -> Self {
-        let n1 = network.n_nodes();
-        Self {
-            network,
-            geometry,
-            alpha: DMatrix::zeros(n1, n1),
-            iterations,
-        }
-    }
-
-    /// The network oracle's counters (its eq. (5) solves and their time).
-    pub fn counters(&self) -> NetworkCounters {
-        self.network.counters
-    }
-
-    /// Best a_Δ at `x` (−∞ when `x` is not free).
-    fn score(&mut self, x: &[f64]) -> f64 {
-        if !self.geometry.state_is_free(x) {
-            return f64::NEG_INFINITY;
-        }
-        self.network.load(x);
-        self.network.solve(&mut self.alpha)
-    }
-
-    /// Improves `x` in place; `leader` (0-based) does not move. Returns the final a_Δ.
-    ///
-    /// `neighbour` is the refined configuration of an adjacent stop with the leader moved
-    /// to `x`'s leader. It is preferred for continuity: kept as it is while its a_Δ is at
-    /// least [`STICK_ABOVE`], else climbed from first, so consecutive stops differ by the
-    /// leader's step and a few short relay moves and EXTEND between them is short. The
-    /// fresh configuration `x` is taken only when it ends better than the neighbour's
-    /// climb (a new chain, e.g. after a corner of γ(q) appeared).
-    fn refine(
-        &mut self,
-        x: &mut [f64],
-        neighbour: Option<&[f64]>,
-        leader: usize,
-        rng: &mut StdRng,
-    ) -> f64 {
-        let near = neighbour.map(|nb| {
-            let mut y = nb.to_vec();
-            let mut a = self.score(&y);
-            if a < STICK_ABOVE {
-                a = self.climb(&mut y, a, leader, rng);
-            }
-            (y, a)
-        });
-        if let Some((y, a)) = &near
-            && *a >= STICK_ABOVE
-        {
-            x.copy_from_slice(y);
-            return *a;
-        }
-        let mut best = self.score(x);
-        if best < REFINE_BELOW {
-            best = self.climb(x, best, leader, rng);
-        }
-        match near {
-            Some((y, a)) if a > best => {
-                x.copy_from_slice(&y);
-                a
-            }
-            _ => best,
-        }
-    }
-
-    /// Hill climb from `x` until a_Δ ≥ [`REFINE_BELOW`] or the moves run out; returns the
-    /// final a_Δ (`best` when no move helped).
-    ///
-    /// A move is judged by the margin of the current α at the moved configuration, a lower
-    /// bound of its a_Δ (a_Δ is the best margin over α) that costs one rate fill instead
-    /// of a solve of eq. (5); α is re-solved every [`RESOLVE_EVERY`] moves and at the end.
-    /// The climb thus alternates between the relays' positions and the routing.
-    fn climb(&mut self, x: &mut [f64], best: f64, leader: usize, rng: &mut StdRng) -> f64 {
-        let n = x.len() / 2;
-        if n < 2 || self.iterations == 0 {
-            return best;
-        }
-        // α at x (score solves into self.alpha); −∞ while x is not free.
-        let mut m = self.score(x);
-        let mut y = x.to_vec();
-        for it in 1..=self.iterations {
-            if m >= REFINE_BELOW {
-                break;
-            }
-            let mut i = rng.random_range(0..n - 1);
-            if i >= leader {
-                i += 1;
-            }
-            let c = Point::new(x[2 * i], x[2 * i + 1]);
-            let q = in_disk(rng, c, REFINE_STEP_M);
-            y[2 * i] = q.x;
-            y[2 * i + 1] = q.y;
-            let mg = if !self.geometry.state_is_free(&y) {
-                f64::NEG_INFINITY
-            } else if m == f64::NEG_INFINITY {
-                // The first free state: there is no α yet to judge it by.
-                self.score(&y)
-            } else {
-                self.network.load(&y);
-                self.network.margin(&self.alpha)
-            };
-            if mg > m {
-                m = mg;
-                x.copy_from_slice(&y);
-            } else {
-                y[2 * i] = c.x;
-                y[2 * i + 1] = c.y;
-            }
-            if it % RESOLVE_EVERY == 0 {
-                m = m.max(self.score(x));
-            }
-        }
-        best.max(self.score(x))
-    }
-}
-
-/// The grid and the base's distance field the chain configurations are built on.
-#[derive(Clone, Debug)]
-pub struct ChainMap {
-    grid: OccupancyGrid,
-    field: DistanceField,
-    base: Point,
-    base_cell: Cell,
-}
-
-impl ChainMap {
-    /// Dijkstra from `base` over `grid`; `None` when no free cell is within `snap` cells
-    /// of the base.
-    pub fn new(grid: OccupancyGrid, base: Point, snap: usize) -> Option<Self> {
-        let base_cell = goal::nearest_free_cell(&grid, goal::cell_of(&grid, base), snap)?;
-        let field = DistanceField::new(&grid, base_cell);
-        Some(Self {
-            grid,
-            field,
-            base,
-            base_cell,
-        })
-    }
-
-    /// The same grid and base with a field that steers around `avoid`: a cell within
-    /// `within_m` of one of these paths costs `factor` times as much to cross, so the
-    /// shortest paths take another corridor wherever one exists that is not more than
-    /// `factor` times as long, and share only what they must (the ends).
-    pub fn avoiding(&self, avoid: &[Vec<Point>], within_m: f64, factor: f64) -> Self {
-        let g = &self.grid;
-        let weight: Vec<f64> = (0..g.width * g.height)
-            .map(|k| {
-                let p = goal::cell_center(g, (k % g.width, k / g.width));
-                let near = avoid
-                    .iter()
-                    .any(|path| goal::distance_to_polyline(path, p) <= within_m);
-                if near { factor } else { 1.0 }
-            })
-            .collect();
-        Self {
-            grid: self.grid.clone(),
-            field: DistanceField::weighted(g, self.base_cell, Some(&weight)),
-            base: self.base,
-            base_cell: self.base_cell,
-        }
-    }
-
-    /// C(q) before refinement, for a team of `n` with the leader (0-based) at `q`: the
-    /// relays in index order on γ(q), one at each corner when they suffice and fit,
-    /// otherwise at equal (or packed) links; a relay that does not fit stands at the base.
-    /// `None` when q is unreachable.
-    pub fn chain_at(
-        &self,
-        q: Point,
-        n: usize,
-        leader: usize,
-        min_spacing_m: f64,
-        snap: usize,
-    ) -> Option<Vec<Point>> {
-        let gamma = self.path_from_base(q, snap)?;
-        let mut slots = rank_slots(&gamma, n, min_spacing_m).into_iter();
-        Some(
-            (0..n)
-                .map(|i| {
-                    if i == leader {
-                        q
-                    } else {
-                        slots.next().flatten().unwrap_or(self.base)
-                    }
-                })
-                .collect(),
-        )
-    }
-
-    /// The grid.
-    pub fn grid(&self) -> &OccupancyGrid {
-        &self.grid
-    }
-
-    /// γ(q): the shortest path from the base to `q`, string-pulled, base first and `q`
-    /// last; `None` when q's cell (snapped within `snap` cells) is unreachable.
-    pub fn path_from_base(&self, q: Point, snap: usize) -> Option<Vec<Point>> {
-        let cell = goal::nearest_free_cell(&self.grid, goal::cell_of(&self.grid, q), snap)?;
-        let cells = self.field.path_to(cell)?;
-        debug_assert_eq!(cells.first(), Some(&self.base_cell));
-        let mut pts: Vec<Point> = cells
-            .iter()
-            .map(|&c| goal::cell_center(&self.grid, c))
-            .collect();
-        pts = goal::shorten(&self.grid, &pts);
-        pts[0] = self.base;
-        *pts.last_mut().expect("non-empty") = q;
-        pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-        Some(pts)
-    }
-}
-
-/// The slot of the relay of rank `r` (1..n−1) of a team of `n` on γ, or `None` when a
-/// packed chain has no room for it (it then holds its start position).
-fn slot_of_rank(gamma: &[Point], r: usize, n: usize, min_spacing_m: f64) -> Option<Point> {
-    let len = goal::polyline_length(gamma);
-    let spacing = len / n as f64;
-    let s = if spacing >= min_spacing_m {
-        r as f64 * spacing
-    } else {
-        len - (n - r) as f64 * min_spacing_m
-    };
-    (s >= 0.0).then(|| goal::point_at(gamma, s))
-}
-
-/// The slots of ranks 1..n−1 of a team of `n` on γ: a relay at every corner when there
-/// are enough relays and room for them, otherwise equal (or packed) links; `None` for a
-/// rank a packed chain has no room for.
-fn rank_slots(gamma: &[Point], n: usize, min_spacing_m: f64) -> Vec<Option<Point>> {
-    let len = goal::polyline_length(gamma);
-    let corners = (len / n as f64 >= min_spacing_m)
-        .then(|| corner_slots(gamma, n - 1, min_spacing_m))
-        .flatten();
-    (1..n)
-        .map(|r| match &corners {
-            Some(c) => Some(c[r - 1]),
-            None => slot_of_rank(gamma, r, n, min_spacing_m),
-        })
-        .collect()
-}
-
-/// Relay slots on γ that keep every hop in line of sight: one relay at each interior
-/// vertex of γ (γ is string-pulled, so consecutive vertices see each other), the others
-/// spread over γ's straight pieces so that the longest hop is as short as possible
-/// (greedy, which is optimal for this min-max split). Vertices closer than `min_gap_m` to
-/// the previous one (string pulling on cells leaves such pairs at corners) are merged, so
-/// no two relays share a corner. Returns the `m` slots in order from the base, or `None`
-/// when γ has more corners than there are relays.
-pub fn corner_slots(gamma: &[Point], m: usize, min_gap_m: f64) -> Option<Vec<Point>> {
-    let mut merged: Vec<Point> = Vec::with_capacity(gamma.len());
-    for (k, &p) in gamma.iter().enumerate() {
-        let last = k + 1 == gamma.len();
-        match merged.last() {
-            Some(&prev) if (p - prev).norm() < min_gap_m => {
-                if last {
-                    // Keep the exact end; drop the corner before it (never the base).
-                    if merged.len() > 1 {
-                        merged.pop();
-                    }
-                    merged.push(p);
-                }
-            }
-            _ => merged.push(p),
-        }
-    }
-    let gamma = &merged[..];
-    let pieces: Vec<f64> = gamma.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
-    let corners = pieces.len().saturating_sub(1);
-    if corners > m || pieces.is_empty() {
-        return None;
-    }
-    // Relays strictly inside piece k; a piece with c of them has hops of len/(c+1).
-    let mut inside = vec![0usize; pieces.len()];
-    for _ in 0..m - corners {
-        let k = (0..pieces.len())
-            .max_by(|&a, &b| {
-                let ha = pieces[a] / (inside[a] + 1) as f64;
-                let hb = pieces[b] / (inside[b] + 1) as f64;
-                // Ties to the piece nearer the base, deterministically.
-                ha.total_cmp(&hb).then(b.cmp(&a))
-            })
-            .expect("non-empty");
-        inside[k] += 1;
-    }
-    let mut out = Vec::with_capacity(m);
-    for (k, w) in gamma.windows(2).enumerate() {
-        let c = inside[k];
-        for j in 1..=c {
-            out.push(w[0] + (w[1] - w[0]) * (j as f64 / (c + 1) as f64));
-        }
-        if k + 1 < pieces.len() {
-            out.push(w[1]);
-        }
-    }
-    Some(out)
-}
-
 /// RANDOMSTATE along the chain's predicted motion; see the module docs.
-pub struct ChainSampler<'w, S> {
+pub struct ChainSampler<'w, S, G = MapGeometry<'w>, N = WorldNetwork<'w>> {
     inner: S,
     map: Arc<ChainMap>,
     /// The leader's routes: π, and the retract-and-extend route when it differs.
@@ -558,7 +146,7 @@ pub struct ChainSampler<'w, S> {
     goal_slack_m: f64,
     min_spacing_m: f64,
     snap: usize,
-    refiner: Option<Refiner<'w>>,
+    refiner: Option<Refiner<G, N>>,
     refine_secs: f64,
     walls: Option<&'w Map>,
     /// Grid routes of relays to their slots around walls, by (robot, route, stop).
@@ -593,7 +181,7 @@ struct Route {
 
 impl Route {
     fn new(pts: Vec<Point>, x0: Vec<f64>) -> Self {
-        let len = goal::polyline_length(&pts);
+        let len = grid::polyline_length(&pts);
         let n_stops = (len / STOP_SPACING_M).ceil() as usize + 1;
         Self {
             pts,
@@ -610,7 +198,7 @@ impl Route {
     }
 }
 
-impl<'w, S: StateSampler> ChainSampler<'w, S> {
+impl<'w, S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'w, S, G, N> {
     /// Guides the team from `start` (index 0 is node 1; `leader` 1-based) to `goal`,
     /// mixing chain samples (probability `p_chain`) with `inner`'s. `None` when the leader
     /// has no route to the goal on the chain map.
@@ -627,7 +215,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
     ) -> Option<Self> {
         let leader = leader - 1;
         let snap = ((2.0 * radius_m / map.grid.resolution_m).ceil() as usize) + 4;
-        let route = goal::grid_route(&map.grid, start[leader], goal, snap)?;
+        let route = grid::grid_route(&map.grid, start[leader], goal, snap)?;
         let min_spacing_m = 2.0 * radius_m + PACK_GAP_M;
         let n = start.len();
         // γ(x_ℓ,g) serves both the ranks and the retract-and-extend route.
@@ -658,7 +246,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
                         (start[i] - slot_at[0][col]).norm() + (start[i] - slot_at[1][col]).norm();
                 }
             }
-            for (row, col) in goal::hungarian(&cost, m).into_iter().enumerate() {
+            for (row, col) in grid::hungarian(&cost, m).into_iter().enumerate() {
                 rank[others[row]] = col + 1;
             }
         }
@@ -668,7 +256,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let mut leash = vec![map.base];
         for &i in &order {
             let from = *leash.last().expect("non-empty");
-            match goal::grid_route(&map.grid, from, start[i], snap) {
+            match grid::grid_route(&map.grid, from, start[i], snap) {
                 Some(p) => leash.extend_from_slice(&p[1..]),
                 None => leash.push(start[i]),
             }
@@ -679,20 +267,20 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let x0: Vec<f64> = start.iter().flat_map(|p| [p.x, p.y]).collect();
         let mut routes = vec![Route::new(route, x0.clone())];
         if let Some(gamma) = goal_gamma {
-            let len = goal::polyline_length(&gamma);
+            let len = grid::polyline_length(&gamma);
             let mut shared = 0.0;
             while shared + STOP_SPACING_M <= len
-                && goal::distance_to_polyline(
+                && grid::distance_to_polyline(
                     &leash,
-                    goal::point_at(&gamma, shared + STOP_SPACING_M),
+                    grid::point_at(&gamma, shared + STOP_SPACING_M),
                 ) <= ON_ROUTE_M
             {
                 shared += STOP_SPACING_M;
             }
-            let junction = goal::point_at(&gamma, shared);
-            let back = goal::grid_route(&map.grid, start[leader], junction, snap);
+            let junction = grid::point_at(&gamma, shared);
+            let back = grid::grid_route(&map.grid, start[leader], junction, snap);
             if let Some(mut back) = back
-                && goal::polyline_length(&back) > AHEAD_M
+                && grid::polyline_length(&back) > AHEAD_M
                 && len - shared > AHEAD_M
             {
                 let mut acc = 0.0;
@@ -737,7 +325,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
     }
 
     /// Refines every chain configuration whose a_Δ is low with `refiner`.
-    pub fn with_refiner(mut self, refiner: Refiner<'w>) -> Self {
+    pub fn with_refiner(mut self, refiner: Refiner<G, N>) -> Self {
         self.refiner = Some(refiner);
         self
     }
@@ -759,17 +347,6 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         self
     }
 
-    /// The refiner's network counters and its wall time, seconds (zero without one).
-    pub fn refine_cost(&self) -> (NetworkCounters, f64) {
-        (
-            self.refiner
-                .as_ref()
-                .map(Refiner::counters)
-                .unwrap_or_default(),
-            self.refine_secs,
-        )
-    }
-
     /// The farthest arc length of π reached so far, metres.
     pub fn frontier_m(&self) -> f64 {
         self.routes[0].frontier_m
@@ -780,7 +357,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let r = self.active;
         if self.routes[r].stops[k].is_none() {
             let s = (k as f64 * STOP_SPACING_M).min(self.routes[r].len);
-            let q = goal::point_at(&self.routes[r].pts, s);
+            let q = grid::point_at(&self.routes[r].pts, s);
             let gamma = self
                 .map
                 .path_from_base(q, self.snap)
@@ -798,7 +375,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
         let r = self.active;
         if self.routes[r].leash_stops[k].is_none() {
             let s = (k as f64 * STOP_SPACING_M).min(self.routes[r].len);
-            let q = goal::point_at(&self.routes[r].pts, s);
+            let q = grid::point_at(&self.routes[r].pts, s);
             let mut path = self.leash.clone();
             let mut acc = 0.0;
             for w in self.routes[r].pts.windows(2) {
@@ -811,7 +388,7 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
             }
             path.push(q);
             path.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-            let gamma = goal::shorten(&self.map.grid, &path);
+            let gamma = grid::shorten(&self.map.grid, &path);
             let nb = neighbour(&self.routes[r].leash_stops, k);
             let pts = self.slots_on(&gamma, q, nb, rng);
             self.routes[r].leash_stops[k] = Some(pts);
@@ -859,7 +436,9 @@ impl<'w, S: StateSampler> ChainSampler<'w, S> {
     }
 }
 
-impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
+impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> StateSampler
+    for ChainSampler<'_, S, G, N>
+{
     fn sample(&mut self, rng: &mut StdRng, out: &mut [f64]) {
         if rng.random::<f64>() >= self.p_chain {
             self.inner.sample(rng, out);
@@ -906,7 +485,7 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
             // Near the route is not on it when a wall is in between (a leader in the
             // room beside a corridor).
             if let Some(map) = self.walls
-                && map.obstacles_between(p, goal::point_at(&route.pts, s)) > 0
+                && map.obstacles_between(p, grid::point_at(&route.pts, s)) > 0
             {
                 continue;
             }
@@ -970,6 +549,16 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
         Some(x)
     }
 
+    fn oracle_work(&self) -> (NetworkCounters, f64) {
+        (
+            self.refiner
+                .as_ref()
+                .map(Refiner::counters)
+                .unwrap_or_default(),
+            self.refine_secs,
+        )
+    }
+
     fn direct(&mut self, rng: &mut StdRng, out: &mut [f64]) -> Option<usize> {
         if self.p_push <= 0.0 || rng.random::<f64>() >= self.p_push {
             return None;
@@ -992,7 +581,7 @@ impl<S: StateSampler> StateSampler for ChainSampler<'_, S> {
             // each relay at most FOLLOW_M towards its guide slot (plus a little noise),
             // so the EXTEND is short and the relays drift onto the chain.
             let route = &self.routes[self.active];
-            let q = goal::point_at(&route.pts, s);
+            let q = grid::point_at(&route.pts, s);
             let x = route.candidates[c].x.clone();
             let at = |i: usize| Point::new(x[2 * i], x[2 * i + 1]);
             // Relays go to the guide's relay slots by a fresh assignment from where they
@@ -1054,7 +643,7 @@ fn scatter(grid: &OccupancyGrid, rng: &mut StdRng, slots: &[Point], spread: f64,
     }
 }
 
-impl<S: StateSampler> ChainSampler<'_, S> {
+impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'_, S, G, N> {
     /// The relays of configuration `x`, the guide relay slot of each (by the Hungarian
     /// method on the distance, plus [`WALL_COST_M`] per wall in between), and the cost
     /// matrix (row: relay of `x`, column: relay slot of `slots`).
@@ -1072,7 +661,7 @@ impl<S: StateSampler> ChainSampler<'_, S> {
             }
         }
         let assignment = if m > 0 {
-            goal::hungarian(&cost, m)
+            grid::hungarian(&cost, m)
         } else {
             Vec::new()
         };
@@ -1147,13 +736,13 @@ impl<S: StateSampler> ChainSampler<'_, S> {
             .get(&key)
             .is_some_and(|path| project(path, from, (0.0, f64::INFINITY)).1 <= FOLLOW_M);
         if !cached {
-            let path = goal::grid_route(&self.map.grid, from, slot, self.snap)
+            let path = grid::grid_route(&self.map.grid, from, slot, self.snap)
                 .unwrap_or_else(|| vec![from, slot]);
             self.detours.insert(key, path);
         }
         let path = &self.detours[&key];
         let (s, _) = project(path, from, (0.0, f64::INFINITY));
-        goal::point_at(path, s + FOLLOW_M)
+        grid::point_at(path, s + FOLLOW_M)
     }
 
     /// The transfer guide at fraction `t` of the motion: every robot at fraction `t` of
@@ -1169,12 +758,12 @@ impl<S: StateSampler> ChainSampler<'_, S> {
                     if i == self.leader {
                         self.routes[0].pts.clone()
                     } else {
-                        goal::grid_route(&self.map.grid, self.start[i], goal_slots[i], self.snap)
+                        grid::grid_route(&self.map.grid, self.start[i], goal_slots[i], self.snap)
                             .unwrap_or_else(|| vec![self.start[i], goal_slots[i]])
                     }
                 })
                 .map(|p| {
-                    let len = goal::polyline_length(&p);
+                    let len = grid::polyline_length(&p);
                     (p, len)
                 })
                 .collect();
@@ -1184,7 +773,7 @@ impl<S: StateSampler> ChainSampler<'_, S> {
             .as_ref()
             .expect("just computed")
             .iter()
-            .map(|(p, len)| goal::point_at(p, t * len))
+            .map(|(p, len)| grid::point_at(p, t * len))
             .collect()
     }
 }
@@ -1315,7 +904,7 @@ mod tests {
         assert!(second.iter().any(|p| p.y > 12.0), "{second:?}");
         assert!(second.iter().all(|p| p.x < 1.6 || p.y > 9.5), "{second:?}");
         for w in second.windows(2) {
-            assert!(goal::grid_line_is_free(alt.grid(), w[0], w[1]));
+            assert!(grid::grid_line_is_free(alt.grid(), w[0], w[1]));
         }
         // Avoiding nothing is the plain field.
         let same = map.avoiding(&[], 1.5, 3.0).path_from_base(goal, 6).unwrap();
@@ -1333,10 +922,10 @@ mod tests {
         assert_eq!(gamma[0], Point::new(1.0, 1.0));
         assert_eq!(*gamma.last().unwrap(), Point::new(11.0, 11.0));
         // One corner: about 10 m east then 10 m north.
-        let len = goal::polyline_length(&gamma);
+        let len = grid::polyline_length(&gamma);
         assert!((18.5..20.5).contains(&len), "γ length {len}");
         for w in gamma.windows(2) {
-            assert!(goal::grid_line_is_free(map.grid(), w[0], w[1]));
+            assert!(grid::grid_line_is_free(map.grid(), w[0], w[1]));
         }
     }
 
@@ -1355,7 +944,7 @@ mod tests {
         // String pulling on cells may split the corner into two close vertices.
         assert!((3..=4).contains(&gamma.len()), "one corner: {gamma:?}");
         assert!(c.iter().any(|p| (p - gamma[1]).norm() < 1e-9));
-        let len = goal::polyline_length(&gamma);
+        let len = grid::polyline_length(&gamma);
         let mut prev = Point::new(1.0, 1.0);
         for (i, &p) in c.iter().enumerate() {
             let d = (p - prev).norm();
@@ -1364,7 +953,7 @@ mod tests {
                 "hop {i}: {d}"
             );
             assert!(
-                goal::grid_line_is_free(s.map.grid(), prev, p),
+                grid::grid_line_is_free(s.map.grid(), prev, p),
                 "hop {i} blocked"
             );
             prev = p;

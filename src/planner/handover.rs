@@ -1,0 +1,1 @@
+//! Handover rules of EXTEND (placeholder, filled by the extend split).
