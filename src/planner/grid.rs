@@ -10,6 +10,7 @@
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::sync::Arc;
 
 use crate::Point;
 use crate::world::OccupancyGrid;
@@ -91,53 +92,94 @@ fn neighbours(grid: &OccupancyGrid, (c, r): Cell) -> impl Iterator<Item = (Cell,
 /// A* on `grid` from `start` to `goal` (both must be free). Returns the cells of a
 /// shortest 8-connected path (no corner cutting) and its length in cells, or `None`.
 pub fn astar(grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>, f64)> {
-    let w = grid.width;
-    let idx = |(c, r): Cell| r * w + c;
     if occ(grid, start.0, start.1) || occ(grid, goal.0, goal.1) {
         return None;
     }
-    let n = grid.width * grid.height;
-    let mut g = vec![f64::INFINITY; n];
-    let mut parent = vec![usize::MAX; n];
-    let mut closed = vec![false; n];
-    let mut open = BinaryHeap::new();
-    g[idx(start)] = 0.0;
-    open.push(Open {
-        f: octile(start, goal),
-        g: 0.0,
-        idx: idx(start),
-    });
-    while let Some(Open { g: gc, idx: i, .. }) = open.pop() {
-        if closed[i] {
-            continue;
+    SCRATCH.with(|s| s.borrow_mut().astar(grid, start, goal))
+}
+
+thread_local! {
+    /// A*'s per-cell arrays, reused by every search on this thread.
+    static SCRATCH: std::cell::RefCell<AstarScratch> = std::cell::RefCell::new(AstarScratch::default());
+}
+
+/// Per-cell state of A* that needs no clearing between searches: an entry is valid only
+/// where its stamp is the current search's, so a short search costs what it explores, not
+/// the size of the grid.
+#[derive(Default)]
+struct AstarScratch {
+    search: u32,
+    /// The search that last reached each cell (its `g` and `parent` are valid then).
+    seen: Vec<u32>,
+    /// The search that last closed each cell.
+    closed: Vec<u32>,
+    g: Vec<f64>,
+    parent: Vec<usize>,
+    open: BinaryHeap<Open>,
+}
+
+impl AstarScratch {
+    fn astar(&mut self, grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>, f64)> {
+        let w = grid.width;
+        let idx = |(c, r): Cell| r * w + c;
+        let n = grid.width * grid.height;
+        if self.seen.len() != n || self.search == u32::MAX {
+            self.seen = vec![0; n];
+            self.closed = vec![0; n];
+            self.g = vec![f64::INFINITY; n];
+            self.parent = vec![usize::MAX; n];
+            self.search = 0;
         }
-        closed[i] = true;
-        let cell = (i % w, i / w);
-        if cell == goal {
-            let mut path = vec![cell];
-            let mut k = i;
-            while parent[k] != usize::MAX {
-                k = parent[k];
-                path.push((k % w, k / w));
+        self.search += 1;
+        let now = self.search;
+        self.open.clear();
+        let i0 = idx(start);
+        self.seen[i0] = now;
+        self.g[i0] = 0.0;
+        self.parent[i0] = usize::MAX;
+        self.open.push(Open {
+            f: octile(start, goal),
+            g: 0.0,
+            idx: i0,
+        });
+        while let Some(Open { g: gc, idx: i, .. }) = self.open.pop() {
+            if self.closed[i] == now {
+                continue;
             }
-            path.reverse();
-            return Some((path, gc));
-        }
-        for (nb, cost) in neighbours(grid, cell) {
-            let j = idx(nb);
-            let cand = gc + cost;
-            if !closed[j] && cand < g[j] {
-                g[j] = cand;
-                parent[j] = i;
-                open.push(Open {
-                    f: cand + octile(nb, goal),
-                    g: cand,
-                    idx: j,
-                });
+            self.closed[i] = now;
+            let cell = (i % w, i / w);
+            if cell == goal {
+                let mut path = vec![cell];
+                let mut k = i;
+                while self.parent[k] != usize::MAX {
+                    k = self.parent[k];
+                    path.push((k % w, k / w));
+                }
+                path.reverse();
+                return Some((path, gc));
+            }
+            for (nb, cost) in neighbours(grid, cell) {
+                let j = idx(nb);
+                let cand = gc + cost;
+                let g_j = if self.seen[j] == now {
+                    self.g[j]
+                } else {
+                    f64::INFINITY
+                };
+                if self.closed[j] != now && cand < g_j {
+                    self.seen[j] = now;
+                    self.g[j] = cand;
+                    self.parent[j] = i;
+                    self.open.push(Open {
+                        f: cand + octile(nb, goal),
+                        g: cand,
+                        idx: j,
+                    });
+                }
             }
         }
+        None
     }
-    None
 }
 
 /// Shortest 8-connected distances (no corner cutting, the moves of [`astar`]) from one
@@ -163,6 +205,18 @@ impl DistanceField {
     /// Dijkstra with a cost factor per cell (row-major, ≥ 1): a step costs its length
     /// times the mean factor of the two cells it joins. `None` weighs every cell 1.
     pub fn weighted(grid: &OccupancyGrid, source: Cell, weight: Option<&[f64]>) -> Self {
+        Self::dijkstra(grid, source, weight, f64::INFINITY)
+    }
+
+    /// Dijkstra that stops once the distances it settles, times `resolution_m`, reach
+    /// `horizon_m`: every cell nearer than that has its exact distance; every other cell
+    /// reads at least `horizon_m`.
+    fn dijkstra(
+        grid: &OccupancyGrid,
+        source: Cell,
+        weight: Option<&[f64]>,
+        horizon_m: f64,
+    ) -> Self {
         let w = grid.width;
         let n = grid.width * grid.height;
         let mut dist = vec![f64::INFINITY; n];
@@ -181,6 +235,9 @@ impl DistanceField {
         while let Some(Open { g: gc, idx: i, .. }) = open.pop() {
             if closed[i] {
                 continue;
+            }
+            if gc * grid.resolution_m >= horizon_m {
+                break;
             }
             closed[i] = true;
             for (nb, cost) in neighbours(grid, (i % w, i / w)) {
@@ -231,20 +288,23 @@ impl DistanceField {
 /// (within `snap` steps; a disk in a doorway can sit on a conservatively inflated cell).
 #[derive(Clone, Debug)]
 pub struct GoalDistance {
-    grid: OccupancyGrid,
+    grid: Arc<OccupancyGrid>,
     field: Option<DistanceField>,
     snap: usize,
 }
 
 impl GoalDistance {
-    /// One Dijkstra from `goal` over `grid`.
-    pub fn new(grid: OccupancyGrid, goal: Point, snap: usize) -> Self {
+    /// One Dijkstra from `goal` over `grid`, as far as `horizon_m`: distances below it
+    /// are exact, the others read at least `horizon_m` (a caller that only asks whether a
+    /// point is nearer than the horizon gets the answer of a full Dijkstra).
+    pub fn new(grid: Arc<OccupancyGrid>, goal: Point, snap: usize, horizon_m: f64) -> Self {
         let field = nearest_free_cell(&grid, cell_of(&grid, goal), snap)
-            .map(|c| DistanceField::new(&grid, c));
+            .map(|c| DistanceField::dijkstra(&grid, c, None, horizon_m));
         Self { grid, field, snap }
     }
 
-    /// The distance from `p` to the goal, metres; infinite when no path is known.
+    /// The distance from `p` to the goal, metres (see [`GoalDistance::new`] beyond the
+    /// horizon); infinite when no path is known.
     pub fn at(&self, p: Point) -> f64 {
         let Some(field) = &self.field else {
             return f64::INFINITY;
@@ -355,20 +415,103 @@ pub fn grid_line_is_free(grid: &OccupancyGrid, a: Point, b: Point) -> bool {
     // Sample at a quarter cell and test the cells around each sample point, conservative
     // enough on a grid that is already inflated.
     let n = (len * 4.0).ceil().max(1.0) as usize;
+    let (w, h) = (grid.width as f64, grid.height as f64);
     for k in 0..=n {
         let t = k as f64 / n as f64;
         let (x, y) = (ax + t * (bx - ax), ay + t * (by - ay));
         for (ox, oy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-            let (cx, cy) = ((x + ox).floor(), (y + oy).floor());
-            if cx < 0.0 || cy < 0.0 || cx >= grid.width as f64 || cy >= grid.height as f64 {
+            let (u, v) = (x + ox, y + oy);
+            // In the grid iff 0 ≤ u < width (likewise v); there truncation is the floor.
+            if u < 0.0 || v < 0.0 || u >= w || v >= h {
                 return false;
             }
-            if occ(grid, cx as usize, cy as usize) {
+            if occ(grid, u as usize, v as usize) {
                 return false;
             }
         }
     }
     true
+}
+
+/// Occupied-cell counts over rectangles of a grid (a summed-area table of the cells
+/// around a path), so that [`shorten`] can accept a line whose whole neighbourhood is free
+/// in O(1) instead of sampling it. It only ever answers "surely free"; anything else falls
+/// back to [`grid_line_is_free`], so the result is exactly that of sampling every line.
+struct FreeBoxes {
+    resolution_m: f64,
+    origin: Point,
+    /// Cell range covered: columns `c0..c0 + w`, rows `r0..r0 + h`.
+    c0: i64,
+    r0: i64,
+    w: i64,
+    h: i64,
+    /// `sum[(r + 1)·(w + 1) + c + 1]`: occupied cells in rows `r0..=r0 + r`, columns
+    /// `c0..=c0 + c`.
+    sum: Vec<u32>,
+}
+
+impl FreeBoxes {
+    /// The table over the cells of `grid` within three cells of the bounding box of
+    /// `points` (every line between them lies in that box).
+    fn around(grid: &OccupancyGrid, points: &[Point]) -> Self {
+        let res = grid.resolution_m;
+        let cell = |v: f64, o: f64| ((v - o) / res).floor() as i64;
+        let (mut lo_c, mut hi_c, mut lo_r, mut hi_r) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+        for p in points {
+            let (c, r) = (cell(p.x, grid.origin.x), cell(p.y, grid.origin.y));
+            lo_c = lo_c.min(c);
+            hi_c = hi_c.max(c);
+            lo_r = lo_r.min(r);
+            hi_r = hi_r.max(r);
+        }
+        let c0 = (lo_c - 3).max(0);
+        let r0 = (lo_r - 3).max(0);
+        let c1 = (hi_c + 3).min(grid.width as i64 - 1);
+        let r1 = (hi_r + 3).min(grid.height as i64 - 1);
+        let (w, h) = ((c1 - c0 + 1).max(0), (r1 - r0 + 1).max(0));
+        let stride = (w + 1) as usize;
+        let mut sum = vec![0u32; stride * (h + 1) as usize];
+        for r in 0..h {
+            let mut row = 0u32;
+            for c in 0..w {
+                row += u32::from(occ(grid, (c0 + c) as usize, (r0 + r) as usize));
+                let k = (r + 1) as usize * stride + (c + 1) as usize;
+                sum[k] = sum[k - stride] + row;
+            }
+        }
+        Self {
+            resolution_m: res,
+            origin: grid.origin,
+            c0,
+            r0,
+            w,
+            h,
+            sum,
+        }
+    }
+
+    /// True when every cell that [`grid_line_is_free`] may test for the line a–b (the
+    /// cells within a quarter cell of it, with a cell to spare for rounding) is inside the
+    /// table and free.
+    fn surely_free(&self, a: Point, b: Point) -> bool {
+        let (res, o) = (self.resolution_m, self.origin);
+        let (ax, ay) = ((a.x - o.x) / res, (a.y - o.y) / res);
+        let (bx, by) = ((b.x - o.x) / res, (b.y - o.y) / res);
+        let lo_c = (ax.min(bx) - 0.25).floor() as i64 - 1;
+        let hi_c = (ax.max(bx) + 0.25).floor() as i64 + 1;
+        let lo_r = (ay.min(by) - 0.25).floor() as i64 - 1;
+        let hi_r = (ay.max(by) + 0.25).floor() as i64 + 1;
+        if lo_c < self.c0 || lo_r < self.r0 || hi_c >= self.c0 + self.w || hi_r >= self.r0 + self.h
+        {
+            return false;
+        }
+        let stride = (self.w + 1) as usize;
+        let at =
+            |r: i64, c: i64| self.sum[(r - self.r0) as usize * stride + (c - self.c0) as usize];
+        let blocked =
+            at(hi_r + 1, hi_c + 1) + at(lo_r, lo_c) - at(lo_r, hi_c + 1) - at(hi_r + 1, lo_c);
+        blocked == 0
+    }
 }
 
 /// String pulling: keeps a vertex only when the straight line from the last kept vertex
@@ -377,13 +520,15 @@ pub fn shorten(grid: &OccupancyGrid, points: &[Point]) -> Vec<Point> {
     if points.len() <= 2 {
         return points.to_vec();
     }
+    let boxes = FreeBoxes::around(grid, points);
+    let visible = |a: Point, b: Point| boxes.surely_free(a, b) || grid_line_is_free(grid, a, b);
     let mut out = vec![points[0]];
     let mut anchor = 0;
     let mut i = 1;
     while i < points.len() {
         // Find the farthest vertex visible from the anchor.
         let mut j = i;
-        while j + 1 < points.len() && grid_line_is_free(grid, points[anchor], points[j + 1]) {
+        while j + 1 < points.len() && visible(points[anchor], points[j + 1]) {
             j += 1;
         }
         out.push(points[j]);
@@ -673,10 +818,31 @@ mod tests {
     }
 
     #[test]
+    fn a_goal_distance_with_a_horizon_answers_nearer_than_it_like_the_whole_field() {
+        let g = grid_from(&MAZE);
+        let goal = Point::new(0.5, 0.5);
+        let full = GoalDistance::new(Arc::new(g.clone()), goal, 1, f64::INFINITY);
+        let near = GoalDistance::new(Arc::new(g.clone()), goal, 1, 4.0);
+        let mut inside = 0;
+        for r in 0..g.height {
+            for c in 0..g.width {
+                let p = cell_center(&g, (c, r));
+                let (a, b) = (full.at(p), near.at(p));
+                assert_eq!(a < 4.0, b < 4.0, "({c}, {r}): {a} vs {b}");
+                if a < 4.0 {
+                    assert_eq!(a, b);
+                    inside += 1;
+                }
+            }
+        }
+        assert!(inside > 3, "the horizon holds cells");
+    }
+
+    #[test]
     fn goal_distances_go_round_walls() {
         // A wall from the top down to row 1 between the goal (column 1) and column 3.
         let g = grid_from(&[".#...", ".#...", ".#...", "....."]);
-        let d = GoalDistance::new(g.clone(), Point::new(0.5, 3.5), 1);
+        let d = GoalDistance::new(Arc::new(g.clone()), Point::new(0.5, 3.5), 1, f64::INFINITY);
         // In the plane (3.5, 3.5) is 3 m from the goal; round the wall's end, without
         // cutting its corner, it is 7 + √2.
         let behind = d.at(Point::new(3.5, 3.5));
@@ -689,7 +855,7 @@ mod tests {
         assert!(d.at(Point::new(1.5, 2.5)).is_finite());
         // A goal walled in beyond `snap` reaches nothing.
         let boxed = grid_from(&["###", "#.#", "###"]);
-        let d = GoalDistance::new(boxed, Point::new(0.5, 0.5), 0);
+        let d = GoalDistance::new(Arc::new(boxed), Point::new(0.5, 0.5), 0, f64::INFINITY);
         assert!(d.at(Point::new(1.5, 1.5)).is_infinite());
     }
 

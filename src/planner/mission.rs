@@ -355,3 +355,59 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A portfolio whose searches have had `spent` iterations, the first `routes` of them
+    /// the first start's.
+    fn portfolio(spent: &[u64], routes: usize, replans: usize) -> Portfolio {
+        Portfolio {
+            searches: spent
+                .iter()
+                .enumerate()
+                .map(|(k, &n)| {
+                    let mut s = Search::new(Start::default(), k as u64, k);
+                    s.spent = n;
+                    s
+                })
+                .collect(),
+            routes,
+            routes_pending: false,
+            replans,
+            attempts: 0,
+            route_samples: Vec::new(),
+            work: PlanStats::default(),
+        }
+    }
+
+    #[test]
+    fn the_first_start_keeps_half_of_the_iterations_and_new_starts_share_the_rest() {
+        // Alone, the first start always goes on.
+        assert_eq!(portfolio(&[500], 1, 0).next(), 0);
+        // Behind the new starts, the first start's turn: it is never abandoned.
+        assert_eq!(portfolio(&[100, 40, 90], 1, 1).next(), 0);
+        // Ahead of them, the new start that has had the fewest (the oldest on a tie).
+        assert_eq!(portfolio(&[300, 40, 30], 1, 2).next(), 2);
+        assert_eq!(portfolio(&[300, 30, 30], 1, 2).next(), 1);
+        // With two routes, the first start's group is its two searches.
+        assert_eq!(portfolio(&[10, 5, 40], 2, 1).next(), 1);
+        assert_eq!(portfolio(&[60, 50, 40], 2, 1).next(), 2);
+    }
+
+    #[test]
+    fn re_plans_come_after_b_then_when_every_new_start_has_had_its_share() {
+        let b = 100;
+        assert!(!portfolio(&[99], 1, 0).replan_due(b));
+        assert!(portfolio(&[100], 1, 0).replan_due(b));
+        // After k re-plans, every new start must have had b·2^(k−1), split over routes.
+        assert!(!portfolio(&[300, 99], 1, 1).replan_due(b));
+        assert!(portfolio(&[300, 100], 1, 1).replan_due(b));
+        assert!(!portfolio(&[300, 200, 199], 1, 2).replan_due(b));
+        assert!(portfolio(&[300, 200, 200], 1, 2).replan_due(b));
+        assert!(portfolio(&[300, 300, 50, 50], 2, 1).replan_due(b));
+        assert!(!portfolio(&[300, 300, 50, 49], 2, 1).replan_due(b));
+        assert_eq!(share(b, 70), u64::MAX);
+    }
+}

@@ -33,7 +33,7 @@ pub struct Planner<'w, G = MapGeometry<'w>, N = WorldNetwork<'w>> {
     pub(super) scratch: ExtendPath,
     /// The map rasterised for A*: inflated by the radius, and not inflated (the fallback
     /// when a passage is narrower than the conservative grid admits). Built on first use.
-    grids: Option<[OccupancyGrid; 2]>,
+    grids: Option<[Arc<OccupancyGrid>; 2]>,
     /// The free cells of the inflated grid, for sampling (Y_free)^N. Built on first use.
     free_cells: Option<Option<Arc<FreeCells>>>,
     /// The chain sampler's grid and the base's distance field. Built on first use.
@@ -120,12 +120,16 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
     }
 
     /// The map rasterised at `grid_resolution_m`, inflated by the radius and not.
-    fn grids(&mut self) -> &[OccupancyGrid; 2] {
+    fn grids(&mut self) -> &[Arc<OccupancyGrid>; 2] {
         let res = self.settings.grid_resolution_m;
         let radius = self.world.team.radius_m;
         let map = &self.world.map;
-        self.grids
-            .get_or_insert_with(|| [map.rasterize(res, radius), map.rasterize(res, 0.0)])
+        self.grids.get_or_insert_with(|| {
+            [
+                Arc::new(map.rasterize(res, radius)),
+                Arc::new(map.rasterize(res, 0.0)),
+            ]
+        })
     }
 
     /// The free cells of the inflated grid that the team can reach: the components of the
@@ -161,7 +165,7 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
                 .map
                 .rasterize(res, radius + self.settings.chain_clearance_m);
             let map = ChainMap::new(clear, base, snap)
-                .or_else(|| ChainMap::new(self.grids()[0].clone(), base, snap));
+                .or_else(|| ChainMap::new(self.grids()[0].as_ref().clone(), base, snap));
             self.chain_map = Some(map.map(Arc::new));
         }
         self.chain_map.clone().flatten()
@@ -184,7 +188,13 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
             return d.clone();
         }
         let snap = self.snap_cells(2);
-        let d = Arc::new(GoalDistance::new(self.grids()[0].clone(), goal, snap));
+        let horizon = self.settings.goal_tree_radius_m;
+        let d = Arc::new(GoalDistance::new(
+            self.grids()[0].clone(),
+            goal,
+            snap,
+            horizon,
+        ));
         self.goal_field = Some((goal, d.clone()));
         d
     }
