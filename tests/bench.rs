@@ -620,3 +620,75 @@ fn a_simulated_trial_plans_what_the_planning_trial_plans() {
     assert_eq!(sim.fraction_below.len(), 3);
     assert!(planned.sim.is_none());
 }
+
+/// A terminal that keeps every line the bar draws.
+#[derive(Debug, Default, Clone)]
+struct Frames(std::sync::Arc<std::sync::Mutex<Vec<String>>>);
+
+impl indicatif::TermLike for Frames {
+    fn width(&self) -> u16 {
+        200
+    }
+    fn move_cursor_up(&self, _: usize) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn move_cursor_down(&self, _: usize) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn move_cursor_right(&self, _: usize) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn move_cursor_left(&self, _: usize) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn write_line(&self, s: &str) -> std::io::Result<()> {
+        self.write_str(s)
+    }
+    fn write_str(&self, s: &str) -> std::io::Result<()> {
+        if !s.trim().is_empty() {
+            self.0.lock().unwrap().push(s.to_owned());
+        }
+        Ok(())
+    }
+    fn clear_line(&self) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn flush(&self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn progress_never_shows_more_trials_solved_than_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = Frames::default();
+    // No rate limit: every draw reaches the terminal.
+    let bar = ProgressBar::with_draw_target(
+        Some(0),
+        indicatif::ProgressDrawTarget::term_like(Box::new(frames.clone())),
+    );
+    bar.set_style(indicatif::ProgressStyle::with_template("{pos}/{len} trials · {msg}").unwrap());
+    let cfg = config(1);
+    bench::run_sweep(&cfg, &fake, &dir.path().join("r.csv"), false, &bar).unwrap();
+    let frames = frames.0.lock().unwrap();
+    let mut solved_seen = 0;
+    for f in frames.iter() {
+        let (pos, rest) = f.split_once('/').unwrap_or_else(|| panic!("frame {f:?}"));
+        let pos: usize = pos.trim().parse().unwrap();
+        // Frames drawn before the first message have no count.
+        let Some((_, count)) = rest.split_once("solved ") else {
+            continue;
+        };
+        let solved: usize = count
+            .split(|c: char| !c.is_ascii_digit())
+            .next()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("no solved count in {f:?}"));
+        assert!(solved <= pos, "frame {f:?}: more trials solved than done");
+        solved_seen = solved_seen.max(solved);
+    }
+    assert!(
+        solved_seen > 0,
+        "no trial was solved: the test checks nothing"
+    );
+}

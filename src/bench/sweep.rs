@@ -75,16 +75,17 @@ struct Shared {
     cells_done: usize,
     cells_total: usize,
     solved: usize,
-    finished: usize,
     error: Option<BenchError>,
     failures: Vec<String>,
 }
 
 impl Shared {
+    /// The bar's message. The trial count is the bar's own position, so the message
+    /// holds only what the position does not: cells done and trials solved.
     fn message(&self) -> String {
         format!(
-            "cells {}/{} · solved {}/{}",
-            self.cells_done, self.cells_total, self.solved, self.finished
+            "cells {}/{} · solved {}",
+            self.cells_done, self.cells_total, self.solved
         )
     }
 }
@@ -154,7 +155,6 @@ pub fn run_sweep(
         cells_total: cells_total.len(),
         cells_left,
         solved: 0,
-        finished: 0,
         error: None,
         failures: Vec::new(),
     });
@@ -187,7 +187,6 @@ pub fn run_sweep(
                                 abort.store(true, Ordering::Relaxed);
                                 break;
                             }
-                            s.finished += 1;
                             s.solved += usize::from(row.solved);
                             let cell = (row.variant.clone(), row.n_robots, rate_key(row.a_min));
                             if let Some(left) = s.cells_left.get_mut(&cell) {
@@ -204,8 +203,10 @@ pub fn run_sweep(
                             spec.n_robots, spec.a_min, spec.trial, spec.variant.label,
                         )),
                     }
-                    progress.set_message(s.message());
+                    // Position first: setting the message draws the bar, which must not
+                    // show this trial as solved before it counts as done.
                     progress.inc(1);
+                    progress.set_message(s.message());
                 }
             });
         }
