@@ -116,19 +116,27 @@ fn table(r: &Report, n_robots: usize) -> String {
         "{:>4}  {:<6}  {:>6}  {:>12}  {:>22}",
         "node", "role", "a_min", "% time below", "predicted P[a > a_min]"
     );
+    // Over no samples there is no fraction: the cells say so rather than show 0 %.
+    let flown = r.samples > 0;
+    let frac = |x: f64| if flown { pct(x) } else { "not flown".into() };
     for n in &r.nodes {
         let role = match n.role {
             sim::Role::Leader => "leader",
             sim::Role::Relay => "relay",
         };
+        let predicted = if flown {
+            format!("{:.3}", n.predicted_probability)
+        } else {
+            "not flown".into()
+        };
         let _ = writeln!(
             s,
-            "{:>4}  {:<6}  {:>6.3}  {:>12}  {:>22.3}",
+            "{:>4}  {:<6}  {:>6.3}  {:>12}  {:>22}",
             n.id,
             role,
             n.a_min,
-            pct(n.fraction_below),
-            n.predicted_probability
+            frac(n.fraction_below),
+            predicted
         );
     }
     let _ = writeln!(
@@ -137,7 +145,7 @@ fn table(r: &Report, n_robots: usize) -> String {
         "any",
         "union",
         "",
-        pct(r.union_fraction_below)
+        frac(r.union_fraction_below)
     );
     let _ = writeln!(
         s,
@@ -145,23 +153,27 @@ fn table(r: &Report, n_robots: usize) -> String {
         "sum",
         "",
         "",
-        pct(r.sum_fraction_below)
+        frac(r.sum_fraction_below)
     );
     let _ = writeln!(s);
     for n in &r.nodes {
-        let _ = writeln!(
-            s,
-            "node {}: {} of the time below a_min {} the budget {}: {}",
-            n.id,
-            pct(n.fraction_below),
-            if n.budget_holds {
-                "is within"
-            } else {
-                "EXCEEDS"
-            },
-            pct(r.budget),
-            if n.budget_holds { "holds" } else { "FAILS" }
-        );
+        let _ = match n.budget_holds {
+            Some(holds) => writeln!(
+                s,
+                "node {}: {} of the time below a_min {} the budget {}: {}",
+                n.id,
+                pct(n.fraction_below),
+                if holds { "is within" } else { "EXCEEDS" },
+                pct(r.budget),
+                if holds { "holds" } else { "FAILS" }
+            ),
+            None => writeln!(
+                s,
+                "node {}: not flown (no channel samples), so the budget {} is not judged",
+                n.id,
+                pct(r.budget)
+            ),
+        };
     }
     let _ = writeln!(s);
     let _ = writeln!(

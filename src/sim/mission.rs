@@ -15,6 +15,7 @@ use crate::world::World;
 use super::channel::Channel;
 use super::metrics::{Metrics, Window};
 use super::physics::{ContactStart, Other, Physics};
+use super::report;
 use super::report::{
     CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,
 };
@@ -526,10 +527,11 @@ impl<'w> Simulator<'w> {
                     predicted_probability: m.mean(m.predicted_sum[i]),
                     mean_a_hat: m.mean(m.a_hat_sum[i]),
                     mean_abar: m.mean(m.abar_sum[i]),
-                    budget_holds: fraction_below <= self.budget,
+                    budget_holds: report::budget_verdict(fraction_below, self.budget, m.samples),
                 }
             })
             .collect();
+        let (budgets_hold, budgets_note) = report::budgets_verdict(&nodes, m.samples);
         let duration = self.time_secs();
         let sim_wall_secs = self.sim_wall.as_secs_f64();
         Report {
@@ -540,7 +542,8 @@ impl<'w> Simulator<'w> {
             budget: self.budget,
             union_fraction_below: m.fraction(m.any_below),
             sum_fraction_below: nodes.iter().map(|n| n.fraction_below).sum(),
-            budgets_hold: nodes.iter().all(|n| n.budget_holds),
+            budgets_hold,
+            budgets_note,
             nodes,
             waypoints_total: world.mission.waypoints.len(),
             waypoints_reached: self.waypoints.iter().filter(|w| w.reached).count(),

@@ -6,10 +6,10 @@
 //! |---|---|
 //! | `world`, `world_file`, `seed` | what ran |
 //! | `confidence`, `budget` | ε and the budget `1 − ε` each node's fraction must stay within |
-//! | `nodes` | per robot: `id`, `role` (`leader`/`relay`), `a_min`, `fraction_below` (eq. 9 fails), `samples_below`, `predicted_probability` (mean `Φ((ā − a_min)/√ã)`), `mean_a_hat`, `mean_abar`, `budget_holds` |
+//! | `nodes` | per robot: `id`, `role` (`leader`/`relay`), `a_min`, `fraction_below` (eq. 9 fails), `samples_below`, `predicted_probability` (mean `Φ((ā − a_min)/√ã)`), `mean_a_hat`, `mean_abar`, `budget_holds` (`null` when nothing was flown) |
 //! | `union_fraction_below` | fraction of samples in which any node fails |
 //! | `sum_fraction_below` | Σ_i `fraction_below` (the paper's 13.8 %) |
-//! | `budgets_hold` | every node's `fraction_below ≤ budget` |
+//! | `budgets_hold`, `budgets_note` | every node's `fraction_below ≤ budget`; `null` with the reason in `budgets_note` when no channel sample was taken (nothing was flown), since a budget over no samples is not held |
 //! | `waypoints_total`, `waypoints_reached`, `waypoints` | per waypoint: outcome, arrival time, planning statistics |
 //! | `collisions`, `collision_events` | contact episodes with time, robot, what, where |
 //! | `mission_duration_secs`, `samples`, `steps` | simulated time, channel samples, physics steps |
@@ -58,8 +58,9 @@ pub struct NodeReport {
     pub mean_a_hat: f64,
     /// Mean predicted `ā_i`.
     pub mean_abar: f64,
-    /// `fraction_below ≤ 1 − ε`.
-    pub budget_holds: bool,
+    /// `fraction_below ≤ 1 − ε`; `None` when no channel sample was taken (nothing was
+    /// flown), since a fraction of no samples says nothing.
+    pub budget_holds: Option<bool>,
 }
 
 /// One waypoint (subtask) of the mission.
@@ -155,8 +156,11 @@ pub struct Report {
     pub union_fraction_below: f64,
     /// Σ_i fraction_below.
     pub sum_fraction_below: f64,
-    /// Every node within budget.
-    pub budgets_hold: bool,
+    /// Every node within budget; `None` when no channel sample was taken (the reason is in
+    /// `budgets_note`).
+    pub budgets_hold: Option<bool>,
+    /// Why `budgets_hold` is `None`; `None` when the budgets were judged.
+    pub budgets_note: Option<String>,
     /// Waypoints of the mission.
     pub waypoints_total: usize,
     /// Waypoints the leader reached.
@@ -195,10 +199,12 @@ pub struct Report {
 }
 
 impl Report {
-    /// All waypoints reached, every budget holds and no collision (exit code 0 of
-    /// `relaynet run`).
+    /// All waypoints reached, every budget holds (over some samples) and no collision
+    /// (exit code 0 of `relaynet run`).
     pub fn success(&self) -> bool {
-        self.waypoints_reached == self.waypoints_total && self.budgets_hold && self.collisions == 0
+        self.waypoints_reached == self.waypoints_total
+            && self.budgets_hold == Some(true)
+            && self.collisions == 0
     }
 
     /// A copy with every wall-clock field zeroed, for comparing runs.
@@ -241,6 +247,28 @@ impl Report {
         }
         write_atomically(path, out.as_bytes())
     }
+}
+
+/// Whether a node's `fraction_below` keeps within `budget`: `None` over no samples.
+pub(crate) fn budget_verdict(fraction_below: f64, budget: f64, samples: u64) -> Option<bool> {
+    (samples > 0).then_some(fraction_below <= budget)
+}
+
+/// The budgets of all nodes together, and why they are not judged when they are not.
+pub(crate) fn budgets_verdict(
+    nodes: &[NodeReport],
+    samples: u64,
+) -> (Option<bool>, Option<String>) {
+    if samples == 0 {
+        return (
+            None,
+            Some("not flown: no channel sample was taken, so no budget is judged".to_owned()),
+        );
+    }
+    (
+        Some(nodes.iter().all(|n| n.budget_holds == Some(true))),
+        None,
+    )
 }
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SimError> {

@@ -1,0 +1,72 @@
+//! The `relaynet` command line at its edges: messages, exit codes and flags as a careful
+//! user meets them. Each test runs the binary on a small world in a temporary folder.
+
+use std::path::Path;
+use std::process::Output;
+
+use serde_json::Value;
+
+mod common;
+use common::{TINY_WORLD, relaynet};
+
+/// TINY_WORLD with a closed 1 × 1 m box around (9, 4.5) and `waypoints` for its mission:
+/// a waypoint at (9, 4.5) is free for a robot's disk but unreachable.
+fn boxed_world(waypoints: &str) -> String {
+    let world = TINY_WORLD.replace(
+        "  [[6.0, 0.0], [6.0, 3.5]],\n",
+        "  [[6.0, 0.0], [6.0, 3.5]],\n  [[8.5, 4.0], [9.5, 4.0], [9.5, 5.0], [8.5, 5.0], [8.5, 4.0]],\n",
+    );
+    let world = world.replace(
+        "waypoints = [[4.0, 4.5], [9.0, 2.0]]",
+        &format!("waypoints = {waypoints}"),
+    );
+    assert!(world.contains(waypoints) && world.contains("[8.5, 4.0]"));
+    world
+}
+
+/// A temporary folder holding `tiny.toml` with `world`.
+fn folder(world: &str) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), world).unwrap();
+    dir
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn read_json(path: &Path) -> Value {
+    let text =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn a_mission_that_flies_nothing_holds_no_budget() {
+    let dir = folder(&boxed_world("[[9.0, 4.5]]"));
+    let out = relaynet(
+        dir.path(),
+        &["run", "tiny.toml", "--no-viz", "--report", "r.json"],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let report = read_json(&dir.path().join("r.json"));
+    assert_eq!(report["samples"], 0);
+    assert_eq!(report["budgets_hold"], Value::Null, "{report:#}");
+    assert!(
+        report["budgets_note"]
+            .as_str()
+            .is_some_and(|s| s.contains("not flown")),
+        "{report:#}"
+    );
+    for node in report["nodes"].as_array().unwrap() {
+        assert_eq!(node["budget_holds"], Value::Null, "{node}");
+    }
+    let table = stdout(&out);
+    assert!(!table.contains("holds"), "{table}");
+    assert!(!table.contains("0.0%"), "{table}");
+    assert!(table.contains("not flown"), "{table}");
+}
