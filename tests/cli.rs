@@ -70,3 +70,37 @@ fn a_mission_that_flies_nothing_holds_no_budget() {
     assert!(!table.contains("0.0%"), "{table}");
     assert!(table.contains("not flown"), "{table}");
 }
+
+#[test]
+fn waypoints_are_numbered_from_one_and_outcomes_read_as_sentences() {
+    let dir = folder(&boxed_world("[[4.0, 4.5], [9.0, 4.5], [2.0, 4.5]]"));
+    let out = relaynet(
+        dir.path(),
+        &["run", "tiny.toml", "--no-viz", "--report", "r.json"],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let table = stdout(&out);
+    assert!(table.contains("waypoints 1/3 reached"), "{table}");
+    assert!(
+        table.contains("waypoint 2 at (9.00, 4.50) not reached: goal unreachable: "),
+        "{table}"
+    );
+    assert!(table.contains("waypoint 3 not attempted"), "{table}");
+    // No Rust debug formatting reaches the user.
+    for debug in ["UnreachableGoal(", "InvalidStart(", "Some(", "\\\""] {
+        assert!(!table.contains(debug), "{debug} in {table}");
+    }
+    let report = read_json(&dir.path().join("r.json"));
+    let numbers: Vec<u64> = report["waypoints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["waypoint"].as_u64().unwrap())
+        .collect();
+    assert_eq!(numbers, [1, 2], "{report:#}");
+    assert!(report["waypoints"][0].get("index").is_none());
+    assert_eq!(
+        report["waypoints"][1]["position"],
+        serde_json::json!([9.0, 4.5])
+    );
+}

@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use relaynet::planner::SubtaskOutcome;
 use relaynet::sim::{self, Report, RunOptions};
 use relaynet::viz::{self, Recorder, VizArgs};
 use relaynet::world::World;
@@ -194,7 +195,38 @@ fn table(r: &Report, n_robots: usize) -> String {
         );
     }
     for w in r.waypoints.iter().filter(|w| !w.reached) {
-        let _ = writeln!(s, "  waypoint {} not reached: {:?}", w.index, w.outcome);
+        let at = format!("({:.2}, {:.2})", w.position[0], w.position[1]);
+        let _ = match &w.outcome {
+            SubtaskOutcome::Solved => writeln!(
+                s,
+                "  waypoint {} at {at} not reached: its plan was solved, but the flight did not end within the goal tolerance",
+                w.waypoint
+            ),
+            outcome => writeln!(
+                s,
+                "  waypoint {} at {at} not reached: {outcome}",
+                w.waypoint
+            ),
+        };
+    }
+    let attempted = r.waypoints.iter().map(|w| w.waypoint).max().unwrap_or(0);
+    match r.waypoints_total - attempted.min(r.waypoints_total) {
+        0 => {}
+        1 => {
+            let _ = writeln!(
+                s,
+                "  waypoint {} not attempted: the mission stopped before it",
+                attempted + 1
+            );
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "  waypoints {} to {} not attempted: the mission stopped before them",
+                attempted + 1,
+                r.waypoints_total
+            );
+        }
     }
     let _ = writeln!(
         s,

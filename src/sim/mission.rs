@@ -211,14 +211,17 @@ impl<'w> Simulator<'w> {
     }
 
     fn waypoint_entry(&mut self, index: usize, plan: &SubtaskPlan) -> &mut WaypointReport {
-        let pos = match self.waypoints.binary_search_by_key(&index, |w| w.index) {
+        let pos = match self
+            .waypoints
+            .binary_search_by_key(&(index + 1), |w| w.waypoint)
+        {
             Ok(pos) => pos,
             Err(pos) => {
                 let p = self.world.mission.waypoints.get(index).copied();
                 self.waypoints.insert(
                     pos,
                     WaypointReport {
-                        index,
+                        waypoint: index + 1,
                         position: p.map_or([f64::NAN; 2], |p| [p.x, p.y]),
                         outcome: plan.outcome.clone(),
                         reached: false,

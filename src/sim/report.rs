@@ -10,7 +10,7 @@
 //! | `union_fraction_below` | fraction of samples in which any node fails |
 //! | `sum_fraction_below` | Σ_i `fraction_below` (the paper's 13.8 %) |
 //! | `budgets_hold`, `budgets_note` | every node's `fraction_below ≤ budget`; `null` with the reason in `budgets_note` when no channel sample was taken (nothing was flown), since a budget over no samples is not held |
-//! | `waypoints_total`, `waypoints_reached`, `waypoints` | per waypoint: outcome, arrival time, planning statistics |
+//! | `waypoints_total`, `waypoints_reached`, `waypoints` | per waypoint attempted: `waypoint` (its number, from 1), `position`, `outcome`, `reached`, arrival time, planning statistics |
 //! | `collisions`, `collision_events` | contact episodes with time, robot, what, where |
 //! | `mission_duration_secs`, `samples`, `steps` | simulated time, channel samples, physics steps |
 //! | `planning_time_secs`, `sim_wall_secs`, `realtime_factor` | wall clock: planning, simulation (planning excluded), simulated / simulation wall seconds |
@@ -66,8 +66,9 @@ pub struct NodeReport {
 /// One waypoint (subtask) of the mission.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct WaypointReport {
-    /// Waypoint index (0-based).
-    pub index: usize,
+    /// Waypoint number, 1-based as in the world file's `mission.waypoints` read by a person
+    /// (the first waypoint is 1).
+    pub waypoint: usize,
     /// The waypoint, metres.
     pub position: [f64; 2],
     /// The planner's outcome (of the last plan, with re-planning).
