@@ -104,3 +104,61 @@ fn waypoints_are_numbered_from_one_and_outcomes_read_as_sentences() {
         serde_json::json!([9.0, 4.5])
     );
 }
+
+/// The one `error: …` line of a failed command: exit 2, and no part said twice.
+fn error_line(out: &Output) -> String {
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(out));
+    let err = stderr(out);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error line in {err}"))
+        .to_owned();
+    let parts: Vec<&str> = line.split(": ").collect();
+    for pair in parts.windows(2) {
+        assert_ne!(pair[0], pair[1], "said twice: {line}");
+    }
+    line
+}
+
+#[test]
+fn errors_name_the_path_and_what_was_being_done_once() {
+    let dir = folder(TINY_WORLD);
+    let out = relaynet(dir.path(), &["bench-merge", "nothere.csv"]);
+    assert_eq!(
+        error_line(&out),
+        "error: cannot read the shard CSV nothere.csv: no such file"
+    );
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--no-viz",
+            "-q",
+            "--report",
+            "/nonexist/r.json",
+        ],
+    );
+    assert_eq!(
+        error_line(&out),
+        "error: cannot write the report /nonexist/r.json: the folder /nonexist does not exist"
+    );
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--no-viz",
+            "-q",
+            "--report",
+            "r.json",
+            "--samples-csv",
+            "/nonexist/s.csv",
+        ],
+    );
+    assert_eq!(
+        error_line(&out),
+        "error: cannot write the samples CSV /nonexist/s.csv: the folder /nonexist does not exist"
+    );
+}

@@ -256,6 +256,9 @@ fn duplicate_warning(duplicates: &[bench::Duplicate]) -> String {
 
 /// Merges shards.
 pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
+    for file in &args.files {
+        std::fs::metadata(file).map_err(|e| super::read_error("the shard CSV", file, &e))?;
+    }
     let (rows, duplicates) = bench::merge_files(&args.files)?;
     if !duplicates.is_empty() {
         eprintln!("{}", duplicate_warning(&duplicates));

@@ -76,9 +76,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             path
         }
     };
-    report.write_json(&report_path)?;
+    report
+        .write_json(&report_path)
+        .map_err(|e| sim_write_error("the report", &report_path, e))?;
     if let Some(path) = &args.samples_csv {
-        report.write_samples_csv(path)?;
+        report
+            .write_samples_csv(path)
+            .map_err(|e| sim_write_error("the samples CSV", path, e))?;
     }
     if !args.quiet {
         print!("{}", table(&report, world.n_robots()));
@@ -95,6 +99,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// A failed report or samples write as one sentence.
+fn sim_write_error(what: &str, path: &std::path::Path, err: sim::SimError) -> anyhow::Error {
+    match err {
+        sim::SimError::Io { source, .. } => super::write_error(what, path, &source),
+        other => other.into(),
+    }
 }
 
 /// The Sec. IV table and the run summary.
