@@ -162,3 +162,56 @@ fn errors_name_the_path_and_what_was_being_done_once() {
         "error: cannot write the samples CSV /nonexist/s.csv: the folder /nonexist does not exist"
     );
 }
+
+/// Runs `relaynet args` in `dir` with standard output (and, with `both`, standard error)
+/// a pipe whose reader is already gone, as under `relaynet … | head` once head has left.
+fn closed_pipe(dir: &Path, args: &[&str], both: bool) -> Output {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_relaynet"));
+    cmd.current_dir(dir)
+        .args(args)
+        .stdout(writer.try_clone().unwrap());
+    if both {
+        cmd.stderr(writer);
+    } else {
+        drop(writer);
+    }
+    cmd.output().expect("run relaynet")
+}
+
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    let dir = folder(TINY_WORLD);
+    std::fs::write(
+        dir.path().join("one.json"),
+        r#"{"rbar": [[0, 0.9], [0.9, 0]], "rvar": [[0, 0.01], [0.01, 0]], "a_min": [0, 0.3], "eps": 0.8}"#,
+    )
+    .unwrap();
+    let commands: [&[&str]; 5] = [
+        &["check", "tiny.toml"],
+        &["channel", "tiny.toml", "--profile"],
+        &["route", "one.json"],
+        &["plan", "tiny.toml", "--out", "plan.json"],
+        &["run", "tiny.toml", "--no-viz", "--report", "r.json"],
+    ];
+    for args in commands {
+        for both in [false, true] {
+            let out = closed_pipe(dir.path(), args, both);
+            let code = out.status.code();
+            assert!(
+                matches!(code, Some(0 | 1)),
+                "{args:?} (stderr closed too: {both}) exited {code:?}: {}",
+                stderr(&out)
+            );
+            assert!(
+                !stderr(&out).contains("panicked"),
+                "{args:?}: {}",
+                stderr(&out)
+            );
+        }
+    }
+    // The files are still written.
+    assert!(dir.path().join("plan.json").exists());
+    assert!(dir.path().join("r.json").exists());
+}

@@ -113,9 +113,9 @@ fn spread_rate(arg: Option<f64>, rows: &[bench::Row]) -> Option<f64> {
 
 fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyhow::Result<()> {
     let out = bench::write_outputs(paths, rows, spread_rate(spread, rows))?;
-    println!("{}", format_table(&out.cells));
+    outln!("{}", format_table(&out.cells))?;
     if out.variants.len() > 1 {
-        println!("{}", format_variant_table(&out.variants));
+        outln!("{}", format_variant_table(&out.variants))?;
     }
     match median_subtask_secs(
         rows.iter()
@@ -124,8 +124,8 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
             .collect::<Vec<_>>()
             .as_slice(),
     ) {
-        Some(m) => println!("median planning time per subtask over solved trials: {m:.3} s"),
-        None => println!("no trial solved"),
+        Some(m) => outln!("median planning time per subtask over solved trials: {m:.3} s")?,
+        None => outln!("no trial solved")?,
     }
     let misses = target_misses(&out.cells);
     if !misses.is_empty() {
@@ -138,13 +138,13 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
                 )
             })
             .collect();
-        println!(
+        outln!(
             "cells below 90 % solved where a team of N or fewer solved some trial: {}",
             list.join(", ")
-        );
+        )?;
     }
     for p in &out.written {
-        println!("wrote {}", p.display());
+        outln!("wrote {}", p.display())?;
     }
     Ok(())
 }
@@ -188,7 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )?;
     let paths = OutputPaths::new(&args.out);
     let shard_len = config.shard_trials().len();
-    eprintln!(
+    errln!(
         "bench {}: N {:?} × a_min {:?} × {} trials × {} variant(s), shard {}/{} = {} trials, \
          {} s per subtask, ε = {}, base seed {}, {} job(s) -> {}",
         world.name,
@@ -210,9 +210,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let outcome = outcome.with_context(|| format!("sweep into {}", paths.rows.display()))?;
     if outcome.dropped_partial {
-        eprintln!("dropped a partial last line left by an interrupted run");
+        errln!("dropped a partial last line left by an interrupted run");
     }
-    eprintln!(
+    errln!(
         "ran {} trial(s), skipped {} already in {}",
         outcome.ran,
         outcome.skipped,
@@ -261,11 +261,11 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
     }
     let (rows, duplicates) = bench::merge_files(&args.files)?;
     if !duplicates.is_empty() {
-        eprintln!("{}", duplicate_warning(&duplicates));
+        errln!("{}", duplicate_warning(&duplicates));
     }
     let paths = OutputPaths::new(&args.out);
     bench::write_rows_atomic(&paths.rows, &rows)?;
-    eprintln!(
+    errln!(
         "merged {} rows from {} file(s) into {}",
         rows.len(),
         args.files.len(),

@@ -113,14 +113,14 @@ fn link(
         rate_std: stats.rate_var.sqrt(),
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        println!("distance_m      {:.3}", stats.distance_m);
-        println!("obstacles       {}", stats.obstacles);
-        println!("mean_power_dbm  {:.2}", stats.mean_power_dbm);
-        println!("rate_mean       {:.6}", stats.rate_mean);
-        println!("rate_var        {:.6}", stats.rate_var);
-        println!("rate_std        {:.6}", report.rate_std);
+        outln!("distance_m      {:.3}", stats.distance_m)?;
+        outln!("obstacles       {}", stats.obstacles)?;
+        outln!("mean_power_dbm  {:.2}", stats.mean_power_dbm)?;
+        outln!("rate_mean       {:.6}", stats.rate_mean)?;
+        outln!("rate_var        {:.6}", stats.rate_var)?;
+        outln!("rate_std        {:.6}", report.rate_std)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -162,25 +162,33 @@ fn profile(model: &RadioModel, args: &Args) -> anyhow::Result<ExitCode> {
         })
         .collect();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        outln!("{}", serde_json::to_string_pretty(&rows)?)?;
     } else {
-        println!("# {}", describe(model.params()));
-        println!(
+        outln!("# {}", describe(model.params()))?;
+        outln!(
             "{:>10} {:>10} {:>10} {:>10} {:>10}",
-            "distance_m", "los_mean", "los_std", "nlos_mean", "nlos_std"
-        );
+            "distance_m",
+            "los_mean",
+            "los_std",
+            "nlos_mean",
+            "nlos_std"
+        )?;
         for r in &rows {
-            println!(
+            outln!(
                 "{:>10.2} {:>10.6} {:>10.6} {:>10.6} {:>10.6}",
-                r.distance_m, r.los_mean, r.los_std, r.nlos_mean, r.nlos_std
-            );
+                r.distance_m,
+                r.los_mean,
+                r.los_std,
+                r.nlos_mean,
+                r.nlos_std
+            )?;
         }
     }
     if let Some(path) = &args.plot {
         plot(path, model.params(), &rows)
             .map_err(|e| anyhow::anyhow!("writing the plot {}: {e}", path.display()))?;
         if !args.json {
-            println!("# plot written to {}", path.display());
+            outln!("# plot written to {}", path.display())?;
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -15,7 +15,7 @@ pub struct Args {
 /// Runs the command: exit 0 with a summary, or the error (exit 2 through main).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let world = World::load(&args.file)?;
-    print!("{}", summary(&world));
+    out!("{}", summary(&world))?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -1,5 +1,34 @@
 //! One file per subcommand. Each has `Args` (clap) and `run(Args) -> Result<ExitCode>`;
 //! an `Err` is bad input or I/O and exits 2.
+//!
+//! Commands print through `outln!` and `errln!`, never `println!`: a reader that goes
+//! away (`relaynet run … | head`) ends the output quietly, as with Unix tools, and the
+//! command still writes its files and exits with its own code.
+
+/// `writeln!` to standard output through `stdout()`; an `io::Result` (a closed pipe is not
+/// an error).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!($crate::commands::stdout(), $($arg)*)
+    }};
+}
+
+/// `write!` to standard output through `stdout()`.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!($crate::commands::stdout(), $($arg)*)
+    }};
+}
+
+/// `eprintln!` that never panics: a closed standard error loses the line.
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
 
 pub mod bench;
 pub mod channel;
@@ -8,7 +37,51 @@ pub mod plan;
 pub mod route;
 pub mod run;
 
+use std::io::Write;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set once a write to standard output found the pipe closed.
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+
+/// Standard output that treats a closed pipe as the end of the output: the write and all
+/// later ones succeed and are dropped, so no command panics or fails on `| head`.
+pub struct Stdout(std::io::Stdout);
+
+/// The process's [`Stdout`].
+pub fn stdout() -> Stdout {
+    Stdout(std::io::stdout())
+}
+
+impl Stdout {
+    fn quiet<T>(&self, result: std::io::Result<T>, done: T) -> std::io::Result<T> {
+        match result {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                STDOUT_CLOSED.store(true, Ordering::Relaxed);
+                Ok(done)
+            }
+            other => other,
+        }
+    }
+}
+
+impl Write for Stdout {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if STDOUT_CLOSED.load(Ordering::Relaxed) {
+            return Ok(buf.len());
+        }
+        let result = self.0.write(buf);
+        self.quiet(result, buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if STDOUT_CLOSED.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        let result = self.0.flush();
+        self.quiet(result, ())
+    }
+}
 
 /// One sentence for a file that could not be written: what it is, where, and why, with
 /// the common causes said in words.

@@ -45,7 +45,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let first = args.from_waypoint.unwrap_or(1);
     let start = start_of(&world, first, args.from.as_deref())?;
     let plan = plan_mission_from(&world, seed, first - 1, &Start::at(&start));
-    let mut out = std::io::stdout().lock();
+    let mut out = super::stdout();
     print_plan(&mut out, &world, &plan)?;
     if let Some(path) = &args.out {
         write_plan(path, &plan)?;

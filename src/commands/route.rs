@@ -103,8 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     settings.validate()?;
     let mut problems: BTreeMap<usize, RoutingProblem> = BTreeMap::new();
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out = std::io::BufWriter::new(super::stdout());
     for file in &args.files {
         route_file(
             file,

@@ -85,13 +85,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .map_err(|e| sim_write_error("the samples CSV", path, e))?;
     }
     if !args.quiet {
-        print!("{}", table(&report, world.n_robots()));
-        println!("report: {}", report_path.display());
+        out!("{}", table(&report, world.n_robots()))?;
+        outln!("report: {}", report_path.display())?;
         if let Some(path) = &args.samples_csv {
-            println!("samples: {}", path.display());
+            outln!("samples: {}", path.display())?;
         }
         if let Some(path) = &recording {
-            println!("{}", viz::open_hint(path));
+            outln!("{}", viz::open_hint(path))?;
         }
     }
     Ok(if report.success() {
