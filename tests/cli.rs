@@ -215,3 +215,35 @@ fn a_closed_pipe_ends_the_output_quietly() {
     assert!(dir.path().join("plan.json").exists());
     assert!(dir.path().join("r.json").exists());
 }
+
+#[test]
+fn a_bad_dt_names_the_key_written_and_the_rule() {
+    let world = format!("{TINY_WORLD}\n[sim]\ndt_secs = 1.0\n");
+    let line = world
+        .lines()
+        .position(|l| l.starts_with("dt_secs"))
+        .unwrap()
+        + 1;
+    let dir = folder(&world);
+    let err = error_line(&relaynet(dir.path(), &["check", "tiny.toml"]));
+    assert!(
+        err.contains(&format!("tiny.toml:{line}:11: sim.dt_secs: ")),
+        "{err}"
+    );
+    assert!(
+        err.contains("channel_period_secs must be a whole multiple (at least 1) of dt_secs"),
+        "{err}"
+    );
+    assert!(
+        err.contains("channel_period_secs = 0.2 (its default)"),
+        "{err}"
+    );
+    // When the file sets the period, the period is the key to blame.
+    let world = format!("{TINY_WORLD}\n[sim]\nchannel_period_secs = 0.05\n");
+    let dir = folder(&world);
+    let err = error_line(&relaynet(dir.path(), &["check", "tiny.toml"]));
+    assert!(
+        err.contains("sim.channel_period_secs: 0.05 does not fit dt_secs = 0.02 (its default)"),
+        "{err}"
+    );
+}

@@ -218,13 +218,39 @@ impl SimSettings {
         }
         let ratio = self.channel_period_secs / self.dt_secs;
         if !(ratio.is_finite() && ratio >= 1.0 - 1e-9 && (ratio - ratio.round()).abs() < 1e-6) {
-            return err(
-                "channel_period_secs",
-                format!(
-                    "must be a whole multiple of dt_secs = {}, got {}",
-                    self.dt_secs, self.channel_period_secs
-                ),
-            );
+            // Blame the key the file most likely set: the one that is not at its default
+            // (channel_period_secs when both are set), and say the rule with both values.
+            let default = Self::default();
+            let dt_set = self.dt_secs != default.dt_secs;
+            let period_set = self.channel_period_secs != default.channel_period_secs;
+            let show = |v: f64, set: bool| {
+                if set {
+                    format!("{v}")
+                } else {
+                    format!("{v} (its default)")
+                }
+            };
+            let rule = "channel_period_secs must be a whole multiple (at least 1) of dt_secs";
+            return if dt_set && !period_set {
+                err(
+                    "dt_secs",
+                    format!(
+                        "{} does not fit channel_period_secs = {}: {rule}; choose dt_secs = {} / k, or set channel_period_secs too",
+                        self.dt_secs,
+                        show(self.channel_period_secs, false),
+                        self.channel_period_secs
+                    ),
+                )
+            } else {
+                err(
+                    "channel_period_secs",
+                    format!(
+                        "{} does not fit dt_secs = {}: {rule}",
+                        self.channel_period_secs,
+                        show(self.dt_secs, dt_set)
+                    ),
+                )
+            };
         }
         let t = &self.truth;
         if !(0.0..1.0).contains(&t.fading_correlation) {
