@@ -247,3 +247,55 @@ fn a_bad_dt_names_the_key_written_and_the_rule() {
         "{err}"
     );
 }
+
+#[test]
+fn impossible_flag_values_are_usage_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    // The world file does not exist: a flag checked only after loading it would report
+    // the file instead.
+    let cases: &[(&[&str], &str)] = &[
+        (&["bench", "w.toml", "--rates", "1.5"], "--rates"),
+        (&["bench", "w.toml", "--rates", "0.1,-0.2"], "--rates"),
+        (&["bench", "w.toml", "--robots", "0..3"], "--robots"),
+        (&["bench", "w.toml", "--trials", "0"], "--trials"),
+        (&["bench", "w.toml", "--confidence", "1.2"], "--confidence"),
+        (
+            &["bench", "w.toml", "--timeout-secs", "0"],
+            "--timeout-secs",
+        ),
+        (&["bench", "w.toml", "--jobs", "0"], "--jobs"),
+        (&["bench", "w.toml", "--jobs", "-1"], "--jobs"),
+        (&["bench", "w.toml", "--spread-rate", "2"], "--spread-rate"),
+        (
+            &["bench-merge", "a.csv", "--spread-rate", "-1"],
+            "--spread-rate",
+        ),
+        (
+            &["run", "w.toml", "--subtask-timeout", "-5"],
+            "--subtask-timeout",
+        ),
+        (
+            &["plan", "w.toml", "--from-waypoint", "0"],
+            "--from-waypoint",
+        ),
+        (&["channel", "w.toml", "--profile", "--step", "0"], "--step"),
+        (
+            &["channel", "w.toml", "--profile", "--max-distance", "nan"],
+            "--max-distance",
+        ),
+        (&["route", "i.json", "--tol", "0"], "--tol"),
+        (&["route", "i.json", "--r-min", "1"], "--r-min"),
+    ];
+    for (args, flag) in cases {
+        let out = relaynet(dir.path(), args);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.starts_with("error: invalid value") && err.contains(flag),
+            "{args:?}: {err}"
+        );
+        let first = err.lines().next().unwrap_or_default();
+        assert_eq!(first.matches(flag).count(), 1, "flag named twice: {first}");
+    }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a file was written");
+}

@@ -355,8 +355,8 @@ impl SweepConfig {
         if self.robots.is_empty() || self.robots.contains(&0) {
             return bad("--robots: need at least one team size, each >= 1".into());
         }
-        if self.rates.is_empty() || self.rates.iter().any(|r| !(r.is_finite() && *r >= 0.0)) {
-            return bad("--rates: need at least one finite rate >= 0".into());
+        if self.rates.is_empty() || self.rates.iter().any(|r| !(0.0..1.0).contains(r)) {
+            return bad("--rates: need at least one rate, each in [0, 1)".into());
         }
         if self.trials == 0 {
             return bad("--trials must be at least 1".into());
@@ -434,15 +434,17 @@ pub fn parse_robots(s: &str) -> Result<Vec<usize>, BenchError> {
     Ok(out)
 }
 
-/// Parses a comma-separated rate list, e.g. `0.11,0.21`.
+/// Parses a comma-separated rate list, e.g. `0.11,0.21`; each rate in `[0, 1)`.
 pub fn parse_rates(s: &str) -> Result<Vec<f64>, BenchError> {
     s.split(',')
         .map(|t| {
             t.trim()
                 .parse::<f64>()
                 .ok()
-                .filter(|r| r.is_finite() && *r >= 0.0)
-                .ok_or_else(|| BenchError::Config(format!("--rates: `{t}` is not a rate >= 0")))
+                .filter(|r| (0.0..1.0).contains(r))
+                .ok_or_else(|| {
+                    BenchError::Config(format!("--rates: `{t}` is not a rate in [0, 1)"))
+                })
         })
         .collect()
 }

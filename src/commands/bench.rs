@@ -13,6 +13,8 @@ use relaynet::bench::{
 };
 use relaynet::world::World;
 
+use super::values;
+
 /// The paper's grid: N = 3..8, a_min = 0.11..0.61, 10 trials, 300 s per subtask.
 const FULL: (&str, &str, usize, f64) = ("3..8", "0.11,0.21,0.31,0.41,0.51,0.61", 10, 300.0);
 /// `--quick`: a grid that finishes in about a minute on two cores.
@@ -29,22 +31,22 @@ pub struct Args {
     /// World file (e.g. worlds/benchmark.toml).
     pub world: PathBuf,
     /// Team sizes: `A..B` (inclusive), `A` or `A,B,C`. Default 3..8 (quick: 3..4).
-    #[arg(long)]
-    pub robots: Option<String>,
+    #[arg(long, allow_negative_numbers = true, value_parser = values::robots)]
+    pub robots: Option<values::Robots>,
     /// Leader rates a_min, comma-separated. Default 0.11,0.21,...,0.61 (quick: 0.11,0.31).
-    #[arg(long)]
-    pub rates: Option<String>,
+    #[arg(long, allow_negative_numbers = true, value_parser = values::rates)]
+    pub rates: Option<values::Rates>,
     /// Trials per (N, a_min) cell. Default 10 (quick: 2).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub trials: Option<usize>,
-    /// ε of eq. (2).
-    #[arg(long, default_value_t = 0.8)]
+    /// ε of eq. (2), in (0.5, 1).
+    #[arg(long, default_value_t = 0.8, allow_negative_numbers = true, value_parser = values::confidence)]
     pub confidence: f64,
     /// Planning budget per subtask, seconds. Default 300 (quick: 10).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
     pub timeout_secs: Option<f64>,
     /// Worker threads. Default: the available parallelism.
-    #[arg(long, short)]
+    #[arg(long, short, allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub jobs: Option<usize>,
     /// Per-trial results CSV.
     #[arg(long, short, default_value = "results.csv")]
@@ -71,7 +73,7 @@ pub struct Args {
     pub seed: Option<u64>,
     /// a_min of the Fig. 5c spread plot. Default 0.61, or the largest rate with a solved
     /// trial.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::rate)]
     pub spread_rate: Option<f64>,
 }
 
@@ -85,7 +87,7 @@ pub struct MergeArgs {
     #[arg(long, short, default_value = "merged.csv")]
     pub out: PathBuf,
     /// a_min of the Fig. 5c spread plot (default as in `bench`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::rate)]
     pub spread_rate: Option<f64>,
 }
 
@@ -153,8 +155,14 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let defaults = if args.quick { QUICK } else { FULL };
     let world = World::load(&args.world)?;
-    let robots = bench::parse_robots(args.robots.as_deref().unwrap_or(defaults.0))?;
-    let rates = bench::parse_rates(args.rates.as_deref().unwrap_or(defaults.1))?;
+    let robots = match args.robots {
+        Some(values::Robots(r)) => r,
+        None => bench::parse_robots(defaults.0)?,
+    };
+    let rates = match args.rates {
+        Some(values::Rates(r)) => r,
+        None => bench::parse_rates(defaults.1)?,
+    };
     let variants = if args.ablation {
         Variant::ablation_set(&world.planner)
     } else {

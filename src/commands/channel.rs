@@ -34,10 +34,10 @@ pub struct Args {
     #[arg(long, conflicts_with_all = ["from", "to"])]
     pub profile: bool,
     /// Largest distance of the profile, metres.
-    #[arg(long, default_value_t = 50.0, requires = "profile")]
+    #[arg(long, default_value_t = 50.0, requires = "profile", allow_negative_numbers = true, value_parser = super::values::positive)]
     pub max_distance: f64,
     /// Distance step of the profile, metres.
-    #[arg(long, default_value_t = 1.0, requires = "profile")]
+    #[arg(long, default_value_t = 1.0, requires = "profile", allow_negative_numbers = true, value_parser = super::values::positive)]
     pub step: f64,
     /// Also plot the profile to this SVG file.
     #[arg(long, requires = "profile")]

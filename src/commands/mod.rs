@@ -36,6 +36,7 @@ pub mod check;
 pub mod plan;
 pub mod route;
 pub mod run;
+pub mod values;
 
 use std::io::Write;
 use std::path::Path;

@@ -30,7 +30,7 @@ pub struct Args {
     #[arg(long, value_name = "PLAN.json", requires = "from_waypoint")]
     pub from: Option<std::path::PathBuf>,
     /// First waypoint to plan, 1-based (with `--from` when K > 1).
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = super::values::at_least_one)]
     pub from_waypoint: Option<usize>,
     /// Rerun recording of the plan (only when asked: --save, --spawn or --connect), played
     /// back on the `sim_time` timeline.

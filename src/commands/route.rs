@@ -27,11 +27,11 @@ pub struct Args {
     pub half_duplex: bool,
     /// Clarabel gap and feasibility tolerance (all three of tol_gap_abs, tol_gap_rel,
     /// tol_feas); default 1e-8.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::values::positive)]
     pub tol: Option<f64>,
     /// Pruning threshold for every instance, overriding the files' `r_min` (default: the
     /// file's, else 0.01).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::values::rate)]
     pub r_min: Option<f64>,
     /// Build a fresh workspace for every instance, so that solve_time_secs includes
     /// the full solver setup (default: one workspace per N, reused across instances).

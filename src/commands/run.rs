@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub samples_csv: Option<PathBuf>,
     /// Planning budget per subtask, seconds (default: the world's `subtask_timeout_secs`).
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = super::values::positive)]
     pub subtask_timeout: Option<f64>,
     /// Do not print the table (the report and exit code still tell the outcome).
     #[arg(long, short)]
@@ -45,12 +45,6 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let world = World::load(&args.file)?;
     let seed = args.seed.unwrap_or(world.seed);
-    if let Some(t) = args.subtask_timeout {
-        anyhow::ensure!(
-            t.is_finite() && t > 0.0,
-            "--subtask-timeout must be positive, got {t}"
-        );
-    }
     let options = RunOptions {
         record_samples: args.samples_csv.is_some(),
         subtask_timeout_secs: args.subtask_timeout,
