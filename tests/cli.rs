@@ -297,5 +297,65 @@ fn impossible_flag_values_are_usage_errors() {
         let first = err.lines().next().unwrap_or_default();
         assert_eq!(first.matches(flag).count(), 1, "flag named twice: {first}");
     }
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a file was written");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "a file was written"
+    );
+}
+
+#[test]
+fn a_dash_means_standard_output() {
+    let dir = folder(TINY_WORLD);
+    let out = relaynet(
+        dir.path(),
+        &["run", "tiny.toml", "--no-viz", "--report", "-"],
+    );
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    let report: Value = serde_json::from_slice(&out.stdout).expect("the report alone on stdout");
+    assert!(report["samples"].as_u64().unwrap() > 0);
+    assert!(
+        stderr(&out).contains("waypoints 2/2 reached"),
+        "the table on stderr"
+    );
+
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--no-viz",
+            "--report",
+            "r.json",
+            "--samples-csv",
+            "-",
+        ],
+    );
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    let csv = stdout(&out);
+    assert!(csv.starts_with("t,node,abar,avar,a_hat,a_min\n"), "{csv}");
+    let samples = read_json(&dir.path().join("r.json"))["samples"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(csv.lines().count() as u64, 1 + 2 * samples);
+
+    let out = relaynet(dir.path(), &["plan", "tiny.toml", "--out", "-"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let plan: Value = serde_json::from_slice(&out.stdout).expect("the plan alone on stdout");
+    assert_eq!(plan["subtasks"].as_array().unwrap().len(), 2);
+
+    assert!(!dir.path().join("-").exists(), "a file named - was written");
+
+    let out = relaynet(
+        dir.path(),
+        &["run", "tiny.toml", "--report", "-", "--samples-csv", "-"],
+    );
+    assert!(error_line(&out).contains("both print on standard output"));
+    for args in [
+        &["bench", "tiny.toml", "--out", "-"][..],
+        &["bench-merge", "a.csv", "--out", "-"][..],
+    ] {
+        let out = relaynet(dir.path(), args);
+        assert!(error_line(&out).contains("needs a file name"), "{args:?}");
+    }
 }

@@ -151,8 +151,19 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
     Ok(())
 }
 
+/// `--out -` is refused: the sweep appends to its CSV (and resumes from it), and writes
+/// its summary and plots beside it.
+fn needs_a_file(out: &std::path::Path) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        !super::is_stdout(out),
+        "--out -: bench writes its summary CSV and plots beside the results CSV (and resumes from it), so it needs a file name, not standard output"
+    );
+    Ok(())
+}
+
 /// Runs the sweep.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    needs_a_file(&args.out)?;
     let defaults = if args.quick { QUICK } else { FULL };
     let world = World::load(&args.world)?;
     let robots = match args.robots {
@@ -264,6 +275,7 @@ fn duplicate_warning(duplicates: &[bench::Duplicate]) -> String {
 
 /// Merges shards.
 pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
+    needs_a_file(&args.out)?;
     for file in &args.files {
         std::fs::metadata(file).map_err(|e| super::read_error("the shard CSV", file, &e))?;
     }

@@ -84,6 +84,11 @@ impl Write for Stdout {
     }
 }
 
+/// `-`: the output path that means standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path == Path::new("-")
+}
+
 /// One sentence for a file that could not be written: what it is, where, and why, with
 /// the common causes said in words.
 pub fn write_error(what: &str, path: &Path, err: &std::io::Error) -> anyhow::Error {

@@ -23,7 +23,8 @@ pub struct Args {
     /// Seed of the planner (default: the world's seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write the plan as JSON to this file.
+    /// Write the plan as JSON to this file; `-` prints it on standard output (the table then
+    /// goes to standard error).
     #[arg(long)]
     pub out: Option<std::path::PathBuf>,
     /// A plan written by `--out`: start where it left the team after waypoint K − 1.
@@ -45,11 +46,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let first = args.from_waypoint.unwrap_or(1);
     let start = start_of(&world, first, args.from.as_deref())?;
     let plan = plan_mission_from(&world, seed, first - 1, &Start::at(&start));
-    let mut out = super::stdout();
+    // With the plan on standard output, the table goes to standard error.
+    let plan_out = args.out.as_deref().is_some_and(super::is_stdout);
+    let mut out: Box<dyn Write> = if plan_out {
+        Box::new(std::io::stderr())
+    } else {
+        Box::new(super::stdout())
+    };
     print_plan(&mut out, &world, &plan)?;
-    if let Some(path) = &args.out {
-        write_plan(path, &plan)?;
-        writeln!(out, "plan written to {}", path.display())?;
+    match &args.out {
+        Some(_) if plan_out => {
+            let mut w = std::io::BufWriter::new(super::stdout());
+            serde_json::to_writer(&mut w, &plan)?;
+            writeln!(w)?;
+            w.flush()?;
+        }
+        Some(path) => {
+            write_plan(path, &plan)?;
+            writeln!(out, "plan written to {}", path.display())?;
+        }
+        None => {}
     }
     if let Some(mut recorder) = args.viz.open(None)? {
         recorder.scene(&viz::Scene::of_world(&world));
@@ -189,12 +205,11 @@ fn print_subtask(out: &mut impl Write, world: &World, s: &SubtaskPlan) -> std::i
 
 /// Writes the plan as JSON to `path`.
 fn write_plan(path: &std::path::Path, plan: &MissionPlan) -> anyhow::Result<()> {
-    let file =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let failed = |e: std::io::Error| super::write_error("the plan", path, &e);
+    let file = std::fs::File::create(path).map_err(failed)?;
     let mut w = std::io::BufWriter::new(file);
-    serde_json::to_writer(&mut w, plan).with_context(|| format!("writing {}", path.display()))?;
-    w.flush()
-        .with_context(|| format!("writing {}", path.display()))
+    serde_json::to_writer(&mut w, plan).map_err(|e| failed(e.into()))?;
+    w.flush().map_err(failed)
 }
 
 /// The team's start for waypoint `first` (1-based): the world's start for the first

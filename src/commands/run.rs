@@ -24,13 +24,15 @@ pub struct Args {
     /// derived from it.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write the JSON report here, atomically [default: runs/<world file stem>-seed<S>/report.json].
+    /// Write the JSON report here, atomically; `-` prints it on standard output (the table
+    /// then goes to standard error) [default: runs/<world file stem>-seed<S>/report.json].
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
     /// Rerun recording: by default saved to runs/<world>-seed<S>/recording.rrd.
     #[command(flatten)]
     pub viz: VizArgs,
-    /// Write the per-sample series `t,node,abar,avar,a_hat,a_min` as CSV.
+    /// Write the per-sample series `t,node,abar,avar,a_hat,a_min` as CSV; `-` prints it on
+    /// standard output (the table then goes to standard error).
     #[arg(long, value_name = "FILE")]
     pub samples_csv: Option<PathBuf>,
     /// Planning budget per subtask, seconds (default: the world's `subtask_timeout_secs`).
@@ -43,6 +45,12 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let report_out = args.report.as_deref().is_some_and(super::is_stdout);
+    let samples_out = args.samples_csv.as_deref().is_some_and(super::is_stdout);
+    anyhow::ensure!(
+        !(report_out && samples_out),
+        "--report - and --samples-csv - would both print on standard output: give one of them a file"
+    );
     let world = World::load(&args.file)?;
     let seed = args.seed.unwrap_or(world.seed);
     let options = RunOptions {
@@ -70,22 +78,37 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             path
         }
     };
-    report
-        .write_json(&report_path)
-        .map_err(|e| sim_write_error("the report", &report_path, e))?;
-    if let Some(path) = &args.samples_csv {
+    if report_out {
+        out!("{}", report.to_json() + "\n")?;
+    } else {
         report
+            .write_json(&report_path)
+            .map_err(|e| sim_write_error("the report", &report_path, e))?;
+    }
+    match &args.samples_csv {
+        Some(_) if samples_out => out!("{}", report.samples_csv())?,
+        Some(path) => report
             .write_samples_csv(path)
-            .map_err(|e| sim_write_error("the samples CSV", path, e))?;
+            .map_err(|e| sim_write_error("the samples CSV", path, e))?,
+        None => {}
     }
     if !args.quiet {
-        out!("{}", table(&report, world.n_robots()))?;
-        outln!("report: {}", report_path.display())?;
-        if let Some(path) = &args.samples_csv {
-            outln!("samples: {}", path.display())?;
+        // Data on standard output moves the table to standard error.
+        let mut text = table(&report, world.n_robots());
+        use std::fmt::Write as _;
+        if !report_out {
+            let _ = writeln!(text, "report: {}", report_path.display());
+        }
+        if let Some(path) = args.samples_csv.as_ref().filter(|_| !samples_out) {
+            let _ = writeln!(text, "samples: {}", path.display());
         }
         if let Some(path) = &recording {
-            outln!("{}", viz::open_hint(path))?;
+            let _ = writeln!(text, "{}", viz::open_hint(path));
+        }
+        if report_out || samples_out {
+            errln!("{}", text.trim_end());
+        } else {
+            out!("{text}")?;
         }
     }
     Ok(if report.success() {

@@ -236,6 +236,11 @@ impl Report {
 
     /// Writes the series as CSV `t,node,abar,avar,a_hat,a_min`, atomically.
     pub fn write_samples_csv(&self, path: &Path) -> Result<(), SimError> {
+        write_atomically(path, self.samples_csv().as_bytes())
+    }
+
+    /// The series as CSV `t,node,abar,avar,a_hat,a_min`, header included.
+    pub fn samples_csv(&self) -> String {
         let mut out = String::with_capacity(64 * self.series.len() + 32);
         out.push_str("t,node,abar,avar,a_hat,a_min\n");
         for r in &self.series {
@@ -246,7 +251,7 @@ impl Report {
                 r.t, r.node, r.abar, r.avar, r.a_hat, r.a_min
             );
         }
-        write_atomically(path, out.as_bytes())
+        out
     }
 }
 
