@@ -359,3 +359,40 @@ fn a_dash_means_standard_output() {
         assert!(error_line(&out).contains("needs a file name"), "{args:?}");
     }
 }
+
+#[test]
+fn route_says_whether_a_configuration_is_feasible_and_goes_past_bad_instances() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = r#"{"rbar": [[0, 0.9], [0.9, 0]], "rvar": [[0, 0.01], [0.01, 0]], "a_min": [0, 0.3], "eps": 0.8}"#;
+    let hard = r#"{"rbar": [[0, 0.3], [0.3, 0]], "rvar": [[0, 0.01], [0.01, 0]], "a_min": [0, 0.9], "eps": 0.8}"#;
+    let broken = r#"{"rbar": [[0, 0.9], [0.9, 0]], "rvar": [[0, 0.01"#;
+    let wrong = r#"{"rbar": [[0, 0.9]], "rvar": [[0, 0.01]], "a_min": [0, 0.3], "eps": 0.8}"#;
+    std::fs::write(
+        dir.path().join("batch.jsonl"),
+        [good, broken, wrong, hard, good].join("\n") + "\n",
+    )
+    .unwrap();
+    let out = relaynet(dir.path(), &["route", "batch.jsonl", "missing.json"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let lines: Vec<Value> = stdout(&out)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 6, "{}", stdout(&out));
+    assert_eq!(lines[0]["feasible"], true);
+    assert!(lines[0]["a_delta"].as_f64().unwrap() >= 0.0);
+    for (i, k) in [(1, 2), (2, 3)] {
+        assert_eq!(lines[i]["instance"], k, "{}", lines[i]);
+        assert_eq!(lines[i]["line"], k, "{}", lines[i]);
+        assert!(lines[i]["error"].is_string(), "{}", lines[i]);
+    }
+    assert_eq!(lines[3]["status"], "optimal");
+    assert!(lines[3]["a_delta"].as_f64().unwrap() < 0.0);
+    assert_eq!(lines[3]["feasible"], false);
+    assert_eq!(lines[4]["feasible"], true);
+    assert_eq!(lines[5]["file"], "missing.json");
+    assert!(lines[5]["error"].as_str().unwrap().contains("no such file"));
+    let err = stderr(&out);
+    assert!(err.contains("batch.jsonl: instance 2 (line 2): "), "{err}");
+    assert!(err.contains("batch.jsonl: instance 3 (line 3): "), "{err}");
+}

@@ -1,5 +1,5 @@
 //! `relaynet route`: solve robust-routing instances (eq. 5) from JSON or JSON-lines files
-//! and print one JSON line per instance.
+//! and print one JSON line per instance; [`LONG_HELP`] gives the format.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -7,13 +7,34 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use nalgebra::DMatrix;
 use relaynet::routing::{RoutingMethod, RoutingProblem, RoutingSettings};
 use serde::Deserialize;
 
+/// The instance format, the output fields and the exit code (`relaynet route --help`).
+pub const LONG_HELP: &str = "\
+Instances: each file holds one JSON object or JSON lines of objects
+  {\"rbar\": [[...]], \"rvar\": [[...]], \"a_min\": [...], \"eps\": 0.8, \"r_min\": 0.01}
+with rbar and rvar the (N+1)x(N+1) matrices of the rate means R̄_ij and variances R̃_ij
+(node 0 is the base), a_min the N+1 required rates a_i,min (entry 0 unused), eps the
+confidence ε of eq. (2) and r_min (optional) the pruning threshold of links.
+
+Output: one JSON line per instance, in order:
+  status           the solver's outcome: optimal, almost_optimal, infeasible, solver_failed
+  a_delta          a_Δ, the least margin by which a node meets its a_i,min with confidence ε
+  feasible         a_Δ ≥ 0: the routing α meets every requirement (false: it cannot)
+  alpha            the routing α, (N+1)x(N+1), α_ij the share of time i sends to j
+  solve_time_secs, iterations, setup_time_secs   the solve's cost
+
+A bad instance (or file) does not stop the batch: its line is
+  {\"file\": ..., \"instance\": k, \"line\": L, \"error\": ...}
+(the error is also printed on standard error), and the exit code is 2 once all are done;
+otherwise it is 0, feasible or not.";
+
 /// Arguments of `relaynet route`.
 #[derive(clap::Args)]
+#[command(after_long_help = LONG_HELP)]
 pub struct Args {
     /// Instance files: one JSON object, or JSON lines of objects
     /// `{"rbar": [[...]], "rvar": [[...]], "a_min": [...], "eps": 0.8, "r_min": 0.01}`.
@@ -104,57 +125,154 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     settings.validate()?;
     let mut problems: BTreeMap<usize, RoutingProblem> = BTreeMap::new();
     let mut out = std::io::BufWriter::new(super::stdout());
+    let mut bad = 0;
     for file in &args.files {
-        route_file(
+        let job = Job {
             file,
             method,
-            &settings,
-            args.r_min,
-            args.cold,
-            &mut problems,
-            &mut out,
-        )?;
+            settings: &settings,
+            r_min_override: args.r_min,
+            cold: args.cold,
+        };
+        bad += job.route_file(&mut problems, &mut out)?;
     }
     out.flush()?;
+    if bad > 0 {
+        errln!("{bad} instance(s) could not be solved; their lines hold the error");
+        return Ok(ExitCode::from(2));
+    }
     Ok(ExitCode::SUCCESS)
 }
 
-fn route_file(
-    file: &Path,
+/// One file's instances and how to solve them.
+struct Job<'a> {
+    file: &'a Path,
     method: RoutingMethod,
-    settings: &RoutingSettings,
+    settings: &'a RoutingSettings,
     r_min_override: Option<f64>,
     cold: bool,
-    problems: &mut BTreeMap<usize, RoutingProblem>,
-    out: &mut impl Write,
-) -> anyhow::Result<()> {
-    let text =
-        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-    // A stream of JSON values covers both a single (possibly pretty-printed) object and
-    // JSON lines.
-    let mut stream = serde_json::Deserializer::from_str(&text).into_iter::<Instance>();
-    let mut k = 0;
-    loop {
-        let start = stream.byte_offset();
-        let line = 1
-            + text[..start].bytes().filter(|&b| b == b'\n').count()
-            + text[start..]
-                .bytes()
-                .take_while(|b| b.is_ascii_whitespace())
-                .filter(|&b| b == b'\n')
-                .count();
-        let Some(next) = stream.next() else { break };
-        k += 1;
-        let at = || format!("{}: instance {k} (line {line})", file.display());
-        let inst = next.with_context(at)?;
-        let rbar = to_matrix("rbar", &inst.rbar).with_context(at)?;
-        let rvar = to_matrix("rvar", &inst.rvar).with_context(at)?;
+}
+
+/// The 1-based line of byte `offset` in `text`, skipping the whitespace that follows it.
+fn line_of(text: &str, offset: usize) -> usize {
+    1 + text[..offset].bytes().filter(|&b| b == b'\n').count()
+        + text[offset..]
+            .bytes()
+            .take_while(|b| b.is_ascii_whitespace())
+            .filter(|&b| b == b'\n')
+            .count()
+}
+
+impl Job<'_> {
+    /// Solves every instance of the file, printing one line each: the solution, or
+    /// `{"file", "instance", "line", "error"}` for an instance that cannot be solved (also
+    /// said on standard error). Returns how many could not; `Err` only when the output
+    /// cannot be written.
+    fn route_file(
+        &self,
+        problems: &mut BTreeMap<usize, RoutingProblem>,
+        out: &mut impl Write,
+    ) -> anyhow::Result<usize> {
+        let name = self.file.display().to_string();
+        let failed = |instance: Option<(usize, usize)>, why: String, out: &mut dyn Write| {
+            let line = match instance {
+                Some((k, line)) => {
+                    errln!("error: {name}: instance {k} (line {line}): {why}");
+                    serde_json::json!({"file": name, "instance": k, "line": line, "error": why})
+                }
+                None => {
+                    errln!("error: {why}");
+                    serde_json::json!({"file": name, "error": why})
+                }
+            };
+            writeln!(out, "{line}")
+        };
+        let text = match std::fs::read_to_string(self.file) {
+            Ok(text) => text,
+            Err(e) => {
+                let why = super::read_error("the instance file", self.file, &e).to_string();
+                failed(None, why, out)?;
+                return Ok(1);
+            }
+        };
+        // A stream of JSON values covers both a single (possibly pretty-printed) object and
+        // JSON lines. A syntax error ends a stream, so parsing goes on from the next line
+        // that opens an object.
+        let (mut k, mut bad, mut from) = (0, 0, 0);
+        while from < text.len() {
+            let rest = &text[from..];
+            let mut stream =
+                serde_json::Deserializer::from_str(rest).into_iter::<serde_json::Value>();
+            loop {
+                let start = from + stream.byte_offset();
+                let Some(next) = stream.next() else {
+                    from = text.len();
+                    break;
+                };
+                k += 1;
+                let line = line_of(&text, start);
+                let solved = next
+                    .map_err(|e| {
+                        // serde's position counts from where this stream started.
+                        let why = e.to_string();
+                        let why = why
+                            .rsplit_once(" at line ")
+                            .map_or(why.as_str(), |(w, _)| w);
+                        let at = text[..from].matches('\n').count() + e.line();
+                        let why = format!("{why} (line {at}, column {})", e.column());
+                        (e.is_syntax() || e.is_eof(), why)
+                    })
+                    .and_then(|value| {
+                        self.solve(value, problems)
+                            .map_err(|e| (false, format!("{e:#}")))
+                    });
+                match solved {
+                    Ok(line) => writeln!(out, "{line}")?,
+                    Err((syntax, why)) => {
+                        bad += 1;
+                        failed(Some((k, line)), why, out)?;
+                        if syntax {
+                            // Past the line where the broken value starts, to the next
+                            // line that opens an object.
+                            let begin =
+                                start + (text[start..].len() - text[start..].trim_start().len());
+                            let mut i = text[begin..]
+                                .find('\n')
+                                .map_or(text.len(), |j| begin + j + 1);
+                            while i < text.len()
+                                && !text[i..].trim_start_matches([' ', '\t']).starts_with('{')
+                            {
+                                i = text[i..].find('\n').map_or(text.len(), |j| i + j + 1);
+                            }
+                            from = i;
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        if k == 0 {
+            failed(None, format!("{name}: no instances"), out)?;
+            return Ok(1);
+        }
+        Ok(bad)
+    }
+
+    /// Solves one instance: its output line, or why it cannot be solved.
+    fn solve(
+        &self,
+        value: serde_json::Value,
+        problems: &mut BTreeMap<usize, RoutingProblem>,
+    ) -> anyhow::Result<serde_json::Value> {
+        let inst: Instance = serde_json::from_value(value)?;
+        let rbar = to_matrix("rbar", &inst.rbar)?;
+        let rvar = to_matrix("rvar", &inst.rvar)?;
         let n = rbar.nrows() - 1;
-        let mut s = settings.clone();
-        if let Some(r_min) = r_min_override.or(inst.r_min) {
+        let mut s = self.settings.clone();
+        if let Some(r_min) = self.r_min_override.or(inst.r_min) {
             s.r_min = r_min;
         }
-        if cold {
+        if self.cold {
             problems.remove(&n);
         }
         let prob = problems
@@ -162,25 +280,19 @@ fn route_file(
             .or_insert_with(|| RoutingProblem::new(n, s.clone()));
         prob.set_r_min(s.r_min);
         let t0 = Instant::now();
-        let sol = prob
-            .solve_with(method, &rbar, &rvar, &inst.a_min, inst.eps)
-            .with_context(at)?;
+        let sol = prob.solve_with(self.method, &rbar, &rvar, &inst.a_min, inst.eps)?;
         let secs = t0.elapsed().as_secs_f64();
         let alpha: Vec<Vec<f64>> = (0..=n)
             .map(|i| (0..=n).map(|j| sol.alpha[(i, j)]).collect())
             .collect();
-        let line = serde_json::json!({
+        Ok(serde_json::json!({
             "status": sol.status,
             "a_delta": sol.a_delta,
+            "feasible": sol.a_delta >= 0.0,
             "alpha": alpha,
             "solve_time_secs": secs,
             "iterations": prob.stats().last_iterations,
             "setup_time_secs": prob.stats().last_setup_secs,
-        });
-        writeln!(out, "{line}")?;
+        }))
     }
-    if k == 0 {
-        bail!("{}: no instances", file.display());
-    }
-    Ok(())
 }
