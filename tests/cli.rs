@@ -396,3 +396,93 @@ fn route_says_whether_a_configuration_is_feasible_and_goes_past_bad_instances() 
     assert!(err.contains("batch.jsonl: instance 2 (line 2): "), "{err}");
     assert!(err.contains("batch.jsonl: instance 3 (line 3): "), "{err}");
 }
+
+/// TINY_WORLD with a planner sampler, model error in the truth channel and re-planning.
+fn tuned_world() -> String {
+    format!(
+        "{TINY_WORLD}\n[planner]\nsampler = \"goal\"\n\n[sim.truth]\nshadowing_std_db = 2.0\n\n[sim.replan]\nenabled = true\n"
+    )
+}
+
+#[test]
+fn check_prints_every_setting_that_differs_from_its_default() {
+    let dir = folder(&tuned_world());
+    let out = relaynet(dir.path(), &["check", "tiny.toml"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    for line in [
+        "planner.sampler = \"goal\" (default \"chain\")",
+        "sim.truth.shadowing_std_db = 2.0 (default 0.0)",
+        "sim.replan.enabled = true (default false)",
+        "settings  3 differ from their defaults:",
+    ] {
+        assert!(text.contains(line), "{line:?} not in\n{text}");
+    }
+    let dir = folder(TINY_WORLD);
+    let text = stdout(&relaynet(dir.path(), &["check", "tiny.toml"]));
+    assert!(
+        text.contains("settings  every [radio], [planner] and [sim] key at its default"),
+        "{text}"
+    );
+}
+
+#[test]
+fn check_json_holds_the_whole_validated_world() {
+    let dir = folder(&tuned_world());
+    let out = relaynet(dir.path(), &["check", "tiny.toml", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let w: Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(w["name"], "tiny");
+    assert_eq!(w["seed"], 3);
+    assert_eq!(w["map"]["kind"], "walls");
+    assert_eq!(
+        w["map"]["bounds"],
+        serde_json::json!([[0.0, 0.0], [12.0, 6.0]])
+    );
+    assert_eq!(w["map"]["segments"].as_array().unwrap().len(), 5);
+    assert_eq!(
+        w["team"]["robots"],
+        serde_json::json!([[1.0, 2.0], [2.0, 2.0]])
+    );
+    assert_eq!(w["team"]["leader"], 2);
+    assert_eq!(w["requirements"]["leader_rate"], 0.2);
+    assert_eq!(w["mission"]["waypoints"].as_array().unwrap().len(), 2);
+    assert_eq!(w["mission"]["subtask_timeout_secs"], 20.0);
+    assert_eq!(w["planner"]["sampler"], "goal");
+    assert_eq!(w["sim"]["truth"]["shadowing_std_db"], 2.0);
+    assert_eq!(w["sim"]["replan"]["enabled"], true);
+    assert_eq!(w["sim"]["dt_secs"], 0.02, "defaults are included");
+    assert!(w["radio"]["l0_dbm"].is_number());
+    assert_eq!(w["changed_settings"].as_array().unwrap().len(), 3);
+    assert_eq!(w["reach_problems"], serde_json::json!([]));
+}
+
+#[test]
+fn check_finds_an_unreachable_waypoint_and_strict_makes_it_an_error() {
+    let dir = folder(&boxed_world("[[4.0, 4.5], [9.0, 4.5]]"));
+    let out = relaynet(dir.path(), &["check", "tiny.toml"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains("warning: tiny.toml: waypoint 2 at (9.00, 4.50): the leader's disk (radius 0.2 m) has no obstacle-free path to it from its start (2.00, 2.00)"),
+        "{err}"
+    );
+    assert!(
+        err.contains("warning: tiny.toml: waypoint 2 at (9.00, 4.50): no obstacle-free path from the base (1.00, 1.00)"),
+        "{err}"
+    );
+    assert!(!err.contains("waypoint 1"), "{err}");
+    assert!(
+        stdout(&out).contains("reach     2 problem(s)"),
+        "{}",
+        stdout(&out)
+    );
+    let out = relaynet(dir.path(), &["check", "tiny.toml", "--strict"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("error: tiny.toml: waypoint 2 at (9.00, 4.50)"));
+    // A world whose waypoints all can be reached passes --strict.
+    let dir = folder(TINY_WORLD);
+    let out = relaynet(dir.path(), &["check", "tiny.toml", "--strict"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stderr(&out), "");
+}
