@@ -486,3 +486,37 @@ fn check_finds_an_unreachable_waypoint_and_strict_makes_it_an_error() {
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     assert_eq!(stderr(&out), "");
 }
+
+#[test]
+fn completions_and_man_pages_come_from_the_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    for (shell, marker) in [
+        ("bash", "_relaynet()"),
+        ("zsh", "#compdef relaynet"),
+        ("fish", "complete -c relaynet"),
+    ] {
+        let out = relaynet(dir.path(), &["completions", shell]);
+        assert_eq!(out.status.code(), Some(0), "{shell}: {}", stderr(&out));
+        let script = stdout(&out);
+        assert!(script.contains(marker), "{shell}: no {marker:?}");
+        for word in ["subtask-timeout", "bench-merge", "spread-rate", "strict"] {
+            assert!(script.contains(word), "{shell} completion lacks {word}");
+        }
+    }
+    let out = relaynet(dir.path(), &["completions", "tcsh"]);
+    assert_eq!(out.status.code(), Some(2));
+
+    let out = relaynet(dir.path(), &["man"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let page = stdout(&out);
+    assert!(page.starts_with(".ie"), "{}", &page[..page.len().min(200)]);
+    assert!(page.contains(".TH relaynet 1"), "{page}");
+    assert!(page.contains("bench\\-merge"), "{page}");
+
+    let out = relaynet(dir.path(), &["man", "--out-dir", "man"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let run_page = std::fs::read_to_string(dir.path().join("man/relaynet-run.1")).unwrap();
+    assert!(run_page.contains("subtask\\-timeout"), "{run_page}");
+    assert!(dir.path().join("man/relaynet.1").exists());
+    assert!(dir.path().join("man/relaynet-bench-merge.1").exists());
+}

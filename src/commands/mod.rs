@@ -33,6 +33,7 @@ macro_rules! errln {
 pub mod bench;
 pub mod channel;
 pub mod check;
+pub mod completions;
 pub mod plan;
 pub mod route;
 pub mod run;
