@@ -31,6 +31,8 @@ enum Command {
     Bench(commands::bench::Args),
     /// Merge shard CSVs of `bench --shard` into one summary and plots.
     BenchMerge(commands::bench::MergeArgs),
+    /// List the shipped worlds (worlds/*.toml), one line each.
+    Worlds(commands::worlds::Args),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(commands::completions::CompletionsArgs),
     /// Print the manual page (or write one per subcommand with --out-dir).
@@ -47,6 +49,7 @@ fn main() -> ExitCode {
         Command::Run(args) => commands::run::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::BenchMerge(args) => commands::bench::merge(args),
+        Command::Worlds(args) => commands::worlds::run(args),
         Command::Completions(args) => commands::completions::completions(args, Cli::command()),
         Command::Man(args) => commands::completions::man(args, Cli::command()),
     };

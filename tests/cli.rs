@@ -520,3 +520,46 @@ fn completions_and_man_pages_come_from_the_flags() {
     assert!(dir.path().join("man/relaynet.1").exists());
     assert!(dir.path().join("man/relaynet-bench-merge.1").exists());
 }
+
+#[test]
+fn worlds_lists_each_shipped_world_on_one_line() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = relaynet(root, &["worlds"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    let mut shipped: Vec<String> = std::fs::read_dir(root.join("worlds"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| format!("worlds/{}", p.file_name().unwrap().to_string_lossy()))
+        .collect();
+    shipped.sort();
+    let listed: Vec<&str> = text
+        .lines()
+        .map(|l| l.split_whitespace().next().unwrap())
+        .collect();
+    assert_eq!(listed, shipped, "{text}");
+    let levine = text
+        .lines()
+        .find(|l| l.starts_with("worlds/levine.toml"))
+        .unwrap();
+    assert!(
+        levine.contains("N = 5") && levine.contains("Levine"),
+        "{levine}"
+    );
+
+    let dir = folder(TINY_WORLD);
+    std::fs::write(dir.path().join("broken.toml"), "name = 3\n").unwrap();
+    let out = relaynet(dir.path(), &["worlds", "."]);
+    assert_eq!(out.status.code(), Some(2));
+    let text = stdout(&out);
+    assert_eq!(text.lines().count(), 2, "{text}");
+    assert!(
+        text.lines().next().unwrap().contains("does not load"),
+        "{text}"
+    );
+    assert!(
+        text.contains("N = 2, 2 waypoint(s), 5 wall segments"),
+        "{text}"
+    );
+}

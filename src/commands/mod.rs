@@ -38,6 +38,7 @@ pub mod plan;
 pub mod route;
 pub mod run;
 pub mod values;
+pub mod worlds;
 
 use std::io::Write;
 use std::path::Path;
