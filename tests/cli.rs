@@ -563,3 +563,146 @@ fn worlds_lists_each_shipped_world_on_one_line() {
         "{text}"
     );
 }
+
+/// A port nothing listens on: bind port 0 and let go of it.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Runs relaynet with `path_prefix` first on PATH; fails the test (and kills it) if it
+/// runs longer than `limit`.
+fn run_bounded(
+    dir: &Path,
+    path_prefix: &Path,
+    args: &[&str],
+    limit: std::time::Duration,
+) -> Output {
+    let path = format!(
+        "{}:{}",
+        path_prefix.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .current_dir(dir)
+        .env("PATH", path)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run relaynet");
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "relaynet {args:?} still ran after {limit:?}: {}",
+                stderr(&out)
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A `rerun` shim in `dir/bin` running `body` (after answering `--version`).
+fn viewer_shim(dir: &Path, body: &str) -> std::path::PathBuf {
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let script = format!("#!/bin/sh\ncase \"$1\" in --version) exit 0;; esac\n{body}\n");
+    std::fs::write(bin.join("rerun"), script).unwrap();
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::set_permissions(bin.join("rerun"), std::fs::Permissions::from_mode(0o755)).unwrap();
+    bin
+}
+
+#[test]
+fn spawn_goes_on_without_a_viewer_that_dies_or_never_listens() {
+    let dir = folder(TINY_WORLD);
+    let limit = std::time::Duration::from_secs(120);
+    // As a viewer on a machine without a display: winit fails and the process exits.
+    let bin = viewer_shim(dir.path(), "echo 'winit: no display' >&2\nexit 1");
+    let port = free_port().to_string();
+    let args = [
+        "run",
+        "tiny.toml",
+        "--spawn",
+        "--viewer-port",
+        &port,
+        "--report",
+        "a.json",
+    ];
+    let out = run_bounded(dir.path(), &bin, &args, limit);
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains("warning: --spawn: the Rerun viewer exited with status 1"),
+        "{err}"
+    );
+    assert!(
+        err.contains("--save FILE.rrd") && err.contains("--web-viewer"),
+        "{err}"
+    );
+    assert!(
+        stdout(&out).contains("waypoints 2/2 reached"),
+        "{}",
+        stdout(&out)
+    );
+    assert!(dir.path().join("a.json").exists());
+
+    // A viewer that hangs without listening: given up after a few seconds.
+    let pid_file = dir.path().join("viewer.pid");
+    viewer_shim(
+        dir.path(),
+        &format!(
+            "echo $$ > '{}'\nexec sleep 60 >/dev/null 2>&1",
+            pid_file.display()
+        ),
+    );
+    let out = run_bounded(dir.path(), &bin, &args, limit);
+    if let Ok(pid) = std::fs::read_to_string(&pid_file) {
+        let _ = std::process::Command::new("kill").arg(pid.trim()).status();
+    }
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains(&format!(
+            "the Rerun viewer did not listen on port {port} within 10 s"
+        )),
+        "{err}"
+    );
+}
+
+#[test]
+fn connect_to_nothing_says_the_recording_went_nowhere() {
+    let dir = folder(TINY_WORLD);
+    let url = format!("rerun+http://127.0.0.1:{}/proxy", free_port());
+    let out = run_bounded(
+        dir.path(),
+        dir.path(),
+        &[
+            "run",
+            "tiny.toml",
+            "--connect",
+            &url,
+            "--report",
+            "a.json",
+            "-q",
+        ],
+        std::time::Duration::from_secs(120),
+    );
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains(&format!(
+            "warning: --connect {url}: no Rerun viewer answered, so the recording goes nowhere"
+        )),
+        "{err}"
+    );
+    assert!(err.contains("--save FILE.rrd"), "{err}");
+    assert!(dir.path().join("a.json").exists());
+}

@@ -937,6 +937,15 @@ impl Drop for SavingViewer {
     }
 }
 
+/// A port nothing listens on: bind port 0 and let go of it.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
 fn wait_for_port(port: u16) {
     for _ in 0..200 {
         if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
@@ -970,12 +979,7 @@ fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
     restore_default_sigint();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
-    // A free port: bind port 0 and let go of it.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let streamed = dir.path().join("streamed.rrd");
     let child = Command::new(viewer_binary())
         .arg("--port")
@@ -1042,12 +1046,9 @@ fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
 
 #[test]
 fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
-    // rerun's spawn reuses a viewer already on its default port, and then the shim below
-    // would never run.
-    assert!(
-        std::net::TcpListener::bind("127.0.0.1:9876").is_ok(),
-        "port 9876 is in use (a Rerun viewer?): close it to run this test"
-    );
+    // A free port of its own: rerun's spawn reuses a viewer already listening on the port
+    // (a user's open viewer on the default 9876), and then the shim below would never run.
+    let port = free_port();
     restore_default_sigint();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
@@ -1078,6 +1079,7 @@ fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
         .current_dir(dir.path())
         .env("PATH", path)
         .args(["run", "tiny.toml", "--spawn", "--report", "a.json", "-q"])
+        .args(["--viewer-port", &port.to_string()])
         .output()
         .expect("run relaynet");
     let pid: u32 = std::fs::read_to_string(dir.path().join("viewer.pid"))
@@ -1096,7 +1098,7 @@ fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
         String::from_utf8_lossy(&out.stderr)
     );
     let args = std::fs::read_to_string(dir.path().join("viewer.args")).unwrap();
-    assert!(args.contains("--port=9876"), "{args}");
+    assert!(args.contains(&format!("--port={port}")), "{args}");
     viewer.settle(&spawned);
     viewer.stop();
     let summary = read_back(&spawned, &[]);

@@ -67,7 +67,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         None => {}
     }
-    if let Some(mut recorder) = args.viz.open(None)? {
+    let opened = args.viz.open(None)?;
+    for warning in &opened.warnings {
+        errln!("warning: {warning}");
+    }
+    if let Some(mut recorder) = opened.recorder {
         recorder.scene(&viz::Scene::of_world(&world));
         for subtask in &plan.subtasks {
             relaynet::sim::Observer::subtask_planned(&mut recorder, subtask);

@@ -59,9 +59,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
 
     // Every exit path drops the recorder, which writes the .rrd file's footer.
-    let mut recorder = args
+    let opened = args
         .viz
         .open(Some(&viz::default_recording_path(&args.file, seed)))?;
+    for warning in &opened.warnings {
+        errln!("warning: {warning}");
+    }
+    let mut recorder = opened.recorder;
     let report = sim::run_mission(&world, seed, &options, &mut recorder)
         .with_context(|| format!("simulating {}", args.file.display()))?;
     let recording = recorder.map(Recorder::finish).transpose()?.flatten();

@@ -2,10 +2,55 @@
 //! rerun's own `RerunArgs`, and the code that opens the matching stream.
 
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use rerun::sink::{FileSink, GrpcSink, LogSink};
 
 use super::{RERUN_VERSION, Recorder, RecorderSettings, VizError};
+
+/// How long `--spawn` waits for the viewer it started to listen before going on without
+/// it. A viewer takes about a second; one that cannot open a window exits sooner.
+pub const SPAWN_WAIT: Duration = Duration::from_secs(10);
+
+/// How long `--connect` waits for the viewer to accept a connection.
+pub const CONNECT_WAIT: Duration = Duration::from_secs(2);
+
+/// A sink that [`VizArgs::open`] left out, and why; the run goes on without it. Its text
+/// is one sentence with the way out.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum VizWarning {
+    /// `--spawn` started a viewer that exited, or did not listen in time.
+    #[error(
+        "--spawn: the Rerun viewer {what}{display}, so nothing is streamed to it; \
+         record to a file with --save FILE.rrd and open it later, or start `rerun --web-viewer` \
+         (it serves the viewer to a browser) and stream to it with --connect"
+    )]
+    ViewerDidNotStart {
+        /// What happened: `exited with status 1`, `did not listen on port 9876 within 10 s`.
+        what: String,
+        /// A hint when no display is set.
+        display: String,
+    },
+    /// `--connect` found nothing listening at the URL.
+    #[error(
+        "--connect {url}: no Rerun viewer answered, so the recording goes nowhere; start one \
+         first (`rerun`, or `rerun --web-viewer` for a browser), or record to a file with \
+         --save FILE.rrd"
+    )]
+    NoViewer {
+        /// The URL given.
+        url: String,
+    },
+}
+
+/// What [`VizArgs::open`] opened: the recorder, unless no sink is left, and the sinks it
+/// left out.
+pub struct Opened {
+    /// The recorder over every sink that could be opened.
+    pub recorder: Option<Recorder>,
+    /// The sinks left out; the command should print them.
+    pub warnings: Vec<VizWarning>,
+}
 
 /// The viewer's default gRPC endpoint (`rerun` listens there unless told otherwise).
 pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
@@ -20,9 +65,15 @@ pub struct VizArgs {
     #[arg(long, value_name = "FILE.rrd")]
     pub save: Option<PathBuf>,
 
-    /// Start a Rerun viewer and stream the recording to it live.
+    /// Start a Rerun viewer and stream the recording to it live (a viewer that does not
+    /// start, e.g. without a display, is reported and the run goes on without it).
     #[arg(long)]
     pub spawn: bool,
+
+    /// Port of the viewer that --spawn starts [default: 9876]; a viewer already listening
+    /// there is reused.
+    #[arg(long, value_name = "PORT", requires = "spawn")]
+    pub viewer_port: Option<u16>,
 
     /// Stream the recording to a running Rerun viewer (default URL
     /// rerun+http://127.0.0.1:9876/proxy).
@@ -76,16 +127,19 @@ impl VizArgs {
         }
     }
 
-    /// Opens the recording the flags ask for: `Ok(None)` with `--no-viz` (or no sink and no
-    /// default). Creates the parent folder of the file. A missing viewer binary with
-    /// `--spawn` is [`VizError::ViewerNotFound`], whose message says how to install one.
-    pub fn open(&self, default_path: Option<&Path>) -> Result<Option<Recorder>, VizError> {
+    /// Opens the recording the flags ask for: no recorder with `--no-viz` (or no sink and
+    /// no default). Creates the parent folder of the file. A missing viewer binary with
+    /// `--spawn` is [`VizError::ViewerNotFound`], whose message says how to install one; a
+    /// viewer that does not start within [`SPAWN_WAIT`], or nothing listening at the
+    /// `--connect` URL, leaves that sink out with a [`VizWarning`].
+    pub fn open(&self, default_path: Option<&Path>) -> Result<Opened, VizError> {
         let settings = RecorderSettings {
             record_tree: self.record_tree,
             ..Default::default()
         };
-        match self.sink_plan(default_path) {
-            SinkPlan::Off => Ok(None),
+        let mut warnings = Vec::new();
+        let recorder = match self.sink_plan(default_path) {
+            SinkPlan::Off => None,
             SinkPlan::Sinks {
                 save,
                 spawn,
@@ -102,21 +156,38 @@ impl VizArgs {
                     })?));
                 }
                 if spawn {
-                    sinks.push(Box::new(grpc_sink(&spawn_viewer(find_viewer())?)?));
+                    let port = self.viewer_port.unwrap_or(DEFAULT_VIEWER_PORT);
+                    match spawn_viewer(find_viewer(), port, SPAWN_WAIT)? {
+                        Ok(url) => sinks.push(Box::new(grpc_sink(&url)?)),
+                        Err(warning) => warnings.push(warning),
+                    }
                 }
                 if let Some(url) = &connect {
-                    sinks.push(Box::new(grpc_sink(url)?));
+                    // A sink that never connects would block the run once its queue is
+                    // full: it is left out.
+                    let sink = grpc_sink(url)?;
+                    if answers(url, CONNECT_WAIT) {
+                        sinks.push(Box::new(sink));
+                    } else {
+                        warnings.push(VizWarning::NoViewer { url: url.clone() });
+                    }
                 }
-                let rec = if sinks.len() == 1 {
-                    // A single sink keeps that sink's own batching defaults.
-                    let sink = sinks.pop().ok_or(VizError::NoSink)?;
-                    builder().set_sinks(vec![sink])?
-                } else {
-                    builder().set_sinks(sinks)?
-                };
-                Ok(Some(Recorder::new(rec, settings, save)))
+                match sinks.len() {
+                    0 => None,
+                    1 => {
+                        // A single sink keeps that sink's own batching defaults.
+                        let sink = sinks.pop().ok_or(VizError::NoSink)?;
+                        Some(Recorder::new(
+                            builder().set_sinks(vec![sink])?,
+                            settings,
+                            save,
+                        ))
+                    }
+                    _ => Some(Recorder::new(builder().set_sinks(sinks)?, settings, save)),
+                }
             }
-        }
+        };
+        Ok(Opened { recorder, warnings })
     }
 }
 
@@ -208,14 +279,73 @@ fn is_executable(path: &Path) -> bool {
     }
 }
 
-/// Starts the viewer `executable` (or reuses one already listening on the default port)
-/// and returns the URL to stream to; `None` (none found) is [`VizError::ViewerNotFound`].
-fn spawn_viewer(executable: Option<PathBuf>) -> Result<String, VizError> {
+/// The port `rerun` listens on unless told otherwise.
+pub const DEFAULT_VIEWER_PORT: u16 = 9876;
+
+/// Whether something accepts a TCP connection at the host and port of the viewer URL
+/// `url` within `wait`.
+fn answers(url: &str, wait: Duration) -> bool {
+    use std::net::ToSocketAddrs as _;
+    let Ok(uri) = url.parse::<rerun::external::re_uri::ProxyUri>() else {
+        return false;
+    };
+    let host = uri.origin.format_host();
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    let Ok(addrs) = (host, uri.origin.port).to_socket_addrs() else {
+        return false;
+    };
+    addrs
+        .into_iter()
+        .any(|addr| std::net::TcpStream::connect_timeout(&addr, wait).is_ok())
+}
+
+/// Whether process `pid`, a child of this one, has exited, and how (reaping it).
+#[cfg(unix)]
+fn exited(pid: u32) -> Option<String> {
+    let mut status = 0;
+    // SAFETY: waitpid with WNOHANG on our own child only reads its state into `status`.
+    let r = unsafe { libc::waitpid(pid as libc::pid_t, &mut status, libc::WNOHANG) };
+    if r == pid as libc::pid_t {
+        Some(if libc::WIFEXITED(status) {
+            format!("exited with status {}", libc::WEXITSTATUS(status))
+        } else {
+            format!("was killed by signal {}", libc::WTERMSIG(status))
+        })
+    } else {
+        None
+    }
+}
+
+#[cfg(not(unix))]
+fn exited(_pid: u32) -> Option<String> {
+    None
+}
+
+/// Why a viewer could not show a window, when that is plain from the environment.
+fn display_hint() -> String {
+    let unset = |v: &str| std::env::var_os(v).is_none_or(|s| s.is_empty());
+    if cfg!(target_os = "linux") && unset("DISPLAY") && unset("WAYLAND_DISPLAY") {
+        " (no display: DISPLAY and WAYLAND_DISPLAY are unset)".to_owned()
+    } else {
+        String::new()
+    }
+}
+
+/// Starts the viewer `executable` on `port` (or reuses one already listening there) and
+/// waits up to `wait` for it to listen: `Ok(Ok(url))` to stream to, or `Ok(Err(warning))`
+/// when it exited or did not listen in time. `None` (none found) is
+/// [`VizError::ViewerNotFound`].
+fn spawn_viewer(
+    executable: Option<PathBuf>,
+    port: u16,
+    wait: Duration,
+) -> Result<Result<String, VizWarning>, VizError> {
     let executable = executable.ok_or_else(|| VizError::ViewerNotFound {
         hint: install_hint(),
     })?;
     let opts = rerun::SpawnOptions {
         executable_path: Some(executable.to_string_lossy().into_owned()),
+        port,
         ..Default::default()
     };
     let info = rerun::spawn(&opts).map_err(|err| match err {
@@ -225,7 +355,34 @@ fn spawn_viewer(executable: Option<PathBuf>) -> Result<String, VizError> {
         },
         other => VizError::Spawn(Box::new(other)),
     })?;
-    Ok(format!("rerun+http://127.0.0.1:{}/proxy", info.port))
+    let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
+    let Some(pid) = info.child_pid else {
+        // A viewer was already listening there.
+        return Ok(Ok(url));
+    };
+    let start = Instant::now();
+    loop {
+        if let Some(how) = exited(pid) {
+            return Ok(Err(VizWarning::ViewerDidNotStart {
+                what: how,
+                display: display_hint(),
+            }));
+        }
+        if answers(&url, Duration::from_millis(200)) {
+            return Ok(Ok(url));
+        }
+        if start.elapsed() >= wait {
+            return Ok(Err(VizWarning::ViewerDidNotStart {
+                what: format!(
+                    "did not listen on port {} within {} s",
+                    info.port,
+                    wait.as_secs_f64()
+                ),
+                display: display_hint(),
+            }));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 #[cfg(test)]
@@ -311,11 +468,12 @@ mod tests {
     fn bad_connect_url_is_an_error_not_a_panic() {
         let args = parse(&["--connect", "not a url"]).unwrap();
         assert!(matches!(args.open(None), Err(VizError::BadUrl { .. })));
+        assert!(parse(&["--viewer-port", "1234"]).is_err(), "needs --spawn");
     }
 
     #[test]
     fn spawn_without_a_viewer_says_how_to_install_one() {
-        let err = spawn_viewer(None).unwrap_err();
+        let err = spawn_viewer(None, DEFAULT_VIEWER_PORT, SPAWN_WAIT).unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, VizError::ViewerNotFound { .. }), "{msg}");
         assert!(

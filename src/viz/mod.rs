@@ -41,7 +41,8 @@ mod recorder;
 pub mod shapes;
 
 pub use args::{
-    DEFAULT_CONNECT_URL, SinkPlan, VizArgs, default_recording_path, find_viewer, open_hint,
+    CONNECT_WAIT, DEFAULT_CONNECT_URL, DEFAULT_VIEWER_PORT, Opened, SPAWN_WAIT, SinkPlan, VizArgs,
+    VizWarning, default_recording_path, find_viewer, open_hint,
 };
 pub use recorder::{MapGeometry, Recorder, RecorderSettings, Scene, describe, node_color};
 
