@@ -13,6 +13,8 @@ use relaynet::bench::{
 };
 use relaynet::world::World;
 
+use super::values;
+
 /// The paper's grid: N = 3..8, a_min = 0.11..0.61, 10 trials, 300 s per subtask.
 const FULL: (&str, &str, usize, f64) = ("3..8", "0.11,0.21,0.31,0.41,0.51,0.61", 10, 300.0);
 /// `--quick`: a grid that finishes in about a minute on two cores.
@@ -29,22 +31,22 @@ pub struct Args {
     /// World file (e.g. worlds/benchmark.toml).
     pub world: PathBuf,
     /// Team sizes: `A..B` (inclusive), `A` or `A,B,C`. Default 3..8 (quick: 3..4).
-    #[arg(long)]
-    pub robots: Option<String>,
+    #[arg(long, allow_negative_numbers = true, value_parser = values::robots)]
+    pub robots: Option<values::Robots>,
     /// Leader rates a_min, comma-separated. Default 0.11,0.21,...,0.61 (quick: 0.11,0.31).
-    #[arg(long)]
-    pub rates: Option<String>,
+    #[arg(long, allow_negative_numbers = true, value_parser = values::rates)]
+    pub rates: Option<values::Rates>,
     /// Trials per (N, a_min) cell. Default 10 (quick: 2).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub trials: Option<usize>,
-    /// ε of eq. (2).
-    #[arg(long, default_value_t = 0.8)]
+    /// ε of eq. (2), in (0.5, 1).
+    #[arg(long, default_value_t = 0.8, allow_negative_numbers = true, value_parser = values::confidence)]
     pub confidence: f64,
     /// Planning budget per subtask, seconds. Default 300 (quick: 10).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
     pub timeout_secs: Option<f64>,
     /// Worker threads. Default: the available parallelism.
-    #[arg(long, short)]
+    #[arg(long, short, allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub jobs: Option<usize>,
     /// Per-trial results CSV.
     #[arg(long, short, default_value = "results.csv")]
@@ -71,7 +73,7 @@ pub struct Args {
     pub seed: Option<u64>,
     /// a_min of the Fig. 5c spread plot. Default 0.61, or the largest rate with a solved
     /// trial.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::rate)]
     pub spread_rate: Option<f64>,
 }
 
@@ -85,7 +87,7 @@ pub struct MergeArgs {
     #[arg(long, short, default_value = "merged.csv")]
     pub out: PathBuf,
     /// a_min of the Fig. 5c spread plot (default as in `bench`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::rate)]
     pub spread_rate: Option<f64>,
 }
 
@@ -113,9 +115,9 @@ fn spread_rate(arg: Option<f64>, rows: &[bench::Row]) -> Option<f64> {
 
 fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyhow::Result<()> {
     let out = bench::write_outputs(paths, rows, spread_rate(spread, rows))?;
-    println!("{}", format_table(&out.cells));
+    outln!("{}", format_table(&out.cells))?;
     if out.variants.len() > 1 {
-        println!("{}", format_variant_table(&out.variants));
+        outln!("{}", format_variant_table(&out.variants))?;
     }
     match median_subtask_secs(
         rows.iter()
@@ -124,8 +126,8 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
             .collect::<Vec<_>>()
             .as_slice(),
     ) {
-        Some(m) => println!("median planning time per subtask over solved trials: {m:.3} s"),
-        None => println!("no trial solved"),
+        Some(m) => outln!("median planning time per subtask over solved trials: {m:.3} s")?,
+        None => outln!("no trial solved")?,
     }
     let misses = target_misses(&out.cells);
     if !misses.is_empty() {
@@ -138,23 +140,40 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
                 )
             })
             .collect();
-        println!(
+        outln!(
             "cells below 90 % solved where a team of N or fewer solved some trial: {}",
             list.join(", ")
-        );
+        )?;
     }
     for p in &out.written {
-        println!("wrote {}", p.display());
+        outln!("wrote {}", p.display())?;
     }
+    Ok(())
+}
+
+/// `--out -` is refused: the sweep appends to its CSV (and resumes from it), and writes
+/// its summary and plots beside it.
+fn needs_a_file(out: &std::path::Path) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        !super::is_stdout(out),
+        "--out -: bench writes its summary CSV and plots beside the results CSV (and resumes from it), so it needs a file name, not standard output"
+    );
     Ok(())
 }
 
 /// Runs the sweep.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    needs_a_file(&args.out)?;
     let defaults = if args.quick { QUICK } else { FULL };
     let world = World::load(&args.world)?;
-    let robots = bench::parse_robots(args.robots.as_deref().unwrap_or(defaults.0))?;
-    let rates = bench::parse_rates(args.rates.as_deref().unwrap_or(defaults.1))?;
+    let robots = match args.robots {
+        Some(values::Robots(r)) => r,
+        None => bench::parse_robots(defaults.0)?,
+    };
+    let rates = match args.rates {
+        Some(values::Rates(r)) => r,
+        None => bench::parse_rates(defaults.1)?,
+    };
     let variants = if args.ablation {
         Variant::ablation_set(&world.planner)
     } else {
@@ -188,7 +207,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )?;
     let paths = OutputPaths::new(&args.out);
     let shard_len = config.shard_trials().len();
-    eprintln!(
+    errln!(
         "bench {}: N {:?} × a_min {:?} × {} trials × {} variant(s), shard {}/{} = {} trials, \
          {} s per subtask, ε = {}, base seed {}, {} job(s) -> {}",
         world.name,
@@ -210,9 +229,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let outcome = outcome.with_context(|| format!("sweep into {}", paths.rows.display()))?;
     if outcome.dropped_partial {
-        eprintln!("dropped a partial last line left by an interrupted run");
+        errln!("dropped a partial last line left by an interrupted run");
     }
-    eprintln!(
+    errln!(
         "ran {} trial(s), skipped {} already in {}",
         outcome.ran,
         outcome.skipped,
@@ -256,13 +275,17 @@ fn duplicate_warning(duplicates: &[bench::Duplicate]) -> String {
 
 /// Merges shards.
 pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
+    needs_a_file(&args.out)?;
+    for file in &args.files {
+        std::fs::metadata(file).map_err(|e| super::read_error("the shard CSV", file, &e))?;
+    }
     let (rows, duplicates) = bench::merge_files(&args.files)?;
     if !duplicates.is_empty() {
-        eprintln!("{}", duplicate_warning(&duplicates));
+        errln!("{}", duplicate_warning(&duplicates));
     }
     let paths = OutputPaths::new(&args.out);
     bench::write_rows_atomic(&paths.rows, &rows)?;
-    eprintln!(
+    errln!(
         "merged {} rows from {} file(s) into {}",
         rows.len(),
         args.files.len(),

@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use relaynet::planner::SubtaskOutcome;
 use relaynet::sim::{self, Report, RunOptions};
 use relaynet::viz::{self, Recorder, VizArgs};
 use relaynet::world::World;
@@ -23,17 +24,19 @@ pub struct Args {
     /// derived from it.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write the JSON report here, atomically [default: runs/<world file stem>-seed<S>/report.json].
+    /// Write the JSON report here, atomically; `-` prints it on standard output (the table
+    /// then goes to standard error) [default: runs/<world file stem>-seed<S>/report.json].
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
     /// Rerun recording: by default saved to runs/<world>-seed<S>/recording.rrd.
     #[command(flatten)]
     pub viz: VizArgs,
-    /// Write the per-sample series `t,node,abar,avar,a_hat,a_min` as CSV.
+    /// Write the per-sample series `t,node,abar,avar,a_hat,a_min` as CSV; `-` prints it on
+    /// standard output (the table then goes to standard error).
     #[arg(long, value_name = "FILE")]
     pub samples_csv: Option<PathBuf>,
     /// Planning budget per subtask, seconds (default: the world's `subtask_timeout_secs`).
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = super::values::positive)]
     pub subtask_timeout: Option<f64>,
     /// Do not print the table (the report and exit code still tell the outcome).
     #[arg(long, short)]
@@ -42,23 +45,27 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let report_out = args.report.as_deref().is_some_and(super::is_stdout);
+    let samples_out = args.samples_csv.as_deref().is_some_and(super::is_stdout);
+    anyhow::ensure!(
+        !(report_out && samples_out),
+        "--report - and --samples-csv - would both print on standard output: give one of them a file"
+    );
     let world = World::load(&args.file)?;
     let seed = args.seed.unwrap_or(world.seed);
-    if let Some(t) = args.subtask_timeout {
-        anyhow::ensure!(
-            t.is_finite() && t > 0.0,
-            "--subtask-timeout must be positive, got {t}"
-        );
-    }
     let options = RunOptions {
         record_samples: args.samples_csv.is_some(),
         subtask_timeout_secs: args.subtask_timeout,
     };
 
     // Every exit path drops the recorder, which writes the .rrd file's footer.
-    let mut recorder = args
+    let opened = args
         .viz
         .open(Some(&viz::default_recording_path(&args.file, seed)))?;
+    for warning in &opened.warnings {
+        errln!("warning: {warning}");
+    }
+    let mut recorder = opened.recorder;
     let report = sim::run_mission(&world, seed, &options, &mut recorder)
         .with_context(|| format!("simulating {}", args.file.display()))?;
     let recording = recorder.map(Recorder::finish).transpose()?.flatten();
@@ -75,18 +82,37 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             path
         }
     };
-    report.write_json(&report_path)?;
-    if let Some(path) = &args.samples_csv {
-        report.write_samples_csv(path)?;
+    if report_out {
+        out!("{}", report.to_json() + "\n")?;
+    } else {
+        report
+            .write_json(&report_path)
+            .map_err(|e| sim_write_error("the report", &report_path, e))?;
+    }
+    match &args.samples_csv {
+        Some(_) if samples_out => out!("{}", report.samples_csv())?,
+        Some(path) => report
+            .write_samples_csv(path)
+            .map_err(|e| sim_write_error("the samples CSV", path, e))?,
+        None => {}
     }
     if !args.quiet {
-        print!("{}", table(&report, world.n_robots()));
-        println!("report: {}", report_path.display());
-        if let Some(path) = &args.samples_csv {
-            println!("samples: {}", path.display());
+        // Data on standard output moves the table to standard error.
+        let mut text = table(&report, world.n_robots());
+        use std::fmt::Write as _;
+        if !report_out {
+            let _ = writeln!(text, "report: {}", report_path.display());
+        }
+        if let Some(path) = args.samples_csv.as_ref().filter(|_| !samples_out) {
+            let _ = writeln!(text, "samples: {}", path.display());
         }
         if let Some(path) = &recording {
-            println!("{}", viz::open_hint(path));
+            let _ = writeln!(text, "{}", viz::open_hint(path));
+        }
+        if report_out || samples_out {
+            errln!("{}", text.trim_end());
+        } else {
+            out!("{text}")?;
         }
     }
     Ok(if report.success() {
@@ -94,6 +120,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// A failed report or samples write as one sentence.
+fn sim_write_error(what: &str, path: &std::path::Path, err: sim::SimError) -> anyhow::Error {
+    match err {
+        sim::SimError::Io { source, .. } => super::write_error(what, path, &source),
+        other => other.into(),
+    }
 }
 
 /// The Sec. IV table and the run summary.
@@ -116,19 +150,27 @@ fn table(r: &Report, n_robots: usize) -> String {
         "{:>4}  {:<6}  {:>6}  {:>12}  {:>22}",
         "node", "role", "a_min", "% time below", "predicted P[a > a_min]"
     );
+    // Over no samples there is no fraction: the cells say so rather than show 0 %.
+    let flown = r.samples > 0;
+    let frac = |x: f64| if flown { pct(x) } else { "not flown".into() };
     for n in &r.nodes {
         let role = match n.role {
             sim::Role::Leader => "leader",
             sim::Role::Relay => "relay",
         };
+        let predicted = if flown {
+            format!("{:.3}", n.predicted_probability)
+        } else {
+            "not flown".into()
+        };
         let _ = writeln!(
             s,
-            "{:>4}  {:<6}  {:>6.3}  {:>12}  {:>22.3}",
+            "{:>4}  {:<6}  {:>6.3}  {:>12}  {:>22}",
             n.id,
             role,
             n.a_min,
-            pct(n.fraction_below),
-            n.predicted_probability
+            frac(n.fraction_below),
+            predicted
         );
     }
     let _ = writeln!(
@@ -137,7 +179,7 @@ fn table(r: &Report, n_robots: usize) -> String {
         "any",
         "union",
         "",
-        pct(r.union_fraction_below)
+        frac(r.union_fraction_below)
     );
     let _ = writeln!(
         s,
@@ -145,23 +187,27 @@ fn table(r: &Report, n_robots: usize) -> String {
         "sum",
         "",
         "",
-        pct(r.sum_fraction_below)
+        frac(r.sum_fraction_below)
     );
     let _ = writeln!(s);
     for n in &r.nodes {
-        let _ = writeln!(
-            s,
-            "node {}: {} of the time below a_min {} the budget {}: {}",
-            n.id,
-            pct(n.fraction_below),
-            if n.budget_holds {
-                "is within"
-            } else {
-                "EXCEEDS"
-            },
-            pct(r.budget),
-            if n.budget_holds { "holds" } else { "FAILS" }
-        );
+        let _ = match n.budget_holds {
+            Some(holds) => writeln!(
+                s,
+                "node {}: {} of the time below a_min {} the budget {}: {}",
+                n.id,
+                pct(n.fraction_below),
+                if holds { "is within" } else { "EXCEEDS" },
+                pct(r.budget),
+                if holds { "holds" } else { "FAILS" }
+            ),
+            None => writeln!(
+                s,
+                "node {}: not flown (no channel samples), so the budget {} is not judged",
+                n.id,
+                pct(r.budget)
+            ),
+        };
     }
     let _ = writeln!(s);
     let _ = writeln!(
@@ -182,7 +228,38 @@ fn table(r: &Report, n_robots: usize) -> String {
         );
     }
     for w in r.waypoints.iter().filter(|w| !w.reached) {
-        let _ = writeln!(s, "  waypoint {} not reached: {:?}", w.index, w.outcome);
+        let at = format!("({:.2}, {:.2})", w.position[0], w.position[1]);
+        let _ = match &w.outcome {
+            SubtaskOutcome::Solved => writeln!(
+                s,
+                "  waypoint {} at {at} not reached: its plan was solved, but the flight did not end within the goal tolerance",
+                w.waypoint
+            ),
+            outcome => writeln!(
+                s,
+                "  waypoint {} at {at} not reached: {outcome}",
+                w.waypoint
+            ),
+        };
+    }
+    let attempted = r.waypoints.iter().map(|w| w.waypoint).max().unwrap_or(0);
+    match r.waypoints_total - attempted.min(r.waypoints_total) {
+        0 => {}
+        1 => {
+            let _ = writeln!(
+                s,
+                "  waypoint {} not attempted: the mission stopped before it",
+                attempted + 1
+            );
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "  waypoints {} to {} not attempted: the mission stopped before them",
+                attempted + 1,
+                r.waypoints_total
+            );
+        }
     }
     let _ = writeln!(
         s,
