@@ -9,7 +9,24 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use relaynet::Point;
-use relaynet::world::{Bounds, Map, World};
+use relaynet::world::{Bounds, Map};
+
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
 
 const BATCH: usize = 1000;
 
@@ -38,7 +55,7 @@ fn office() -> Map {
 
 /// The Levine drawing rasterised at 0.05 m: a 652 x 432 grid.
 fn levine_grid() -> Map {
-    let world = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml")).unwrap();
+    let world = scenario_load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml")).unwrap();
     Map::from_grid(world.map.rasterize(0.05, 0.0)).unwrap()
 }
 

@@ -15,6 +15,23 @@ use rand::{RngExt, SeedableRng};
 use relaynet::Point;
 use relaynet::radio::{FreeSpace, LinkGeometry, RadioModel, RadioParams};
 
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
+
 /// Segments a–b and c–d properly intersect.
 fn crosses(a: Point, b: Point, c: Point, d: Point) -> bool {
     let orient = |p: Point, q: Point, r: Point| (q - p).perp(&(r - p));
@@ -58,13 +75,11 @@ fn benches(c: &mut Criterion) {
             BenchmarkId::new("free_space", robots),
             &nodes,
             |b, nodes| {
-                b.iter(|| {
-                    model.fill_matrices_in(&FreeSpace, black_box(nodes), &mut rbar, &mut rvar)
-                })
+                b.iter(|| model.fill_matrices(&FreeSpace, black_box(nodes), &mut rbar, &mut rvar))
             },
         );
         group.bench_with_input(BenchmarkId::new("40_walls", robots), &nodes, |b, nodes| {
-            b.iter(|| model.fill_matrices_in(&walls, black_box(nodes), &mut rbar, &mut rvar))
+            b.iter(|| model.fill_matrices(&walls, black_box(nodes), &mut rbar, &mut rvar))
         });
         group.bench_with_input(
             BenchmarkId::new("update_node_free_space", robots),
@@ -89,7 +104,7 @@ fn benches(c: &mut Criterion) {
     }
     // The real thing: the Levine world's map.
     let levine = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
-    if let Ok(world) = relaynet::world::World::load(levine) {
+    if let Ok(world) = scenario_load(levine) {
         let b = world.map.bounds();
         for robots in [5usize, 10] {
             let mut nodes = Vec::new();

@@ -14,11 +14,28 @@ use nalgebra::DMatrix;
 use relaynet::Point;
 use relaynet::planner::{PlanState, PlanStats, SubtaskOutcome, SubtaskPlan};
 use relaynet::radio::RadioModel;
-use relaynet::sim::{NullObserver, Report, RunOptions, Simulator};
+use relaynet::sim::{NullObserver, Report, RunOptions, SimSettings, Simulator};
 use relaynet::world::World;
 
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
+
 fn levine() -> World {
-    World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml")).expect("levine")
+    scenario_load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml")).expect("levine")
 }
 
 /// One straight plan per waypoint: the leader moves, the others hold; chain routing.
@@ -68,8 +85,11 @@ fn bench_mission(c: &mut Criterion) {
     let mut group = c.benchmark_group("levine_hand_plan");
     group.sample_size(20);
     for period in [0.2, 0.02, 20.0] {
-        let mut w = levine();
-        w.sim.channel_period_secs = period;
+        let w = levine();
+        let settings = SimSettings {
+            channel_period_secs: period,
+            ..SimSettings::default()
+        };
         let plans = plans(&w);
         let radio = RadioModel::new(w.radio.clone());
         group.bench_with_input(
@@ -78,7 +98,10 @@ fn bench_mission(c: &mut Criterion) {
             // Setup (the Rapier world and the radio's moment table) is not timed.
             |b, plans| {
                 b.iter_batched(
-                    || Simulator::with_radio(&w, 1, &RunOptions::default(), radio.clone()),
+                    || {
+                        let options = RunOptions::default();
+                        Simulator::with_radio(&w, &settings, 1, &options, radio.clone())
+                    },
                     |sim| black_box(mission(sim.expect("simulator"), plans)),
                     BatchSize::SmallInput,
                 )

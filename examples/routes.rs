@@ -14,7 +14,7 @@
 use anyhow::{Result, bail};
 use clap::Parser;
 use relaynet::planner::Planner;
-use relaynet::world::World;
+use relaynet::scenario::Scenario;
 
 #[derive(Parser)]
 #[command(about = "The chain's routes to each waypoint and their a_Δ")]
@@ -34,7 +34,11 @@ struct Args {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    let mut world = World::load(&args.world)?;
+    let Scenario {
+        mut world,
+        mut planner,
+        ..
+    } = Scenario::load(&args.world)?;
     if let Some(n) = args.robots {
         world
             .keep_first_robots(n)
@@ -46,8 +50,8 @@ fn main() -> Result<()> {
     if args.routes == 0 {
         bail!("--routes 0: at least 1 (the shortest path) is needed");
     }
-    world.planner.chain_routes = args.routes;
-    let mut planner = Planner::try_new(&world)?;
+    planner.chain_routes = args.routes;
+    let mut planner = Planner::try_new(&world, &planner)?;
     let start = world.team.robots.clone();
     for (w, &goal) in world.mission.waypoints.iter().enumerate() {
         let choices = planner.chain_route_choices(goal);

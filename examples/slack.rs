@@ -17,7 +17,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use nalgebra::DMatrix;
 use relaynet::planner::validity::{NetworkOracle, WorldNetwork};
-use relaynet::world::World;
+use relaynet::scenario::Scenario;
 
 #[derive(Parser)]
 #[command(about = "The slack a_Δ of eq. (5) at given team configurations")]
@@ -37,7 +37,9 @@ struct Args {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    let mut world = World::load(&args.world)?;
+    let Scenario {
+        mut world, planner, ..
+    } = Scenario::load(&args.world)?;
     if let Some(n) = args.robots {
         world
             .keep_first_robots(n)
@@ -47,11 +49,7 @@ fn main() -> Result<()> {
         world.requirements.leader_rate = rate;
     }
     let n = world.team.robots.len();
-    let mut net = WorldNetwork::new(
-        &world,
-        world.planner.routing,
-        world.planner.routing_settings.clone(),
-    );
+    let mut net = WorldNetwork::new(&world, planner.routing, planner.routing_settings.clone());
     let n1 = net.n_nodes();
     let mut alpha = DMatrix::zeros(n1, n1);
     for conf in &args.configs {

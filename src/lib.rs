@@ -41,6 +41,7 @@ pub mod bench;
 pub mod planner;
 pub mod radio;
 pub mod routing;
+pub mod scenario;
 pub mod seed;
 pub mod sim;
 pub mod stats;

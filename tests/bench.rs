@@ -15,6 +15,23 @@ use relaynet::bench::{
 };
 use relaynet::planner::PlannerSettings;
 
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
+
 /// A fake trial: everything is drawn from the trial's seed, so equal seeds give equal
 /// rows whatever the thread or order. It sleeps a little to shuffle finishing order.
 fn fake(spec: &TrialSpec) -> TrialResult {
@@ -580,7 +597,7 @@ fn a_simulated_trial_plans_what_the_planning_trial_plans() {
     // `bench --simulate` flies the mission `bench` plans: the same seed, the same plan
     // (no `[sim.replan]` in the benchmark world), so the planning columns agree.
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/benchmark.toml");
-    let world = relaynet::world::World::load(path).expect("worlds/benchmark.toml");
+    let world = relaynet::scenario::Scenario::load(path).expect("worlds/benchmark.toml");
     assert!(!world.sim.replan.enabled);
     let spec = bench::TrialSpec {
         global_index: 0,

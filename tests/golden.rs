@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use relaynet::bench::{PlannerRunner, TrialSpec, Variant, trial_seed};
 use relaynet::planner::{MissionPlan, PlanState, plan_mission};
-use relaynet::world::World;
+use relaynet::scenario::Scenario;
 
 fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
@@ -93,12 +93,12 @@ fn mission_lines(name: &str, plan: &MissionPlan) -> Vec<String> {
 /// Every golden mission: Levine seeds 1..=10, then the benchmark grid.
 fn fresh_lines() -> Vec<String> {
     let mut lines = Vec::new();
-    let levine = World::load(repo("worlds/levine.toml")).expect("levine loads");
+    let levine = Scenario::load(repo("worlds/levine.toml")).expect("levine loads");
     for seed in 1..=10 {
-        let plan = plan_mission(&levine, seed);
+        let plan = plan_mission(&levine.world, &levine.planner, seed);
         lines.extend(mission_lines(&format!("levine seed={seed}"), &plan));
     }
-    let bench = World::load(repo("worlds/benchmark.toml")).expect("benchmark loads");
+    let bench = Scenario::load(repo("worlds/benchmark.toml")).expect("benchmark loads");
     let runner = PlannerRunner::new(&bench, 6, 0.8, 300.0, false).expect("runner");
     let variant = Variant::default_of(&bench.planner);
     // The quick cells, then two harder trials: N = 3 at a_min = 0.21 trial 2 lays a chain
@@ -119,10 +119,10 @@ fn fresh_lines() -> Vec<String> {
                 n_robots: n,
                 a_min,
                 trial,
-                seed: trial_seed(bench.seed, n, a_min, trial),
+                seed: trial_seed(bench.world.seed, n, a_min, trial),
             };
-            let world = runner.trial_world(&spec);
-            let plan = plan_mission(&world, spec.seed);
+            let scenario = runner.trial_scenario(&spec);
+            let plan = plan_mission(&scenario.world, &scenario.planner, spec.seed);
             let name = format!("benchmark n={n} a_min={a_min} trial={trial}");
             lines.extend(mission_lines(&name, &plan));
         }

@@ -13,6 +13,7 @@ use relaynet::planner::{
 };
 use relaynet::radio::RadioModel;
 use relaynet::routing::reliability;
+use relaynet::scenario::Scenario;
 use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
 
 mod common;
@@ -32,7 +33,7 @@ fn world(
     leader: usize,
     leader_rate: f64,
     waypoints: Vec<Point>,
-) -> World {
+) -> Scenario {
     let map = Map::from_walls(
         walls,
         Bounds {
@@ -58,17 +59,18 @@ fn world(
         goal_tolerance_m: 0.5,
         subtask_timeout_secs: 60.0,
     };
-    let mut world =
-        World::from_parts("test", map, team, requirements, mission).expect("valid world");
-    world.planner = PlannerSettings {
-        max_iterations: Some(20_000),
-        ..PlannerSettings::default()
-    };
-    world
+    Scenario {
+        world: World::from_parts("test", map, team, requirements, mission).expect("valid world"),
+        planner: PlannerSettings {
+            max_iterations: Some(20_000),
+            ..PlannerSettings::default()
+        },
+        sim: Default::default(),
+    }
 }
 
 /// Open field, 30 m × 12 m, 3 robots, leader to the far end.
-fn open_field() -> World {
+fn open_field() -> Scenario {
     world(
         vec![],
         (30.0, 12.0),
@@ -83,7 +85,7 @@ fn open_field() -> World {
 /// An L-shaped corridor (2 m wide): along y ∈ [0, 2] to x = 30, then up x ∈ [28, 30] to
 /// y = 20. The goal is round the corner, 31 m from the base behind the wall: too far for
 /// any link through the wall, so relays must stand in the corner.
-fn bend() -> World {
+fn bend() -> Scenario {
     let walls = vec![
         vec![p(0.0, 2.0), p(28.0, 2.0), p(28.0, 20.0)], // inner wall of the L
     ];
@@ -100,7 +102,7 @@ fn bend() -> World {
 
 /// Two corridors from a hall to the goal room; the upper one is closed by a wall, so
 /// only the lower branch is feasible.
-fn two_corridors() -> World {
+fn two_corridors() -> Scenario {
     let walls = vec![
         // Hall x ∈ [0, 6], corridors y ∈ [2, 4] (lower) and y ∈ [8, 10] (upper) to x = 14.
         vec![p(6.0, 0.0), p(6.0, 2.0), p(14.0, 2.0), p(14.0, 0.0)],
@@ -127,7 +129,7 @@ fn two_corridors() -> World {
 }
 
 /// One robot, a goal 28 m away that it cannot serve at 0.25: no plan exists.
-fn lone_robot_far_goal() -> World {
+fn lone_robot_far_goal() -> Scenario {
     world(
         vec![],
         (30.0, 4.0),
@@ -144,21 +146,21 @@ fn lone_robot_far_goal() -> World {
 /// routing module's Φ form on freshly computed rates. At the states themselves, where the
 /// planner verified, reliability must be ≥ ε; between them a dip of `tol` is allowed
 /// (the planner certifies at Δx resolution only).
-fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
+fn verify_plan(world: &Scenario, plan: &SubtaskPlan, tol: f64) {
     assert_eq!(plan.outcome, SubtaskOutcome::Solved);
-    let n = world.n_robots();
+    let n = world.world.n_robots();
     let n1 = n + 1;
-    let radio = RadioModel::new(world.radio.clone());
-    let a_min = world.a_min();
-    let eps = world.requirements.confidence;
-    let r = world.team.radius_m;
+    let radio = RadioModel::new(world.world.radio.clone());
+    let a_min = world.world.a_min();
+    let eps = world.world.requirements.confidence;
+    let r = world.world.team.radius_m;
     let fine = world.planner.resolution_m / 10.0;
     let (mut rbar, mut rvar) = (DMatrix::zeros(n1, n1), DMatrix::zeros(n1, n1));
     let mut rel = vec![0.0; n1];
     let mut check = |robots: &[Point], alpha: &DMatrix<f64>, min_rel: f64, what: &str| {
         for (i, &x) in robots.iter().enumerate() {
             assert!(
-                world.map.disk_is_free(x, r),
+                world.world.map.disk_is_free(x, r),
                 "{what}: robot {} at {x:?} collides",
                 i + 1
             );
@@ -167,8 +169,8 @@ fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
             }
         }
         radio.fill_matrices(
-            &world.map,
-            &world.node_positions(robots),
+            &world.world.map,
+            &world.world.node_positions(robots),
             &mut rbar,
             &mut rvar,
         );
@@ -178,14 +180,17 @@ fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
     };
     let states: &[PlanState] = &plan.states;
     assert!(!states.is_empty());
-    let leader = world.team.leader - 1;
-    let goal = world.mission.waypoints[plan.waypoint];
-    assert!((states.last().unwrap().robots[leader] - goal).norm() < world.mission.goal_tolerance_m);
+    let leader = world.world.team.leader - 1;
+    let goal = world.world.mission.waypoints[plan.waypoint];
+    assert!(
+        (states.last().unwrap().robots[leader] - goal).norm()
+            < world.world.mission.goal_tolerance_m
+    );
     for (k, w) in states.windows(2).enumerate() {
         let (a, b) = (&w[0], &w[1]);
         for i in 0..n {
             assert!(
-                world.map.capsule_is_free(a.robots[i], b.robots[i], r),
+                world.world.map.capsule_is_free(a.robots[i], b.robots[i], r),
                 "segment {k}: robot {} sweeps a wall, {:?} to {:?}",
                 i + 1,
                 a.robots[i],
@@ -213,10 +218,10 @@ fn verify_plan(world: &World, plan: &SubtaskPlan, tol: f64) {
     check(&last.robots, &last.alpha, eps - 1e-6, "final state");
 }
 
-fn plan(world: &World, seed: u64) -> SubtaskPlan {
-    let mut planner = Planner::try_new(world).expect("valid settings");
+fn plan(world: &Scenario, seed: u64) -> SubtaskPlan {
+    let mut planner = Planner::try_new(&world.world, &world.planner).expect("valid settings");
     let mut rng = StdRng::seed_from_u64(seed);
-    planner.plan_subtask(&Start::at(&world.team.robots), 0, &mut rng, 60.0)
+    planner.plan_subtask(&Start::at(&world.world.team.robots), 0, &mut rng, 60.0)
 }
 
 #[test]
@@ -239,7 +244,7 @@ fn solves_a_corridor_with_a_bend_by_spreading_relays_round_the_corner() {
         .robots
         .iter()
         .enumerate()
-        .any(|(i, &x)| i + 1 != w.team.leader && x.x > 24.0 && x.y < 5.0);
+        .any(|(i, &x)| i + 1 != w.world.team.leader && x.x > 24.0 && x.y < 5.0);
     assert!(corner_relay, "no relay near the corner: {:?}", last.robots);
 }
 
@@ -250,7 +255,7 @@ fn takes_the_only_feasible_branch_of_two_corridors() {
     verify_plan(&w, &plan, 0.01);
     // The leader reaches the goal room through the lower corridor: some point of its path
     // (segments sampled every 0.1 m) lies inside it.
-    let leader = w.team.leader - 1;
+    let leader = w.world.team.leader - 1;
     let through_lower = plan.states.windows(2).any(|st| {
         let (a, b) = (st[0].robots[leader], st[1].robots[leader]);
         let n = ((b - a).norm() / 0.1).ceil().max(1.0) as usize;
@@ -362,7 +367,7 @@ fn every_sampler_solves_the_open_field() {
 #[test]
 fn an_invalid_start_is_reported_at_once() {
     let w = bend();
-    let mut planner = Planner::try_new(&w).expect("valid settings");
+    let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");
     let mut rng = StdRng::seed_from_u64(1);
     // Robot 2 touches the corridor wall.
     let start = vec![p(1.5, 1.0), p(10.0, 1.9), p(3.5, 1.0)];
@@ -395,11 +400,11 @@ fn an_invalid_start_is_reported_at_once() {
 fn a_goal_inside_a_wall_is_rejected_at_once() {
     let mut w = bend();
     // On the wall line.
-    w.mission.waypoints[0] = p(28.0, 10.0);
-    w.mission.subtask_timeout_secs = 1e6;
-    let mut planner = Planner::try_new(&w).expect("valid settings");
+    w.world.mission.waypoints[0] = p(28.0, 10.0);
+    w.world.mission.subtask_timeout_secs = 1e6;
+    let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");
     let mut rng = StdRng::seed_from_u64(1);
-    let out = planner.plan_subtask(&Start::at(&w.team.robots), 0, &mut rng, 1e6);
+    let out = planner.plan_subtask(&Start::at(&w.world.team.robots), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::UnreachableGoal(_)),
         "{:?}",
@@ -407,9 +412,9 @@ fn a_goal_inside_a_wall_is_rejected_at_once() {
     );
     assert_eq!(out.stats.work.samples, 0);
     // Free, but walled off from the corridor: no path from the base.
-    w.mission.waypoints[0] = p(10.0, 10.0);
-    let mut planner = Planner::try_new(&w).expect("valid settings");
-    let out = planner.plan_subtask(&Start::at(&w.team.robots), 0, &mut rng, 1e6);
+    w.world.mission.waypoints[0] = p(10.0, 10.0);
+    let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");
+    let out = planner.plan_subtask(&Start::at(&w.world.team.robots), 0, &mut rng, 1e6);
     assert!(
         matches!(out.outcome, SubtaskOutcome::UnreachableGoal(_)),
         "{:?}",
@@ -494,10 +499,10 @@ fn restarts_share_one_iteration_budget() {
 /// The woven ring with two waypoints: the first just inside the ring, the second across
 /// it at a rate that only the south route carries well. Backtracking after 10 iterations
 /// re-plans the first subtask early and often.
-fn backtracking_ring(backtrack: Option<u64>) -> World {
+fn backtracking_ring(backtrack: Option<u64>) -> Scenario {
     let mut w = woven_ring(3);
-    w.requirements.leader_rate = 0.32;
-    w.mission.waypoints = vec![p(3.5, 9.0), p(29.0, 9.0)];
+    w.world.requirements.leader_rate = 0.32;
+    w.world.mission.waypoints = vec![p(3.5, 9.0), p(29.0, 9.0)];
     w.planner.backtrack_iterations = backtrack;
     w.planner.max_iterations = Some(2_000);
     w
@@ -506,7 +511,7 @@ fn backtracking_ring(backtrack: Option<u64>) -> World {
 #[test]
 fn backtracking_replans_the_previous_subtask_and_every_start_is_a_real_end() {
     let w = backtracking_ring(Some(10));
-    let m = plan_mission(&w, 1);
+    let m = plan_mission(&w.world, &w.planner, 1);
     let (first, second) = (&m.subtasks[0], &m.subtasks[1]);
     assert_eq!(
         first.stats.work.backtracks, 0,
@@ -523,7 +528,7 @@ fn backtracking_replans_the_previous_subtask_and_every_start_is_a_real_end() {
     );
     // The first subtask, re-planned or not, starts where the team starts, and the second
     // starts where the first now ends.
-    assert_eq!(first.states[0].robots, w.team.robots);
+    assert_eq!(first.states[0].robots, w.world.team.robots);
     verify_plan(&w, first, 0.01);
     if second.outcome == SubtaskOutcome::Solved {
         assert_eq!(second.states[0].robots, first.states.last().unwrap().robots);
@@ -533,7 +538,7 @@ fn backtracking_replans_the_previous_subtask_and_every_start_is_a_real_end() {
     let sum: f64 = m.subtasks.iter().map(|s| s.stats.planning_time_secs).sum();
     assert!((m.planning_time_secs - sum).abs() < 1e-12);
     // Deterministic for a seed, backtracks included.
-    let again = plan_mission(&w, 1);
+    let again = plan_mission(&w.world, &w.planner, 1);
     for (a, b) in m.subtasks.iter().zip(&again.subtasks) {
         assert_eq!(a.stats.work, b.stats.work);
         assert_eq!(
@@ -546,7 +551,7 @@ fn backtracking_replans_the_previous_subtask_and_every_start_is_a_real_end() {
 #[test]
 fn without_a_backtrack_budget_no_subtask_is_replanned() {
     let w = backtracking_ring(None);
-    let m = plan_mission(&w, 1);
+    let m = plan_mission(&w.world, &w.planner, 1);
     for s in &m.subtasks {
         assert_eq!((s.stats.work.backtracks, s.stats.replans), (0, 0));
     }
@@ -559,8 +564,8 @@ fn without_a_backtrack_budget_no_subtask_is_replanned() {
 #[test]
 fn a_mission_chains_its_subtasks() {
     let mut w = open_field();
-    w.mission.waypoints = vec![p(10.0, 6.0), p(20.0, 3.0), p(5.0, 10.0)];
-    let m = plan_mission(&w, 7);
+    w.world.mission.waypoints = vec![p(10.0, 6.0), p(20.0, 3.0), p(5.0, 10.0)];
+    let m = plan_mission(&w.world, &w.planner, 7);
     assert!(
         m.solved,
         "{:?}",
@@ -594,13 +599,13 @@ fn a_mission_chains_its_subtasks() {
 #[test]
 fn baseline_routing_starts_each_subtask_where_the_last_one_ended() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
-    let mut world = relaynet::world::World::load(&path).unwrap();
-    world.team.robots.truncate(3);
-    world.team.leader = 3;
-    world.requirements.leader_rate = 0.11;
-    world.mission.waypoints.truncate(3);
+    let mut world = Scenario::load(&path).unwrap();
+    world.world.team.robots.truncate(3);
+    world.world.team.leader = 3;
+    world.world.requirements.leader_rate = 0.11;
+    world.world.mission.waypoints.truncate(3);
     world.planner.routing = relaynet::routing::RoutingMethod::Discounted;
-    let plan = relaynet::planner::plan_mission(&world, 1);
+    let plan = relaynet::planner::plan_mission(&world.world, &world.planner, 1);
     for sub in &plan.subtasks {
         assert!(
             !matches!(
@@ -747,19 +752,19 @@ fn joint_handovers_save_walks_that_no_blend_saves_and_the_plan_verifies() {
 }
 
 /// The benchmark world with a bench team: the first `n` robots, leader n at `a_min`.
-fn benchmark_team(n: usize, a_min: f64) -> World {
+fn benchmark_team(n: usize, a_min: f64) -> Scenario {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
-    let mut world = relaynet::world::World::load(&path).unwrap();
-    world.keep_first_robots(n).unwrap();
-    world.requirements.leader_rate = a_min;
+    let mut world = Scenario::load(&path).unwrap();
+    world.world.keep_first_robots(n).unwrap();
+    world.world.requirements.leader_rate = a_min;
     world.planner.chain_routes = 3;
     world
 }
 
 /// eq. (5)'s a_Δ at a team configuration.
-fn a_delta_at(world: &World, pts: &[Point]) -> f64 {
+fn a_delta_at(world: &Scenario, pts: &[Point]) -> f64 {
     let mut net = WorldNetwork::new(
-        world,
+        &world.world,
         world.planner.routing,
         world.planner.routing_settings.clone(),
     );
@@ -778,8 +783,8 @@ fn a_delta_at(world: &World, pts: &[Point]) -> f64 {
 #[test]
 fn the_goal_search_finds_a_reliable_configuration_where_the_chain_has_none() {
     let world = benchmark_team(5, 0.51);
-    let goal = world.mission.waypoints[5];
-    let mut planner = Planner::try_new(&world).expect("valid settings");
+    let goal = world.world.mission.waypoints[5];
+    let mut planner = Planner::try_new(&world.world, &world.planner).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     assert!(choices.len() >= 2, "{} routes", choices.len());
     for (k, c) in choices.iter().enumerate() {
@@ -790,14 +795,14 @@ fn the_goal_search_finds_a_reliable_configuration_where_the_chain_has_none() {
         );
         assert_eq!(c.a_delta.to_bits(), a_delta_at(&world, &c.chain).to_bits());
     }
-    let mut geometry = MapGeometry::new(&world.map, world.team.radius_m);
+    let mut geometry = MapGeometry::new(&world.world.map, world.world.team.radius_m);
     let mut network = WorldNetwork::new(
-        &world,
+        &world.world,
         world.planner.routing,
         world.planner.routing_settings.clone(),
     );
-    let leader = world.team.leader - 1;
-    let slack = 0.5 * world.mission.goal_tolerance_m;
+    let leader = world.world.team.leader - 1;
+    let slack = 0.5 * world.world.mission.goal_tolerance_m;
     let search = |geometry: &mut MapGeometry, network: &mut WorldNetwork, seed: u64| {
         let mut x: Vec<f64> = choices[0].chain.iter().flat_map(|q| [q.x, q.y]).collect();
         let mut alpha = DMatrix::zeros(6, 6);
@@ -856,9 +861,9 @@ fn the_goal_search_finds_a_reliable_configuration_where_the_chain_has_none() {
 #[test]
 fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
     let mut world = benchmark_team(4, 0.31);
-    let goal = world.mission.waypoints[6];
-    let start = world.team.robots.clone();
-    let mut planner = Planner::try_new(&world).expect("valid settings");
+    let goal = world.world.mission.waypoints[6];
+    let start = world.world.team.robots.clone();
+    let mut planner = Planner::try_new(&world.world, &world.planner).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     assert!(choices.len() >= 2, "{} routes", choices.len());
     let len = |g: &[Point]| relaynet::planner::grid::polyline_length(g);
@@ -895,7 +900,7 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
     assert_eq!(planner.chain_route(goal, &start, 0).unwrap().1, 0);
     // With one route allowed, the shortest is taken.
     world.planner.chain_routes = 1;
-    let mut one = Planner::try_new(&world).expect("valid settings");
+    let mut one = Planner::try_new(&world.world, &world.planner).expect("valid settings");
     assert_eq!(one.chain_route_choices(goal).len(), 1);
     assert_eq!(one.chain_route(goal, &start, 0).unwrap().1, 0);
 }
@@ -905,7 +910,7 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
 /// corners outnumber the relays, and the chain along the south corridor (39.8 m, two
 /// corners) leaves more slack at the goal. Restarts every few iterations, so that the
 /// subtask's attempts alternate between the routes.
-fn woven_ring(chain_routes: usize) -> World {
+fn woven_ring(chain_routes: usize) -> Scenario {
     let mut walls = vec![vec![
         p(2.5, 2.5),
         p(27.5, 2.5),
@@ -938,11 +943,11 @@ fn woven_ring(chain_routes: usize) -> World {
 #[test]
 fn a_mission_searches_along_each_route_worth_a_start() {
     let w = woven_ring(3);
-    let goal = w.mission.waypoints[0];
-    let mut planner = Planner::try_new(&w).expect("valid settings");
+    let goal = w.world.mission.waypoints[0];
+    let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     let options: Vec<usize> = planner
-        .chain_route_options(goal, &w.team.robots)
+        .chain_route_options(goal, &w.world.team.robots)
         .iter()
         .map(|(_, k)| *k)
         .collect();
@@ -956,7 +961,7 @@ fn a_mission_searches_along_each_route_worth_a_start() {
     // Some seeds go on along each route.
     let mut seen = [None, None];
     for seed in 1..=30 {
-        let m = plan_mission(&w, seed);
+        let m = plan_mission(&w.world, &w.planner, seed);
         assert!(m.solved, "seed {seed}");
         let s = &m.subtasks[0];
         let k = s.stats.chain_route;
@@ -971,7 +976,7 @@ fn a_mission_searches_along_each_route_worth_a_start() {
         if k == 0 {
             // The shortest route's start keeps the stream and schedule it has alone: the
             // very path, found after the other route's attempts.
-            let alone = plan_mission(&woven_ring(1), seed);
+            let alone = plan_mission(&woven_ring(1).world, &woven_ring(1).planner, seed);
             assert_eq!(
                 serde_json::to_string(&s.states).unwrap(),
                 serde_json::to_string(&alone.subtasks[0].states).unwrap(),
@@ -992,11 +997,11 @@ fn re_planned_starts_search_along_each_route_too() {
     // Each re-plan that solves adds a start per route, so the south route keeps about
     // half of the second subtask's iterations.
     let w = backtracking_ring(Some(10));
-    let goal = w.mission.waypoints[1];
-    let mut planner = Planner::try_new(&w).expect("valid settings");
-    let options = planner.chain_route_options(goal, &w.team.robots);
+    let goal = w.world.mission.waypoints[1];
+    let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");
+    let options = planner.chain_route_options(goal, &w.world.team.robots);
     assert_eq!(options.len(), 2);
-    let m = plan_mission(&w, 1);
+    let m = plan_mission(&w.world, &w.planner, 1);
     let second = &m.subtasks[1];
     assert!(
         second.stats.work.backtracks >= 3,
@@ -1014,6 +1019,6 @@ fn re_planned_starts_search_along_each_route_too() {
         "south share {south}: {shares:?}"
     );
     // A lone subtask has its samples on the one route it takes.
-    let lone = &plan_mission(&woven_ring(1), 1).subtasks[0].stats;
+    let lone = &plan_mission(&woven_ring(1).world, &woven_ring(1).planner, 1).subtasks[0].stats;
     assert_eq!(lone.route_samples, [lone.work.samples]);
 }

@@ -194,7 +194,7 @@ fn matrices_are_symmetric_with_zero_diagonal_and_match_links() {
     let nodes = configuration();
     let mut rbar = DMatrix::zeros(0, 0);
     let mut rvar = DMatrix::zeros(0, 0);
-    model.fill_matrices_in(&two_walls, &nodes, &mut rbar, &mut rvar);
+    model.fill_matrices(&two_walls, &nodes, &mut rbar, &mut rvar);
     let n = nodes.len();
     assert_eq!(rbar.shape(), (n, n));
     for i in 0..n {
@@ -204,14 +204,14 @@ fn matrices_are_symmetric_with_zero_diagonal_and_match_links() {
             assert_eq!(rbar[(i, j)], rbar[(j, i)]);
             assert_eq!(rvar[(i, j)], rvar[(j, i)]);
             if i != j {
-                let link = model.link_in(&two_walls, nodes[i], nodes[j]);
+                let link = model.link(&two_walls, nodes[i], nodes[j]);
                 assert!((rbar[(i, j)] - link.rate_mean).abs() < 1e-14);
                 assert!((rvar[(i, j)] - link.rate_var).abs() < 1e-14);
             }
         }
     }
     // Walls matter: 0–1 is line of sight, 0–2 crosses one wall, 0–5 two.
-    assert_eq!(model.link_in(&two_walls, nodes[0], nodes[5]).obstacles, 2);
+    assert_eq!(model.link(&two_walls, nodes[0], nodes[5]).obstacles, 2);
     let los = model.link_stats((nodes[2] - nodes[0]).norm(), 0);
     assert!(rbar[(0, 2)] < los.rate_mean);
 }
@@ -223,12 +223,12 @@ fn fill_matrices_reuses_storage() {
     let mut rbar = DMatrix::zeros(nodes.len(), nodes.len());
     let mut rvar = DMatrix::zeros(nodes.len(), nodes.len());
     let (pa, pb) = (rbar.as_ptr(), rvar.as_ptr());
-    model.fill_matrices_in(&FreeSpace, &nodes, &mut rbar, &mut rvar);
+    model.fill_matrices(&FreeSpace, &nodes, &mut rbar, &mut rvar);
     nodes[3].x += 1.0;
-    model.fill_matrices_in(&FreeSpace, &nodes, &mut rbar, &mut rvar);
+    model.fill_matrices(&FreeSpace, &nodes, &mut rbar, &mut rvar);
     assert_eq!((rbar.as_ptr(), rvar.as_ptr()), (pa, pb));
     // A different size reallocates to the right shape.
-    model.fill_matrices_in(&FreeSpace, &nodes[..3], &mut rbar, &mut rvar);
+    model.fill_matrices(&FreeSpace, &nodes[..3], &mut rbar, &mut rvar);
     assert_eq!(rbar.shape(), (3, 3));
 }
 
@@ -238,12 +238,12 @@ fn update_node_matches_full_fill() {
     let mut nodes = configuration();
     let mut rbar = DMatrix::zeros(0, 0);
     let mut rvar = DMatrix::zeros(0, 0);
-    model.fill_matrices_in(&two_walls, &nodes, &mut rbar, &mut rvar);
+    model.fill_matrices(&two_walls, &nodes, &mut rbar, &mut rvar);
     nodes[4] = Point::new(4.0, 3.0);
     model.update_node_in(&two_walls, &nodes, 4, &mut rbar, &mut rvar);
     let mut full_bar = DMatrix::zeros(0, 0);
     let mut full_var = DMatrix::zeros(0, 0);
-    model.fill_matrices_in(&two_walls, &nodes, &mut full_bar, &mut full_var);
+    model.fill_matrices(&two_walls, &nodes, &mut full_bar, &mut full_var);
     assert_eq!(rbar, full_bar);
     assert_eq!(rvar, full_var);
 }
@@ -255,7 +255,7 @@ fn sample_rates_are_symmetric_and_deterministic_per_seed() {
     let draw = |seed: u64| {
         let mut rng = StdRng::seed_from_u64(seed);
         let mut out = DMatrix::zeros(0, 0);
-        model.sample_rates_in(&two_walls, &nodes, &mut rng, &mut out);
+        model.sample_rates(&two_walls, &nodes, &mut rng, &mut out);
         out
     };
     let a = draw(7);
@@ -284,7 +284,7 @@ fn sampled_matrix_averages_to_rbar() {
     let nodes = configuration();
     let mut rbar = DMatrix::zeros(0, 0);
     let mut rvar = DMatrix::zeros(0, 0);
-    model.fill_matrices_in(&two_walls, &nodes, &mut rbar, &mut rvar);
+    model.fill_matrices(&two_walls, &nodes, &mut rbar, &mut rvar);
     let mut power = DMatrix::zeros(0, 0);
     model.fill_mean_power_in(&two_walls, &nodes, &mut power);
     let mut rng = StdRng::seed_from_u64(11);
@@ -372,7 +372,7 @@ fn map_links_see_the_wall() {
     model.fill_matrices(&map, &nodes, &mut rbar, &mut rvar);
     let closure = |a: Point, b: Point| map.obstacles_between(a, b);
     let (mut cbar, mut cvar) = (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0));
-    model.fill_matrices_in(&closure, &nodes, &mut cbar, &mut cvar);
+    model.fill_matrices(&closure, &nodes, &mut cbar, &mut cvar);
     assert_eq!((rbar, rvar), (cbar, cvar));
 
     let mut rng = StdRng::seed_from_u64(1);
@@ -380,7 +380,7 @@ fn map_links_see_the_wall() {
     model.sample_rates(&map, &nodes, &mut rng, &mut a);
     let mut rng = StdRng::seed_from_u64(1);
     let mut b = DMatrix::zeros(0, 0);
-    model.sample_rates_in(&closure, &nodes, &mut rng, &mut b);
+    model.sample_rates(&closure, &nodes, &mut rng, &mut b);
     assert_eq!(a, b);
 }
 

@@ -4,13 +4,31 @@
 use nalgebra::DMatrix;
 
 use relaynet::Point;
-use relaynet::planner::{PlanState, PlanStats, PlannerSettings, SubtaskOutcome, SubtaskPlan};
+use relaynet::planner::{PlanState, PlanStats, SubtaskOutcome, SubtaskPlan};
 use relaynet::radio::{RadioModel, RadioParams, RateMap};
+use relaynet::scenario::Scenario;
 use relaynet::sim::{
     self, ChannelSample, Contact, NullObserver, Observer, Report, RunOptions, SimEvent,
     SimSettings, Simulator, TruthObstacles,
 };
 use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
+
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
 
 // ---------------------------------------------------------------------------------------
 // Fixtures
@@ -21,14 +39,14 @@ fn p(x: f64, y: f64) -> Point {
 }
 
 /// A 20 × 10 m room with the given wall polylines; base at (1, 5).
-fn world(walls: Vec<Vec<Point>>, robots: Vec<Point>, leader_rate: f64, speed: f64) -> World {
+fn world(walls: Vec<Vec<Point>>, robots: Vec<Point>, leader_rate: f64, speed: f64) -> Scenario {
     let bounds = Bounds {
         min: p(0.0, 0.0),
         max: p(20.0, 10.0),
     };
     let map = Map::from_walls(walls, bounds).expect("test map");
     let n = robots.len();
-    World {
+    Scenario::of_world(World {
         name: "test".into(),
         source: Default::default(),
         map_source: None,
@@ -52,9 +70,7 @@ fn world(walls: Vec<Vec<Point>>, robots: Vec<Point>, leader_rate: f64, speed: f6
             goal_tolerance_m: 0.5,
             subtask_timeout_secs: 10.0,
         },
-        planner: PlannerSettings::default(),
-        sim: SimSettings::default(),
-    }
+    })
 }
 
 fn state(robots: Vec<Point>, alpha: &DMatrix<f64>) -> PlanState {
@@ -88,18 +104,12 @@ fn chain_alpha(n: usize) -> DMatrix<f64> {
 }
 
 /// Runs hand-built plans one after the other and closes the run.
-fn simulate(world: &World, seed: u64, plans: &[SubtaskPlan], obs: &mut dyn Observer) -> Report {
-    simulate_with(
-        world,
-        seed,
-        plans,
-        obs,
-        RadioModel::new(world.radio.clone()),
-    )
+fn simulate(s: &Scenario, seed: u64, plans: &[SubtaskPlan], obs: &mut dyn Observer) -> Report {
+    simulate_with(s, seed, plans, obs, RadioModel::new(s.world.radio.clone()))
 }
 
 fn simulate_with(
-    world: &World,
+    s: &Scenario,
     seed: u64,
     plans: &[SubtaskPlan],
     obs: &mut dyn Observer,
@@ -109,8 +119,9 @@ fn simulate_with(
         record_samples: true,
         ..Default::default()
     };
-    let mut sim = Simulator::with_radio(world, seed, &options, radio).expect("simulator");
-    obs.world(world);
+    let mut sim =
+        Simulator::with_radio(&s.world, &s.sim, seed, &options, radio).expect("simulator");
+    obs.world(&s.world);
     for plan in plans {
         obs.subtask_planned(plan);
         sim.execute(plan, obs).expect("execute");
@@ -244,7 +255,7 @@ fn starting_inside_a_wall_is_a_collision_at_step_zero() {
         (0, 0.0)
     );
     // Without any execution, the report still has it.
-    let sim = Simulator::new(&w, 3, &RunOptions::default()).unwrap();
+    let sim = Simulator::new(&w.world, &w.sim, 3, &RunOptions::default()).unwrap();
     assert_eq!(sim.into_report(&mut NullObserver).collisions, 1);
 }
 
@@ -268,7 +279,7 @@ fn plan_that_does_not_start_at_the_team_is_an_error() {
         state(vec![p(9.0, 5.0)], &a),
         state(vec![p(18.0, 5.0)], &a),
     ]);
-    let mut sim = Simulator::new(&w, 1, &RunOptions::default()).unwrap();
+    let mut sim = Simulator::new(&w.world, &w.sim, 1, &RunOptions::default()).unwrap();
     assert!(matches!(
         sim.execute(&jump, &mut NullObserver),
         Err(sim::SimError::PlanStart { node: 1, .. })
@@ -299,7 +310,7 @@ fn segments_are_synchronous_and_hooks_are_called_faithfully() {
     ]);
     let mut c = Counter::default();
     let mut w2 = w.clone();
-    w2.mission.waypoints = vec![p(9.0, 5.0)];
+    w2.world.mission.waypoints = vec![p(9.0, 5.0)];
     let r = simulate(&w2, 5, &[pl], &mut c);
     assert!(
         (r.mission_duration_secs - 10.0).abs() < 1e-9,
@@ -351,9 +362,9 @@ fn same_seed_same_report() {
 /// splitting its traffic over two relays, simulated with `radio` (default: the world's).
 fn slow_mission(
     seed: u64,
-    configure: impl FnOnce(&mut World),
+    configure: impl FnOnce(&mut Scenario),
     radio: Option<RadioModel>,
-) -> (World, Report) {
+) -> (Scenario, Report) {
     let wall = vec![vec![p(7.0, 7.0), p(7.0, 10.0)]];
     let mut w = world(
         wall,
@@ -371,8 +382,8 @@ fn slow_mission(
         state(vec![p(5.0, 4.0), p(5.0, 6.0), p(11.0, 5.0)], &a),
         state(vec![p(5.0, 4.0), p(5.0, 6.0), p(13.0, 5.0)], &a),
     ]);
-    w.mission.waypoints = vec![p(13.0, 5.0)];
-    let radio = radio.unwrap_or_else(|| RadioModel::new(w.radio.clone()));
+    w.world.mission.waypoints = vec![p(13.0, 5.0)];
+    let radio = radio.unwrap_or_else(|| RadioModel::new(w.world.radio.clone()));
     let r = simulate_with(&w, seed, &[pl], &mut NullObserver, radio);
     (w, r)
 }
@@ -400,8 +411,8 @@ fn measured_reliability_agrees_with_the_prediction() {
         31,
         |w| {
             // Thresholds in the middle of the distributions, where a miscount shows most.
-            w.requirements.leader_rate = LEADER_RATE;
-            w.requirements.relay_rate = RELAY_RATE;
+            w.world.requirements.leader_rate = LEADER_RATE;
+            w.world.requirements.relay_rate = RELAY_RATE;
             w.sim.channel_period_secs = 0.04; // 5001 samples
         },
         Some(radio),
@@ -430,7 +441,7 @@ fn measured_reliability_agrees_with_the_prediction() {
 #[test]
 fn measured_rates_have_the_predicted_moments() {
     let (w, r) = slow_mission(22, |_| {}, None);
-    for i in 1..=w.n_robots() {
+    for i in 1..=w.world.n_robots() {
         let rows: Vec<_> = r.series.iter().filter(|s| s.node == i).collect();
         let n = rows.len() as f64;
         let mean_err = rows.iter().map(|s| s.a_hat - s.abar).sum::<f64>() / n;
@@ -468,7 +479,7 @@ fn correlated_fading_keeps_the_marginal_and_correlates_samples() {
         let v = z.iter().map(|x| (x - m) * (x - m)).sum::<f64>();
         z.windows(2).map(|p| (p[0] - m) * (p[1] - m)).sum::<f64>() / v
     };
-    let i = w.n_robots();
+    let i = w.world.n_robots();
     assert!(
         lag1(&r, i) > 0.6,
         "AR(1) 0.9: lag-1 correlation {}",
@@ -495,7 +506,7 @@ fn per_obstacle_truth_is_worse_through_several_walls() {
         state(vec![p(6.0, 5.0)], &a),
         state(vec![p(6.0, 5.5)], &a),
     ]);
-    w.mission.waypoints = vec![p(6.0, 5.5)];
+    w.world.mission.waypoints = vec![p(6.0, 5.5)];
     let r = simulate(&w, 4, &[pl], &mut NullObserver);
     let n = &r.nodes[0];
     assert!(
@@ -577,9 +588,9 @@ fn report_is_written_atomically_with_the_required_keys() {
 // The Levine mission with the planner in the loop
 // ---------------------------------------------------------------------------------------
 
-fn levine() -> World {
+fn levine() -> Scenario {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
-    World::load(path).expect("worlds/levine.toml")
+    Scenario::load(path).expect("worlds/levine.toml")
 }
 
 #[test]
@@ -587,7 +598,15 @@ fn levine_mission_meets_its_reliability_budget_over_five_seeds() {
     let w = levine();
     for seed in 1..=5 {
         let mut c = Counter::default();
-        let r = sim::run_mission(&w, seed, &RunOptions::default(), &mut c).expect("mission");
+        let r = sim::run_mission(
+            &w.world,
+            &w.planner,
+            &w.sim,
+            seed,
+            &RunOptions::default(),
+            &mut c,
+        )
+        .expect("mission");
         assert_eq!(
             r.waypoints_reached, r.waypoints_total,
             "seed {seed}: {:?}",
@@ -596,7 +615,7 @@ fn levine_mission_meets_its_reliability_budget_over_five_seeds() {
         assert_eq!(r.collisions, 0, "seed {seed}: {:?}", r.collision_events);
         for n in &r.nodes {
             assert!(
-                n.fraction_below <= 1.0 - w.requirements.confidence,
+                n.fraction_below <= 1.0 - w.world.requirements.confidence,
                 "seed {seed}: node {} below {:.3} of the time",
                 n.id,
                 n.fraction_below
@@ -606,8 +625,15 @@ fn levine_mission_meets_its_reliability_budget_over_five_seeds() {
         assert_eq!(c.plans, r.planning.plans);
         assert!(c.monotone);
         if seed == 1 {
-            let again = sim::run_mission(&w, seed, &RunOptions::default(), &mut NullObserver)
-                .expect("mission");
+            let again = sim::run_mission(
+                &w.world,
+                &w.planner,
+                &w.sim,
+                seed,
+                &RunOptions::default(),
+                &mut NullObserver,
+            )
+            .expect("mission");
             assert_eq!(
                 r.without_wall_clock().to_json(),
                 again.without_wall_clock().to_json(),
@@ -623,7 +649,7 @@ fn a_run_flies_the_plan_that_relaynet_plan_makes_with_its_seed() {
     // mission is planned whole (with backtracking), then flown.
     let w = levine();
     let seed = 3;
-    let mission = relaynet::planner::plan_mission(&w, seed);
+    let mission = relaynet::planner::plan_mission(&w.world, &w.planner, seed);
     assert!(mission.solved);
 
     #[derive(Default)]
@@ -634,7 +660,15 @@ fn a_run_flies_the_plan_that_relaynet_plan_makes_with_its_seed() {
         }
     }
     let mut flown = Plans::default();
-    let r = sim::run_mission(&w, seed, &RunOptions::default(), &mut flown).expect("mission");
+    let r = sim::run_mission(
+        &w.world,
+        &w.planner,
+        &w.sim,
+        seed,
+        &RunOptions::default(),
+        &mut flown,
+    )
+    .expect("mission");
     assert_eq!(flown.0.len(), mission.subtasks.len());
     for (a, b) in flown.0.iter().zip(&mission.subtasks) {
         assert_eq!(a.waypoint, b.waypoint);
@@ -681,7 +715,15 @@ fn replanning_reacts_to_a_harsher_truth() {
         }
     }
     let mut obs = Replans::default();
-    let r = sim::run_mission(&w, 2, &RunOptions::default(), &mut obs).expect("mission");
+    let r = sim::run_mission(
+        &w.world,
+        &w.planner,
+        &w.sim,
+        2,
+        &RunOptions::default(),
+        &mut obs,
+    )
+    .expect("mission");
     assert!(r.replans > 0, "no re-plan under a harsher truth");
     assert_eq!(obs.0, r.replans);
     assert!(r.waypoints.iter().all(|wp| wp.replans <= 1));

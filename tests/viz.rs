@@ -19,6 +19,23 @@ use relaynet::sim::{ChannelSample, Contact, Observer, SimEvent};
 use relaynet::viz::{MapGeometry, Recorder, RecorderSettings, Scene};
 use serde_json::Value;
 
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
+
 const N: usize = 3;
 const LEADER: usize = 3;
 const DT_SECS: f64 = 0.02;
@@ -651,7 +668,7 @@ fn trail_blocks_join_up_and_end_at_the_robot() {
 #[test]
 fn levine_world_records_its_walls_base_and_numbered_waypoints() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let world = relaynet::world::World::load(root.join("worlds/levine.toml")).unwrap();
+    let world = scenario_load(root.join("worlds/levine.toml")).unwrap();
     let walls = world.map.walls().expect("a vector map").len();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("levine-static.rrd");

@@ -7,6 +7,23 @@ use rand::{RngExt, SeedableRng};
 use relaynet::Point;
 use relaynet::world::{Bounds, Map, Mission, OccupancyGrid, Requirements, Team, World};
 
+/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
+#[allow(dead_code)]
+fn scenario_of_str(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
+}
+
+/// The world of a world file.
+#[allow(dead_code)]
+fn scenario_load(
+    path: impl AsRef<std::path::Path>,
+) -> Result<relaynet::world::World, relaynet::world::WorldError> {
+    relaynet::scenario::Scenario::load(path).map(|s| s.world)
+}
+
 fn p(x: f64, y: f64) -> Point {
     Point::new(x, y)
 }
@@ -370,7 +387,7 @@ fn occupancy_pgm_thresholds_and_origin() {
             "[map]\noccupancy = \"m.yaml\"\n{extra}\n[team]\nbase = [-0.25, 2.75]\nrobots = [[-0.75, 2.25]]\n[mission]\nwaypoints = [[-0.75, 2.25]]\n"
         )
     };
-    let world = |extra: &str| World::from_toml_str(&world_text(extra), &dir.path().join("w.toml"));
+    let world = |extra: &str| scenario_of_str(&world_text(extra), &dir.path().join("w.toml"));
     // Top row (image row 0) is grid row 1. p = (255 - v)/255: 0 → 1 occupied, 255 → 0
     // free, 205 → 0.196 unknown, 100 → 0.61 unknown.
     let w = world("").unwrap();
@@ -414,7 +431,7 @@ fn occupancy_pgm_thresholds_and_origin() {
     )
     .unwrap();
     let text = "[map]\noccupancy = \"m.yaml\"\n[team]\nbase = [-0.75, 2.75]\nrobots = [[0.25, 2.25]]\n[mission]\nwaypoints = [[0.25, 2.25]]\n";
-    let w = World::from_toml_str(text, &dir.path().join("w.toml")).unwrap();
+    let w = scenario_of_str(text, &dir.path().join("w.toml")).unwrap();
     let g = w.map.grid().unwrap();
     assert_eq!(
         (0..3).map(|c| g.is_occupied(c, 1)).collect::<Vec<_>>(),
@@ -440,7 +457,7 @@ fn occupancy_png_and_thresholds() {
         let text = format!(
             "[map]\noccupancy = \"m.yaml\"\nunknown_is_free = {unknown_is_free}\n[team]\nbase = [1.5, 0.5]\nrobots = [[1.5, 0.5]]\n[mission]\nwaypoints = [[1.5, 0.5]]\n"
         );
-        World::from_toml_str(&text, &dir.path().join("w.toml")).map(|w| {
+        scenario_of_str(&text, &dir.path().join("w.toml")).map(|w| {
             let g = w.map.grid().unwrap().clone();
             (g.is_occupied(0, 0), g.is_occupied(1, 0))
         })
@@ -474,14 +491,14 @@ waypoints = [[8.0, 2.0]]
 "#;
 
 fn error_of(text: &str) -> String {
-    World::from_toml_str(text, Path::new("worlds/x.toml"))
+    scenario_of_str(text, Path::new("worlds/x.toml"))
         .unwrap_err()
         .to_string()
 }
 
 #[test]
 fn golden_good_world_loads() {
-    let w = World::from_toml_str(GOOD, Path::new("worlds/x.toml")).unwrap();
+    let w = scenario_of_str(GOOD, Path::new("worlds/x.toml")).unwrap();
     assert_eq!(w.name, "t");
     assert_eq!(w.team.leader, 3);
     assert_eq!(w.a_min(), vec![0.0, 0.0, 0.0, 0.25]);
@@ -642,7 +659,7 @@ fn golden_map_file_errors() {
     let dir = tempfile::tempdir().unwrap();
     let world = dir.path().join("w.toml");
     let text = "[map]\noccupancy = \"maps/none.yaml\"\n[team]\nbase = [0.5, 0.5]\nrobots = [[1.5, 0.5]]\n[mission]\nwaypoints = [[1.5, 0.5]]\n";
-    let err = World::from_toml_str(text, &world).unwrap_err();
+    let err = scenario_of_str(text, &world).unwrap_err();
     assert_eq!(err.key, "map.occupancy");
     assert_eq!(err.line, Some((2, 13)));
     let missing = dir.path().join("maps/none.yaml");
@@ -661,23 +678,23 @@ fn golden_map_file_errors() {
     )
     .unwrap();
     let text = text.replace("maps/none.yaml", "m.yaml");
-    let err = World::from_toml_str(&text, &world).unwrap_err().to_string();
+    let err = scenario_of_str(&text, &world).unwrap_err().to_string();
     assert!(
         err.contains("map.occupancy: cannot read") && err.contains("m.pgm"),
         "{err}"
     );
     std::fs::write(dir.path().join("m.pgm"), b"not an image").unwrap();
-    let err = World::from_toml_str(&text, &world).unwrap_err().to_string();
+    let err = scenario_of_str(&text, &world).unwrap_err().to_string();
     assert!(err.contains("map.occupancy: cannot decode image"), "{err}");
     // A YAML with a bad key value.
     std::fs::write(dir.path().join("m.yaml"), "image: m.pgm\nresolution: -1\norigin: [0.0, 0.0, 0.0]\noccupied_thresh: 0.65\nfree_thresh: 0.2\n").unwrap();
-    let err = World::from_toml_str(&text, &world).unwrap_err().to_string();
+    let err = scenario_of_str(&text, &world).unwrap_err().to_string();
     assert!(
         err.ends_with("m.yaml: resolution must be a positive number, not -1"),
         "{err}"
     );
     // The world file itself missing.
-    let err = World::load(dir.path().join("nope.toml")).unwrap_err();
+    let err = scenario_load(dir.path().join("nope.toml")).unwrap_err();
     assert_eq!(err.key, "(file)");
     assert!(err.problem.starts_with("cannot read the world file"));
 }
@@ -735,7 +752,7 @@ fn every_shipped_world_validates() {
     for entry in std::fs::read_dir(crate_dir().join("worlds")).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
-            World::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            scenario_load(&path).unwrap_or_else(|e| panic!("{e}"));
             n += 1;
         }
     }
@@ -744,7 +761,7 @@ fn every_shipped_world_validates() {
 
 #[test]
 fn levine_world_matches_the_paper_setup() {
-    let w = World::load(crate_dir().join("worlds/levine.toml")).unwrap();
+    let w = scenario_load(crate_dir().join("worlds/levine.toml")).unwrap();
     assert_eq!(w.n_robots(), 5);
     assert_eq!(w.team.leader, 5);
     assert_eq!(w.a_min(), vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.25]);
@@ -759,7 +776,7 @@ fn levine_world_matches_the_paper_setup() {
 
 #[test]
 fn benchmark_world_shape() {
-    let w = World::load(crate_dir().join("worlds/benchmark.toml")).unwrap();
+    let w = scenario_load(crate_dir().join("worlds/benchmark.toml")).unwrap();
     assert_eq!(w.n_robots(), 8);
     assert_eq!(w.team.leader, 8);
     assert_eq!(w.mission.waypoints.len(), 8);
@@ -775,7 +792,7 @@ fn shared_levine_map_loads_and_agrees_with_our_drawing() {
         eprintln!("skipped: {} not found", yaml.display());
         return;
     }
-    let drawn = World::load(crate_dir().join("worlds/levine.toml")).unwrap();
+    let drawn = scenario_load(crate_dir().join("worlds/levine.toml")).unwrap();
     // Our frame is the shared map's frame shifted by this offset (see worlds/levine.toml).
     let off = nalgebra::Vector2::new(-16.375, -7.275);
     let dir = tempfile::tempdir().unwrap();
@@ -789,7 +806,7 @@ fn shared_levine_map_loads_and_agrees_with_our_drawing() {
         drawn.mission.waypoints[0].x + off.x,
         drawn.mission.waypoints[0].y + off.y,
     );
-    let real = World::from_toml_str(&text, &dir.path().join("levine-real.toml")).unwrap();
+    let real = scenario_of_str(&text, &dir.path().join("levine-real.toml")).unwrap();
     let g = real.map.grid().unwrap();
     assert_eq!((g.width, g.height), (2048, 2048));
     assert!((g.resolution_m - 0.05).abs() < 1e-12);

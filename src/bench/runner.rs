@@ -3,8 +3,8 @@
 
 use super::{BenchError, SimMetrics, TrialError, TrialResult, TrialRunner, TrialSpec};
 use crate::planner::{PlanStats, SubtaskOutcome, SubtaskPlan, plan_mission};
+use crate::scenario::Scenario;
 use crate::sim::{Observer, RunOptions, run_mission};
-use crate::world::World;
 
 /// Plans each trial's mission on a copy of the world set up for the trial's cell (see
 /// the module docs of [`mod@crate::bench`] for the team rule).
@@ -15,23 +15,24 @@ use crate::world::World;
 /// are the same unless the world's `[sim.replan]` re-plans on a shortfall; they then
 /// count every plan it made, the stale ones included.
 pub struct PlannerRunner<'w> {
-    world: &'w World,
+    scenario: &'w Scenario,
     confidence: f64,
     timeout_secs: f64,
     simulate: bool,
 }
 
 impl<'w> PlannerRunner<'w> {
-    /// A runner over `world` with requirement confidence ε = `confidence` and a planning
-    /// budget of `timeout_secs` per subtask. Fails if the world has fewer robot starts
-    /// than `max_robots`.
+    /// A runner over `scenario` with requirement confidence ε = `confidence` and a
+    /// planning budget of `timeout_secs` per subtask. Fails if the world has fewer robot
+    /// starts than `max_robots`.
     pub fn new(
-        world: &'w World,
+        scenario: &'w Scenario,
         max_robots: usize,
         confidence: f64,
         timeout_secs: f64,
         simulate: bool,
     ) -> Result<Self, BenchError> {
+        let world = &scenario.world;
         if world.team.robots.len() < max_robots {
             return Err(BenchError::Config(format!(
                 "{}: the sweep needs {max_robots} robot starts (team of N uses the first N), \
@@ -47,25 +48,26 @@ impl<'w> PlannerRunner<'w> {
             )));
         }
         Ok(Self {
-            world,
+            scenario,
             confidence,
             timeout_secs,
             simulate,
         })
     }
 
-    /// The world of a trial: the first N robot starts, leader ℓ = N with
+    /// The scenario of a trial: the first N robot starts, leader ℓ = N with
     /// a_ℓ,min = a_min, relays at the world's relay rate, ε = the sweep's confidence,
     /// the variant's planner switches and the sweep's subtask timeout.
-    pub fn trial_world(&self, spec: &TrialSpec) -> World {
-        let mut w = self.world.clone();
+    pub fn trial_scenario(&self, spec: &TrialSpec) -> Scenario {
+        let mut s = self.scenario.clone();
+        let w = &mut s.world;
         w.keep_first_robots(spec.n_robots)
             .expect("the sweep checks N against the world's robots");
         w.requirements.leader_rate = spec.a_min;
         w.requirements.confidence = self.confidence;
         w.mission.subtask_timeout_secs = self.timeout_secs;
-        w.planner = spec.variant.apply(&w.planner);
-        w
+        s.planner = spec.variant.apply(&s.planner);
+        s
     }
 }
 
@@ -129,10 +131,11 @@ impl Observer for PlanCollector {
 
 impl TrialRunner for PlannerRunner<'_> {
     fn run_trial(&self, spec: &TrialSpec) -> Result<TrialResult, TrialError> {
-        let world = self.trial_world(spec);
+        let trial = self.trial_scenario(spec);
+        let world = &trial.world;
         let subtasks = world.mission.waypoints.len();
         if !self.simulate {
-            let mission = plan_mission(&world, spec.seed);
+            let mission = plan_mission(world, &trial.planner, spec.seed);
             let plans = mission
                 .subtasks
                 .iter()
@@ -144,8 +147,15 @@ impl TrialRunner for PlannerRunner<'_> {
             subtask_timeout_secs: Some(self.timeout_secs),
             ..Default::default()
         };
-        let report = run_mission(&world, spec.seed, &options, &mut collector)
-            .map_err(|e| TrialError(format!("simulation: {e}")))?;
+        let report = run_mission(
+            world,
+            &trial.planner,
+            &trial.sim,
+            spec.seed,
+            &options,
+            &mut collector,
+        )
+        .map_err(|e| TrialError(format!("simulation: {e}")))?;
         let plans = collector.plans.iter().map(|(w, o, s)| (*w, o, s));
         let mut result = fold_plans(subtasks, plans);
         // Stale plans cost planning time but do not decide the outcome.

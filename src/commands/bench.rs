@@ -11,7 +11,7 @@ use relaynet::bench::{
     self, OutputPaths, PlannerRunner, Shard, SweepConfig, Variant, format_table,
     format_variant_table, median_subtask_secs, target_misses,
 };
-use relaynet::world::World;
+use relaynet::scenario::Scenario;
 
 use super::values;
 
@@ -165,7 +165,8 @@ fn needs_a_file(out: &std::path::Path) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     needs_a_file(&args.out)?;
     let defaults = if args.quick { QUICK } else { FULL };
-    let world = World::load(&args.world)?;
+    let scenario = Scenario::load(&args.world)?;
+    let world = &scenario.world;
     let robots = match args.robots {
         Some(values::Robots(r)) => r,
         None => bench::parse_robots(defaults.0)?,
@@ -175,9 +176,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => bench::parse_rates(defaults.1)?,
     };
     let variants = if args.ablation {
-        Variant::ablation_set(&world.planner)
+        Variant::ablation_set(&scenario.planner)
     } else {
-        vec![Variant::default_of(&world.planner)]
+        vec![Variant::default_of(&scenario.planner)]
     };
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
@@ -199,7 +200,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     config.validate()?;
     let max_n = config.robots.iter().copied().max().unwrap_or(0);
     let runner = PlannerRunner::new(
-        &world,
+        &scenario,
         max_n,
         config.confidence,
         config.timeout_secs,

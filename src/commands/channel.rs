@@ -16,6 +16,7 @@ use serde::Serialize;
 
 use relaynet::Point;
 use relaynet::radio::{LinkStats, RadioModel, RadioParams};
+use relaynet::scenario::Scenario;
 use relaynet::world::World;
 
 /// Arguments of `relaynet channel`.
@@ -64,11 +65,12 @@ fn parse_point(s: &str) -> Result<Point, String> {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let world = World::load(&args.file)?;
+    let scenario = Scenario::load(&args.file)?;
+    let world = &scenario.world;
     let model = RadioModel::try_new(world.radio.clone())
         .with_context(|| format!("{}", args.file.display()))?;
     match (args.from, args.to) {
-        (Some(from), Some(to)) => link(&world, &model, from, to, args.json),
+        (Some(from), Some(to)) => link(world, &model, from, to, args.json),
         _ => profile(&model, &args),
     }
 }

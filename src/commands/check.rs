@@ -17,8 +17,9 @@ use serde_json::{Value, json};
 use relaynet::Point;
 use relaynet::planner::{Planner, PlannerSettings};
 use relaynet::radio::RadioParams;
+use relaynet::scenario::Scenario;
 use relaynet::sim::SimSettings;
-use relaynet::world::{OccupancyGrid, World};
+use relaynet::world::OccupancyGrid;
 
 /// Arguments of `relaynet check`.
 #[derive(clap::Args)]
@@ -37,15 +38,15 @@ pub struct Args {
 /// Runs the command: exit 0 with a summary (warnings on standard error), or the error
 /// (exit 2 through main).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let world = World::load(&args.file)?;
-    let problems = reach_problems(&world)?;
+    let scenario = Scenario::load(&args.file)?;
+    let problems = reach_problems(&scenario)?;
     if args.json {
         outln!(
             "{}",
-            serde_json::to_string_pretty(&world_json(&world, &problems))?
+            serde_json::to_string_pretty(&world_json(&scenario, &problems))?
         )?;
     } else {
-        out!("{}", summary(&world))?;
+        out!("{}", summary(&scenario))?;
         match problems.len() {
             0 => outln!(
                 "reach     every waypoint: the leader's disk from its start, the planner's path from the base"
@@ -74,12 +75,13 @@ const SNAP_CELLS: usize = 2;
 /// Why waypoints cannot be reached: by the leader's disk from its start (a flood fill
 /// over the map inflated by the radius), or by the path the planner's goal prediction
 /// lays from the base ([`Planner::shortest_path`]). One sentence per problem.
-pub fn reach_problems(w: &World) -> anyhow::Result<Vec<String>> {
+pub fn reach_problems(s: &Scenario) -> anyhow::Result<Vec<String>> {
+    let w = &s.world;
     let radius = w.team.radius_m;
-    let grid = w.map.rasterize(w.planner.grid_resolution_m, radius);
+    let grid = w.map.rasterize(s.planner.grid_resolution_m, radius);
     let leader_start = w.team.robots[w.team.leader - 1];
     let reached = snap(&grid, leader_start).map(|cell| flood(&grid, cell));
-    let mut planner = Planner::try_new(w)?;
+    let mut planner = Planner::try_new(w, &s.planner)?;
     let mut problems = Vec::new();
     let mut from_base = 0;
     for (k, &wp) in w.mission.waypoints.iter().enumerate() {
@@ -175,16 +177,17 @@ fn differences(prefix: &str, value: &Value, default: &Value, out: &mut Vec<Strin
 }
 
 /// Every `[radio]`, `[planner]` and `[sim]` setting that differs from its default.
-pub fn changed_settings(w: &World) -> Vec<String> {
+pub fn changed_settings(s: &Scenario) -> Vec<String> {
+    let w = &s.world;
     let mut out = Vec::new();
     let pairs = [
         ("radio", json!(w.radio), json!(RadioParams::default())),
         (
             "planner",
-            json!(w.planner),
+            json!(s.planner),
             json!(PlannerSettings::default()),
         ),
-        ("sim", json!(w.sim), json!(SimSettings::default())),
+        ("sim", json!(s.sim), json!(SimSettings::default())),
     ];
     for (name, value, default) in &pairs {
         differences(name, value, default, &mut out);
@@ -197,7 +200,8 @@ fn xy(p: Point) -> [f64; 2] {
 }
 
 /// The whole validated world, for `check --json`.
-pub fn world_json(w: &World, problems: &[String]) -> Value {
+pub fn world_json(s: &Scenario, problems: &[String]) -> Value {
+    let w = &s.world;
     let b = w.map.bounds();
     let map = match (w.map.walls(), w.map.grid()) {
         (Some(walls), _) => json!({
@@ -241,9 +245,9 @@ pub fn world_json(w: &World, problems: &[String]) -> Value {
             "subtask_timeout_secs": w.mission.subtask_timeout_secs,
         },
         "radio": w.radio,
-        "planner": w.planner,
-        "sim": w.sim,
-        "changed_settings": changed_settings(w),
+        "planner": s.planner,
+        "sim": s.sim,
+        "changed_settings": changed_settings(s),
         "reach_problems": problems,
     })
 }
@@ -253,7 +257,8 @@ fn pt(p: relaynet::Point) -> String {
 }
 
 /// The summary printed by `check` (without the reach line).
-pub fn summary(w: &World) -> String {
+pub fn summary(scenario: &Scenario) -> String {
+    let w = &scenario.world;
     let mut s = String::new();
     let b = w.map.bounds();
     let _ = writeln!(s, "world     {} ({})", w.name, w.source.display());
@@ -329,7 +334,7 @@ pub fn summary(w: &World) -> String {
         q.noise_dbm,
         q.min_distance_m
     );
-    let changed = changed_settings(w);
+    let changed = changed_settings(scenario);
     if changed.is_empty() {
         let _ = writeln!(
             s,

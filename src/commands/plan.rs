@@ -12,6 +12,7 @@ use relaynet::Point;
 use relaynet::planner::{
     MissionPlan, Start, SubtaskOutcome, SubtaskPlan, TimeSplit, Work, plan_mission_from,
 };
+use relaynet::scenario::Scenario;
 use relaynet::viz::{self, VizArgs};
 use relaynet::world::World;
 
@@ -41,11 +42,18 @@ pub struct Args {
 
 /// Runs the command: exit 0 when every subtask is solved, 1 otherwise.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let world = World::load(&args.file)?;
+    let scenario = Scenario::load(&args.file)?;
+    let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let first = args.from_waypoint.unwrap_or(1);
-    let start = start_of(&world, first, args.from.as_deref())?;
-    let plan = plan_mission_from(&world, seed, first - 1, &Start::at(&start));
+    let start = start_of(world, first, args.from.as_deref())?;
+    let plan = plan_mission_from(
+        world,
+        &scenario.planner,
+        seed,
+        first - 1,
+        &Start::at(&start),
+    );
     // With the plan on standard output, the table goes to standard error.
     let plan_out = args.out.as_deref().is_some_and(super::is_stdout);
     let mut out: Box<dyn Write> = if plan_out {
@@ -53,7 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         Box::new(super::stdout())
     };
-    print_plan(&mut out, &world, &plan)?;
+    print_plan(&mut out, world, &plan)?;
     match &args.out {
         Some(_) if plan_out => {
             let mut w = std::io::BufWriter::new(super::stdout());
@@ -72,7 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         errln!("warning: {warning}");
     }
     if let Some(mut recorder) = opened.recorder {
-        recorder.scene(&viz::Scene::of_world(&world));
+        recorder.scene(&viz::Scene::of_world(world));
         for subtask in &plan.subtasks {
             relaynet::sim::Observer::subtask_planned(&mut recorder, subtask);
             recorder.play_plan(subtask);

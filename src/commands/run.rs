@@ -11,9 +11,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use relaynet::planner::SubtaskOutcome;
+use relaynet::scenario::Scenario;
 use relaynet::sim::{self, Report, RunOptions};
 use relaynet::viz::{self, Recorder, VizArgs};
-use relaynet::world::World;
 
 /// Arguments of `relaynet run`.
 #[derive(clap::Args)]
@@ -51,7 +51,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         !(report_out && samples_out),
         "--report - and --samples-csv - would both print on standard output: give one of them a file"
     );
-    let world = World::load(&args.file)?;
+    let scenario = Scenario::load(&args.file)?;
+    let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let options = RunOptions {
         record_samples: args.samples_csv.is_some(),
@@ -66,8 +67,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         errln!("warning: {warning}");
     }
     let mut recorder = opened.recorder;
-    let report = sim::run_mission(&world, seed, &options, &mut recorder)
-        .with_context(|| format!("simulating {}", args.file.display()))?;
+    let report = sim::run_mission(
+        world,
+        &scenario.planner,
+        &scenario.sim,
+        seed,
+        &options,
+        &mut recorder,
+    )
+    .with_context(|| format!("simulating {}", args.file.display()))?;
     let recording = recorder.map(Recorder::finish).transpose()?.flatten();
 
     let report_path = match &args.report {

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use relaynet::world::World;
+use relaynet::scenario::Scenario;
 
 /// Arguments of `relaynet worlds`.
 #[derive(clap::Args)]
@@ -45,8 +45,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut broken = 0;
     for path in &files {
         let name = path.display().to_string();
-        let line = match World::load(path) {
-            Ok(w) => {
+        let line = match Scenario::load(path) {
+            Ok(Scenario { world: w, .. }) => {
                 let map = match (w.map.walls(), w.map.grid()) {
                     (Some(walls), _) => format!("{} wall segments", walls.len()),
                     (_, Some(g)) => format!("occupancy grid {} x {}", g.width, g.height),

@@ -25,27 +25,34 @@ use rand::rngs::StdRng;
 use super::extend::AlphaCache;
 use super::parts::Planner;
 use super::plan::{MissionPlan, SubtaskOutcome, SubtaskPlan};
-use super::settings::SamplerKind;
+use super::settings::{PlannerSettings, SamplerKind};
 use super::stats::PlanStats;
 use super::subtask::{Start, SubtaskBudget};
 use super::validity::{GeometryChecker, NetworkOracle};
 use crate::seed::{along_route, replan_seed, route_seed, start_seed, subtask_seed};
 use crate::world::World;
 
-/// Plans every waypoint of `world`'s mission in order (see [`Planner::plan_mission_from`]).
+/// Plans every waypoint of `world`'s mission in order with `settings` (see
+/// [`Planner::plan_mission_from`]).
 ///
 /// # Panics
-/// If `world.planner` fails validation (worlds loaded from files are validated).
-pub fn plan_mission(world: &World, seed: u64) -> MissionPlan {
-    plan_mission_from(world, seed, 0, &Start::at(&world.team.robots))
+/// If `settings` fail validation (settings loaded from files are validated).
+pub fn plan_mission(world: &World, settings: &PlannerSettings, seed: u64) -> MissionPlan {
+    plan_mission_from(world, settings, seed, 0, &Start::at(&world.team.robots))
 }
 
 /// [`Planner::plan_mission_from`] with a fresh planner of `world`.
 ///
 /// # Panics
-/// If `world.planner` fails validation (worlds loaded from files are validated).
-pub fn plan_mission_from(world: &World, seed: u64, first: usize, start: &Start) -> MissionPlan {
-    match Planner::try_new(world) {
+/// If `settings` fail validation (settings loaded from files are validated).
+pub fn plan_mission_from(
+    world: &World,
+    settings: &PlannerSettings,
+    seed: u64,
+    first: usize,
+    start: &Start,
+) -> MissionPlan {
+    match Planner::try_new(world, settings) {
         Ok(mut planner) => planner.plan_mission_from(seed, first, start),
         Err(e) => panic!("plan_mission on invalid settings: {e}"),
     }

@@ -46,18 +46,17 @@ pub struct Planner<'w, G = MapGeometry<'w>, N = WorldNetwork<'w>> {
 }
 
 impl<'w> Planner<'w> {
-    /// The planner of `world` with its `[planner]` settings, on its map and radio model;
-    /// an error names the setting out of range.
-    pub fn try_new(world: &'w World) -> Result<Self, PlannerSettingsError> {
+    /// The planner of `world` with `settings`, on the world's map and radio model; an
+    /// error names the setting out of range.
+    pub fn try_new(
+        world: &'w World,
+        settings: &PlannerSettings,
+    ) -> Result<Self, PlannerSettingsError> {
         Self::with_parts(
             world,
-            world.planner.clone(),
+            settings.clone(),
             MapGeometry::new(&world.map, world.team.radius_m),
-            WorldNetwork::new(
-                world,
-                world.planner.routing,
-                world.planner.routing_settings.clone(),
-            ),
+            WorldNetwork::new(world, settings.routing, settings.routing_settings.clone()),
         )
     }
 }

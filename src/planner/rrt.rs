@@ -744,7 +744,7 @@ mod real_network_tests {
                 let t = s as f64 / steps as f64;
                 let mut nodes = vec![base];
                 nodes.extend((0..n).map(|i| robot(a, i) + (robot(b, i) - robot(a, i)) * t));
-                radio.fill_matrices_in(&FreeSpace, &nodes, &mut rbar, &mut rvar);
+                radio.fill_matrices(&FreeSpace, &nodes, &mut rbar, &mut rvar);
                 reliability(tree.alpha(w[0]), &rbar, &rvar, &a_min, &mut rel);
                 let worst = rel[1..].iter().copied().fold(f64::INFINITY, f64::min);
                 let tol = if s == 0 || s == steps { 1e-6 } else { 0.01 };

@@ -457,7 +457,7 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
             *node = robot(x, i);
         }
         self.radio
-            .fill_matrices_in(self.links, &self.nodes, &mut self.rbar, &mut self.rvar);
+            .fill_matrices(self.links, &self.nodes, &mut self.rbar, &mut self.rvar);
         let n1 = self.nodes.len() as u64;
         self.counters.rate_fills += 1;
         self.counters.los_queries += n1 * (n1 - 1) / 2;

@@ -51,7 +51,6 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use crate::Point;
-use crate::world::Map;
 
 pub use rate::{RateMap, RateModel, RateModelKind};
 pub use table::MomentTable;
@@ -205,19 +204,12 @@ pub struct LinkStats {
 
 /// What the radio needs from the map: the number of obstacles a straight link crosses.
 ///
-/// [`Map`] implements it; so does any `Fn(Point, Point) -> u32`, and [`FreeSpace`], which
+/// [`crate::world::Map`] implements it; so does any `Fn(Point, Point) -> u32`, and [`FreeSpace`], which
 /// lets the radio be tested, benchmarked and used by planners with their own caches
 /// without a map.
 pub trait LinkGeometry {
     /// Obstacles crossed by the segment a–b (0 = line of sight).
     fn obstacles_between(&self, a: Point, b: Point) -> u32;
-}
-
-impl LinkGeometry for Map {
-    #[inline]
-    fn obstacles_between(&self, a: Point, b: Point) -> u32 {
-        Map::obstacles_between(self, a, b)
-    }
 }
 
 impl<F: Fn(Point, Point) -> u32> LinkGeometry for F {
@@ -397,30 +389,15 @@ impl RadioModel {
         }
     }
 
-    /// Prediction for the link a–b.
-    pub fn link(&self, map: &Map, a: Point, b: Point) -> LinkStats {
-        self.link_in(map, a, b)
-    }
-
-    /// Prediction for the link a–b in any [`LinkGeometry`].
-    pub fn link_in<G: LinkGeometry + ?Sized>(&self, geometry: &G, a: Point, b: Point) -> LinkStats {
+    /// Prediction for the link a–b in `geometry` (a [`crate::world::Map`], or any
+    /// [`LinkGeometry`]).
+    pub fn link<G: LinkGeometry + ?Sized>(&self, geometry: &G, a: Point, b: Point) -> LinkStats {
         self.link_stats((b - a).norm(), geometry.obstacles_between(a, b))
     }
 
-    /// Fills R̄ and R̃ ((N+1)×(N+1), node 0 = base) for `nodes`; diagonal 0.
-    pub fn fill_matrices(
-        &self,
-        map: &Map,
-        nodes: &[Point],
-        rbar: &mut DMatrix<f64>,
-        rvar: &mut DMatrix<f64>,
-    ) {
-        self.fill_matrices_in(map, nodes, rbar, rvar);
-    }
-
-    /// [`RadioModel::fill_matrices`] in any [`LinkGeometry`]. Allocates only when a
-    /// matrix is not already `nodes.len()` square.
-    pub fn fill_matrices_in<G: LinkGeometry + ?Sized>(
+    /// Fills R̄ and R̃ ((N+1)×(N+1), node 0 = base) for `nodes` in `geometry`; diagonal 0.
+    /// Allocates only when a matrix is not already `nodes.len()` square.
+    pub fn fill_matrices<G: LinkGeometry + ?Sized>(
         &self,
         geometry: &G,
         nodes: &[Point],
@@ -462,7 +439,7 @@ impl RadioModel {
         let n = nodes.len();
         assert!(k < n, "node {k} out of range for {n} nodes");
         if rbar.shape() != (n, n) || rvar.shape() != (n, n) {
-            self.fill_matrices_in(geometry, nodes, rbar, rvar);
+            self.fill_matrices(geometry, nodes, rbar, rvar);
             return;
         }
         for i in 0..n {
@@ -510,21 +487,11 @@ impl RadioModel {
         }
     }
 
-    /// Draws instantaneous rates R̂ (one fading draw per unordered pair; symmetric).
-    pub fn sample_rates<R: Rng + ?Sized>(
-        &self,
-        map: &Map,
-        nodes: &[Point],
-        rng: &mut R,
-        out: &mut DMatrix<f64>,
-    ) {
-        self.sample_rates_in(map, nodes, rng, out);
-    }
-
-    /// [`RadioModel::sample_rates`] in any [`LinkGeometry`]. The draws are taken in the
+    /// Draws instantaneous rates R̂ in `geometry` (one fading draw per unordered pair;
+    /// symmetric). The draws are taken in the
     /// order (0,1), (0,2), (1,2), (0,3), … (column by column, upper triangle), so a seed
     /// fixes the result.
-    pub fn sample_rates_in<G: LinkGeometry + ?Sized, R: Rng + ?Sized>(
+    pub fn sample_rates<G: LinkGeometry + ?Sized, R: Rng + ?Sized>(
         &self,
         geometry: &G,
         nodes: &[Point],

@@ -54,9 +54,9 @@ pub(crate) struct Channel {
 
 impl Channel {
     /// `model` is the planner's radio model (normally `RadioModel::new(world.radio)`).
-    pub fn new(world: &World, model: RadioModel, rng: StdRng) -> Self {
+    pub fn new(world: &World, truth: &TruthChannel, model: RadioModel, rng: StdRng) -> Self {
         let n = world.n_robots() + 1;
-        let settings = world.sim.truth.clone();
+        let settings = truth.clone();
         // The truth's mean power; the rate map is always the model's (a custom map cannot
         // be rebuilt from parameters, and mean power does not depend on it).
         let truth = match settings.obstacle_shadowing {

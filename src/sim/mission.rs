@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::Point;
-use crate::planner::{PlanState, Planner, Start, SubtaskOutcome, SubtaskPlan};
+use crate::planner::{PlanState, Planner, PlannerSettings, Start, SubtaskOutcome, SubtaskPlan};
 use crate::radio::RadioModel;
 use crate::seed::stream_seed;
 use crate::world::World;
@@ -19,7 +19,7 @@ use super::report;
 use super::report::{
     CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,
 };
-use super::{ChannelSample, Contact, Observer, SimError, SimEvent};
+use super::{ChannelSample, Contact, Observer, SimError, SimEvent, SimSettings};
 
 /// Stream tags: the run seed is split into independent streams, so that the channel's
 /// draws do not depend on how many random numbers the planner used, and vice versa.
@@ -65,6 +65,7 @@ pub struct SubtaskExecution {
 /// [`run_mission`] does).
 pub struct Simulator<'w> {
     world: &'w World,
+    settings: &'w SimSettings,
     physics: Physics,
     channel: Channel,
     metrics: Metrics,
@@ -101,8 +102,14 @@ pub struct Simulator<'w> {
 
 impl<'w> Simulator<'w> {
     /// Builds the Rapier world with the team at its initial configuration, at t = 0.
-    pub fn new(world: &'w World, seed: u64, options: &RunOptions) -> Result<Self, SimError> {
-        Self::with_radio(world, seed, options, RadioModel::new(world.radio.clone()))
+    pub fn new(
+        world: &'w World,
+        settings: &'w SimSettings,
+        seed: u64,
+        options: &RunOptions,
+    ) -> Result<Self, SimError> {
+        let radio = RadioModel::new(world.radio.clone());
+        Self::with_radio(world, settings, seed, options, radio)
     }
 
     /// As [`new`](Self::new), with a radio model other than the one `world.radio`
@@ -111,11 +118,12 @@ impl<'w> Simulator<'w> {
     /// predictions and, with the `[sim.truth]` departures, the truth channel.
     pub fn with_radio(
         world: &'w World,
+        settings: &'w SimSettings,
         seed: u64,
         options: &RunOptions,
         radio: RadioModel,
     ) -> Result<Self, SimError> {
-        world.sim.validate()?;
+        settings.validate()?;
         let n = world.n_robots();
         if n == 0 {
             return Err(SimError::World("the team has no robots".into()));
@@ -126,7 +134,7 @@ impl<'w> Simulator<'w> {
             world.team.base,
             &robots,
             world.team.radius_m,
-            world.sim.dt_secs,
+            settings.dt_secs,
             0,
         );
         // Contacts at the initial configuration; reported as events on the first execution.
@@ -135,10 +143,11 @@ impl<'w> Simulator<'w> {
         let channel_rng = StdRng::seed_from_u64(stream_seed(seed, CHANNEL_STREAM));
         Ok(Self {
             world,
+            settings,
             physics,
-            channel: Channel::new(world, radio, channel_rng),
+            channel: Channel::new(world, &settings.truth, radio, channel_rng),
             metrics: Metrics::new(n + 1),
-            window: Window::new(world.sim.replan.window_samples.max(1), n + 1),
+            window: Window::new(settings.replan.window_samples.max(1), n + 1),
             a_min: world.a_min(),
             budget: 1.0 - world.requirements.confidence,
             next: robots.clone(),
@@ -148,8 +157,8 @@ impl<'w> Simulator<'w> {
             edges: Vec::new(),
             step: 0,
             next_sample_step: 0,
-            steps_per_sample: world.sim.steps_per_sample(),
-            dt: world.sim.dt_secs,
+            steps_per_sample: settings.steps_per_sample(),
+            dt: settings.dt_secs,
             alpha: DMatrix::zeros(n + 1, n + 1),
             alpha_set: false,
             collisions: Vec::new(),
@@ -562,7 +571,7 @@ impl<'w> Simulator<'w> {
             replans: self.replans,
             routing_changes: self.routing_changes,
             planning: self.planning,
-            sim: world.sim.clone(),
+            sim: self.settings.clone(),
             series: self.series,
         }
     }
@@ -637,11 +646,13 @@ fn outcome_reason(outcome: &SubtaskOutcome) -> String {
 /// [`PlanningTotals::superseded`]: super::PlanningTotals::superseded
 pub fn run_mission(
     world: &World,
+    planner: &PlannerSettings,
+    settings: &SimSettings,
     seed: u64,
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<Report, SimError> {
-    let mut sim = Simulator::new(world, seed, options)?;
+    let mut sim = Simulator::new(world, settings, seed, options)?;
     observer.world(world);
     // The planning budget the run asks for, in the world the mission planner reads it from.
     let timed;
@@ -655,10 +666,10 @@ pub fn run_mission(
         _ => world,
     };
     let timeout = world.mission.subtask_timeout_secs;
-    let replan = &world.sim.replan;
+    let replan = &settings.replan;
     // One planner for the mission and its re-plans: the rest of a mission planned after
     // a re-plan starts with the α that re-plan ended with.
-    let mut planner = Planner::try_new(world)?;
+    let mut planner = Planner::try_new(world, planner)?;
     let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
 
     // The plans of waypoints `first..`, from where the team stood at `first`.

@@ -8,11 +8,10 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 use crate::Point;
-use crate::planner::PlannerSettings;
 use crate::radio::RadioParams;
-use crate::sim::SimSettings;
 
-use super::map::{Bounds, Map};
+use super::bounds::Bounds;
+use super::map::Map;
 use super::{Mission, Requirements, Team, World, WorldError, occupancy};
 
 /// Default of the top-level `seed` key.
@@ -30,38 +29,29 @@ pub const DEFAULT_GOAL_TOLERANCE_M: f64 = 0.5;
 /// Default of `mission.subtask_timeout_secs`, seconds.
 pub const DEFAULT_SUBTASK_TIMEOUT_SECS: f64 = 300.0;
 
-/// A world file exactly as written (see `worlds/README.md`). Convert it with
-/// [`World::from_toml_str`] or [`World::load`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The world's tables of a world file, as written (see `worlds/README.md`): everything
+/// but the `[planner]` and `[sim]` tables, which the scenario (`crate::scenario`) reads.
+/// Convert it with [`World::from_file`].
+#[derive(Clone, Debug)]
 pub struct WorldFile {
     /// Mission name; defaults to the file stem.
-    #[serde(default)]
     pub name: Option<String>,
     /// Default seed of a run.
-    #[serde(default = "default_seed")]
     pub seed: u64,
     /// The `[map]` table.
     pub map: MapFile,
     /// The `[radio]` table.
-    #[serde(default)]
     pub radio: RadioParams,
     /// The `[team]` table.
     pub team: TeamFile,
     /// The `[requirements]` table.
-    #[serde(default)]
     pub requirements: RequirementsFile,
     /// The `[mission]` table.
     pub mission: MissionFile,
-    /// The `[planner]` table.
-    #[serde(default)]
-    pub planner: PlannerSettings,
-    /// The `[sim]` table.
-    #[serde(default)]
-    pub sim: SimSettings,
 }
 
-fn default_seed() -> u64 {
+/// The default of the top-level `seed` key (for serde).
+pub fn default_seed() -> u64 {
     DEFAULT_SEED
 }
 fn default_radius() -> f64 {
@@ -151,7 +141,7 @@ pub struct MissionFile {
 }
 
 /// Where things are in the source text.
-struct Doc<'a> {
+pub(crate) struct Doc<'a> {
     text: &'a str,
     root: Option<Spanned<DeTable<'a>>>,
 }
@@ -305,13 +295,14 @@ impl<'a> Doc<'a> {
 }
 
 /// Builds errors that point into one file.
-struct Reporter<'a> {
-    file: &'a Path,
-    doc: Option<&'a Doc<'a>>,
+pub(crate) struct Reporter<'a> {
+    pub(crate) file: &'a Path,
+    pub(crate) doc: Option<&'a Doc<'a>>,
 }
 
 impl Reporter<'_> {
-    fn err(&self, key: &str, problem: impl Into<String>) -> WorldError {
+    /// An error at `key` (located in the file when the key is in it).
+    pub(crate) fn err(&self, key: &str, problem: impl Into<String>) -> WorldError {
         WorldError {
             file: self.file.to_path_buf(),
             line: self.doc.and_then(|d| d.loc(key)),
@@ -330,71 +321,75 @@ fn show(p: Point) -> String {
     format!("({:?}, {:?})", p.x, p.y)
 }
 
-impl World {
-    /// Loads and validates a world file.
-    pub fn load(path: impl AsRef<Path>) -> Result<World, WorldError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| WorldError {
-            file: path.to_path_buf(),
-            line: None,
-            key: "(file)".into(),
-            problem: format!("cannot read the world file: {e}"),
-        })?;
-        World::from_toml_str(&text, path)
-    }
+/// Reads a world file's text; errors name the file.
+pub(crate) fn read_text(path: &Path) -> Result<String, WorldError> {
+    std::fs::read_to_string(path).map_err(|e| WorldError {
+        file: path.to_path_buf(),
+        line: None,
+        key: "(file)".into(),
+        problem: format!("cannot read the world file: {e}"),
+    })
+}
 
-    /// Parses and validates world-file text. `path_for_errors` names the file in errors and
-    /// is the directory base of relative map paths.
-    pub fn from_toml_str(text: &str, path_for_errors: &Path) -> Result<World, WorldError> {
-        let doc = Doc {
-            text,
-            root: DeTable::parse(text).ok(),
-        };
-        let rep = Reporter {
-            file: path_for_errors,
-            doc: Some(&doc),
-        };
-        let file: WorldFile = toml::from_str(text).map_err(|e| {
-            let mut line = e.span().map(|s| doc.line_col(s.start));
-            let mut key = e.span().map(|s| doc.path_at(s)).unwrap_or_default();
-            let message = e.message().trim().to_string();
-            if let Some(field) = message
-                .strip_prefix("missing field `")
-                .and_then(|m| m.split('`').next())
-            {
-                // The span is that of the table missing the field; at the top level it
-                // may land on the first key instead.
-                if !doc.is_table(&key) {
-                    key.clear();
-                    line = None;
-                }
-                key = if key.is_empty() {
-                    field.to_string()
-                } else {
-                    format!("{key}.{field}")
-                };
+/// Parses TOML `text` into `T`, every error located at its file, line, column and key,
+/// and rejects non-finite numbers; returns the document for later located errors.
+pub(crate) fn parse_located<'a, T: serde::de::DeserializeOwned>(
+    text: &'a str,
+    path_for_errors: &Path,
+) -> Result<(T, Doc<'a>), WorldError> {
+    let doc = Doc {
+        text,
+        root: DeTable::parse(text).ok(),
+    };
+    let parsed: T = toml::from_str(text).map_err(|e| {
+        let mut line = e.span().map(|s| doc.line_col(s.start));
+        let mut key = e.span().map(|s| doc.path_at(s)).unwrap_or_default();
+        let message = e.message().trim().to_string();
+        if let Some(field) = message
+            .strip_prefix("missing field `")
+            .and_then(|m| m.split('`').next())
+        {
+            // The span is that of the table missing the field; at the top level it
+            // may land on the first key instead.
+            if !doc.is_table(&key) {
+                key.clear();
+                line = None;
             }
-            WorldError {
-                file: path_for_errors.to_path_buf(),
-                line,
-                key: if key.is_empty() {
-                    "(document)".into()
-                } else {
-                    key
-                },
-                problem: message,
-            }
-        })?;
-        if let Some((offset, key, text)) = doc.first_non_finite() {
-            return Err(WorldError {
-                file: path_for_errors.to_path_buf(),
-                line: Some(doc.line_col(offset)),
-                key,
-                problem: format!("{text} is not a finite number"),
-            });
+            key = if key.is_empty() {
+                field.to_string()
+            } else {
+                format!("{key}.{field}")
+            };
         }
+        WorldError {
+            file: path_for_errors.to_path_buf(),
+            line,
+            key: if key.is_empty() {
+                "(document)".into()
+            } else {
+                key
+            },
+            problem: message,
+        }
+    })?;
+    if let Some((offset, key, text)) = doc.first_non_finite() {
+        return Err(WorldError {
+            file: path_for_errors.to_path_buf(),
+            line: Some(doc.line_col(offset)),
+            key,
+            problem: format!("{text} is not a finite number"),
+        });
+    }
+    Ok((parsed, doc))
+}
+
+impl World {
+    /// Builds and validates the world of a parsed file. `rep` locates errors in it; its
+    /// file names the world and is the directory base of relative map paths.
+    pub(crate) fn from_file(file: WorldFile, rep: &Reporter<'_>) -> Result<World, WorldError> {
+        let path_for_errors = rep.file;
         let dir = path_for_errors.parent().unwrap_or(Path::new(""));
-        let map = build_map(&file.map, dir, &rep)?;
+        let map = build_map(&file.map, dir, rep)?;
         let map_source = file.map.occupancy.as_ref().map(|rel| dir.join(rel));
         let team = Team {
             base: pt(file.team.base),
@@ -413,33 +408,7 @@ impl World {
             goal_tolerance_m: file.mission.goal_tolerance_m,
             subtask_timeout_secs: file.mission.subtask_timeout_secs,
         };
-        validate(&map, &team, &requirements, &mission, &file.radio, &rep)?;
-        // The planner and simulator own the domains of their tables; checking them here
-        // turns a bad value into a located error instead of a failure at run time.
-        if let Err(e) = file.planner.validate() {
-            return Err(rep.err(&format!("planner.{}", e.key), e.problem));
-        }
-        if let Err(e) = file.planner.routing_settings.validate() {
-            return Err(rep.err("planner.routing_settings", e.to_string()));
-        }
-        if let Err(e) = file.sim.validate() {
-            return Err(rep.err(&format!("sim.{}", e.key), e.problem));
-        }
-        // The simulator's contact monitor tests poses step by step: a step shorter than the
-        // robot's radius cannot jump a wall of zero thickness (two poses on either side of
-        // it are less than 2r apart, so one of them overlaps it).
-        let step_m = team.max_speed_mps * file.sim.dt_secs;
-        if step_m > team.radius_m {
-            return Err(rep.err(
-                "sim.dt_secs",
-                format!(
-                    "a robot at team.max_speed_mps = {} moves {step_m} m per step, more than its radius {} m, so the contact monitor could miss a thin wall; use dt_secs ≤ {}",
-                    team.max_speed_mps,
-                    team.radius_m,
-                    team.radius_m / team.max_speed_mps
-                ),
-            ));
-        }
+        validate(&map, &team, &requirements, &mission, &file.radio, rep)?;
         let name = file.name.unwrap_or_else(|| {
             path_for_errors
                 .file_stem()
@@ -455,14 +424,12 @@ impl World {
             team,
             requirements,
             mission,
-            planner: file.planner,
-            sim: file.sim,
         })
     }
 
     /// A world built in code (tests, generators), validated like a file; errors name the
-    /// keys a file would use, with no file or line. Radio, planner and sim settings are the
-    /// defaults and the seed is [`DEFAULT_SEED`]; set the public fields to change them.
+    /// keys a file would use, with no file or line. The radio settings are the defaults
+    /// and the seed is [`DEFAULT_SEED`]; set the public fields to change them.
     pub fn from_parts(
         name: &str,
         map: Map,
@@ -486,8 +453,6 @@ impl World {
             team,
             requirements,
             mission,
-            planner: PlannerSettings::default(),
-            sim: SimSettings::default(),
         })
     }
 }

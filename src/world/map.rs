@@ -16,115 +16,11 @@
 //! All queries allocate nothing.
 
 use crate::Point;
+use crate::radio::LinkGeometry;
 
-use super::grid;
+use super::bounds::Bounds;
+use super::grid::{self, OccupancyGrid};
 use super::walls::{WallMap, point_segment_dist2};
-
-/// Axis-aligned bounds of the workspace, metres.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Bounds {
-    /// Lower-left corner.
-    pub min: Point,
-    /// Upper-right corner.
-    pub max: Point,
-}
-
-impl Bounds {
-    /// The bounds with corners `min` and `max`.
-    pub fn new(min: Point, max: Point) -> Bounds {
-        Bounds { min, max }
-    }
-    /// Width (x extent), metres.
-    pub fn width(&self) -> f64 {
-        self.max.x - self.min.x
-    }
-    /// Height (y extent), metres.
-    pub fn height(&self) -> f64 {
-        self.max.y - self.min.y
-    }
-    /// True when the closed disk lies inside the closed bounds.
-    pub fn contains_disk(&self, center: Point, radius_m: f64) -> bool {
-        center.x - radius_m >= self.min.x
-            && center.x + radius_m <= self.max.x
-            && center.y - radius_m >= self.min.y
-            && center.y + radius_m <= self.max.y
-    }
-}
-
-/// An occupancy grid in the world frame. Cell (col, row) with row 0 at the *bottom*
-/// (lowest y); cell (c, r) covers `[origin.x + c·res, origin.x + (c+1)·res) × [origin.y +
-/// r·res, ...)`.
-#[derive(Clone, Debug)]
-pub struct OccupancyGrid {
-    /// Cells per row.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// Cell edge, metres.
-    pub resolution_m: f64,
-    /// World position of the lower-left corner of cell (0, 0).
-    pub origin: Point,
-    /// Row-major, row 0 at the bottom: `true` = obstacle.
-    pub occupied: Vec<bool>,
-}
-
-impl OccupancyGrid {
-    /// An all-free grid.
-    pub fn new(width: usize, height: usize, resolution_m: f64, origin: Point) -> Self {
-        OccupancyGrid {
-            width,
-            height,
-            resolution_m,
-            origin,
-            occupied: vec![false; width * height],
-        }
-    }
-    /// Whether cell (col, row) is blocked; cells outside the grid are free.
-    pub fn is_occupied(&self, col: usize, row: usize) -> bool {
-        col < self.width && row < self.height && self.occupied[row * self.width + col]
-    }
-    /// Sets cell (col, row); panics outside the grid.
-    pub fn set(&mut self, col: usize, row: usize, blocked: bool) {
-        assert!(
-            col < self.width && row < self.height,
-            "cell outside the grid"
-        );
-        self.occupied[row * self.width + col] = blocked;
-    }
-    /// The cell containing `p`, if inside the grid.
-    pub fn cell_of(&self, p: Point) -> Option<(usize, usize)> {
-        let u = (p.x - self.origin.x) / self.resolution_m;
-        let v = (p.y - self.origin.y) / self.resolution_m;
-        (u >= 0.0 && v >= 0.0 && u < self.width as f64 && v < self.height as f64)
-            .then_some((u as usize, v as usize))
-    }
-    /// True when `p` lies in a free cell (false outside the grid).
-    pub fn is_free_at(&self, p: Point) -> bool {
-        self.cell_of(p)
-            .is_some_and(|(c, r)| !self.occupied[r * self.width + c])
-    }
-    /// World position of the centre of cell (col, row).
-    pub fn cell_center(&self, col: usize, row: usize) -> Point {
-        Point::new(
-            self.origin.x + (col as f64 + 0.5) * self.resolution_m,
-            self.origin.y + (row as f64 + 0.5) * self.resolution_m,
-        )
-    }
-    /// The rectangle the grid covers.
-    pub fn bounds(&self) -> Bounds {
-        Bounds {
-            min: self.origin,
-            max: Point::new(
-                self.origin.x + self.width as f64 * self.resolution_m,
-                self.origin.y + self.height as f64 * self.resolution_m,
-            ),
-        }
-    }
-    /// Number of blocked cells.
-    pub fn occupied_count(&self) -> usize {
-        self.occupied.iter().filter(|&&b| b).count()
-    }
-}
 
 /// Bad input to the in-code map constructors.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -425,4 +321,12 @@ fn segment_square_dist2(u: Point, v: Point, lo: Point, side: f64) -> f64 {
         }
     }
     best.min(point_segment_dist2(corners[0], u, v))
+}
+
+/// The radio's view of the map: the obstacles a link crosses set its shadowing (eq. 4).
+impl LinkGeometry for Map {
+    #[inline]
+    fn obstacles_between(&self, a: Point, b: Point) -> u32 {
+        Map::obstacles_between(self, a, b)
+    }
 }

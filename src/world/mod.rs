@@ -5,8 +5,9 @@
 //! robots `x_1 .. x_N`, with the leader `ℓ`), the requirements `(a_i,min, ε)` of eq. (2) and
 //! the mission (the leader's waypoints `x_ℓ,g` and the goal tolerance `δ`).
 //!
-//! A serde [`WorldFile`] mirrors the TOML; [`World::load`] converts it into a validated
-//! [`World`], or a [`WorldError`] that names the file, line, key and problem.
+//! A world file's tables parse into a [`WorldFile`] and convert into a validated [`World`],
+//! or a [`WorldError`] that names the file, line, key and problem; the file as a whole,
+//! with its `[planner]` and `[sim]` tables, is a [`crate::scenario::Scenario`].
 //!
 //! Every error carries the file, the line and column where the TOML gives one, the dotted
 //! key and the problem, and displays as `worlds/x.toml:12:3: team.robots[2]: robot 3 at
@@ -16,25 +17,27 @@
 //! Maps are vector walls or ROS `map_server` occupancy grids; see [`Map`] for the geometry
 //! queries and `worlds/README.md` for every key, unit and default.
 
+mod bounds;
 mod file;
 mod grid;
 mod map;
 mod occupancy;
 mod walls;
 
+pub use bounds::Bounds;
 pub use file::{
     DEFAULT_CONFIDENCE, DEFAULT_GOAL_TOLERANCE_M, DEFAULT_LEADER_RATE, DEFAULT_MAX_SPEED_MPS,
     DEFAULT_RADIUS_M, DEFAULT_SEED, DEFAULT_SUBTASK_TIMEOUT_SECS, MapFile, MissionFile,
-    RequirementsFile, TeamFile, WorldFile,
+    RequirementsFile, TeamFile, WorldFile, default_seed,
 };
-pub use map::{Bounds, Map, MapError, OccupancyGrid};
+pub(crate) use file::{Reporter, parse_located, read_text};
+pub use grid::OccupancyGrid;
+pub use map::{Map, MapError};
 
 use std::path::PathBuf;
 
 use crate::Point;
-use crate::planner::PlannerSettings;
 use crate::radio::RadioParams;
-use crate::sim::SimSettings;
 
 /// The fixed operating center and the robots.
 #[derive(Clone, Debug)]
@@ -96,10 +99,6 @@ pub struct World {
     pub requirements: Requirements,
     /// The mission.
     pub mission: Mission,
-    /// Planner settings, the `[planner]` table.
-    pub planner: PlannerSettings,
-    /// Simulator settings, the `[sim]` table.
-    pub sim: SimSettings,
 }
 
 /// A bad world file: where, which key, and what is wrong.

@@ -14,7 +14,7 @@ use serde::Deserialize;
 
 use crate::Point;
 
-use super::map::OccupancyGrid;
+use super::grid::OccupancyGrid;
 
 /// The YAML keys we read; other keys are ignored, as `map_server` does.
 #[derive(Debug, Deserialize)]
