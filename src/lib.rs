@@ -38,6 +38,7 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod interrupt;
 pub mod planner;
 pub mod radio;
 pub mod routing;

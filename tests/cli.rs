@@ -706,3 +706,136 @@ fn connect_to_nothing_says_the_recording_went_nowhere() {
     assert!(err.contains("--save FILE.rrd"), "{err}");
     assert!(dir.path().join("a.json").exists());
 }
+
+/// TINY_WORLD stretched into a 60 m corridor whose second waypoint, 55 m from the base, no
+/// team of two can serve at its rate: the first subtask solves at once, the second searches
+/// until its 600 s budget, unless stopped.
+const ENDLESS_WORLD: &str = r#"
+name = "endless"
+seed = 3
+
+[map]
+bounds = [[0.0, 0.0], [60.0, 4.0]]
+walls = [[[0.0, 0.0], [60.0, 0.0], [60.0, 4.0], [0.0, 4.0], [0.0, 0.0]]]
+
+[team]
+base = [1.0, 2.0]
+robots = [[1.5, 1.0], [2.5, 1.0]]
+leader = 2
+
+[requirements]
+confidence = 0.75
+leader_rate = 0.3
+
+[mission]
+waypoints = [[4.0, 2.0], [55.0, 2.0]]
+subtask_timeout_secs = 600.0
+"#;
+
+/// Runs `relaynet ARGS` in `dir`, sends `signal` once its standard error has shown
+/// `after`, and returns the output (the test fails if the process does not end within
+/// 60 s of the signal).
+#[cfg(unix)]
+fn signalled(dir: &Path, args: &[&str], after: &str, signal: i32) -> Output {
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_relaynet"))
+        .current_dir(dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let mut seen = Vec::new();
+    let mut buf = [0u8; 256];
+    while !String::from_utf8_lossy(&seen).contains(after) {
+        let n = err.read(&mut buf).unwrap();
+        assert!(
+            n > 0,
+            "the command ended before `{after}`: {}",
+            String::from_utf8_lossy(&seen)
+        );
+        seen.extend_from_slice(&buf[..n]);
+    }
+    let pid = child.id() as i32;
+    // SAFETY: kill(2) on the child's own pid.
+    assert_eq!(unsafe { libc::kill(pid, signal) }, 0);
+    let t0 = std::time::Instant::now();
+    let mut out = child.wait_with_output().unwrap();
+    assert!(
+        t0.elapsed().as_secs() < 60,
+        "the command went on after the signal"
+    );
+    err.read_to_end(&mut seen).unwrap();
+    out.stderr = seen;
+    out
+}
+
+#[cfg(unix)]
+#[test]
+fn sigint_during_plan_writes_what_was_planned_marked_incomplete() {
+    let dir = folder(ENDLESS_WORLD);
+    let out = signalled(
+        dir.path(),
+        &["plan", "tiny.toml", "--out", "plan.json", "--no-viz"],
+        "waypoint 1 of 2:",
+        libc::SIGINT,
+    );
+    assert_eq!(out.status.code(), Some(130), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("marked incomplete"),
+        "{}",
+        stderr(&out)
+    );
+    let plan: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plan.json")).unwrap())
+            .unwrap();
+    assert_eq!(plan["complete"], false);
+    assert_eq!(plan["incomplete_reason"], "interrupted (SIGINT)");
+    let subtasks = plan["subtasks"].as_array().unwrap();
+    assert_eq!(subtasks.len(), 2);
+    assert_eq!(subtasks[0]["outcome"]["kind"], "solved");
+    assert_eq!(subtasks[1]["outcome"]["kind"], "interrupted");
+}
+
+#[cfg(unix)]
+#[test]
+fn sigterm_during_run_writes_the_report_marked_incomplete() {
+    let dir = folder(ENDLESS_WORLD);
+    let out = signalled(
+        dir.path(),
+        &["run", "tiny.toml", "--report", "r.json", "--no-viz"],
+        "waypoint 1 of 2:",
+        libc::SIGTERM,
+    );
+    assert_eq!(out.status.code(), Some(143), "{}", stderr(&out));
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["complete"], false);
+    assert_eq!(report["incomplete_reason"], "terminated (SIGTERM)");
+    assert_eq!(report["waypoints_reached"], 1);
+}
+
+#[test]
+fn plan_and_run_show_one_progress_line_per_subtask_unless_quiet() {
+    let dir = folder(TINY_WORLD);
+    for cmd in ["plan", "run"] {
+        let out = relaynet(dir.path(), &[cmd, "tiny.toml", "--no-viz"]);
+        let err = stderr(&out);
+        for k in 1..=2 {
+            assert!(
+                err.contains(&format!("waypoint {k} of 2: solved in ")),
+                "{cmd}: {err}"
+            );
+        }
+        // Standard output keeps the tables only.
+        assert!(!stdout(&out).contains(" of 2: solved in "), "{cmd}");
+        let quiet = relaynet(dir.path(), &[cmd, "tiny.toml", "--no-viz", "-q"]);
+        assert!(
+            !stderr(&quiet).contains(" of 2:"),
+            "{cmd}: {}",
+            stderr(&quiet)
+        );
+    }
+}

@@ -35,8 +35,10 @@ pub mod channel;
 pub mod check;
 pub mod completions;
 pub mod plan;
+pub mod progress;
 pub mod route;
 pub mod run;
+pub mod signals;
 pub mod values;
 pub mod worlds;
 

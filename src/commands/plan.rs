@@ -10,10 +10,12 @@ use std::process::ExitCode;
 use anyhow::{Context, anyhow, bail};
 use relaynet::Point;
 use relaynet::planner::{
-    MissionPlan, Start, SubtaskOutcome, SubtaskPlan, TimeSplit, Work, plan_mission_from,
+    MissionPlan, Planner, Start, SubtaskOutcome, SubtaskPlan, TimeSplit, Work,
 };
 use relaynet::scenario::Scenario;
 use relaynet::viz::{self, VizArgs};
+
+use super::progress::Progress;
 use relaynet::world::World;
 
 /// Arguments of `relaynet plan`.
@@ -38,22 +40,27 @@ pub struct Args {
     /// back on the `sim_time` timeline.
     #[command(flatten)]
     pub viz: VizArgs,
+    /// Print no progress on standard error (the table still goes to standard output).
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
-/// Runs the command: exit 0 when every subtask is solved, 1 otherwise.
+/// Runs the command: exit 0 when every subtask is solved, 1 otherwise, and 130 (SIGINT)
+/// or 143 (SIGTERM) when a signal stopped the planning (the plan then holds the subtasks
+/// finished before it, with `"complete": false`).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let scenario = Scenario::load(&args.file)?;
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let first = args.from_waypoint.unwrap_or(1);
     let start = start_of(world, first, args.from.as_deref())?;
-    let plan = plan_mission_from(
-        world,
-        &scenario.planner,
-        seed,
-        first - 1,
-        &Start::at(&start),
-    );
+    super::signals::listen()?;
+    let mut planner = Planner::try_new(world, &scenario.planner)?;
+    let mut progress = Progress::new(args.quiet);
+    let plan = planner.plan_mission_observed(seed, first - 1, &Start::at(&start), &mut |p| {
+        progress.on(&p)
+    });
+    drop(progress);
     // With the plan on standard output, the table goes to standard error.
     let plan_out = args.out.as_deref().is_some_and(super::is_stdout);
     let mut out: Box<dyn Write> = if plan_out {
@@ -89,10 +96,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             writeln!(out, "{}", viz::open_hint(&path))?;
         }
     }
-    Ok(if plan.solved {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
+    if let Some(why) = &plan.incomplete_reason {
+        errln!(
+            "planning {why}: {} of {} waypoints planned; the plan is marked incomplete",
+            plan.subtasks.len().saturating_sub(1),
+            world.mission.waypoints.len()
+        );
+    }
+    Ok(match super::signals::stopped_code() {
+        Some(code) => ExitCode::from(code),
+        None if plan.solved => ExitCode::SUCCESS,
+        None => ExitCode::from(1),
     })
 }
 
@@ -163,6 +177,7 @@ fn print_subtask(out: &mut impl Write, world: &World, s: &SubtaskPlan) -> std::i
         SubtaskOutcome::Timeout => "timeout",
         SubtaskOutcome::InvalidStart(_) => "bad start",
         SubtaskOutcome::UnreachableGoal(_) => "no goal",
+        SubtaskOutcome::Interrupted(_) => "stopped",
     };
     let (st, w, p) = (&s.stats, &s.stats.work, &s.stats.path);
     writeln!(

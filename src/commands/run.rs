@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use super::progress::Progress;
 use relaynet::planner::SubtaskOutcome;
 use relaynet::scenario::Scenario;
 use relaynet::sim::{self, Report, RunOptions};
@@ -38,7 +39,8 @@ pub struct Args {
     /// Planning budget per subtask, seconds (default: the world's `subtask_timeout_secs`).
     #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = super::values::positive)]
     pub subtask_timeout: Option<f64>,
-    /// Do not print the table (the report and exit code still tell the outcome).
+    /// Print neither the table nor progress (the report and exit code still tell the
+    /// outcome).
     #[arg(long, short)]
     pub quiet: bool,
 }
@@ -66,17 +68,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for warning in &opened.warnings {
         errln!("warning: {warning}");
     }
-    let mut recorder = opened.recorder;
-    let report = sim::run_mission(
+    super::signals::listen()?;
+    let mut observers = (opened.recorder, Progress::new(args.quiet));
+    let mut report = sim::run_mission(
         world,
         &scenario.planner,
         &scenario.sim,
         seed,
         &options,
-        &mut recorder,
+        &mut observers,
     )
     .with_context(|| format!("simulating {}", args.file.display()))?;
+    let (recorder, progress) = observers;
+    drop(progress);
     let recording = recorder.map(Recorder::finish).transpose()?.flatten();
+    if let Some(reason) = relaynet::interrupt::requested() {
+        report.mark_incomplete(reason.describe());
+        errln!(
+            "run {}: the report covers the waypoints flown before the stop and is marked incomplete",
+            reason.describe()
+        );
+    }
 
     let report_path = match &args.report {
         Some(path) => path.clone(),
@@ -123,10 +135,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             out!("{text}")?;
         }
     }
-    Ok(if report.success() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
+    Ok(match super::signals::stopped_code() {
+        Some(code) => ExitCode::from(code),
+        None if report.success() => ExitCode::SUCCESS,
+        None => ExitCode::from(1),
     })
 }
 

@@ -24,7 +24,7 @@ use rand::rngs::StdRng;
 
 use super::extend::AlphaCache;
 use super::parts::Planner;
-use super::plan::{MissionPlan, SubtaskOutcome, SubtaskPlan};
+use super::plan::{MissionPlan, PlanProgress, SubtaskOutcome, SubtaskPlan};
 use super::settings::{PlannerSettings, SamplerKind};
 use super::stats::PlanStats;
 use super::subtask::{Start, SubtaskBudget};
@@ -166,14 +166,35 @@ where
     /// not backtrack. The per-goal routes and maps this planner built are reused, and
     /// the first search goes on with the α cache its last search left.
     pub fn plan_mission_from(&mut self, seed: u64, first: usize, start: &Start) -> MissionPlan {
+        self.plan_mission_observed(seed, first, start, &mut |_| {})
+    }
+
+    /// [`Planner::plan_mission_from`], telling `progress` when each subtask starts and
+    /// ends.
+    pub fn plan_mission_observed(
+        &mut self,
+        seed: u64,
+        first: usize,
+        start: &Start,
+        progress: &mut dyn FnMut(PlanProgress<'_>),
+    ) -> MissionPlan {
         let world = self.world;
+        let waypoints = world.mission.waypoints.len();
         let mut start = start.clone();
         let mut subtasks: Vec<SubtaskPlan> = Vec::new();
         let mut planned: Vec<Planned> = Vec::new();
         let mut solved = true;
         for waypoint in first..world.mission.waypoints.len() {
+            progress(PlanProgress::Started {
+                waypoint,
+                waypoints,
+            });
             let previous = planned.last().zip(subtasks.last_mut());
             let (plan, from, route) = self.plan_portfolio(seed, waypoint, &start, previous);
+            progress(PlanProgress::Finished {
+                plan: &plan,
+                waypoints,
+            });
             if let Some(from) = from {
                 start = from;
             }
@@ -191,10 +212,16 @@ where
                 break;
             }
         }
+        let incomplete_reason = match subtasks.last().map(|s| &s.outcome) {
+            Some(SubtaskOutcome::Interrupted(why)) => Some(why.clone()),
+            _ => None,
+        };
         MissionPlan {
             world: world.name.clone(),
             seed,
             solved,
+            complete: incomplete_reason.is_none(),
+            incomplete_reason,
             planning_time_secs: subtasks.iter().map(|s| s.stats.planning_time_secs).sum(),
             subtasks,
         }

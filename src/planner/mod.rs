@@ -50,7 +50,7 @@ pub mod validity;
 
 pub use mission::{plan_mission, plan_mission_from};
 pub use parts::Planner;
-pub use plan::{MissionPlan, PlanState, SubtaskOutcome, SubtaskPlan};
+pub use plan::{MissionPlan, PlanProgress, PlanState, SubtaskOutcome, SubtaskPlan};
 pub use routes::RouteChoice;
 pub use sampling::{GoalRegion, PredictedGoal};
 pub use settings::{

@@ -42,6 +42,8 @@ pub enum SubtaskOutcome {
     InvalidStart(String),
     /// The goal cannot be reached (e.g. inside an obstacle).
     UnreachableGoal(String),
+    /// A stop was requested ([`crate::interrupt`]) before the subtask was solved.
+    Interrupted(String),
 }
 
 impl SubtaskOutcome {
@@ -53,13 +55,16 @@ impl SubtaskOutcome {
             SubtaskOutcome::Timeout => "timeout",
             SubtaskOutcome::InvalidStart(_) => "invalid_start",
             SubtaskOutcome::UnreachableGoal(_) => "unreachable_goal",
+            SubtaskOutcome::Interrupted(_) => "interrupted",
         }
     }
 
     /// Why the subtask failed, for the kinds that say.
     pub fn reason(&self) -> Option<&str> {
         match self {
-            SubtaskOutcome::InvalidStart(r) | SubtaskOutcome::UnreachableGoal(r) => Some(r),
+            SubtaskOutcome::InvalidStart(r)
+            | SubtaskOutcome::UnreachableGoal(r)
+            | SubtaskOutcome::Interrupted(r) => Some(r),
             SubtaskOutcome::Solved | SubtaskOutcome::Timeout => None,
         }
     }
@@ -72,6 +77,7 @@ impl SubtaskOutcome {
             "timeout" => SubtaskOutcome::Timeout,
             "invalid_start" => SubtaskOutcome::InvalidStart(reason.to_owned()),
             "unreachable_goal" => SubtaskOutcome::UnreachableGoal(reason.to_owned()),
+            "interrupted" => SubtaskOutcome::Interrupted(reason.to_owned()),
             _ => return None,
         })
     }
@@ -86,6 +92,7 @@ impl std::fmt::Display for SubtaskOutcome {
             SubtaskOutcome::Timeout => write!(f, "ran out of its planning budget"),
             SubtaskOutcome::InvalidStart(r) => write!(f, "invalid start: {r}"),
             SubtaskOutcome::UnreachableGoal(r) => write!(f, "goal unreachable: {r}"),
+            SubtaskOutcome::Interrupted(r) => write!(f, "stopped before it was solved: {r}"),
         }
     }
 }
@@ -118,10 +125,35 @@ pub struct MissionPlan {
     pub seed: u64,
     /// True when every subtask was solved.
     pub solved: bool,
+    /// False when planning was stopped early ([`crate::interrupt`]): the last subtask is
+    /// then [`SubtaskOutcome::Interrupted`] and the ones before it stand.
+    pub complete: bool,
+    /// Why planning stopped early (with `complete: false`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub incomplete_reason: Option<String>,
     /// Sum of the subtasks' planning times, seconds.
     pub planning_time_secs: f64,
     /// One plan per waypoint attempted, in order; planning stops at the first failure.
     pub subtasks: Vec<SubtaskPlan>,
+}
+
+/// How a mission's planning goes, as it goes (for progress displays).
+#[derive(Clone, Copy, Debug)]
+pub enum PlanProgress<'a> {
+    /// Planning of waypoint `waypoint` (0-based) of `waypoints` began.
+    Started {
+        /// The waypoint, 0-based.
+        waypoint: usize,
+        /// Waypoints in the mission.
+        waypoints: usize,
+    },
+    /// A waypoint's subtask ended (solved or not).
+    Finished {
+        /// Its plan.
+        plan: &'a SubtaskPlan,
+        /// Waypoints in the mission.
+        waypoints: usize,
+    },
 }
 
 impl SubtaskPlan {

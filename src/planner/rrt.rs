@@ -159,10 +159,12 @@ pub struct Termination {
 }
 
 impl Termination {
-    /// True when the budget is spent after `iterations` iterations.
+    /// True when the budget is spent after `iterations` iterations, or a stop was
+    /// requested ([`crate::interrupt`]).
     pub fn reached(&self, iterations: u64) -> bool {
         self.max_iterations.is_some_and(|m| iterations >= m)
             || self.deadline.is_some_and(|d| Instant::now() >= d)
+            || crate::interrupt::requested().is_some()
     }
 }
 

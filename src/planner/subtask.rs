@@ -428,7 +428,10 @@ where
         plan.stats.work.goal_tree_nodes = a.nodes.1 as u64;
         plan.stats.work.restarts = a.restarts;
         if a.status == RrtStatus::Exhausted {
-            return SubtaskOutcome::Timeout;
+            return match crate::interrupt::requested() {
+                Some(reason) => SubtaskOutcome::Interrupted(reason.describe().to_owned()),
+                None => SubtaskOutcome::Timeout,
+            };
         }
         let mut path: StatePath = solution_path(tree, a.goal_tree.as_ref(), a.status);
         let speed = self.world.team.max_speed_mps;

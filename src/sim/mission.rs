@@ -548,6 +548,8 @@ impl<'w> Simulator<'w> {
         let sim_wall_secs = self.sim_wall.as_secs_f64();
         Report {
             world: world.name.clone(),
+            complete: true,
+            incomplete_reason: None,
             world_file: world.source.display().to_string(),
             seed: self.seed,
             confidence: world.requirements.confidence,
@@ -622,15 +624,6 @@ fn remainder(plan: &SubtaskPlan, seg: usize, at: &[Point]) -> SubtaskPlan {
     }
 }
 
-fn outcome_reason(outcome: &SubtaskOutcome) -> String {
-    match outcome {
-        SubtaskOutcome::Solved => "solved".into(),
-        SubtaskOutcome::Timeout => "planner timeout".into(),
-        SubtaskOutcome::InvalidStart(why) => format!("invalid start: {why}"),
-        SubtaskOutcome::UnreachableGoal(why) => format!("unreachable goal: {why}"),
-    }
-}
-
 /// Plans and simulates the whole mission.
 ///
 /// The mission is planned first, as `relaynet plan` plans it with the same seed
@@ -675,7 +668,9 @@ pub fn run_mission(
     // The plans of waypoints `first..`, from where the team stood at `first`.
     let mut first = 0;
     let mut mission = planner
-        .plan_mission_from(seed, 0, &Start::at(sim.robots()))
+        .plan_mission_observed(seed, 0, &Start::at(sim.robots()), &mut |p| {
+            observer.planning(&p)
+        })
         .subtasks;
     // Where the last flown plan left the team, with the α it verified there.
     let mut here = Start::at(sim.robots());
@@ -691,7 +686,9 @@ pub fn run_mission(
                 observer.subtask_superseded(&old);
             }
             first = waypoint;
-            mission = planner.plan_mission_from(seed, waypoint, &here).subtasks;
+            mission = planner
+                .plan_mission_observed(seed, waypoint, &here, &mut |p| observer.planning(&p))
+                .subtasks;
         }
         let Some(mut plan) = mission.get(waypoint - first).cloned() else {
             // The mission plan ended at an earlier failure.
@@ -700,7 +697,7 @@ pub fn run_mission(
         sim.note_plan(&plan, plan.stats.planning_time_secs, false);
         observer.subtask_planned(&plan);
         if plan.outcome != SubtaskOutcome::Solved {
-            let reason = outcome_reason(&plan.outcome);
+            let reason = plan.outcome.to_string();
             sim.emit(
                 &SimEvent::SubtaskFailed {
                     index: waypoint,

@@ -69,7 +69,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::Point;
-use crate::planner::SubtaskPlan;
+use crate::planner::{PlanProgress, SubtaskPlan};
 use crate::world::World;
 
 /// The `[sim]` table.
@@ -378,6 +378,40 @@ pub trait Observer {
     fn channel_sample(&mut self, t_secs: f64, step: u64, sample: &ChannelSample<'_>) {}
     /// An event.
     fn event(&mut self, t_secs: f64, step: u64, event: &SimEvent) {}
+    /// How the mission's planning goes, as it goes.
+    fn planning(&mut self, progress: &PlanProgress<'_>) {}
+}
+
+/// Two observers, each told everything.
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    fn world(&mut self, world: &World) {
+        self.0.world(world);
+        self.1.world(world);
+    }
+    fn subtask_planned(&mut self, plan: &SubtaskPlan) {
+        self.0.subtask_planned(plan);
+        self.1.subtask_planned(plan);
+    }
+    fn subtask_superseded(&mut self, plan: &SubtaskPlan) {
+        self.0.subtask_superseded(plan);
+        self.1.subtask_superseded(plan);
+    }
+    fn step(&mut self, t_secs: f64, step: u64, robots: &[Point]) {
+        self.0.step(t_secs, step, robots);
+        self.1.step(t_secs, step, robots);
+    }
+    fn channel_sample(&mut self, t_secs: f64, step: u64, sample: &ChannelSample<'_>) {
+        self.0.channel_sample(t_secs, step, sample);
+        self.1.channel_sample(t_secs, step, sample);
+    }
+    fn event(&mut self, t_secs: f64, step: u64, event: &SimEvent) {
+        self.0.event(t_secs, step, event);
+        self.1.event(t_secs, step, event);
+    }
+    fn planning(&mut self, progress: &PlanProgress<'_>) {
+        self.0.planning(progress);
+        self.1.planning(progress);
+    }
 }
 
 /// An observer that ignores everything (headless runs).

@@ -143,6 +143,12 @@ pub struct SampleRow {
 pub struct Report {
     /// World name.
     pub world: String,
+    /// False when the run was stopped early (a signal, [`crate::interrupt`]): the report
+    /// covers what was planned and flown before the stop.
+    pub complete: bool,
+    /// Why the run was stopped early.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub incomplete_reason: Option<String>,
     /// The world file (empty for worlds built in code).
     pub world_file: String,
     /// The run seed.
@@ -206,6 +212,12 @@ impl Report {
         self.waypoints_reached == self.waypoints_total
             && self.budgets_hold == Some(true)
             && self.collisions == 0
+    }
+
+    /// Marks the report as covering only what was done before a stop, for `reason`.
+    pub fn mark_incomplete(&mut self, reason: &str) {
+        self.complete = false;
+        self.incomplete_reason = Some(reason.to_owned());
     }
 
     /// A copy with every wall-clock field zeroed, for comparing runs.

@@ -789,12 +789,7 @@ impl Recorder {
                     .with_draw_order(DRAW_TREE),
             )?;
         }
-        let outcome = match &plan.outcome {
-            SubtaskOutcome::Solved => "solved".to_owned(),
-            SubtaskOutcome::Timeout => "timeout".to_owned(),
-            SubtaskOutcome::InvalidStart(why) => format!("invalid start: {why}"),
-            SubtaskOutcome::UnreachableGoal(why) => format!("unreachable goal: {why}"),
-        };
+        let outcome = plan.outcome.to_string();
         let level = if plan.outcome == SubtaskOutcome::Solved {
             "INFO"
         } else {
