@@ -235,9 +235,9 @@ fn capsule_does_not_tunnel_through_a_thin_wall() {
 
 #[test]
 fn a_capsule_of_zero_length_is_its_disk() {
-    // A robot that stands still during a segment sweeps only its disk. Before session 16
-    // a zero-length capsule near a wall counted as crossing it (the point lies on every
-    // line), so a plan verifier rejected a relay standing 0.22 m from a corner.
+    // A robot that stands still during a segment sweeps only its disk: a zero-length
+    // capsule near a wall must not count as crossing it (its point lies on every line
+    // through it), or a plan verifier rejects a relay standing 0.22 m from a corner.
     let m = walls(&[&[(-1.0, 0.0), (1.0, 0.0), (1.0, 2.0)]]);
     for (x, r) in [
         (p(0.0, 0.25), 0.2),

@@ -102,8 +102,8 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 ///
 /// Without `resume`, `out` must not hold rows yet (an existing results file is never
 /// overwritten). With `resume`, its rows are kept, a partial last line is cut, and the
-/// trials it already holds are skipped; a file from before the last columns
-/// ([`LEGACY_WIDTHS`](super::LEGACY_WIDTHS)) is first rewritten, atomically, with the full header. A trial that fails or panics writes no row
+/// trials it already holds are skipped (a file with other columns is refused). A trial that
+/// fails or panics writes no row
 /// (so that a later `--resume` retries it); the sweep finishes the other trials and then returns
 /// [`BenchError::TrialsFailed`]. `progress` counts the trials of this run; its message shows
 /// cells done and trials solved.

@@ -2,14 +2,8 @@
 //!
 //! `benches/nn.rs` measures a brute-force scan over a flat array ([`FlatPoints`]), our
 //! exact bucket k-d tree ([`ExactKdTree`]) and an incremental k-d tree of `kiddo` 5 for
-//! 10³–10⁵ uniform nodes at 2N = 6..16. On this machine (2 shared cores, criterion
-//! `--quick` medians, session 14):
-//!
-//! | 2N | 10³ scan / exact / kiddo | 10⁴ | 10⁵ |
-//! |---|---|---|---|
-//! | 6  | 3.8 / 1.7 / 0.78 µs | 38 / 4.1 / 1.6 µs | 383 / 13 / 2.9 µs |
-//! | 10 | 5.7 / 8.7 / 3.5 µs | 60 / 51 / 9.9 µs | 680 / 301 / 35 µs |
-//! | 16 | 8.6 / 14 / 8.0 µs | 86 / 208 / 68 µs | 1.2 / 6.4 / 0.57 ms |
+//! 10³–10⁵ uniform nodes at 2N = 6..16 (`cargo bench --bench nn`; figures in
+//! `docs/planner.md`).
 //!
 //! kiddo is fastest, but the RRT cannot use it: EXTEND freezes robots against walls, so
 //! many nodes share exact coordinates, and kiddo 5 panics when more than its bucket

@@ -513,7 +513,7 @@ impl RadioModel {
 
     /// Draws instantaneous rates from a matrix of mean powers (as filled by
     /// [`RadioModel::fill_mean_power_in`]); same draw order as
-    /// [`RadioModel::sample_rates_in`]. Reuse one power matrix for many samples of a
+    /// [`RadioModel::sample_rates`]. Reuse one power matrix for many samples of a
     /// fixed configuration.
     pub fn sample_rates_from_power<R: Rng + ?Sized>(
         &self,

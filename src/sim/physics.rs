@@ -9,8 +9,8 @@
 //! Kinematic robots among fixed walls need no integration, so each step places the bodies
 //! at the plan's pose and runs Rapier's collision pipeline (broad and narrow phase) on it.
 //! The contact graph then describes the current pose exactly; a full `PhysicsWorld::step`
-//! with `set_next_kinematic_translation` reports the same contacts one step late and
-//! measured four times slower on the Levine world (2.8 µs against 0.7 µs per step).
+//! with `set_next_kinematic_translation` reports the same contacts one step late, at
+//! several times the cost per step (`cargo bench --bench sim`).
 //! Contact recycling is off, so manifold distances are fresh every step.
 
 use rapier2d::prelude::*;

@@ -31,7 +31,7 @@ pub const DEFAULT_SUBTASK_TIMEOUT_SECS: f64 = 300.0;
 
 /// The world's tables of a world file, as written (see `worlds/README.md`): everything
 /// but the `[planner]` and `[sim]` tables, which the scenario (`crate::scenario`) reads.
-/// Convert it with [`World::from_file`].
+/// The scenario (`crate::scenario::Scenario`) converts it into a validated [`World`].
 #[derive(Clone, Debug)]
 pub struct WorldFile {
     /// Mission name; defaults to the file stem.

@@ -28,7 +28,7 @@ impl FreeCells {
     }
 
     /// The cells of `grid` where `mask` is true (row-major), e.g. the free cells reachable
-    /// from the team ([`super::goal::reachable_cells`]); `None` when there is none.
+    /// from the team ([`crate::planner::grid::reachable_cells`]); `None` when there is none.
     pub fn from_mask(grid: &OccupancyGrid, mask: &[bool]) -> Option<Self> {
         assert_eq!(mask.len(), grid.occupied.len(), "mask must match the grid");
         let free: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();

@@ -1,5 +1,5 @@
 //! Chain guidance: RANDOMSTATE biased along a predicted *motion* of the relay chain
-//! (beyond the paper).
+//! (beyond the paper; `docs/planner.md` says what each part buys, with measurements).
 //!
 //! Alg. 3 predicts only where the team should end: X̃_g, the relays spread over γ, the
 //! obstacle-free path from the base x_0 to the leader's goal x_ℓ,g. Between x_init and X̃_g
@@ -62,14 +62,14 @@
 //! rate fill) and re-solves eq. (5) every 10 moves.
 //!
 //! The goal configuration x_g roots the planner's goal tree
-//! ([`StateSampler::goal_config`], [`GoalTree`](super::rrt::GoalTree)), and pushes near
+//! ([`StateSampler::goal_config`], [`GoalTree`](crate::planner::rrt::GoalTree)), and pushes near
 //! the goal aim at it. It comes from a stronger search ([`search_goal`]): moves of one
 //! or two robots, the leader included (within half the goal tolerance), from metres down
 //! to centimetres, each judged by a solve of eq. (5). Where the chain at a far goal is
 //! infeasible, the climb's fixed-α judgement cannot see the way out, and the goal tree
 //! was never rooted.
 //!
-//! γ(q) comes from one Dijkstra field from the base ([`DistanceField`]), computed once per
+//! γ(q) comes from one Dijkstra field from the base ([`DistanceField`](crate::planner::grid::DistanceField)), computed once per
 //! world on a grid inflated by the radius plus a clearance, so relays are not guided along
 //! the walls. The planner may hand the sampler a field that steers round the shortest
 //! route to the goal instead ([`ChainMap::avoiding`]), when the chain configuration
