@@ -14,25 +14,12 @@
 //! its ends (capsules, exact closest approach), so Δx only bounds the network sampling.
 //! Nearest-neighbour queries and path lengths use the Euclidean norm of R^{2N}.
 //!
-//! **Routing along an edge.** When α fails at `x_k`, the new α' is solved at `x_k` and must
-//! also hold at `x_{k−1}`; then `x_{k−1}` becomes a *switch state* carrying α', so every
-//! segment of the output is verified at all its Δx points, both ends included, under the
-//! α of its first state. If α' does not hold at `x_{k−1}` (a *handover failure*: a link
-//! changed abruptly, e.g. lost line of sight), EXTEND stops at `x_{k−1}`, unless
-//! [`ExtendSettings::blend_handover`] finds a blend `α_θ = θ α + (1 − θ) α'` that holds at
-//! both. The robust margin `min_i (ā_i − a_i,min − κ√ã_i)` is concave in α (ā is linear,
-//! √ã a norm), so `min(margin at x_{k−1}, margin at x_k)` is concave in θ; a grid of
-//! θ = t/16 finds the blends that certify both, and the best one becomes α at the switch
-//! state. Like any switch it is certified at both ends of its segment. When no blend
-//! does, [`ExtendSettings::joint_handover`] solves eq. (5) *jointly* at x_{k−1} and x_k
-//! ([`NetworkOracle::solve_pair`]: both states' cones over one α and one a_Δ), which
-//! finds the best α for both states where the blends search only the line between α and
-//! α'. A link that flips between the two states is then carried in part by others at
-//! both.
-//!
-//! Before a solve, a configuration that a dual certificate of an earlier infeasible solve
-//! already proves infeasible ([`NetworkOracle::proves_infeasible`]) stops the walk without
-//! one: the solve would have returned a_Δ < 0 too, so the walk is the same.
+//! **Routing along an edge.** When α fails at `x_k`, a new α' takes over at `x_{k−1}`,
+//! which becomes a *switch state* carrying α', so every segment of the output is verified
+//! at all its Δx points, both ends included, under the α of its first state. How α' is
+//! found (recent α first, the re-solve of eq. (5), and blends or a joint solve when α'
+//! does not hold at `x_{k−1}`) is the [`handover`](super::handover) module's part; when
+//! no α' holds at both states, EXTEND stops at `x_{k−1}`.
 //!
 //! **Obstacles.** A step that collides ends the walk, as in Alg. 2, unless
 //! [`ExtendSettings::freeze_blocked`] is set: then the robots whose own swept disk hits an
@@ -49,6 +36,8 @@
 
 use nalgebra::DMatrix;
 
+pub use super::handover::AlphaCache;
+use super::handover::{Handover, Switch};
 use super::settings::RoutingUpdate;
 use super::validity::{GeometryChecker, NetworkOracle};
 
@@ -108,21 +97,6 @@ pub struct ExtendCounters {
     /// α switches served by a recently solved α instead of a new solve of eq. (5).
     pub cache_hits: u64,
 }
-
-/// Grid of blend weights θ = t / BLEND_STEPS (t = 1..BLEND_STEPS − 1) tried on a
-/// handover failure.
-const BLEND_STEPS: usize = 16;
-
-/// `out = θ a + (1 − θ) b`.
-fn mix_into(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>, theta: f64) {
-    for ((o, x), y) in out.iter_mut().zip(a.iter()).zip(b.iter()) {
-        *o = theta * x + (1.0 - theta) * y;
-    }
-}
-
-/// How many recently solved α EXTEND keeps to try, by their closed-form margin, before
-/// solving eq. (5) again.
-const ALPHA_CACHE: usize = 4;
 
 /// The states one EXTEND produced, in order: zero or more switch states, then the final
 /// state. State k's α is used from state k to state k+1; the first segment (from
@@ -190,13 +164,41 @@ impl ExtendPath {
         self.used = 0;
     }
 
-    /// The scratch α of the next switch (allocated once per pool slot).
-    fn candidate(&mut self) -> &mut DMatrix<f64> {
+    /// The α of pool slot `slot`, `from_alpha` for `FROM`.
+    fn alpha_in<'a>(&'a self, slot: usize, from_alpha: &'a DMatrix<f64>) -> &'a DMatrix<f64> {
+        if slot == FROM {
+            from_alpha
+        } else {
+            &self.pool[slot]
+        }
+    }
+
+    /// The α in use (slot `slot`, `from_alpha` for `FROM`) and the scratch α of the next
+    /// switch (allocated once per pool slot).
+    fn in_use_and_candidate<'a>(
+        &'a mut self,
+        slot: usize,
+        from_alpha: &'a DMatrix<f64>,
+    ) -> (&'a DMatrix<f64>, &'a mut DMatrix<f64>) {
         if self.used == self.pool.len() {
             let n = self.pool[0].nrows();
             self.pool.push(DMatrix::zeros(n, n));
         }
-        &mut self.pool[self.used]
+        let (done, rest) = self.pool.split_at_mut(self.used);
+        let in_use = if slot == FROM {
+            from_alpha
+        } else {
+            &done[slot]
+        };
+        (in_use, &mut rest[0])
+    }
+
+    /// Makes the candidate α the one in use from state `x` on and returns its slot.
+    fn commit_candidate(&mut self, x: &[f64]) -> usize {
+        let slot = self.used;
+        self.used += 1;
+        self.push(x, slot);
+        slot
     }
 
     fn push(&mut self, x: &[f64], slot: usize) {
@@ -209,30 +211,16 @@ impl ExtendPath {
 #[derive(Clone, Debug)]
 pub struct Extender {
     settings: ExtendSettings,
+    /// The current segment: from `origin` to `target`, with x_{k−1} = `prev` and
+    /// x_k = `next`.
     target: Vec<f64>,
     origin: Vec<f64>,
     prev: Vec<f64>,
     next: Vec<f64>,
     blocked: Vec<usize>,
-    /// Scratch for handover blends: the old α, the blend, and the margins at x_{k−1}.
-    old_alpha: DMatrix<f64>,
-    mix: DMatrix<f64>,
-    blend_margins: Vec<f64>,
-    /// Recently solved α: the tree often walks where a nearby walk already solved, and a
-    /// margin check costs microseconds where a solve costs a millisecond.
-    cache: AlphaCache,
+    handover: Handover,
     /// Counters since construction.
     pub counters: ExtendCounters,
-}
-
-/// The α that EXTEND solved most recently (a ring of four), tried before a
-/// solve. A caller that interleaves independent searches on one [`Extender`] keeps one
-/// per search ([`Extender::swap_alpha_cache`]), so that each search runs as it would
-/// alone.
-#[derive(Clone, Debug, Default)]
-pub struct AlphaCache {
-    alphas: Vec<DMatrix<f64>>,
-    next: usize,
 }
 
 /// Per-robot maximum displacement `d∞(a, b)`.
@@ -252,6 +240,24 @@ pub fn joint_distance(a: &[f64], b: &[f64]) -> f64 {
         .sqrt()
 }
 
+impl ExtendCounters {
+    /// Counts one switch of α.
+    fn count(&mut self, switch: Switch) {
+        if switch.holds() {
+            self.switches += 1;
+        }
+        if switch.was_handover_failure() {
+            self.handover_failures += 1;
+        }
+        match switch {
+            Switch::Cached => self.cache_hits += 1,
+            Switch::Blended => self.handover_blends += 1,
+            Switch::Paired => self.handover_pairs += 1,
+            Switch::Solved | Switch::Infeasible | Switch::Failed => {}
+        }
+    }
+}
+
 impl Extender {
     /// A workspace for configurations of dimension `dim`.
     pub fn new(dim: usize, settings: ExtendSettings) -> Self {
@@ -262,10 +268,7 @@ impl Extender {
             blocked: Vec::with_capacity(dim / 2),
             prev: vec![0.0; dim],
             next: vec![0.0; dim],
-            old_alpha: DMatrix::zeros(0, 0),
-            mix: DMatrix::zeros(0, 0),
-            blend_margins: vec![0.0; BLEND_STEPS],
-            cache: AlphaCache::default(),
+            handover: Handover::new(settings.blend_handover, settings.joint_handover),
             counters: ExtendCounters::default(),
         }
     }
@@ -277,45 +280,7 @@ impl Extender {
 
     /// Exchanges the α cache with `other`.
     pub fn swap_alpha_cache(&mut self, other: &mut AlphaCache) {
-        std::mem::swap(&mut self.cache, other);
-    }
-
-    /// Looks for θ in (0, 1) on a grid of [`BLEND_STEPS`] with `θ α + (1 − θ) α'` (α the
-    /// old routing in `self.old_alpha`, α' the re-solved one in `new`) certifying both
-    /// x_{k−1} (`self.prev`, loaded on entry) and x_k (`self.next`). The margin is
-    /// concave in α (ā is linear and √ã convex), so the smaller of the two margins is
-    /// concave in θ and a grid finds the blends that certify both well enough. On success
-    /// writes the blend with the largest smaller margin into `new`.
-    fn blend<N>(&mut self, network: &mut N, new: &mut DMatrix<f64>) -> bool
-    where
-        N: NetworkOracle + ?Sized,
-    {
-        let theta = |t: usize| t as f64 / BLEND_STEPS as f64;
-        for t in 1..BLEND_STEPS {
-            mix_into(&mut self.mix, &self.old_alpha, new, theta(t));
-            self.blend_margins[t] = network.margin(&self.mix);
-        }
-        network.load(&self.next);
-        let mut best: Option<(usize, f64)> = None;
-        for t in 1..BLEND_STEPS {
-            let at_prev = self.blend_margins[t];
-            if at_prev < 0.0 {
-                continue;
-            }
-            mix_into(&mut self.mix, &self.old_alpha, new, theta(t));
-            let m = at_prev.min(network.margin(&self.mix));
-            if m >= 0.0 && best.is_none_or(|(_, b)| m > b) {
-                best = Some((t, m));
-            }
-        }
-        match best {
-            Some((t, _)) => {
-                mix_into(&mut self.mix, &self.old_alpha, new, theta(t));
-                new.copy_from(&self.mix);
-                true
-            }
-            None => false,
-        }
+        std::mem::swap(self.handover.cache_mut(), other);
     }
 
     /// Alg. 2 from `from` (whose α `from_alpha` is valid there) towards `to`. `goal` tells
@@ -339,6 +304,52 @@ impl Extender {
     {
         self.counters.calls += 1;
         out.clear();
+        self.aim(from, to);
+        let mut alpha = FROM; // the pool slot of the α in use
+        let mut advanced = false;
+        let mut froze = false;
+        // One straight segment per pass; freezing robots starts a new one.
+        let status = 'segment: loop {
+            let n_steps = self.n_steps();
+            for k in 1..=n_steps {
+                self.steer(k, n_steps);
+                if !geometry.motion_is_free(&self.prev, &self.next) {
+                    if self.freeze_blocked(geometry, out, alpha) {
+                        froze = true;
+                        continue 'segment;
+                    }
+                    break 'segment ExtendStatus::Advanced;
+                }
+                network.load(&self.next);
+                if !self.alpha_holds(network, out.alpha_in(alpha, from_alpha)) {
+                    match self.switch_alpha(network, out, alpha, from_alpha) {
+                        Some(slot) => alpha = slot,
+                        None => break 'segment ExtendStatus::Advanced,
+                    }
+                }
+                std::mem::swap(&mut self.prev, &mut self.next);
+                advanced = true;
+                if goal(&self.prev) {
+                    break 'segment ExtendStatus::GoalReached;
+                }
+            }
+            break ExtendStatus::Reached;
+        };
+        if !advanced {
+            out.clear();
+            return ExtendStatus::Trapped;
+        }
+        self.end_at_last_valid_state(out, alpha);
+        if froze && status == ExtendStatus::Reached {
+            // The walk ended where the frozen robots stopped, not at `to`.
+            return ExtendStatus::Advanced;
+        }
+        status
+    }
+
+    /// Starts a walk: x_{k−1} at `from`, one segment towards `to`, cut to
+    /// `max_extend_m` of joint-space length when that is set.
+    fn aim(&mut self, from: &[f64], to: &[f64]) {
         self.target.copy_from_slice(to);
         if let Some(bound) = self.settings.max_extend_m {
             let d = joint_distance(from, to);
@@ -351,178 +362,103 @@ impl Extender {
         }
         self.prev.copy_from_slice(from);
         self.origin.copy_from_slice(from);
-        let mut cur = FROM;
-        let mut status = ExtendStatus::Reached;
-        let mut advanced = false;
-        let mut froze = false;
-        // One straight segment per pass; a pass ends early when robots are frozen.
-        'segment: loop {
-            let span = max_robot_distance(&self.origin, &self.target);
-            let n_steps = (span / self.settings.resolution_m).ceil() as usize;
-            if n_steps == 0 {
-                break;
-            }
-            for k in 1..=n_steps {
-                self.counters.steps += 1;
-                if k == n_steps {
-                    self.next.copy_from_slice(&self.target);
-                } else {
-                    // Interpolate from the segment's origin (not by accumulation) so that
-                    // steps do not drift.
-                    let s = k as f64 / n_steps as f64;
-                    for ((y, f), t) in self.next.iter_mut().zip(&self.origin).zip(&self.target) {
-                        *y = f + s * (t - f);
-                    }
-                }
-                if !geometry.motion_is_free(&self.prev, &self.next) {
-                    if self.settings.freeze_blocked {
-                        self.blocked.clear();
-                        geometry.blocked_robots(&self.prev, &self.next, &mut self.blocked);
-                        let halt = self
-                            .settings
-                            .halt_on_blocked
-                            .is_some_and(|l| self.blocked.contains(&l));
-                        if !self.blocked.is_empty() && !halt {
-                            for &i in &self.blocked {
-                                self.target[2 * i] = self.prev[2 * i];
-                                self.target[2 * i + 1] = self.prev[2 * i + 1];
-                            }
-                            froze = true;
-                            self.counters.freezes += 1;
-                            if self.prev != self.origin {
-                                // The direction changes here: a kink state.
-                                out.push(&self.prev, cur);
-                            }
-                            self.origin.copy_from_slice(&self.prev);
-                            continue 'segment;
-                        }
-                    }
-                    status = ExtendStatus::Advanced;
-                    break 'segment;
-                }
-                network.load(&self.next);
-                let keep = match self.settings.update {
-                    RoutingUpdate::Lazy => {
-                        let alpha = if cur == FROM {
-                            from_alpha
-                        } else {
-                            &out.pool[cur]
-                        };
-                        network.margin(alpha) >= 0.0
-                    }
-                    RoutingUpdate::Always => false,
-                };
-                if !keep && self.settings.update == RoutingUpdate::Lazy {
-                    // A recently solved α that certifies x_k and x_{k−1} serves as α'.
-                    let cache = &self.cache.alphas;
-                    let hit = (0..cache.len())
-                        .find(|&c| network.margin(&cache[c]) >= 0.0)
-                        .filter(|&c| {
-                            network.load(&self.prev);
-                            network.margin(&cache[c]) >= 0.0
-                        });
-                    if let Some(c) = hit {
-                        out.candidate().copy_from(&cache[c]);
-                        cur = out.used;
-                        out.used += 1;
-                        out.push(&self.prev, cur);
-                        self.counters.switches += 1;
-                        self.counters.cache_hits += 1;
-                        std::mem::swap(&mut self.prev, &mut self.next);
-                        advanced = true;
-                        if goal(&self.prev) {
-                            status = ExtendStatus::GoalReached;
-                            break 'segment;
-                        }
-                        continue;
-                    }
-                    network.load(&self.next);
-                }
-                if !keep {
-                    // Line 5–7: re-solve at x_k; α' must certify x_k and x_{k−1}. A
-                    // configuration already proven infeasible needs no solve.
-                    if network.proves_infeasible() {
-                        status = ExtendStatus::Advanced;
-                        break 'segment;
-                    }
-                    let a_delta = network.solve(out.candidate());
-                    let mut ok = a_delta >= 0.0;
-                    if ok && self.settings.update == RoutingUpdate::Lazy {
-                        let alpha = &out.pool[out.used];
-                        let cache = &mut self.cache;
-                        if cache.alphas.len() < ALPHA_CACHE {
-                            cache.alphas.push(alpha.clone());
-                        } else {
-                            cache.alphas[cache.next].copy_from(alpha);
-                        }
-                        cache.next = (cache.next + 1) % ALPHA_CACHE;
-                    }
-                    if ok {
-                        network.load(&self.prev);
-                        ok = network.margin(&out.pool[out.used]) >= 0.0;
-                        if !ok {
-                            self.counters.handover_failures += 1;
-                            if self.settings.blend_handover {
-                                let old = if cur == FROM {
-                                    from_alpha
-                                } else {
-                                    &out.pool[cur]
-                                };
-                                if self.old_alpha.shape() != old.shape() {
-                                    self.old_alpha = old.clone();
-                                    self.mix = old.clone();
-                                } else {
-                                    self.old_alpha.copy_from(old);
-                                }
-                                ok = self.blend(network, &mut out.pool[out.used]);
-                                if ok {
-                                    self.counters.handover_blends += 1;
-                                }
-                            }
-                            if !ok && self.settings.joint_handover {
-                                ok = network.solve_pair(
-                                    &self.prev,
-                                    &self.next,
-                                    &mut out.pool[out.used],
-                                ) >= 0.0;
-                                if ok {
-                                    self.counters.handover_pairs += 1;
-                                }
-                            }
-                        }
-                    }
-                    if !ok {
-                        status = ExtendStatus::Advanced;
-                        break 'segment;
-                    }
-                    cur = out.used;
-                    out.used += 1;
-                    out.push(&self.prev, cur);
-                    self.counters.switches += 1;
-                }
-                std::mem::swap(&mut self.prev, &mut self.next);
-                advanced = true;
-                if goal(&self.prev) {
-                    status = ExtendStatus::GoalReached;
-                    break 'segment;
-                }
-            }
-            break;
+    }
+
+    /// Δx steps of the current segment: no robot moves more than Δx in one.
+    fn n_steps(&self) -> usize {
+        let span = max_robot_distance(&self.origin, &self.target);
+        (span / self.settings.resolution_m).ceil() as usize
+    }
+
+    /// Steer: x_k, step `k` of `n_steps` on the segment, into `next`. Interpolated from
+    /// the segment's origin (not by accumulation) so that steps do not drift.
+    fn steer(&mut self, k: usize, n_steps: usize) {
+        self.counters.steps += 1;
+        if k == n_steps {
+            self.next.copy_from_slice(&self.target);
+            return;
         }
-        if froze && status == ExtendStatus::Reached {
-            // The walk ended where the frozen robots stopped, not at `to`.
-            status = ExtendStatus::Advanced;
+        let s = k as f64 / n_steps as f64;
+        for ((y, f), t) in self.next.iter_mut().zip(&self.origin).zip(&self.target) {
+            *y = f + s * (t - f);
         }
-        if !advanced {
-            out.clear();
-            return ExtendStatus::Trapped;
+    }
+
+    /// Line 5 of Alg. 2: whether `alpha` keeps `m(α, x_k) ≥ 0` at the loaded x_k. Never
+    /// in [`RoutingUpdate::Always`] mode, which re-solves at every step.
+    fn alpha_holds<N>(&self, network: &mut N, alpha: &DMatrix<f64>) -> bool
+    where
+        N: NetworkOracle + ?Sized,
+    {
+        match self.settings.update {
+            RoutingUpdate::Lazy => network.margin(alpha) >= 0.0,
+            RoutingUpdate::Always => false,
         }
+    }
+
+    /// Line 7 of Alg. 2 with the handover rules: an α' that holds at x_{k−1} and x_k
+    /// takes over from the α in slot `alpha` at x_{k−1} (a switch state). Returns its
+    /// slot, or `None` when there is none and the walk ends at x_{k−1}.
+    fn switch_alpha<N>(
+        &mut self,
+        network: &mut N,
+        out: &mut ExtendPath,
+        alpha: usize,
+        from_alpha: &DMatrix<f64>,
+    ) -> Option<usize>
+    where
+        N: NetworkOracle + ?Sized,
+    {
+        let (old, new) = out.in_use_and_candidate(alpha, from_alpha);
+        let update = self.settings.update;
+        let switch = self
+            .handover
+            .switch(network, update, &self.prev, &self.next, old, new);
+        self.counters.count(switch);
+        switch.holds().then(|| out.commit_candidate(&self.prev))
+    }
+
+    /// With [`ExtendSettings::freeze_blocked`], on a step that collides: stops the robots
+    /// whose own swept disk hits an obstacle at x_{k−1} and starts a new segment there
+    /// (a kink state marks the turn when x_{k−1} is not the segment's origin). False when
+    /// the walk ends instead: freezing is off, no single robot is blocked, or the leader
+    /// named by [`ExtendSettings::halt_on_blocked`] is.
+    fn freeze_blocked<G>(&mut self, geometry: &mut G, out: &mut ExtendPath, alpha: usize) -> bool
+    where
+        G: GeometryChecker + ?Sized,
+    {
+        if !self.settings.freeze_blocked {
+            return false;
+        }
+        self.blocked.clear();
+        geometry.blocked_robots(&self.prev, &self.next, &mut self.blocked);
+        let halt = self
+            .settings
+            .halt_on_blocked
+            .is_some_and(|l| self.blocked.contains(&l));
+        if self.blocked.is_empty() || halt {
+            return false;
+        }
+        for &i in &self.blocked {
+            self.target[2 * i] = self.prev[2 * i];
+            self.target[2 * i + 1] = self.prev[2 * i + 1];
+        }
+        self.counters.freezes += 1;
+        if self.prev != self.origin {
+            out.push(&self.prev, alpha);
+        }
+        self.origin.copy_from_slice(&self.prev);
+        true
+    }
+
+    /// Lines 10–13 of Alg. 2: the walk's last valid state x_{k−1} ends the output, unless
+    /// it is already there with the α in use (slot `alpha`).
+    fn end_at_last_valid_state(&self, out: &mut ExtendPath, alpha: usize) {
         if out.last() != Some(&self.prev[..])
-            || out.alpha_slot(out.len() - 1) != (cur != FROM).then_some(cur)
+            || out.alpha_slot(out.len() - 1) != (alpha != FROM).then_some(alpha)
         {
-            out.push(&self.prev, cur);
+            out.push(&self.prev, alpha);
         }
-        status
     }
 }
 
