@@ -15,7 +15,8 @@
 //!
 //! A *joint* pattern ([`Pattern::build`] with `copies` = 2) holds the cone blocks twice,
 //! one copy per configuration, over the same α and a_Δ: its optimum is the α with the
-//! largest smaller margin at both configurations (the handover of `extend.rs`).
+//! largest smaller margin at both configurations (the joint solve of the planner's handover
+//! rules, [`crate::planner::handover`]).
 //!
 //! The sparsity pattern depends only on the kept link set (the mask), so it is built once
 //! per mask; [`Pattern::fill`] rewrites the numeric values in place for new rates.
@@ -87,49 +88,42 @@ enum Slot {
     SdJ(usize),
 }
 
-impl Pattern {
-    /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`, with the
-    /// margin rows (and cones) repeated for `copies` configurations.
-    pub fn build(n1: usize, mask: &[u64], half_duplex: bool, lp: bool, copies: usize) -> Self {
-        assert!(copies >= 1, "a pattern needs one configuration");
-        let n = n1 - 1;
-        let mut links = Vec::new();
-        for i in 1..n1 {
-            for j in 0..n1 {
-                if j != i && bit(mask, link_bit(n1, i, j)) {
-                    links.push((i, j));
-                }
-            }
-        }
-        let n_links = links.len();
+/// Where each row block of a pattern lies (see the module doc's table).
+struct RowLayout {
+    /// First budget row (robot i's is `budget_row0 + i − 1`).
+    budget_row0: usize,
+    /// (row, robot) of the rows with right-hand side −a_i,min, as in [`Pattern`].
+    amin_rows: Vec<(usize, usize)>,
+    /// `margin_row[c * n1 + i]`: first row of robot i's cone block in copy c.
+    margin_row: Vec<usize>,
+    /// `next_sd[c * n1 + i]`: the next free deviation row of that block.
+    next_sd: Vec<usize>,
+    /// The cones, R₊ rows first.
+    cones: Vec<SupportedConeT<f64>>,
+    /// Number of rows.
+    m: usize,
+}
 
-        // Links touching each robot, in column order: gives each cone its rows.
-        let mut degree = vec![0usize; n1];
-        for &(i, j) in &links {
-            degree[i] += 1;
-            if j >= 1 {
-                degree[j] += 1;
-            }
-        }
-        // Row layout.
+impl RowLayout {
+    /// Rows for `n_links` kept links with `degree[i]` of them touching robot i: links,
+    /// budgets, isolated robots, then each copy's cone blocks (a single R₊ row per robot
+    /// in the LP variant).
+    fn new(n_links: usize, degree: &[usize], lp: bool, copies: usize) -> Self {
+        let n1 = degree.len();
+        let n = n1 - 1;
         let budget_row0 = n_links;
         let mut row = n_links + n;
         let mut amin_rows = Vec::with_capacity(n);
-        let mut isolated = Vec::new();
         for (i, &d) in degree.iter().enumerate().skip(1) {
             if d == 0 {
-                isolated.push(i);
                 amin_rows.push((row, i));
                 row += 1;
             }
         }
-        let n_nonneg_fixed = row;
-        // margin_row[c * n1 + i]: first row of robot i's cone block in copy c;
-        // next_sd: next free row in it.
+        let mut nonneg = row;
         let mut margin_row = vec![NONE; copies * n1];
         let mut next_sd = vec![NONE; copies * n1];
-        let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
-        let mut n_lp_rows = 0;
+        let mut socs = Vec::new();
         for c in 0..copies {
             for i in 1..n1 {
                 if degree[i] == 0 {
@@ -140,99 +134,188 @@ impl Pattern {
                 next_sd[c * n1 + i] = row + 1;
                 if lp {
                     row += 1;
-                    n_lp_rows += 1;
+                    nonneg += 1;
                 } else {
                     row += 1 + degree[i];
-                    cones.push(SecondOrderConeT(1 + degree[i]));
+                    socs.push(SecondOrderConeT(1 + degree[i]));
                 }
             }
         }
-        let m = row;
-        let n_vars = n_links + 1;
-        let nonneg = n_nonneg_fixed + n_lp_rows;
-        let mut all_cones = vec![NonnegativeConeT(nonneg)];
-        all_cones.extend(cones);
+        let mut cones = vec![NonnegativeConeT(nonneg)];
+        cones.extend(socs);
+        Self {
+            budget_row0,
+            amin_rows,
+            margin_row,
+            next_sd,
+            cones,
+            m: row,
+        }
+    }
+}
 
-        // Columns: gather (row, slot) per column, sort by row, record positions.
-        let mut colptr = Vec::with_capacity(n_vars + 1);
-        let mut rowval = Vec::new();
-        let mut nzval = Vec::new();
-        let mut slots = Vec::with_capacity(n_links * copies);
-        let mut col: Vec<(usize, Slot)> = Vec::with_capacity(3 + 4 * copies);
-        colptr.push(0);
-        for (e, &(i, j)) in links.iter().enumerate() {
-            col.clear();
-            col.push((e, Slot::Const(-1.0)));
-            col.push((budget_row0 + i - 1, Slot::Const(1.0)));
-            if half_duplex && j >= 1 {
-                col.push((budget_row0 + j - 1, Slot::Const(1.0)));
+/// The kept links (i, j) of `mask` over N+1 = `n1` nodes, in column order.
+fn kept_links(n1: usize, mask: &[u64]) -> Vec<(usize, usize)> {
+    let mut links = Vec::new();
+    for i in 1..n1 {
+        for j in 0..n1 {
+            if j != i && bit(mask, link_bit(n1, i, j)) {
+                links.push((i, j));
             }
-            for c in 0..copies {
-                let (ri, rj) = (c * n1 + i, c * n1 + j);
-                col.push((margin_row[ri], Slot::MeanI(c)));
-                if !lp {
-                    col.push((next_sd[ri], Slot::SdI(c)));
-                    next_sd[ri] += 1;
-                }
-                if j >= 1 {
-                    col.push((margin_row[rj], Slot::MeanJ(c)));
-                    if !lp {
-                        col.push((next_sd[rj], Slot::SdJ(c)));
-                        next_sd[rj] += 1;
-                    }
-                }
-            }
-            col.sort_by_key(|&(r, _)| r);
-            let empty = LinkSlots {
-                mean_i: NONE,
-                sd_i: NONE,
-                mean_j: NONE,
-                sd_j: NONE,
-            };
-            let first = slots.len();
-            slots.resize(first + copies, empty);
-            for &(r, slot) in &col {
-                let k = rowval.len();
-                rowval.push(r);
-                nzval.push(match slot {
-                    Slot::Const(v) => v,
-                    _ => 0.0,
-                });
-                match slot {
-                    Slot::Const(_) => {}
-                    Slot::MeanI(c) => slots[first + c].mean_i = k,
-                    Slot::SdI(c) => slots[first + c].sd_i = k,
-                    Slot::MeanJ(c) => slots[first + c].mean_j = k,
-                    Slot::SdJ(c) => slots[first + c].sd_j = k,
-                }
-            }
-            colptr.push(rowval.len());
         }
-        // a_Δ column: +1 in every row of the form ā_i − a_i,min − a_Δ ≥ 0.
+    }
+    links
+}
+
+/// Kept links touching each node (the base's entry is unused): each cone's size.
+fn robot_degrees(n1: usize, links: &[(usize, usize)]) -> Vec<usize> {
+    let mut degree = vec![0usize; n1];
+    for &(i, j) in links {
+        degree[i] += 1;
+        if j >= 1 {
+            degree[j] += 1;
+        }
+    }
+    degree
+}
+
+/// `A` in compressed columns with the rate entries left at 0, and the positions of those
+/// entries per link and copy.
+struct Columns {
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    nzval: Vec<f64>,
+    slots: Vec<LinkSlots>,
+    /// Scratch: the column being built, as (row, slot) entries.
+    col: Vec<(usize, Slot)>,
+}
+
+impl Columns {
+    fn with_capacity(n_links: usize, copies: usize) -> Self {
+        let mut colptr = Vec::with_capacity(n_links + 2);
+        colptr.push(0);
+        Self {
+            colptr,
+            rowval: Vec::new(),
+            nzval: Vec::new(),
+            slots: Vec::with_capacity(n_links * copies),
+            col: Vec::with_capacity(3 + 4 * copies),
+        }
+    }
+
+    /// Link i → j's column: its `α_e ≥ 0` row `e`, the budget rows, and in each copy the
+    /// mean and deviation entries of the sender's and (unless j is the base) the
+    /// receiver's cone block, taking the block's next free deviation row.
+    fn push_link(
+        &mut self,
+        e: usize,
+        (i, j): (usize, usize),
+        rows: &mut RowLayout,
+        half_duplex: bool,
+        lp: bool,
+        copies: usize,
+    ) {
+        let n1 = rows.margin_row.len() / copies;
+        let col = &mut self.col;
+        col.clear();
+        col.push((e, Slot::Const(-1.0)));
+        col.push((rows.budget_row0 + i - 1, Slot::Const(1.0)));
+        if half_duplex && j >= 1 {
+            col.push((rows.budget_row0 + j - 1, Slot::Const(1.0)));
+        }
+        for c in 0..copies {
+            let (ri, rj) = (c * n1 + i, c * n1 + j);
+            col.push((rows.margin_row[ri], Slot::MeanI(c)));
+            if !lp {
+                col.push((rows.next_sd[ri], Slot::SdI(c)));
+                rows.next_sd[ri] += 1;
+            }
+            if j >= 1 {
+                col.push((rows.margin_row[rj], Slot::MeanJ(c)));
+                if !lp {
+                    col.push((rows.next_sd[rj], Slot::SdJ(c)));
+                    rows.next_sd[rj] += 1;
+                }
+            }
+        }
+        self.finish_column(copies);
+    }
+
+    /// Appends the scratch column's entries, sorted by row, recording where the rate
+    /// entries of each copy went.
+    fn finish_column(&mut self, copies: usize) {
+        self.col.sort_by_key(|&(r, _)| r);
+        let empty = LinkSlots {
+            mean_i: NONE,
+            sd_i: NONE,
+            mean_j: NONE,
+            sd_j: NONE,
+        };
+        let first = self.slots.len();
+        self.slots.resize(first + copies, empty);
+        for &(r, slot) in &self.col {
+            let k = self.rowval.len();
+            self.rowval.push(r);
+            self.nzval.push(match slot {
+                Slot::Const(v) => v,
+                _ => 0.0,
+            });
+            let s = &mut self.slots[first..];
+            match slot {
+                Slot::Const(_) => {}
+                Slot::MeanI(c) => s[c].mean_i = k,
+                Slot::SdI(c) => s[c].sd_i = k,
+                Slot::MeanJ(c) => s[c].mean_j = k,
+                Slot::SdJ(c) => s[c].sd_j = k,
+            }
+        }
+        self.colptr.push(self.rowval.len());
+    }
+
+    /// The a_Δ column: +1 in every row of the form ā_i − a_i,min − a_Δ ≥ 0.
+    fn push_delta(&mut self, amin_rows: &[(usize, usize)]) {
         let mut delta_rows: Vec<usize> = amin_rows.iter().map(|&(r, _)| r).collect();
         delta_rows.sort_unstable();
         for r in delta_rows {
-            rowval.push(r);
-            nzval.push(1.0);
+            self.rowval.push(r);
+            self.nzval.push(1.0);
         }
-        colptr.push(rowval.len());
+        self.colptr.push(self.rowval.len());
+    }
+}
 
-        let a = CscMatrix::new(m, n_vars, colptr, rowval, nzval);
-        let mut b = vec![0.0; m];
-        b[budget_row0..budget_row0 + n].fill(1.0);
+impl Pattern {
+    /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`, with the
+    /// margin rows (and cones) repeated for `copies` configurations.
+    pub fn build(n1: usize, mask: &[u64], half_duplex: bool, lp: bool, copies: usize) -> Self {
+        assert!(copies >= 1, "a pattern needs one configuration");
+        let n = n1 - 1;
+        let links = kept_links(n1, mask);
+        let n_links = links.len();
+        let mut rows = RowLayout::new(n_links, &robot_degrees(n1, &links), lp, copies);
+        let mut cols = Columns::with_capacity(n_links, copies);
+        for (e, &link) in links.iter().enumerate() {
+            cols.push_link(e, link, &mut rows, half_duplex, lp, copies);
+        }
+        cols.push_delta(&rows.amin_rows);
+
+        let n_vars = n_links + 1;
+        let a = CscMatrix::new(rows.m, n_vars, cols.colptr, cols.rowval, cols.nzval);
+        let mut b = vec![0.0; rows.m];
+        b[rows.budget_row0..rows.budget_row0 + n].fill(1.0);
         let mut q = vec![0.0; n_vars];
         q[n_links] = -1.0;
         Pattern {
             mask: mask.to_vec(),
             links,
             copies,
-            slots,
-            amin_rows,
+            slots: cols.slots,
+            amin_rows: rows.amin_rows,
             p: CscMatrix::zeros((n_vars, n_vars)),
             q,
             a,
             b,
-            cones: all_cones,
+            cones: rows.cones,
             solver: None,
             last_used: 0,
         }
