@@ -440,11 +440,7 @@ pub struct RoutingProblem {
     tree: TreeScratch,
     clock: u64,
     stats: RoutingStats,
-    /// Dual certificates of recent infeasible solves (a ring).
-    certificates: Vec<DualCertificate>,
-    next_certificate: usize,
-    /// Scratch for the certificate of the solve in progress.
-    scratch_certificate: DualCertificate,
+    certificates: Certificates,
 }
 
 impl RoutingProblem {
@@ -464,9 +460,7 @@ impl RoutingProblem {
             tree: TreeScratch::default(),
             clock: 0,
             stats: RoutingStats::default(),
-            certificates: Vec::new(),
-            next_certificate: 0,
-            scratch_certificate: DualCertificate::zeros(n1),
+            certificates: Certificates::new(n1),
         }
     }
 
@@ -512,6 +506,7 @@ impl RoutingProblem {
         // never screened out.
         let proven = self
             .certificates
+            .kept
             .iter()
             .any(|c| c.bound(rbar, rvar, a_min, kappa, r_min) < -CERTIFICATE_TOL);
         if proven {
@@ -649,8 +644,9 @@ impl RoutingProblem {
     /// Solves the SOCP (or, with `lp`, the LP on the discounted rates) and writes the
     /// projected α. `states` holds per configuration (R̄ for pruning, the rates the
     /// constraints use, R̃); two configurations make the joint problem of
-    /// [`solve_pair_into`](Self::solve_pair_into). A link is kept when some configuration
-    /// has `R̄ ≥ r_min` (and, in the LP, positive discounted rate).
+    /// [`solve_pair_into`](Self::solve_pair_into). The steps: prune the links into a mask,
+    /// take the mask's cached pattern, write the rates into it, update (or build) its
+    /// solver, solve, keep a dual certificate of an infeasible optimum, and read α back.
     fn solve_conic(
         &mut self,
         lp: bool,
@@ -660,25 +656,12 @@ impl RoutingProblem {
         alpha: &mut DMatrix<f64>,
     ) -> RoutingStatus {
         let t0 = Instant::now();
-        let n1 = self.n_robots + 1;
-        let r_min = self.settings.r_min;
-        self.mask.fill(0);
-        let mut any = false;
-        for &(rbar, rates, _) in states {
-            for i in 1..n1 {
-                for j in 0..n1 {
-                    if j != i && rbar[(i, j)] >= r_min && !(lp && rates[(i, j)] <= 0.0) {
-                        set_bit(&mut self.mask, link_bit(n1, i, j));
-                        any = true;
-                    }
-                }
-            }
-        }
         alpha.fill(0.0);
-        if !any {
+        if !self.prune(lp, states) {
             // No link survives pruning: α = 0 is the only routing.
             return RoutingStatus::Optimal;
         }
+        let n1 = self.n_robots + 1;
         let copies = states.len();
         let cache = if lp {
             &mut self.lp
@@ -701,39 +684,8 @@ impl RoutingProblem {
             [(_, ra, va), (_, rb, vb)] => pat.fill_copies(&[(ra, va), (rb, vb)], a_min, kappa),
             _ => unreachable!("one or two configurations"),
         };
-
-        let mut updated = false;
-        if self.settings.reuse_solver
-            && let Some(solver) = pat.solver.as_mut()
-        {
-            updated = update_solver(
-                solver,
-                &pat.a.nzval,
-                &pat.b,
-                &pat.q,
-                &self.clarabel,
-                self.settings.equilibrate && self.settings.reequilibrate,
-            );
-        }
-        if !updated {
-            match DefaultSolver::new(
-                &pat.p,
-                &pat.q,
-                &pat.a,
-                &pat.b,
-                &pat.cones,
-                self.clarabel.clone(),
-            ) {
-                Ok(s) => {
-                    self.stats.solver_builds += 1;
-                    pat.solver = Some(s);
-                }
-                Err(_) => {
-                    // Our structure is built consistently; a rejection is a solver failure.
-                    pat.solver = None;
-                    return RoutingStatus::SolverFailed;
-                }
-            }
+        if !prepare_solver(pat, &self.settings, &self.clarabel, &mut self.stats) {
+            return RoutingStatus::SolverFailed;
         }
         let Some(solver) = pat.solver.as_mut() else {
             return RoutingStatus::SolverFailed;
@@ -742,6 +694,7 @@ impl RoutingProblem {
         solver.solve();
         self.stats.last_setup_secs = (t1 - t0).as_secs_f64();
         self.stats.last_iterate_secs = t1.elapsed().as_secs_f64();
+
         let pat = &cache.entries[idx];
         let Some(solver) = pat.solver.as_ref() else {
             return RoutingStatus::SolverFailed;
@@ -750,6 +703,8 @@ impl RoutingProblem {
         self.stats.last_iterations = sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);
         self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
+        // Only infeasible optima are kept: near a feasible one the bound is positive and
+        // proves nothing.
         if !lp
             && self.settings.certificates > 0
             && matches!(
@@ -757,44 +712,139 @@ impl RoutingProblem {
                 SolverStatus::Solved | SolverStatus::AlmostSolved
             )
             && self.stats.last_solver_a_delta < 0.0
-            && pat.dual_certificate(&sol.z, &mut self.scratch_certificate)
         {
-            // Only infeasible optima are kept: near a feasible one the bound is positive
-            // and proves nothing.
-            let cert = &self.scratch_certificate;
-            if self.certificates.len() < self.settings.certificates {
-                self.certificates.push(cert.clone());
-            } else {
-                let k = self.next_certificate % self.certificates.len();
-                let slot = &mut self.certificates[k];
-                slot.lambda.copy_from_slice(&cert.lambda);
-                slot.m.copy_from(&cert.m);
-            }
-            self.next_certificate = (self.next_certificate + 1) % self.settings.certificates;
+            self.certificates
+                .keep(pat, &sol.z, self.settings.certificates);
         }
-        let status = match sol.status {
-            SolverStatus::Solved => RoutingStatus::Optimal,
-            SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
-            SolverStatus::PrimalInfeasible
-            | SolverStatus::DualInfeasible
-            | SolverStatus::AlmostPrimalInfeasible
-            | SolverStatus::AlmostDualInfeasible => RoutingStatus::Infeasible,
-            _ => RoutingStatus::SolverFailed,
-        };
+        let status = routing_status(sol.status);
         if matches!(
             status,
             RoutingStatus::Optimal | RoutingStatus::AlmostOptimal | RoutingStatus::SolverFailed
         ) {
-            for (&(i, j), &x) in pat.links.iter().zip(&sol.x) {
-                alpha[(i, j)] = if x.is_finite() { x.max(0.0) } else { 0.0 };
-            }
-            project_budgets(alpha, self.settings.half_duplex);
+            read_alpha(alpha, &pat.links, &sol.x, self.settings.half_duplex);
         }
         if !self.settings.reuse_solver {
             cache.entries[idx].solver = None;
         }
         status
     }
+
+    /// Sets `mask` to the kept links: those with `R̄ ≥ r_min` in some configuration (and,
+    /// in the LP, a positive discounted rate there). False when none is kept.
+    fn prune(
+        &mut self,
+        lp: bool,
+        states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
+    ) -> bool {
+        let n1 = self.n_robots + 1;
+        let r_min = self.settings.r_min;
+        self.mask.fill(0);
+        let mut any = false;
+        for &(rbar, rates, _) in states {
+            for i in 1..n1 {
+                for j in 0..n1 {
+                    if j != i && rbar[(i, j)] >= r_min && !(lp && rates[(i, j)] <= 0.0) {
+                        set_bit(&mut self.mask, link_bit(n1, i, j));
+                        any = true;
+                    }
+                }
+            }
+        }
+        any
+    }
+}
+
+/// Dual certificates of recent infeasible solves (a ring), and the scratch of the one in
+/// progress.
+struct Certificates {
+    kept: Vec<DualCertificate>,
+    next: usize,
+    scratch: DualCertificate,
+}
+
+impl Certificates {
+    fn new(n1: usize) -> Self {
+        Self {
+            kept: Vec::new(),
+            next: 0,
+            scratch: DualCertificate::zeros(n1),
+        }
+    }
+
+    /// Keeps the certificate of a solve on `pat` with dual `z`, when z gives one,
+    /// replacing the oldest once `cap` are kept.
+    fn keep(&mut self, pat: &Pattern, z: &[f64], cap: usize) {
+        if !pat.dual_certificate(z, &mut self.scratch) {
+            return;
+        }
+        let cert = &self.scratch;
+        if self.kept.len() < cap {
+            self.kept.push(cert.clone());
+        } else {
+            let k = self.next % self.kept.len();
+            let slot = &mut self.kept[k];
+            slot.lambda.copy_from_slice(&cert.lambda);
+            slot.m.copy_from(&cert.m);
+        }
+        self.next = (self.next + 1) % cap;
+    }
+}
+
+/// Readies `pat`'s solver for its current values: updates the solver built on it (with
+/// solver reuse on) or builds a new one. False when Clarabel rejects the data.
+fn prepare_solver(
+    pat: &mut Pattern,
+    settings: &RoutingSettings,
+    clarabel: &DefaultSettings<f64>,
+    stats: &mut RoutingStats,
+) -> bool {
+    if settings.reuse_solver
+        && let Some(solver) = pat.solver.as_mut()
+        && update_solver(
+            solver,
+            &pat.a.nzval,
+            &pat.b,
+            &pat.q,
+            clarabel,
+            settings.equilibrate && settings.reequilibrate,
+        )
+    {
+        return true;
+    }
+    match DefaultSolver::new(&pat.p, &pat.q, &pat.a, &pat.b, &pat.cones, clarabel.clone()) {
+        Ok(s) => {
+            stats.solver_builds += 1;
+            pat.solver = Some(s);
+            true
+        }
+        Err(_) => {
+            // Our structure is built consistently; a rejection is a solver failure.
+            pat.solver = None;
+            false
+        }
+    }
+}
+
+/// The routing status of a Clarabel status.
+fn routing_status(status: SolverStatus) -> RoutingStatus {
+    match status {
+        SolverStatus::Solved => RoutingStatus::Optimal,
+        SolverStatus::AlmostSolved => RoutingStatus::AlmostOptimal,
+        SolverStatus::PrimalInfeasible
+        | SolverStatus::DualInfeasible
+        | SolverStatus::AlmostPrimalInfeasible
+        | SolverStatus::AlmostDualInfeasible => RoutingStatus::Infeasible,
+        _ => RoutingStatus::SolverFailed,
+    }
+}
+
+/// Writes the solver's link values `x` (non-finite as 0, negative as 0) into α and
+/// projects it onto the time budgets.
+fn read_alpha(alpha: &mut DMatrix<f64>, links: &[(usize, usize)], x: &[f64], half_duplex: bool) {
+    for (&(i, j), &x) in links.iter().zip(x) {
+        alpha[(i, j)] = if x.is_finite() { x.max(0.0) } else { 0.0 };
+    }
+    project_budgets(alpha, half_duplex);
 }
 
 /// Loads the pattern's current values into a solver built on the same pattern, keeping its

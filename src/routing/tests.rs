@@ -359,7 +359,7 @@ fn dual_certificates_bound_the_optimum_and_are_tight_where_they_were_solved() {
         a_min[n] = 0.2 + 0.6 * (case % 5) as f64 / 4.0;
         let mut prob = RoutingProblem::new(n, tight());
         let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
-        let Some(cert) = prob.certificates.last().cloned() else {
+        let Some(cert) = prob.certificates.kept.last().cloned() else {
             // Only infeasible optima leave a certificate.
             assert!(prob.stats().last_solver_a_delta >= 0.0, "case {case}");
             continue;
