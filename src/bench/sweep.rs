@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use indicatif::ProgressBar;
 
 use super::rows::{CsvAppender, Row, RowKey, read_rows};
-use super::{BenchError, SweepConfig, TrialRunner, TrialSpec, rate_key};
+use super::{BenchError, SweepConfig, TrialResult, TrialRunner, TrialSpec, rate_key};
 
 /// What a sweep did.
 #[derive(Clone, Debug)]
@@ -79,7 +79,30 @@ struct Shared {
     failures: Vec<String>,
 }
 
+fn cell_key(t: &TrialSpec) -> CellKey {
+    (t.variant.label.clone(), t.n_robots, rate_key(t.a_min))
+}
+
 impl Shared {
+    /// The state of a run of `todo`, a part of `shard`, appending to `appender`.
+    fn new(appender: CsvAppender, shard: &[TrialSpec], todo: &[&TrialSpec]) -> Self {
+        let mut cells_left: BTreeMap<CellKey, usize> = BTreeMap::new();
+        for t in todo {
+            *cells_left.entry(cell_key(t)).or_default() += 1;
+        }
+        let cells_total = shard.iter().map(cell_key).collect::<BTreeSet<_>>().len();
+        Self {
+            appender,
+            rows: Vec::with_capacity(todo.len()),
+            cells_done: cells_total - cells_left.len(),
+            cells_total,
+            cells_left,
+            solved: 0,
+            error: None,
+            failures: Vec::new(),
+        }
+    }
+
     /// The bar's message. The trial count is the bar's own position, so the message
     /// holds only what the position does not: cells done and trials solved.
     fn message(&self) -> String {
@@ -87,6 +110,42 @@ impl Shared {
             "cells {}/{} · solved {}",
             self.cells_done, self.cells_total, self.solved
         )
+    }
+
+    /// Takes a finished trial: appends its row (false when that fails, which ends the
+    /// sweep) and counts it, or notes why it failed.
+    fn finish(
+        &mut self,
+        spec: &TrialSpec,
+        result: Result<TrialResult, String>,
+        config: &SweepConfig,
+    ) -> bool {
+        let result = match result {
+            Ok(result) => result,
+            Err(why) => {
+                self.failures.push(format!(
+                    "N = {}, a_min = {}, trial {}, variant {}: {why}",
+                    spec.n_robots, spec.a_min, spec.trial, spec.variant.label,
+                ));
+                return true;
+            }
+        };
+        let row = Row::new(spec, &result, config.confidence, config.timeout_secs);
+        if let Err(e) = self.appender.append(&row) {
+            self.error.get_or_insert(e);
+            return false;
+        }
+        self.solved += usize::from(row.solved);
+        let cell = (row.variant.clone(), row.n_robots, rate_key(row.a_min));
+        if let Some(left) = self.cells_left.get_mut(&cell) {
+            *left -= 1;
+            if *left == 0 {
+                self.cells_left.remove(&cell);
+                self.cells_done += 1;
+            }
+        }
+        self.rows.push(row);
+        true
     }
 }
 
@@ -97,16 +156,46 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "non-string panic".to_owned())
 }
 
+/// Runs `runner` on `spec`, a panic or an error becoming the failure's text.
+fn run_one(runner: &dyn TrialRunner, spec: &TrialSpec) -> Result<TrialResult, String> {
+    catch_unwind(AssertUnwindSafe(|| runner.run_trial(spec)))
+        .map_err(|p| format!("panicked: {}", panic_message(&*p)))
+        .and_then(|r| r.map_err(|e| e.to_string()))
+}
+
+/// The trials of `shard` that `existing` does not hold yet, and how many it holds. Rows
+/// of the shard must come from the same experiment (see [`check_resumable`]).
+fn trials_to_run<'s>(
+    config: &SweepConfig,
+    shard: &'s [TrialSpec],
+    existing: &[Row],
+) -> Result<(Vec<&'s TrialSpec>, usize), BenchError> {
+    let by_key: BTreeMap<RowKey, &TrialSpec> = shard.iter().map(|t| (spec_key(t), t)).collect();
+    let mut done: BTreeSet<RowKey> = BTreeSet::new();
+    for row in existing {
+        let key = row.key();
+        if let Some(spec) = by_key.get(&key) {
+            check_resumable(config, row, spec)?;
+            done.insert(key);
+        }
+    }
+    let todo = shard
+        .iter()
+        .filter(|t| !done.contains(&spec_key(t)))
+        .collect();
+    Ok((todo, done.len()))
+}
+
 /// Runs the trials of `config`'s shard with `runner`, appending one row per finished
 /// trial to `out`.
 ///
 /// Without `resume`, `out` must not hold rows yet (an existing results file is never
 /// overwritten). With `resume`, its rows are kept, a partial last line is cut, and the
-/// trials it already holds are skipped; a file from before the last columns
-/// ([`LEGACY_WIDTHS`](super::LEGACY_WIDTHS)) is first rewritten, atomically, with the full header. A trial that fails or panics writes no row
-/// (so that a later `--resume` retries it); the sweep finishes the other trials and then returns
-/// [`BenchError::TrialsFailed`]. `progress` counts the trials of this run; its message shows
-/// cells done and trials solved.
+/// trials it already holds are skipped; a file whose header is not the current
+/// [`header`](super::header) is an error. A trial that fails or panics writes no row (so
+/// that a later `--resume` retries it); the sweep finishes the other trials and then
+/// returns [`BenchError::TrialsFailed`]. `progress` counts the trials of this run; its
+/// message shows cells done and trials solved.
 pub fn run_sweep(
     config: &SweepConfig,
     runner: &dyn TrialRunner,
@@ -123,41 +212,9 @@ pub fn run_sweep(
         )));
     }
     let shard = config.shard_trials();
-    let by_key: BTreeMap<RowKey, &TrialSpec> = shard.iter().map(|t| (spec_key(t), t)).collect();
-    let mut done: BTreeSet<RowKey> = BTreeSet::new();
-    for row in &existing.rows {
-        let key = row.key();
-        if let Some(spec) = by_key.get(&key) {
-            check_resumable(config, row, spec)?;
-            done.insert(key);
-        }
-    }
-    let todo: Vec<&TrialSpec> = shard
-        .iter()
-        .filter(|t| !done.contains(&spec_key(t)))
-        .collect();
-
-    let mut cells_left: BTreeMap<CellKey, usize> = BTreeMap::new();
-    for t in &todo {
-        *cells_left
-            .entry((t.variant.label.clone(), t.n_robots, rate_key(t.a_min)))
-            .or_default() += 1;
-    }
-    let cells_total: BTreeSet<CellKey> = shard
-        .iter()
-        .map(|t| (t.variant.label.clone(), t.n_robots, rate_key(t.a_min)))
-        .collect();
+    let (todo, skipped) = trials_to_run(config, &shard, &existing.rows)?;
     let appender = CsvAppender::open(out, existing.valid_len)?;
-    let shared = Mutex::new(Shared {
-        appender,
-        rows: Vec::with_capacity(todo.len()),
-        cells_done: cells_total.len() - cells_left.len(),
-        cells_total: cells_total.len(),
-        cells_left,
-        solved: 0,
-        error: None,
-        failures: Vec::new(),
-    });
+    let shared = Mutex::new(Shared::new(appender, &shard, &todo));
     progress.set_length(todo.len() as u64);
     if let Ok(s) = shared.lock() {
         progress.set_message(s.message());
@@ -172,36 +229,13 @@ pub fn run_sweep(
                 while !abort.load(Ordering::Relaxed) {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = todo.get(i) else { break };
-                    let result = catch_unwind(AssertUnwindSafe(|| runner.run_trial(spec)))
-                        .map_err(|p| format!("panicked: {}", panic_message(&*p)))
-                        .and_then(|r| r.map_err(|e| e.to_string()));
+                    let result = run_one(runner, spec);
                     // A panic in another worker while holding the lock is impossible (the
                     // runner runs outside it), so a poisoned lock is still consistent.
                     let mut s = shared.lock().unwrap_or_else(|p| p.into_inner());
-                    match result {
-                        Ok(result) => {
-                            let row =
-                                Row::new(spec, &result, config.confidence, config.timeout_secs);
-                            if let Err(e) = s.appender.append(&row) {
-                                s.error.get_or_insert(e);
-                                abort.store(true, Ordering::Relaxed);
-                                break;
-                            }
-                            s.solved += usize::from(row.solved);
-                            let cell = (row.variant.clone(), row.n_robots, rate_key(row.a_min));
-                            if let Some(left) = s.cells_left.get_mut(&cell) {
-                                *left -= 1;
-                                if *left == 0 {
-                                    s.cells_left.remove(&cell);
-                                    s.cells_done += 1;
-                                }
-                            }
-                            s.rows.push(row);
-                        }
-                        Err(why) => s.failures.push(format!(
-                            "N = {}, a_min = {}, trial {}, variant {}: {why}",
-                            spec.n_robots, spec.a_min, spec.trial, spec.variant.label,
-                        )),
+                    if !s.finish(spec, result, config) {
+                        abort.store(true, Ordering::Relaxed);
+                        break;
                     }
                     // Position first: setting the message draws the bar, which must not
                     // show this trial as solved before it counts as done.
@@ -211,6 +245,7 @@ pub fn run_sweep(
             });
         }
     });
+
     let shared = shared.into_inner().unwrap_or_else(|p| p.into_inner());
     if let Some(e) = shared.error {
         return Err(e);
@@ -227,7 +262,7 @@ pub fn run_sweep(
     Ok(SweepOutcome {
         rows,
         ran,
-        skipped: done.len(),
+        skipped,
         dropped_partial: existing.dropped_partial,
     })
 }
