@@ -438,6 +438,120 @@ fn bench_merge_says_which_duplicate_trials_it_drops() {
     assert!(line.ends_with("; and 4 more"), "{line}");
 }
 
+/// A trial whose outcome is set by its cell: at a_min = 0.11, N = 3 solves both trials and
+/// N = 4 one; at 0.31, N = 3 solves none and N = 4 one.
+fn by_cell(spec: &TrialSpec) -> TrialResult {
+    let solved = match (
+        spec.n_robots,
+        bench::rate_key(spec.a_min) == bench::rate_key(0.11),
+    ) {
+        (3, true) => true,
+        (3, false) => false,
+        _ => spec.trial == 0,
+    };
+    TrialResult {
+        outcome: if solved {
+            SubtaskOutcome::Solved
+        } else {
+            SubtaskOutcome::Timeout
+        },
+        subtasks: 8,
+        subtask_secs: vec![0.5; if solved { 8 } else { 1 }],
+        work: bench::Work::default(),
+        subtask_routes: vec![0; if solved { 8 } else { 1 }],
+        time: bench::TimeSplit::default(),
+        sim: None,
+    }
+}
+
+fn by_cell_config() -> SweepConfig {
+    SweepConfig {
+        robots: vec![3, 4],
+        rates: vec![0.11, 0.31],
+        trials: 2,
+        simulate: false,
+        ..config(1)
+    }
+}
+
+#[test]
+fn require_solved_names_the_cells_below_it_and_fails_the_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = dir.path().join("trials.csv");
+    let cfg = by_cell_config();
+    bench::run_sweep(&cfg, &by_cell, &trials, false, &ProgressBar::hidden()).unwrap();
+    let merge = |extra: &[&str]| {
+        let out = relaynet()
+            .arg("bench-merge")
+            .arg(&trials)
+            .arg("--out")
+            .arg(dir.path().join("merged.csv"))
+            .args(extra)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        (out.status.code(), stdout)
+    };
+    // N = 4 solved 1 of 2 at both rates; N = 3 solved 0.11 (so N = 4 can) and N = 4 solved
+    // a trial at 0.31 itself. N = 3 at 0.31 is not named: no team of 3 or fewer solved it.
+    let (code, stdout) = merge(&["--require-solved", "0.9"]);
+    assert_eq!(code, Some(1), "{stdout}");
+    let verdict = stdout.lines().last().unwrap_or_default();
+    assert!(
+        verdict.starts_with("--require-solved 0.9: 2 cell(s) solved less than 0.9")
+            && verdict
+                .ends_with(": N = 4 a_min = 0.11 (1/2 solved), N = 4 a_min = 0.31 (1/2 solved)"),
+        "{verdict}"
+    );
+    // 1 of 2 is not less than a half.
+    let (code, stdout) = merge(&["--require-solved", "0.5"]);
+    assert_eq!(code, Some(0), "{stdout}");
+    assert!(
+        stdout
+            .lines()
+            .last()
+            .unwrap_or_default()
+            .starts_with("--require-solved 0.5: met by every cell"),
+        "{stdout}"
+    );
+    // Without the flag nothing is checked or said.
+    let (code, stdout) = merge(&[]);
+    assert_eq!(code, Some(0), "{stdout}");
+    for word in ["require", "target", "below", "cell(s)"] {
+        assert!(!stdout.contains(word), "`{word}` in: {stdout}");
+    }
+
+    // `bench` reports the same on a sweep whose trials are all in the file already.
+    let out = relaynet()
+        .arg("bench")
+        .arg(benchmark_world())
+        .args(["--robots", "3,4", "--rates", "0.11,0.31", "--trials", "2"])
+        .args([
+            "--seed",
+            "42",
+            "--confidence",
+            "0.8",
+            "--timeout-secs",
+            "300",
+        ])
+        .args([
+            "--jobs",
+            "1",
+            "--resume",
+            "--require-solved",
+            "0.9",
+            "--out",
+        ])
+        .arg(&trials)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(stderr.contains("ran 0 trial(s), skipped 8"), "{stderr}");
+    assert_eq!(stdout.lines().last(), Some(verdict), "{stdout}");
+}
+
 // ---- The real planner through the `relaynet` binary. ----
 
 fn benchmark_world() -> PathBuf {

@@ -271,6 +271,14 @@ fn impossible_flag_values_are_usage_errors() {
             "--spread-rate",
         ),
         (
+            &["bench", "w.toml", "--require-solved", "0"],
+            "--require-solved",
+        ),
+        (
+            &["bench-merge", "a.csv", "--require-solved", "1.5"],
+            "--require-solved",
+        ),
+        (
             &["run", "w.toml", "--subtask-timeout", "-5"],
             "--subtask-timeout",
         ),

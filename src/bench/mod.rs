@@ -47,8 +47,8 @@ pub use rows::{
 };
 pub use runner::PlannerRunner;
 pub use summary::{
-    CellSummary, SampleStats, VariantSummary, format_table, format_variant_table,
-    median_subtask_secs, summarize, summarize_variants, target_misses, write_summary_csv,
+    CellSummary, SampleStats, VariantSummary, cells_below_solved_fraction, format_table,
+    format_variant_table, median_subtask_secs, summarize, summarize_variants, write_summary_csv,
 };
 pub use sweep::{SweepOutcome, run_sweep};
 

@@ -297,8 +297,8 @@ pub fn summarize_variants(rows: &[Row]) -> Vec<VariantSummary> {
         .collect()
 }
 
-/// The median per-subtask planning time over all solved trials of `rows` (the issue's
-/// "at most 1 s" target), if any trial was solved.
+/// The median per-subtask planning time over all solved trials of `rows`, if any trial
+/// was solved.
 pub fn median_subtask_secs(rows: &[Row]) -> Option<f64> {
     let v: Vec<f64> = rows
         .iter()
@@ -496,10 +496,12 @@ pub fn format_variant_table(vs: &[VariantSummary]) -> String {
     s
 }
 
-/// The cells of the default variant that miss the solve target: some team of N or
-/// fewer robots solved a trial at this a_min, yet fewer than 90 % of this cell's trials
-/// were solved.
-pub fn target_misses(cells: &[CellSummary]) -> Vec<&CellSummary> {
+/// The cells of the default variant whose solved fraction `solved / trials` is below
+/// `required` although some team of N or fewer robots (this cell's included) solved a
+/// trial at the same a_min: the cells that a team of their size can solve but did not
+/// solve often enough. Cells that no team of N or fewer solved at all are not named.
+/// This is the check of `relaynet bench --require-solved F`.
+pub fn cells_below_solved_fraction(cells: &[CellSummary], required: f64) -> Vec<&CellSummary> {
     let default: Vec<&CellSummary> = cells.iter().filter(|c| c.variant == "default").collect();
     default
         .iter()
@@ -508,7 +510,7 @@ pub fn target_misses(cells: &[CellSummary]) -> Vec<&CellSummary> {
             let feasible = default.iter().any(|d| {
                 rate_key(d.a_min) == rate_key(c.a_min) && d.n_robots <= c.n_robots && d.solved > 0
             });
-            feasible && (c.solved as f64) < 0.9 * c.trials as f64
+            feasible && c.solved_fraction() < required
         })
         .collect()
 }
@@ -562,6 +564,52 @@ mod tests {
         }
         assert_eq!(summarize(&rows)[0].socp_ms_per_solve, None);
         assert!(format_table(&summarize(&rows)).contains("socp_ms"));
+    }
+
+    /// A row of `variant` for N = `n`, a_min = `a_min`, solved or not.
+    fn cell_row(variant: &str, n: usize, a_min: f64, trial: usize, solved: bool) -> Row {
+        let mut row = crate::bench::rows::tests::sample_row(trial, false);
+        row.variant = variant.to_owned();
+        row.n_robots = n;
+        row.a_min = a_min;
+        row.solved = solved;
+        row
+    }
+
+    #[test]
+    fn cells_below_the_solved_fraction_are_those_a_team_of_their_size_solves() {
+        let mut rows = Vec::new();
+        // (N, a_min, solved of 10 trials)
+        for (n, a_min, solved) in [
+            (3, 0.11, 10),
+            (4, 0.11, 7),
+            (5, 0.11, 6),
+            (3, 0.41, 0),
+            (4, 0.41, 0),
+            (5, 0.41, 2),
+        ] {
+            for t in 0..10 {
+                rows.push(cell_row("default", n, a_min, t, t < solved));
+            }
+        }
+        // Another variant's cells are not checked.
+        for t in 0..10 {
+            rows.push(cell_row("sampler=uniform", 3, 0.11, t, false));
+        }
+        let cells = summarize(&rows);
+        let named = |required: f64| -> Vec<(usize, i64)> {
+            cells_below_solved_fraction(&cells, required)
+                .iter()
+                .map(|c| (c.n_robots, rate_key(c.a_min)))
+                .collect()
+        };
+        let (low, high) = (rate_key(0.11), rate_key(0.41));
+        // N = 3 and 4 at 0.41 solved nothing and no smaller team did: never named.
+        assert_eq!(named(0.9), [(4, low), (5, low), (5, high)]);
+        // 7 of 10 is not below 0.7 (whatever the rounding of 0.7 × 10).
+        assert_eq!(named(0.7), [(5, low), (5, high)]);
+        assert_eq!(named(0.2), Vec::<(usize, i64)>::new());
+        assert_eq!(named(1.0), [(4, low), (5, low), (5, high)]);
     }
 
     #[test]

@@ -8,8 +8,8 @@ use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use relaynet::bench::{
-    self, OutputPaths, PlannerRunner, Shard, SweepConfig, Variant, format_table,
-    format_variant_table, median_subtask_secs, target_misses,
+    self, OutputPaths, PlannerRunner, Shard, SweepConfig, Variant, cells_below_solved_fraction,
+    format_table, format_variant_table, median_subtask_secs,
 };
 use relaynet::world::World;
 
@@ -51,8 +51,8 @@ pub struct Args {
     /// Per-trial results CSV.
     #[arg(long, short, default_value = "results.csv")]
     pub out: PathBuf,
-    /// Continue the sweep in `--out`, skipping the trials it already holds. A file from
-    /// before its last columns (`restarts`, `backtracks`, the handover counts) gets the full header first.
+    /// Continue the sweep in `--out`, skipping the trials it already holds (its header
+    /// must be this version's).
     #[arg(long)]
     pub resume: bool,
     /// Plan and fly each mission in the simulator (which plans each subtask from where the
@@ -75,6 +75,18 @@ pub struct Args {
     /// trial.
     #[arg(long, allow_negative_numbers = true, value_parser = values::rate)]
     pub spread_rate: Option<f64>,
+    #[command(flatten)]
+    pub require: Require,
+}
+
+/// The solved-fraction target of `bench` and `bench-merge`.
+#[derive(clap::Args)]
+pub struct Require {
+    /// Name every cell of the world's settings (not the ablation variants) that solved
+    /// less than this fraction of its trials although a team of N or fewer robots solved
+    /// some trial at that a_min, and exit 1 if there is one. F in (0, 1], e.g. 0.9.
+    #[arg(long, value_name = "F", allow_negative_numbers = true, value_parser = values::fraction)]
+    pub require_solved: Option<f64>,
 }
 
 /// Arguments of `relaynet bench-merge`.
@@ -89,6 +101,8 @@ pub struct MergeArgs {
     /// a_min of the Fig. 5c spread plot (default as in `bench`).
     #[arg(long, allow_negative_numbers = true, value_parser = values::rate)]
     pub spread_rate: Option<f64>,
+    #[command(flatten)]
+    pub require: Require,
 }
 
 fn progress_bar(len: usize) -> ProgressBar {
@@ -113,7 +127,14 @@ fn spread_rate(arg: Option<f64>, rows: &[bench::Row]) -> Option<f64> {
     })
 }
 
-fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyhow::Result<()> {
+/// Writes the summary and plots and prints the tables; with `--require-solved F`, also
+/// whether every cell met F. Returns the exit code: 1 when some cell missed F.
+fn report(
+    paths: &OutputPaths,
+    rows: &[bench::Row],
+    spread: Option<f64>,
+    require: &Require,
+) -> anyhow::Result<ExitCode> {
     let out = bench::write_outputs(paths, rows, spread_rate(spread, rows))?;
     outln!("{}", format_table(&out.cells))?;
     if out.variants.len() > 1 {
@@ -129,26 +150,34 @@ fn report(paths: &OutputPaths, rows: &[bench::Row], spread: Option<f64>) -> anyh
         Some(m) => outln!("median planning time per subtask over solved trials: {m:.3} s")?,
         None => outln!("no trial solved")?,
     }
-    let misses = target_misses(&out.cells);
-    if !misses.is_empty() {
-        let list: Vec<String> = misses
-            .iter()
-            .map(|c| {
-                format!(
-                    "N = {} a_min = {} ({}/{})",
-                    c.n_robots, c.a_min, c.solved, c.trials
-                )
-            })
-            .collect();
-        outln!(
-            "cells below 90 % solved where a team of N or fewer solved some trial: {}",
-            list.join(", ")
-        )?;
-    }
     for p in &out.written {
         outln!("wrote {}", p.display())?;
     }
-    Ok(())
+    let Some(required) = require.require_solved else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    let misses = cells_below_solved_fraction(&out.cells, required);
+    if misses.is_empty() {
+        outln!(
+            "--require-solved {required}: met by every cell that a team of N or fewer robots solved at its a_min"
+        )?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let list: Vec<String> = misses
+        .iter()
+        .map(|c| {
+            format!(
+                "N = {} a_min = {} ({}/{} solved)",
+                c.n_robots, c.a_min, c.solved, c.trials
+            )
+        })
+        .collect();
+    outln!(
+        "--require-solved {required}: {} cell(s) solved less than {required} of their trials although a team of N or fewer robots solved some trial at that a_min: {}",
+        misses.len(),
+        list.join(", ")
+    )?;
+    Ok(ExitCode::from(1))
 }
 
 /// `--out -` is refused: the sweep appends to its CSV (and resumes from it), and writes
@@ -237,8 +266,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         outcome.skipped,
         paths.rows.display()
     );
-    report(&paths, &outcome.rows, args.spread_rate)?;
-    Ok(ExitCode::SUCCESS)
+    report(&paths, &outcome.rows, args.spread_rate, &args.require)
 }
 
 /// The line that says which trials the merge dropped as duplicates (the first ten).
@@ -291,6 +319,5 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
         args.files.len(),
         paths.rows.display()
     );
-    report(&paths, &rows, args.spread_rate)?;
-    Ok(ExitCode::SUCCESS)
+    report(&paths, &rows, args.spread_rate, &args.require)
 }

@@ -32,6 +32,16 @@ pub fn confidence(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A fraction: finite, in `(0, 1]`.
+pub fn fraction(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a fraction in (0, 1]"))
+    }
+}
+
 /// A count of at least 1.
 pub fn at_least_one(s: &str) -> Result<usize, String> {
     match s.trim().parse::<usize>() {
