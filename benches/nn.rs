@@ -4,11 +4,9 @@
 //! `kiddo` 5 (incremental `KdTree`, squared Euclidean), for 10³–10⁵ nodes at 2N = 6..16.
 //!
 //! `cargo bench --bench nn` (criterion; `-- --quick` for a short run). Points are uniform in
-//! [0, 50]^{2N}, as RRT samples over a map are; queries are fresh uniform points. (A
-//! tight cluster of points grown by short random steps, queried from afar, defeats every
-//! k-d tree here, kiddo's too: at 10⁵ points and 2N = 10 the scan took 0.45 ms, kiddo
-//! 0.82 ms, the exact tree 2.6 ms. On the planner's own trees at 2N = 6 the exact tree
-//! took NEAREST from 71 s to 47 s of a 300 s subtask, README, session 14.)
+//! [0, 50]^{2N}, as RRT samples over a map are; queries are fresh uniform points. A tight
+//! cluster of points grown by short random steps and queried from afar is the hard case
+//! of every k-d tree, kiddo's too; this bench does not measure it.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use kiddo::{KdTree, SquaredEuclidean};

@@ -20,6 +20,25 @@
 //!   (`solve_pair_into`, a handover of EXTEND).
 //!
 //! Run: `cargo bench --bench routing` (add a filter such as `warm/8`).
+//!
+//! Besides criterion's times (which depend on the machine and its load), each variant
+//! prints its solves, pattern and solver builds and mean interior-point iterations per
+//! solve on standard error. The iterations, from `cargo bench --bench routing -- --quick`
+//! measured 2026-12-17 (each mean is over the passes of the 64-instance walk that
+//! criterion ran, so it barely depends on the machine):
+//!
+//! | variant                                | N = 3 | N = 5 | N = 8 | N = 10 |
+//! |----------------------------------------|-------|-------|-------|--------|
+//! | `warm` (the default), `warm_rmin0`     | 10.7  | 12.9  | 13.2  | 13.6   |
+//! | `warm_equilibrated`                    | 11.6  | 14.8  | 17.5  | 17.4   |
+//! | `warm_equilibrated_stale`              | 11.5  | 15.5  | 17.4  | 17.1   |
+//! | `warm_tol1e-6`                         | 8.8   | 11.0  | 11.4  | 11.6   |
+//! | `warm_tol1e-6_unrefined`, `planning`   | 10.6  | 11.2  | 11.4  | 11.6   |
+//! | `warm_rmin0.1`                         | 8.2   | 13.1  | 12.0  | 12.7   |
+//! | `pair_planning` (one joint solve)      | 10.0  | 11.9  | 16.2  | 11.9   |
+//!
+//! With `r_min = 0.1` the mask changes more often along the walk: at N = 10 it built 9
+//! patterns where `warm` built 2.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;

@@ -24,7 +24,7 @@ fn tight() -> RoutingSettings {
 /// One random instance: robots uniform in a 30 m square, the sink at a corner, eq. (4)
 /// path loss (L0 = −51 dBm, n = 2.1) with 7.6 dB of shadowing per wall (0 to 4 walls per
 /// pair, none for 40% of pairs), σ_F² = 32 dB² fading over a −70 dBm noise floor, and
-/// R = erf(√SNR) (the foundation issue's defaults). The channel is reciprocal, so the
+/// R = erf(√SNR) (the radio model's defaults). The channel is reciprocal, so the
 /// moments (from 64 fading samples per pair) are symmetric.
 struct Instance {
     rbar: DMatrix<f64>,

@@ -52,63 +52,41 @@
 //! [`reliability`] and [`end_to_end_moments`] evaluate a fixed α in closed form and
 //! allocate nothing; [`RoutingProblem::solve_into`] reuses the caller's α.
 //!
-//! Measured with `scripts/compare_solvers.py --count 100`: 100 instances per N, from a
-//! random walk of the team, on a 2-core machine that other builds were loading (load
-//! average about 5). The figures are median ms per solve. The a_Δ of all three ways agreed
-//! to 7e-9.
+//! What each choice buys, and the variant of `cargo bench --bench routing` that measures
+//! it (the bench's doc gives its figures; the README's routing speed table compares the
+//! whole solve with cvxpy and with Clarabel called from Python,
+//! `scripts/compare_solvers.py --count 100`):
 //!
-//! | N  | cvxpy | Clarabel-py solve | relaynet cold | warm  | planning tol | setup (cold) | iterations py / ours / planning |
-//! |----|-------|-------------------|---------------|-------|--------------|--------------|---------------------------------|
-//! | 3  | 8.25  | 0.142             | 0.133         | 0.128 | 0.099        | 12.6 %       | 11 / 13 / 11                    |
-//! | 5  | 11.07 | 0.407             | 0.351         | 0.304 | 0.243        | 12.1 %       | 14 / 12 / 10                    |
-//! | 8  | 15.60 | 1.072             | 0.880         | 0.763 | 0.667        | 12.0 %       | 16 / 14 / 12                    |
-//! | 10 | 18.93 | 1.739             | 1.476         | 1.356 | 1.180        | 10.7 %       | 17 / 15 / 13                    |
-//!
-//! "cold" builds a fresh workspace per instance, so its time includes the pattern build
-//! and Clarabel's full setup. "warm" is one workspace per N. At N = 8 the cold solve takes
-//! 0.82× Clarabel's own solve time from Python and is 18× faster than cvxpy (23× with
-//! planning tolerances). Setup (mask, pattern, value fill and solver construction) is
-//! 12% of the cold solve. What each choice bought (iterations are stable under load,
-//! times are not):
-//!
-//! - **Equilibration off, rows scaled to the largest rate**: 12% fewer iterations over
-//!   the test suite's random instances (3364 vs 3810 at tolerance 1e-10). In the bench's
-//!   walk, iterations fell from 17.5 to 13.2 at N = 8 and from 17.4 to 13.6 at N = 10.
-//!   At N = 3 it costs 1 to 2 more iterations.
-//! - **Structure reuse**: a warm solve was 4% to 13% faster than a cold one. Of the setup
-//!   only the data update remains. With equilibration on, the workspace recomputes the
-//!   scaling for the new values ([`RoutingSettings::reequilibrate`]). Clarabel's own
-//!   `update_*` keeps the first instance's scaling, which cost 7 more iterations
-//!   (22 vs 15) at N = 8 on an earlier set of instances.
-//! - **Planning tolerances** ([`RoutingSettings::planning`], 1e-6): 2 fewer iterations
-//!   (13.2 to 11.4 at N = 8 in the bench), 13% to 23% less time. a_Δ drops by at most
-//!   6e-7.
-//! - **Pruning** (`r_min`): the effect depends on the instances. On the compare script's
-//!   instances, the default 0.01 removes few links and gives no measurable speed-up, yet
-//!   it lowers a_Δ by up to 1.2e-3 at N = 10 (weak but steady links carry some flow). In
-//!   the bench's walk, where many pairs have 3 or 4 walls, r_min = 0.1 halves the N = 8
-//!   solve (0.75 vs 1.43 ms, 12.0 vs 13.2 iterations). On the compare instances it costs
-//!   up to 1.7e-2 of a_Δ. A high r_min also changes the mask more often along a motion:
-//!   at N = 10, 266 of 3348 solves had to build a new pattern.
-//!
-//! `cargo bench --bench routing` gives the same comparisons per N under criterion.
+//! - **Equilibration off, rows scaled to the largest rate**: fewer interior-point
+//!   iterations than Clarabel's Ruiz equilibration on the same instances (`warm` against
+//!   `warm_equilibrated`).
+//! - **Structure reuse**: a warm solve skips the setup but for the data update (`warm`
+//!   against `rebuild` and `cold`). With equilibration on, the workspace recomputes the
+//!   scaling for the new values ([`RoutingSettings::reequilibrate`]), as a fresh solver
+//!   would; Clarabel's own `update_*` keeps the first instance's scaling
+//!   (`warm_equilibrated_stale`).
+//! - **Planning tolerances** ([`RoutingSettings::planning`], 1e-6, no iterative
+//!   refinement): fewer iterations, each without the refinement's extra KKT solves
+//!   (`warm_tol1e-6`, `warm_tol1e-6_unrefined`, `planning`), for a_Δ within 2e-6 (test
+//!   `planning_settings_lose_almost_no_slack`).
+//! - **Pruning** (`r_min`): links with `R̄ < r_min` leave the problem, so each cone is
+//!   smaller (`warm_rmin0`, `warm`, `warm_rmin0.1`). Weak but steady links can carry some
+//!   flow, so pruning them can lower a_Δ, and a high r_min changes the mask, hence the
+//!   pattern, more often along a motion.
 //!
 //! **Screening by dual certificates** (`dual.rs`, [`RoutingProblem::proves_infeasible`],
 //! [`RoutingSettings::certificates`]). The dual solution (λ, μ) of a solve with
 //! a_Δ* < 0 gives a bound B(λ, μ; R̄, R̃) ≥ a_Δ* at *any* rates, for O(N²) work. EXTEND
-//! asks for it before each solve; when some kept certificate gives B < 0 the solve is
+//! asks for it ahead of each solve; when some kept certificate gives B < 0 the solve is
 //! skipped, and its decision (a_Δ < 0, stop) is the one the solve would have taken, so
-//! plans are unchanged bit for bit. On the N = 7 probe `worlds/benchmark-wp7-n7.toml`
-//! (seed 1, `max_iterations = 10000`, `relaynet plan`), 8 certificates skipped 3071 of
-//! 15 948 solves (19%) and the plan took 9.96 s instead of 11.55 s, with the same tree.
-//! With the earlier solver settings (1e-8, refinement on) and no blends, 32 and 128
-//! certificates screened only 328 and 404 more than 8, so the default keeps 8.
+//! plans are unchanged bit for bit. `docs/planner.md` gives the share of solves it saves
+//! in a mission.
 //!
 //! **Joint solves** ([`RoutingProblem::solve_pair_into`]). For two configurations A and
 //! B, the SOCP above with both configurations' cone blocks over the same α and a_Δ
 //! maximises `min(margin at A, margin at B)`. EXTEND solves it where the α re-solved at
-//! x_k does not hold at x_{k−1} (a handover). Its patterns are cached apart, keyed by the
-//! union of the two link sets.
+//! x_k does not hold at x_{k−1} (a handover failure, [`crate::planner::handover`]). Its
+//! patterns are cached apart, keyed by the union of the two link sets.
 
 mod dual;
 mod eval;
@@ -256,11 +234,12 @@ pub struct RoutingSettings {
     /// Clarabel's iteration limit. Default 100.
     pub max_iter: u32,
     /// Keep the Clarabel solver of each cached pattern and only update its values.
-    /// Default true; false rebuilds the solver at every solve (for measurements).
+    /// Default true; false rebuilds the solver at every solve (the bench's `rebuild`).
     pub reuse_solver: bool,
     /// Clarabel's Ruiz equilibration. Default false: the cone rows are already scaled to
-    /// the largest kept R̄ (rates and α are then O(1)), and on the radio-like instances
-    /// of the tests equilibration cost 2 to 3 more iterations at N = 8 to 10.
+    /// the largest kept R̄ (rates and α are then O(1)), and equilibration costs
+    /// iterations on radio-like instances (`cargo bench --bench routing`, variant
+    /// `warm_equilibrated`).
     pub equilibrate: bool,
     /// With `equilibrate`, on a value update, recompute Clarabel's equilibration from the new values (as a
     /// fresh solver would) instead of reusing the scaling of the first values. Default
@@ -303,12 +282,10 @@ impl RoutingSettings {
     /// `[planner.routing_settings]`: gap and feasibility tolerances 1e-6 instead of 1e-8,
     /// and no iterative refinement of the KKT solves (Clarabel refines each one to
     /// 1e-13, far below a 1e-6 stop). On 300 random radio-like instances per N
-    /// (`planning_settings_lose_almost_no_slack`), a_Δ stays within 1.1e-6 of the
-    /// default's. On the bench's walk (`cargo bench --bench routing`, idle 2-core
-    /// machine) a solve took 1.224 ms at N = 8 with the default, 1.059 ms with the
-    /// tolerances alone (`warm_tol1e-6`) and 0.732 ms without refinement as well
-    /// (`warm_tol1e-6_unrefined`), with the same 11.4 iterations; at N = 5 0.517, 0.451
-    /// and 0.310 ms, at N = 10 1.977, 1.700 and 1.168 ms. The reported a_Δ is the exact
+    /// (`planning_settings_lose_almost_no_slack`), a_Δ stays within 2e-6 of that of
+    /// tight tolerances. `cargo bench --bench routing` measures the time per solve with the
+    /// default (`warm`), with the tolerances alone (`warm_tol1e-6`) and without refinement
+    /// as well (`warm_tol1e-6_unrefined`). The reported a_Δ is the exact
     /// margin of the returned α, so looser settings can only under-report the slack,
     /// never certify an infeasible configuration.
     pub fn planning() -> Self {
