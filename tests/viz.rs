@@ -1,6 +1,7 @@
 //! Rerun recordings read back by a real reader: the `rerun-sdk` Python package of the same
 //! version as the crate (set up in `.venv-rerun/` by `scripts/ci-setup.sh`), through
 //! `scripts/read_rrd.py` and the package's `rerun rrd verify`.
+#![cfg(feature = "viz")]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -41,6 +41,8 @@ pub struct Args {
 
 /// Runs the command: exit 0 when every subtask is solved, 1 otherwise.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // A build without recording refuses the recording flags before planning.
+    args.viz.ensure_built()?;
     let world = World::load(&args.file)?;
     let seed = args.seed.unwrap_or(world.seed);
     let first = args.from_waypoint.unwrap_or(1);

@@ -1,12 +1,11 @@
 //! Where a recording goes: the `--save/--spawn/--connect/--no-viz` flags, in the style of
-//! rerun's own `RerunArgs`, and the code that opens the matching stream.
+//! rerun's own `RerunArgs`. The code that opens the matching stream is in `sinks` (or, in
+//! a build without the `viz` feature, `off`).
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use rerun::sink::{FileSink, GrpcSink, LogSink};
-
-use super::{RERUN_VERSION, Recorder, RecorderSettings, VizError};
+use super::{RERUN_VERSION, Recorder, VizError};
 
 /// How long `--spawn` waits for the viewer it started to listen before going on without
 /// it. A viewer takes about a second; one that cannot open a window exits sooner.
@@ -51,6 +50,9 @@ pub struct Opened {
     /// The sinks left out; the command should print them.
     pub warnings: Vec<VizWarning>,
 }
+
+/// The port `rerun` listens on unless told otherwise.
+pub const DEFAULT_VIEWER_PORT: u16 = 9876;
 
 /// The viewer's default gRPC endpoint (`rerun` listens there unless told otherwise).
 pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
@@ -106,6 +108,29 @@ pub enum SinkPlan {
 }
 
 impl VizArgs {
+    /// The first recording flag given (`--save`, `--spawn`, `--connect` or
+    /// `--record-tree`), if any: what a build without the `viz` feature refuses.
+    pub fn recording_flag(&self) -> Option<&'static str> {
+        [
+            (self.save.is_some(), "--save"),
+            (self.spawn, "--spawn"),
+            (self.connect.is_some(), "--connect"),
+            (self.record_tree, "--record-tree"),
+        ]
+        .into_iter()
+        .find_map(|(given, flag)| given.then_some(flag))
+    }
+
+    /// Refuses the recording flags in a build without the `viz` feature
+    /// ([`VizError::NotBuilt`]), before a command does its work; in a build with it,
+    /// always `Ok`.
+    pub fn ensure_built(&self) -> Result<(), VizError> {
+        match self.recording_flag() {
+            Some(flag) if !cfg!(feature = "viz") => Err(VizError::NotBuilt { flag }),
+            _ => Ok(()),
+        }
+    }
+
     /// Resolves the flags against the command's default file: `default_path` is used when
     /// no sink was named (pass `None` for commands that record only on request).
     pub fn sink_plan(&self, default_path: Option<&Path>) -> SinkPlan {
@@ -125,69 +150,6 @@ impl VizArgs {
             spawn: self.spawn,
             connect: self.connect.clone(),
         }
-    }
-
-    /// Opens the recording the flags ask for: no recorder with `--no-viz` (or no sink and
-    /// no default). Creates the parent folder of the file. A missing viewer binary with
-    /// `--spawn` is [`VizError::ViewerNotFound`], whose message says how to install one; a
-    /// viewer that does not start within [`SPAWN_WAIT`], or nothing listening at the
-    /// `--connect` URL, leaves that sink out with a [`VizWarning`].
-    pub fn open(&self, default_path: Option<&Path>) -> Result<Opened, VizError> {
-        let settings = RecorderSettings {
-            record_tree: self.record_tree,
-            ..Default::default()
-        };
-        let mut warnings = Vec::new();
-        let recorder = match self.sink_plan(default_path) {
-            SinkPlan::Off => None,
-            SinkPlan::Sinks {
-                save,
-                spawn,
-                connect,
-            } => {
-                let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
-                if let Some(path) = &save {
-                    create_parent(path)?;
-                    sinks.push(Box::new(FileSink::new(path).map_err(|source| {
-                        VizError::CreateFile {
-                            path: path.clone(),
-                            source: Box::new(source),
-                        }
-                    })?));
-                }
-                if spawn {
-                    let port = self.viewer_port.unwrap_or(DEFAULT_VIEWER_PORT);
-                    match spawn_viewer(find_viewer(), port, SPAWN_WAIT)? {
-                        Ok(url) => sinks.push(Box::new(grpc_sink(&url)?)),
-                        Err(warning) => warnings.push(warning),
-                    }
-                }
-                if let Some(url) = &connect {
-                    // A sink that never connects would block the run once its queue is
-                    // full: it is left out.
-                    let sink = grpc_sink(url)?;
-                    if answers(url, CONNECT_WAIT) {
-                        sinks.push(Box::new(sink));
-                    } else {
-                        warnings.push(VizWarning::NoViewer { url: url.clone() });
-                    }
-                }
-                match sinks.len() {
-                    0 => None,
-                    1 => {
-                        // A single sink keeps that sink's own batching defaults.
-                        let sink = sinks.pop().ok_or(VizError::NoSink)?;
-                        Some(Recorder::new(
-                            builder().set_sinks(vec![sink])?,
-                            settings,
-                            save,
-                        ))
-                    }
-                    _ => Some(Recorder::new(builder().set_sinks(sinks)?, settings, save)),
-                }
-            }
-        };
-        Ok(Opened { recorder, warnings })
     }
 }
 
@@ -209,180 +171,6 @@ pub fn open_hint(path: &Path) -> String {
         path.display(),
         path.display()
     )
-}
-
-/// The stream builder every sink shares. Enabled explicitly: the flags, not the `RERUN`
-/// environment variable, decide.
-pub(crate) fn builder() -> rerun::RecordingStreamBuilder {
-    rerun::RecordingStreamBuilder::new("relaynet").enabled(true)
-}
-
-fn create_parent(path: &Path) -> Result<(), VizError> {
-    match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => {
-            std::fs::create_dir_all(dir).map_err(|source| VizError::CreateDir {
-                path: dir.to_path_buf(),
-                source,
-            })
-        }
-        _ => Ok(()),
-    }
-}
-
-fn grpc_sink(url: &str) -> Result<GrpcSink, VizError> {
-    let uri = url
-        .parse::<rerun::external::re_uri::ProxyUri>()
-        .map_err(|err| VizError::BadUrl {
-            url: url.to_owned(),
-            reason: err.to_string(),
-        })?;
-    Ok(GrpcSink::new(uri))
-}
-
-/// The install hint of a missing viewer.
-pub(crate) fn install_hint() -> String {
-    format!(
-        "install the matching viewer with `pip install rerun-sdk=={RERUN_VERSION}` (or run \
-         `scripts/view.sh`, which installs it into .venv-rerun/), or record to a file with \
-         --save FILE.rrd and open it later"
-    )
-}
-
-/// Finds a `rerun` executable: on `PATH`, else the project's `.venv-rerun/bin/rerun`
-/// (relative to the working directory, then to the source tree).
-pub fn find_viewer() -> Option<PathBuf> {
-    let on_path = std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths)
-            .map(|dir| dir.join("rerun"))
-            .find(|candidate| is_executable(candidate))
-    });
-    on_path.or_else(|| {
-        [
-            PathBuf::from(".venv-rerun/bin/rerun"),
-            Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-rerun/bin/rerun"),
-        ]
-        .into_iter()
-        .find(|candidate| is_executable(candidate))
-    })
-}
-
-fn is_executable(path: &Path) -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt as _;
-        path.metadata()
-            .is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
-    }
-    #[cfg(not(unix))]
-    {
-        path.is_file()
-    }
-}
-
-/// The port `rerun` listens on unless told otherwise.
-pub const DEFAULT_VIEWER_PORT: u16 = 9876;
-
-/// Whether something accepts a TCP connection at the host and port of the viewer URL
-/// `url` within `wait`.
-fn answers(url: &str, wait: Duration) -> bool {
-    use std::net::ToSocketAddrs as _;
-    let Ok(uri) = url.parse::<rerun::external::re_uri::ProxyUri>() else {
-        return false;
-    };
-    let host = uri.origin.format_host();
-    let host = host.trim_start_matches('[').trim_end_matches(']');
-    let Ok(addrs) = (host, uri.origin.port).to_socket_addrs() else {
-        return false;
-    };
-    addrs
-        .into_iter()
-        .any(|addr| std::net::TcpStream::connect_timeout(&addr, wait).is_ok())
-}
-
-/// Whether process `pid`, a child of this one, has exited, and how (reaping it).
-#[cfg(unix)]
-fn exited(pid: u32) -> Option<String> {
-    let mut status = 0;
-    // SAFETY: waitpid with WNOHANG on our own child only reads its state into `status`.
-    let r = unsafe { libc::waitpid(pid as libc::pid_t, &mut status, libc::WNOHANG) };
-    if r == pid as libc::pid_t {
-        Some(if libc::WIFEXITED(status) {
-            format!("exited with status {}", libc::WEXITSTATUS(status))
-        } else {
-            format!("was killed by signal {}", libc::WTERMSIG(status))
-        })
-    } else {
-        None
-    }
-}
-
-#[cfg(not(unix))]
-fn exited(_pid: u32) -> Option<String> {
-    None
-}
-
-/// Why a viewer could not show a window, when that is plain from the environment.
-fn display_hint() -> String {
-    let unset = |v: &str| std::env::var_os(v).is_none_or(|s| s.is_empty());
-    if cfg!(target_os = "linux") && unset("DISPLAY") && unset("WAYLAND_DISPLAY") {
-        " (no display: DISPLAY and WAYLAND_DISPLAY are unset)".to_owned()
-    } else {
-        String::new()
-    }
-}
-
-/// Starts the viewer `executable` on `port` (or reuses one already listening there) and
-/// waits up to `wait` for it to listen: `Ok(Ok(url))` to stream to, or `Ok(Err(warning))`
-/// when it exited or did not listen in time. `None` (none found) is
-/// [`VizError::ViewerNotFound`].
-fn spawn_viewer(
-    executable: Option<PathBuf>,
-    port: u16,
-    wait: Duration,
-) -> Result<Result<String, VizWarning>, VizError> {
-    let executable = executable.ok_or_else(|| VizError::ViewerNotFound {
-        hint: install_hint(),
-    })?;
-    let opts = rerun::SpawnOptions {
-        executable_path: Some(executable.to_string_lossy().into_owned()),
-        port,
-        ..Default::default()
-    };
-    let info = rerun::spawn(&opts).map_err(|err| match err {
-        rerun::SpawnError::ExecutableNotFoundInPath { .. }
-        | rerun::SpawnError::ExecutableNotFound { .. } => VizError::ViewerNotFound {
-            hint: install_hint(),
-        },
-        other => VizError::Spawn(Box::new(other)),
-    })?;
-    let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
-    let Some(pid) = info.child_pid else {
-        // A viewer was already listening there.
-        return Ok(Ok(url));
-    };
-    let start = Instant::now();
-    loop {
-        if let Some(how) = exited(pid) {
-            return Ok(Err(VizWarning::ViewerDidNotStart {
-                what: how,
-                display: display_hint(),
-            }));
-        }
-        if answers(&url, Duration::from_millis(200)) {
-            return Ok(Ok(url));
-        }
-        if start.elapsed() >= wait {
-            return Ok(Err(VizWarning::ViewerDidNotStart {
-                what: format!(
-                    "did not listen on port {} within {} s",
-                    info.port,
-                    wait.as_secs_f64()
-                ),
-                display: display_hint(),
-            }));
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
 }
 
 #[cfg(test)]
@@ -457,34 +245,32 @@ mod tests {
     }
 
     #[test]
+    fn recording_flag_names_the_first_flag_given() {
+        assert_eq!(parse(&[]).unwrap().recording_flag(), None);
+        assert_eq!(parse(&["--no-viz"]).unwrap().recording_flag(), None);
+        assert_eq!(
+            parse(&["--spawn", "--save", "a.rrd"])
+                .unwrap()
+                .recording_flag(),
+            Some("--save")
+        );
+        assert_eq!(
+            parse(&["--connect"]).unwrap().recording_flag(),
+            Some("--connect")
+        );
+        assert_eq!(
+            parse(&["--record-tree"]).unwrap().recording_flag(),
+            Some("--record-tree")
+        );
+        #[cfg(feature = "viz")]
+        assert!(parse(&["--save", "a.rrd"]).unwrap().ensure_built().is_ok());
+    }
+
+    #[test]
     fn no_viz_records_nothing_and_excludes_sinks() {
         let off = parse(&["--no-viz"]).unwrap();
         assert_eq!(off.sink_plan(Some(Path::new("a.rrd"))), SinkPlan::Off);
         assert!(parse(&["--no-viz", "--save", "a.rrd"]).is_err());
         assert!(parse(&["--no-viz", "--spawn"]).is_err());
-    }
-
-    #[test]
-    fn bad_connect_url_is_an_error_not_a_panic() {
-        let args = parse(&["--connect", "not a url"]).unwrap();
-        assert!(matches!(args.open(None), Err(VizError::BadUrl { .. })));
-        assert!(parse(&["--viewer-port", "1234"]).is_err(), "needs --spawn");
-    }
-
-    #[test]
-    fn spawn_without_a_viewer_says_how_to_install_one() {
-        let err = spawn_viewer(None, DEFAULT_VIEWER_PORT, SPAWN_WAIT).unwrap_err();
-        let msg = err.to_string();
-        assert!(matches!(err, VizError::ViewerNotFound { .. }), "{msg}");
-        assert!(
-            msg.contains(&format!("pip install rerun-sdk=={RERUN_VERSION}")),
-            "{msg}"
-        );
-        assert!(msg.contains("scripts/view.sh"), "{msg}");
-    }
-
-    #[test]
-    fn install_hint_names_the_matching_version() {
-        assert!(install_hint().contains(&format!("rerun-sdk=={RERUN_VERSION}")));
     }
 }

@@ -5,7 +5,12 @@
 //! 5 Hz channel sample and every event, and it logs them to a Rerun stream, a `.rrd` file or
 //! a live viewer ([`VizArgs`]).
 //!
-//! What a recording shows (entity paths in [`paths`]):
+//! The Rerun SDK comes with the `viz` feature (on by default). A build without it
+//! (`--no-default-features`) keeps this module's flags ([`VizArgs`]) and [`Scene`], but
+//! records nothing: a recording flag is [`VizError::NotBuilt`], which says how to build
+//! with the feature.
+//!
+//! What a recording shows (entity paths in `paths`):
 //! - static: the map `Y_obs` (`world/map`: wall line strips, or the occupancy grid as an
 //!   image), the operating center `x_0` (`world/base`) and the waypoints `x_ℓ,g`
 //!   (`world/waypoints`, numbered from 1);
@@ -34,17 +39,32 @@
 //! `std::process::exit` while one is alive.
 
 mod args;
+#[cfg(feature = "viz")]
 pub mod blueprint;
+#[cfg(feature = "viz")]
 mod columns;
+#[cfg(not(feature = "viz"))]
+mod off;
+#[cfg(feature = "viz")]
 pub mod paths;
+#[cfg(feature = "viz")]
 mod recorder;
+pub mod scene;
 pub mod shapes;
+#[cfg(feature = "viz")]
+mod sinks;
 
 pub use args::{
     CONNECT_WAIT, DEFAULT_CONNECT_URL, DEFAULT_VIEWER_PORT, Opened, SPAWN_WAIT, SinkPlan, VizArgs,
-    VizWarning, default_recording_path, find_viewer, open_hint,
+    VizWarning, default_recording_path, open_hint,
 };
-pub use recorder::{MapGeometry, Recorder, RecorderSettings, Scene, describe, node_color};
+#[cfg(not(feature = "viz"))]
+pub use off::Recorder;
+#[cfg(feature = "viz")]
+pub use recorder::{Recorder, RecorderSettings, describe, node_color};
+pub use scene::{MapGeometry, Scene};
+#[cfg(feature = "viz")]
+pub use sinks::find_viewer;
 
 use std::path::PathBuf;
 
@@ -54,7 +74,18 @@ pub const RERUN_VERSION: &str = "0.36.3";
 
 /// What can go wrong when recording.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum VizError {
+    /// A recording flag in a build without the `viz` feature.
+    #[error(
+        "{flag}: this relaynet was built without the `viz` feature (the Rerun SDK), so it \
+         cannot record; build it with the default features (`cargo build --release`) or \
+         with `--features viz`, or leave out the recording flags"
+    )]
+    NotBuilt {
+        /// The flag given: `--save`, `--spawn`, `--connect` or `--record-tree`.
+        flag: &'static str,
+    },
     /// The folder of the recording could not be created.
     #[error("cannot create {}: {source}", path.display())]
     CreateDir {
@@ -64,6 +95,7 @@ pub enum VizError {
         source: std::io::Error,
     },
     /// The `.rrd` file could not be created.
+    #[cfg(feature = "viz")]
     #[error("cannot create recording {}: {source}", path.display())]
     CreateFile {
         /// The file.
@@ -78,6 +110,7 @@ pub enum VizError {
         hint: String,
     },
     /// The viewer could not be started.
+    #[cfg(feature = "viz")]
     #[error("--spawn: {0}")]
     Spawn(Box<rerun::SpawnError>),
     /// `--connect` got a URL that is not a viewer's proxy endpoint.
@@ -94,6 +127,7 @@ pub enum VizError {
     #[error("no recording sink")]
     NoSink,
     /// The stream refused a message.
+    #[cfg(feature = "viz")]
     #[error("recording: {0}")]
     Stream(#[from] rerun::RecordingStreamError),
 }
