@@ -1,6 +1,10 @@
 //! Rerun recordings read back by a real reader: the `rerun-sdk` Python package of the same
 //! version as the crate (set up in `.venv-rerun/` by `scripts/ci-setup.sh`), through
 //! `scripts/read_rrd.py` and the package's `rerun rrd verify`.
+//!
+//! Without the reader, the tests that need it are skipped, each with a note on standard
+//! error that says how to install it; `scripts/test.sh` installs it and sets
+//! `RELAYNET_TEST_READER=required`, under which a missing reader fails them instead.
 #![cfg(feature = "viz")]
 
 use std::path::{Path, PathBuf};
@@ -27,16 +31,60 @@ const DT_SECS: f64 = 0.02;
 const STEPS_PER_SAMPLE: u64 = 10;
 
 fn venv_bin(name: &str) -> PathBuf {
-    let bin = Path::new(env!("CARGO_MANIFEST_DIR"))
+    Path::new(env!("CARGO_MANIFEST_DIR"))
         .join(".venv-rerun/bin")
-        .join(name);
-    assert!(
-        bin.exists(),
-        "{} is missing: run scripts/ci-setup.sh (it installs rerun-sdk=={} into .venv-rerun/)",
-        bin.display(),
+        .join(name)
+}
+
+/// Whether the Rerun reader is set up (`.venv-rerun/bin/python` and `rerun`). When it is
+/// not, says so on standard error, past the test harness's capture so that the note shows
+/// in a passing run, with how to install it; or fails, when `RELAYNET_TEST_READER` is
+/// `required`.
+fn have_reader() -> bool {
+    let missing: Vec<PathBuf> = ["python", "rerun"]
+        .into_iter()
+        .map(venv_bin)
+        .filter(|bin| !bin.exists())
+        .collect();
+    if missing.is_empty() {
+        return true;
+    }
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("a recording test")
+        .to_owned();
+    let why = format!(
+        "the Rerun reader is missing ({} not found); install it with `scripts/ci-setup.sh` \
+         (rerun-sdk=={} from PyPI into .venv-rerun/), or run the suite with `scripts/test.sh`, \
+         which does",
+        missing[0].display(),
         relaynet::viz::RERUN_VERSION
     );
-    bin
+    if std::env::var("RELAYNET_TEST_READER").is_ok_and(|v| v == "required") {
+        panic!("{why}");
+    }
+    use std::io::Write as _;
+    static NOTE: std::sync::Once = std::sync::Once::new();
+    NOTE.call_once(|| {
+        let _ = writeln!(
+            std::io::stderr(),
+            "tests/viz.rs: {why}; the tests that read recordings back are skipped"
+        );
+    });
+    let _ = writeln!(
+        std::io::stderr(),
+        "tests/viz.rs: skipped {test} (no Rerun reader)"
+    );
+    false
+}
+
+/// Returns from the test (skips it) when the Rerun reader is missing; see [`have_reader`].
+macro_rules! needs_reader {
+    () => {
+        if !have_reader() {
+            return;
+        }
+    };
 }
 
 /// `rerun rrd verify FILE` from the pip package: a complete file, footer included.
@@ -318,6 +366,7 @@ fn entity<'a>(summary: &'a Value, path: &str) -> &'a Value {
 
 #[test]
 fn short_mission_reads_back_with_expected_paths_and_rows() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("runs/synthetic-seed7/recording.rrd");
     let counts = record(&rrd, 7, 300);
@@ -413,6 +462,7 @@ fn short_mission_reads_back_with_expected_paths_and_rows() {
 
 #[test]
 fn recording_is_deterministic_in_content_for_a_fixed_seed() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     let digest = |name: &str, seed: u64| {
         let rrd = dir.path().join(name);
@@ -428,6 +478,7 @@ fn recording_is_deterministic_in_content_for_a_fixed_seed() {
 
 #[test]
 fn error_path_leaves_a_complete_file() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("failed.rrd");
     // As `relaynet run` does: the recorder lives in the function that fails, so `?` drops it.
@@ -446,6 +497,7 @@ fn error_path_leaves_a_complete_file() {
 
 #[test]
 fn panic_path_leaves_a_complete_file() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("panicked.rrd");
     let result = std::panic::catch_unwind(|| {
@@ -497,6 +549,7 @@ fn cost_of_recording_a_long_mission() {
 
 #[test]
 fn plan_playback_logs_one_prediction_per_state_and_no_measurement() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("plan.rrd");
     let walls = walls();
@@ -539,6 +592,7 @@ fn plan_playback_logs_one_prediction_per_state_and_no_measurement() {
 
 #[test]
 fn occupancy_grid_is_an_image_placed_by_origin_and_resolution() {
+    needs_reader!();
     use relaynet::world::OccupancyGrid;
     // 40 × 20 cells of 0.5 m from (−2, −1): a block in the bottom-left corner (rows 0..4).
     let (width, height) = (40, 20);
@@ -581,6 +635,7 @@ fn occupancy_grid_is_an_image_placed_by_origin_and_resolution() {
 
 #[test]
 fn trail_blocks_join_up_and_end_at_the_robot() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("trail.rrd");
     let settings = RecorderSettings {
@@ -651,6 +706,7 @@ fn trail_blocks_join_up_and_end_at_the_robot() {
 
 #[test]
 fn levine_world_records_its_walls_base_and_numbered_waypoints() {
+    needs_reader!();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let world = relaynet::world::World::load(root.join("worlds/levine.toml")).unwrap();
     let walls = world.map.walls().expect("a vector map").len();
@@ -715,6 +771,7 @@ fn levine_world_records_its_walls_base_and_numbered_waypoints() {
 /// A 12 m × 6 m room with a half wall: two robots, two waypoints, seconds to plan and run.
 #[test]
 fn cli_run_saves_by_default_and_rates_match_the_reports_samples() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     let out = relaynet(dir.path(), &["run", "tiny.toml", "--report", "report.json"]);
@@ -757,6 +814,7 @@ fn cli_run_saves_by_default_and_rates_match_the_reports_samples() {
 
 #[test]
 fn cli_run_no_viz_writes_nothing_and_an_error_exit_still_leaves_a_complete_file() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     let out = relaynet(dir.path(), &["run", "tiny.toml", "--no-viz", "-q"]);
@@ -795,6 +853,7 @@ fn cli_run_no_viz_writes_nothing_and_an_error_exit_still_leaves_a_complete_file(
 
 #[test]
 fn cli_plan_records_only_when_asked() {
+    needs_reader!();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
     let out = relaynet(dir.path(), &["plan", "tiny.toml"]);
@@ -844,7 +903,6 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 /// sent to it reaches the process that writes the file.
 fn viewer_binary() -> PathBuf {
     let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-rerun/lib");
-    let _ = venv_bin("rerun");
     std::fs::read_dir(&lib)
         .unwrap()
         .filter_map(Result::ok)
@@ -977,6 +1035,7 @@ fn shape(summary: &Value) -> Vec<(String, Value, Value, Value)> {
 
 #[test]
 fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
+    needs_reader!();
     restore_default_sigint();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), TINY_WORLD).unwrap();
@@ -1047,6 +1106,7 @@ fn cli_connect_streams_to_a_running_viewer_what_save_writes_to_a_file() {
 
 #[test]
 fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
+    needs_reader!();
     // A free port of its own: rerun's spawn reuses a viewer already listening on the port
     // (a user's open viewer on the default 9876), and then the shim below would never run.
     let port = free_port();
