@@ -621,15 +621,289 @@ fn occupancy_grid_is_an_image_placed_by_origin_and_resolution() {
         std::fs::copy(&rrd, Path::new(&keep).join("grid.rrd")).unwrap();
     }
     let summary = read_back(&rrd, &[]);
-    let map = entity(&summary, "/world/map");
-    let components = map["components"].to_string();
+    // The cells, as an image placed by its own transform...
+    let cells = entity(&summary, "/world/map/grid")["components"].to_string();
     assert!(
-        components.contains("Image:buffer") && components.contains("Image:format"),
-        "{components}"
+        cells.contains("Image:buffer") && cells.contains("Image:format"),
+        "{cells}"
     );
     assert!(
-        components.contains("Transform3D:translation") && components.contains("Transform3D:scale"),
-        "{components}"
+        cells.contains("Transform3D:translation") && cells.contains("Transform3D:scale"),
+        "{cells}"
+    );
+    // ... and the block's outline as lines, as vector walls are drawn.
+    let map = entity(&summary, "/world/map")["components"].to_string();
+    assert!(map.contains("LineStrips2D:strips"), "{map}");
+}
+
+/// The map view's frames in the recording's blueprint, in the order the viewer gets them
+/// (the last is the one it shows), in world metres `[[xmin, ymin], [xmax, ymax]]` (the
+/// view's y is flipped).
+fn view_bounds(rrd: &Path) -> Vec<[[f64; 2]; 2]> {
+    const SCRIPT: &str = r#"
+import json, sys
+from rerun.experimental import RrdReader
+reader = RrdReader(sys.argv[1])
+found = []
+for store in reader.blueprints():
+    for chunk in reader.stream(store=store):
+        if not chunk.entity_path.endswith("/VisualBounds2D"):
+            continue
+        batch = chunk.to_record_batch()
+        seqs = batch.column("blueprint").to_pylist()
+        for seq, ranges in zip(seqs, batch.column("VisualBounds2D:range").to_pylist()):
+            for r in ranges:
+                found.append((seq, r["x_range"], r["y_range"]))
+found.sort(key=lambda f: f[0])
+print(json.dumps([[x, y] for _, x, y in found]))
+"#;
+    let out = Command::new(venv_bin("python"))
+        .args(["-c", SCRIPT])
+        .arg(rrd)
+        .output()
+        .expect("run the blueprint reader");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ranges: Vec<[[f64; 2]; 2]> = serde_json::from_slice(&out.stdout).unwrap();
+    ranges
+        .into_iter()
+        .map(|[x, y]| [[x[0], -y[1]], [x[1], -y[0]]])
+        .collect()
+}
+
+/// Whether `outer` holds `inner`, both `[[xmin, ymin], [xmax, ymax]]`.
+fn holds(outer: [[f64; 2]; 2], inner: [[f64; 2]; 2]) -> bool {
+    outer[0][0] <= inner[0][0]
+        && outer[0][1] <= inner[0][1]
+        && outer[1][0] >= inner[1][0]
+        && outer[1][1] >= inner[1][1]
+}
+
+fn bbox_of(points: impl IntoIterator<Item = [f64; 2]>) -> [[f64; 2]; 2] {
+    points.into_iter().fold(
+        [[f64::INFINITY; 2], [f64::NEG_INFINITY; 2]],
+        |[min, max], p| {
+            [
+                [min[0].min(p[0]), min[1].min(p[1])],
+                [max[0].max(p[0]), max[1].max(p[1])],
+            ]
+        },
+    )
+}
+
+#[test]
+fn occupancy_map_view_follows_a_plan_that_leaves_the_frame() {
+    needs_reader!();
+    use relaynet::world::OccupancyGrid;
+    // A 100 × 100 m scan whose background is free, like the f1tenth Levine map: framing
+    // on the free cells would show all of it.
+    let mut grid = OccupancyGrid::new(500, 500, 0.2, Point::new(-50.0, -50.0));
+    for c in 0..100 {
+        grid.set(250 + c, 245, true);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("detour.rrd");
+    let walls = walls();
+    let mut rec = Recorder::to_file(&rrd, RecorderSettings::default()).unwrap();
+    rec.scene(&Scene {
+        map: MapGeometry::Grid(&grid),
+        ..scene(&walls)
+    });
+    let first = rec.frame().unwrap();
+    // The team, the base and the waypoints with 2 m around them.
+    let team = bbox_of(
+        START
+            .iter()
+            .chain(&WAYPOINTS)
+            .chain([&BASE])
+            .map(|p| [p.x, p.y]),
+    );
+    assert_eq!(
+        first,
+        [
+            [team[0][0] - 2.0, team[0][1] - 2.0],
+            [team[1][0] + 2.0, team[1][1] + 2.0]
+        ]
+    );
+    // A plan whose last state takes the leader to (30, 8), outside the frame.
+    let mut plan = synthetic_plan();
+    let mut last = plan.states.last().unwrap().clone();
+    last.robots[LEADER - 1] = Point::new(30.0, 8.0);
+    plan.states.push(last.clone());
+    rec.subtask_planned(&plan);
+    let grown = rec.frame().unwrap();
+    // One that passes the grown frame by less than 1 m leaves it as it is.
+    last.robots[LEADER - 1] = Point::new(30.5, 8.0);
+    plan.states.push(last);
+    rec.subtask_planned(&plan);
+    assert_eq!(rec.frame(), Some(grown));
+    rec.finish().unwrap();
+    if let Some(keep) = std::env::var_os("VIZ_TEST_KEEP") {
+        std::fs::create_dir_all(&keep).unwrap();
+        std::fs::copy(&rrd, Path::new(&keep).join("detour.rrd")).unwrap();
+    }
+    let frames = view_bounds(&rrd);
+    assert_eq!(
+        frames.len(),
+        2,
+        "the first frame and the grown one: {frames:?}"
+    );
+    let detour = [[30.0, 8.0], [30.0, 8.0]];
+    assert!(holds(frames[0], [first[0], first[1]]) && !holds(frames[0], detour));
+    assert!(holds(frames[1], detour), "{:?}", frames[1]);
+    assert!(
+        frames[1][1][0] < 33.5,
+        "2 m and 4% beyond the detour, not the scan's 50 m: {:?}",
+        frames[1]
+    );
+}
+
+/// The tiny world's room (`TINY_WORLD`) drawn into a 60 × 60 m occupancy map at 0.1 m
+/// whose background is free (grey 215, as the f1tenth maps), as a PGM and its ROS
+/// `map_server` YAML, with the same team and waypoints.
+fn write_room_scan(dir: &Path) {
+    let (w, h, res, origin) = (600usize, 600usize, 0.1, -30.0);
+    let mut px = vec![215u8; w * h];
+    let mut wall = |x: f64, y: f64| {
+        let c = ((x - origin) / res).floor() as usize;
+        let r = ((y - origin) / res).floor() as usize;
+        px[(h - 1 - r) * w + c] = 0;
+    };
+    for k in 0..=120 {
+        let x = k as f64 * 0.1;
+        wall(x, 0.0);
+        wall(x, 6.0);
+    }
+    for k in 0..=60 {
+        let y = k as f64 * 0.1;
+        wall(0.0, y);
+        wall(12.0, y);
+        if y <= 3.5 {
+            wall(6.0, y);
+        }
+    }
+    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+    pgm.extend(px);
+    std::fs::write(dir.join("room.pgm"), pgm).unwrap();
+    std::fs::write(
+        dir.join("room.yaml"),
+        "image: room.pgm\nresolution: 0.1\norigin: [-30.0, -30.0, 0.0]\nnegate: 0\n\
+         occupied_thresh: 0.65\nfree_thresh: 0.196\n",
+    )
+    .unwrap();
+    let world = TINY_WORLD.replace(
+        "bounds = [[0.0, 0.0], [12.0, 6.0]]\nwalls = [\n  [[0.0, 0.0], [12.0, 0.0], [12.0, 6.0], [0.0, 6.0], [0.0, 0.0]],\n  [[6.0, 0.0], [6.0, 3.5]],\n]",
+        "occupancy = \"room.yaml\"",
+    );
+    assert!(world.contains("room.yaml"), "TINY_WORLD's map changed");
+    std::fs::write(dir.join("scan.toml"), world).unwrap();
+}
+
+#[test]
+fn cli_run_on_an_occupancy_map_frames_the_view_on_the_mission() {
+    needs_reader!();
+    let dir = tempfile::tempdir().unwrap();
+    write_room_scan(dir.path());
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run",
+            "scan.toml",
+            "--save",
+            "scan.rrd",
+            "--report",
+            "r.json",
+            "-q",
+        ],
+    );
+    assert!(
+        out.status.code().is_some_and(|c| c < 2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rrd = dir.path().join("scan.rrd");
+    assert_verifies(&rrd);
+    // The mission: the base, the waypoints and every robot position recorded.
+    let world = relaynet::world::World::load(dir.path().join("scan.toml")).unwrap();
+    let robots: Vec<String> = (1..=world.n_robots())
+        .map(|id| format!("/world/robots/{id}"))
+        .collect();
+    let rows: Vec<&str> = robots.iter().map(String::as_str).collect();
+    let summary = read_back(&rrd, &rows);
+    let mut points: Vec<[f64; 2]> = vec![[world.team.base.x, world.team.base.y]];
+    points.extend(world.mission.waypoints.iter().map(|p| [p.x, p.y]));
+    for path in &robots {
+        for row in summary["rows"][path.as_str()].as_array().unwrap() {
+            for p in row["Points2D:positions"].as_array().unwrap() {
+                let xy = |k: usize| p[k].as_str().unwrap().parse::<f64>().unwrap();
+                points.push([xy(0), xy(1)]);
+            }
+        }
+    }
+    assert!(points.len() > 10, "robots were recorded: {}", points.len());
+    let mission = bbox_of(points);
+    let frames = view_bounds(&rrd);
+    let view = *frames.last().expect("the map view has bounds");
+    assert!(
+        holds(view, mission),
+        "view {view:?} holds the mission {mission:?}"
+    );
+    // Not much larger: the 2 m margin, up to 1 m more where the plan's corners pass the
+    // flown path, and the view's 4% beyond that; the scan is 60 m across.
+    let side = (mission[1][0] - mission[0][0]).max(mission[1][1] - mission[0][1]);
+    let slack = 3.0 + 0.04 * (side + 6.0);
+    assert!(
+        holds(
+            [
+                [mission[0][0] - slack, mission[0][1] - slack],
+                [mission[1][0] + slack, mission[1][1] + slack]
+            ],
+            view
+        ),
+        "view {view:?} is not much larger than the mission {mission:?}"
+    );
+    // Only the part of the scan around the view is drawn, and its walls as lines.
+    let format = &entity(&summary, "/world/map/grid")["components"];
+    assert!(format.to_string().contains("Image:format"), "{format}");
+    let map = entity(&summary, "/world/map");
+    assert!(
+        map["components"]
+            .to_string()
+            .contains("LineStrips2D:strips"),
+        "{map}"
+    );
+    const IMAGE_SIZE: &str = r#"
+import sys
+from rerun.experimental import RrdReader
+for chunk in RrdReader(sys.argv[1]).stream():
+    if chunk.entity_path == "/world/map/grid":
+        batch = chunk.to_record_batch()
+        if "Image:format" in batch.schema.names:
+            f = batch.column("Image:format").to_pylist()[-1][0]
+            print(f["width"], f["height"])
+"#;
+    let image = Command::new(venv_bin("python"))
+        .args(["-c", IMAGE_SIZE])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    let size = String::from_utf8_lossy(&image.stdout);
+    let dims: Vec<usize> = size
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(
+        dims.len(),
+        2,
+        "{size}\n{}",
+        String::from_utf8_lossy(&image.stderr)
+    );
+    assert!(
+        dims[0] < 600 / 2 && dims[1] < 600 / 2,
+        "a part of the 600 × 600 scan: {dims:?}"
     );
 }
 

@@ -2,9 +2,10 @@
 //! (the paper's Figs. 6 and 7), and the event log under the map.
 //!
 //! The SDK's blueprint builder has no setters for view properties, so [`send`] renders
-//! its messages, adds the properties the layout needs (the map framed on the workspace,
-//! every rate plot over the whole mission, legends off), and sends both
-//! as one blueprint.
+//! its messages, adds the properties the layout needs (the map framed on the area the
+//! mission uses, every rate plot over the whole mission, legends off), and sends both
+//! as one blueprint. [`send_bounds`] frames the map again when a planned path leaves
+//! the frame.
 
 use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
@@ -70,6 +71,15 @@ fn view_path(view: &ContainerLike) -> EntityPath {
     }
 }
 
+/// A blueprint sent to a stream, to send the map view's frame to again.
+#[derive(Debug)]
+pub struct Sent {
+    activation: BlueprintActivationCommand,
+    map_path: EntityPath,
+    /// The blueprint's own timeline: the latest value is the one the viewer uses.
+    seq: i64,
+}
+
 /// Sends the layout of `n` robots (leader `leader`) to `rec`, the map view framed on `bounds` (world
 /// metres, `[min, max]`).
 pub fn send(
@@ -77,7 +87,7 @@ pub fn send(
     n: usize,
     leader: usize,
     bounds: Option<[[f64; 2]; 2]>,
-) -> RecordingStreamResult<()> {
+) -> RecordingStreamResult<Option<Sent>> {
     let (blueprint, map_path, plot_paths) = layout(n, leader);
     // The SDK's own messages, rendered into memory.
     let (scratch, storage) = RecordingStreamBuilder::new("relaynet").memory()?;
@@ -99,23 +109,17 @@ pub fn send(
         }
     }
     let Some(activation) = activation else {
-        return Ok(());
+        return Ok(None);
     };
     // The view properties, in the same blueprint store.
     let (props, props_storage) = RecordingStreamBuilder::from_store_id(&activation.blueprint_id)
         .send_properties(false)
         .memory()?;
-    props.set_time_sequence("blueprint", 0);
-    if let Some([min, max]) = bounds {
-        // 4% margin; y is flipped in the view (see `Recorder`).
-        let (mx, my) = (0.04 * (max[0] - min[0]), 0.04 * (max[1] - min[1]));
-        let range = Range2D {
-            x_range: [min[0] - mx, max[0] + mx].into(),
-            y_range: [-(max[1] + my), -(min[1] - my)].into(),
-        };
+    props.set_time_sequence(BLUEPRINT_TIMELINE, 0);
+    if let Some(bounds) = bounds {
         props.log(
             format!("{map_path}/VisualBounds2D"),
-            &VisualBounds2D::new(range),
+            &VisualBounds2D::new(view_range(bounds)),
         )?;
     }
     let whole = TimeRange {
@@ -138,6 +142,47 @@ pub fn send(
             .into_iter()
             .filter(|m| matches!(m, LogMsg::ArrowMsg(..))),
     );
-    rec.send_blueprint(messages, activation);
+    rec.send_blueprint(messages, activation.clone());
+    Ok(Some(Sent {
+        activation,
+        map_path,
+        seq: 0,
+    }))
+}
+
+/// Sends a new frame of the map view (world metres, `[min, max]`) to the blueprint `sent`:
+/// the viewer takes the latest one.
+pub fn send_bounds(
+    rec: &RecordingStream,
+    sent: &mut Sent,
+    bounds: [[f64; 2]; 2],
+) -> RecordingStreamResult<()> {
+    let (props, storage) = RecordingStreamBuilder::from_store_id(&sent.activation.blueprint_id)
+        .send_properties(false)
+        .memory()?;
+    sent.seq += 1;
+    props.set_time_sequence(BLUEPRINT_TIMELINE, sent.seq);
+    props.log(
+        format!("{}/VisualBounds2D", sent.map_path),
+        &VisualBounds2D::new(view_range(bounds)),
+    )?;
+    let messages = storage
+        .take()
+        .into_iter()
+        .filter(|m| matches!(m, LogMsg::ArrowMsg(..)))
+        .collect();
+    rec.send_blueprint(messages, sent.activation.clone());
     Ok(())
+}
+
+/// The timeline of a blueprint's own changes.
+const BLUEPRINT_TIMELINE: &str = "blueprint";
+
+/// The view range of a frame: 4% margin, and y flipped as in the view (see `Recorder`).
+fn view_range([min, max]: [[f64; 2]; 2]) -> Range2D {
+    let (mx, my) = (0.04 * (max[0] - min[0]), 0.04 * (max[1] - min[1]));
+    Range2D {
+        x_range: [min[0] - mx, max[0] + mx].into(),
+        y_range: [-(max[1] + my), -(min[1] - my)].into(),
+    }
 }

@@ -11,9 +11,10 @@
 //! with the feature.
 //!
 //! What a recording shows (entity paths in `paths`):
-//! - static: the map `Y_obs` (`world/map`: wall line strips, or the occupancy grid as an
-//!   image), the operating center `x_0` (`world/base`) and the waypoints `x_ℓ,g`
-//!   (`world/waypoints`, numbered from 1);
+//! - static: the map `Y_obs` (`world/map`: wall line strips; for an occupancy grid, the
+//!   boundary of its occupied cells as line strips, and the cells as an image at
+//!   `world/map/grid`), the operating center `x_0` (`world/base`) and the waypoints
+//!   `x_ℓ,g` (`world/waypoints`, numbered from 1);
 //! - over time: each robot `x_i` (`world/robots/<id>`, ids 1..N, leader `ℓ` in its own
 //!   colour and labelled) with its trail; one line per link carrying traffic
 //!   (`world/links`), its radius proportional to the expected flow `α_ij R̄_ij + α_ji R̄_ji`
@@ -32,7 +33,9 @@
 //!
 //! Timelines: `sim_time` (simulated seconds) and `step` (physics step). The recording
 //! carries a blueprint: the map beside one rate plot per robot, the event log under the
-//! map.
+//! map. The map view is framed on the area the mission uses ([`Scene::extent`]): on an
+//! occupancy grid, the team's positions, waypoints and planned paths with a margin, not
+//! the whole scan; the frame grows when a planned path leaves it.
 //!
 //! The file's footer is written when the stream is dropped: a [`Recorder`] must be dropped
 //! (or [`Recorder::finish`]ed) on every exit path, so never leave through
@@ -62,7 +65,7 @@ pub use args::{
 pub use off::Recorder;
 #[cfg(feature = "viz")]
 pub use recorder::{Recorder, RecorderSettings, describe, node_color};
-pub use scene::{MapGeometry, Scene};
+pub use scene::{Bounds, MapGeometry, Scene};
 #[cfg(feature = "viz")]
 pub use sinks::find_viewer;
 

@@ -10,8 +10,11 @@ pub const STEP: &str = "step";
 
 /// Root of the map view; carries the y-flip that makes the view read as a map.
 pub const WORLD: &str = "world";
-/// Walls (line strips) or the occupancy grid (an image).
+/// Walls as line strips: a vector map's walls, or the boundary of an occupancy grid's
+/// occupied cells.
 pub const MAP: &str = "world/map";
+/// An occupancy grid's cells, an image placed by its own transform (origin, resolution).
+pub const MAP_GRID: &str = "world/map/grid";
 /// The operating center x_0.
 pub const BASE: &str = "world/base";
 /// The leader's waypoints, labelled 1, 2, ...

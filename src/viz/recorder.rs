@@ -9,13 +9,13 @@ use rerun::{
 };
 
 use super::columns::Columns;
-use super::scene::GRID_MARGIN_CELLS;
-use super::shapes::{free_window, grid_rgba, polyline_capsules, xy};
+use super::scene::{Bounds, Framing, cells_box, cells_covering, contains, grow};
+use super::shapes::{grid_edges, grid_rgba, polyline_capsules, xy};
 use super::{MapGeometry, Scene, VizError, blueprint, paths};
 use crate::Point;
 use crate::planner::{SubtaskOutcome, SubtaskPlan};
 use crate::sim::{ChannelSample, Contact, Observer, SimEvent};
-use crate::world::World;
+use crate::world::{OccupancyGrid, World};
 
 /// How much the recorder writes. Every field has a default that keeps a mission's
 /// recording cost well below its simulation cost.
@@ -125,7 +125,27 @@ pub struct Recorder {
     link_strips: Vec<[[f32; 2]; 2]>,
     link_radii: Vec<f32>,
     node_xy: Vec<[f32; 2]>,
+    /// The map view's frame, the rule it grows by, and the blueprint to send it to.
+    frame: Option<Bounds>,
+    framing: Option<Framing>,
+    layout: Option<blueprint::Sent>,
+    /// An occupancy map, and the part of it drawn so far.
+    grid: Option<OccupancyGrid>,
+    drawn: Option<Bounds>,
 }
+
+/// How far an occupancy grid is drawn beyond the view's frame, as a share of the frame's
+/// larger side (at least [`GRID_DRAWN_BEYOND_MIN_M`]): zooming out a little still shows
+/// walls, and the recording holds only the part of a scan the mission is near.
+const GRID_DRAWN_BEYOND: f64 = 0.25;
+/// The least of [`GRID_DRAWN_BEYOND`], metres.
+const GRID_DRAWN_BEYOND_MIN_M: f64 = 5.0;
+/// How far a planned path (with its margin) may pass the view's frame before the frame
+/// grows, metres.
+const REFRAME_SLACK_M: f64 = 1.0;
+/// An outline of more segments than this (a noisy scan) is left out: the image alone shows
+/// the cells.
+const GRID_EDGES_MAX: usize = 200_000;
 
 /// Default link radius per unit of expected flow, in robot radii: the typical flows of
 /// 0.1–0.5 then draw 0.1–0.5 robot diameters wide.
@@ -137,6 +157,8 @@ const SEND_ROWS: usize = 512;
 const SEND_PERIOD: std::time::Duration = std::time::Duration::from_millis(250);
 
 const DRAW_MAP: f32 = 5.0;
+/// Line radius of walls, screen points.
+const WALL_RADIUS_UI: f32 = 1.5;
 const DRAW_TREE: f32 = 6.0;
 const DRAW_PLAN: f32 = 7.0;
 const DRAW_PREDICTED: f32 = 8.0;
@@ -197,6 +219,11 @@ impl Recorder {
             link_strips: Vec::new(),
             link_radii: Vec::new(),
             node_xy: Vec::new(),
+            frame: None,
+            framing: None,
+            layout: None,
+            grid: None,
+            drawn: None,
         }
     }
 
@@ -272,10 +299,17 @@ impl Recorder {
             .send_recording_name(scene.name)
             .map_err(VizError::from);
         self.keep(result);
+        self.frame = scene.extent();
+        self.framing = Some(scene.framing());
+        if let MapGeometry::Grid(grid) = scene.map {
+            self.grid = Some(grid.clone());
+        }
         let result = self.log_scene(scene);
         self.keep(result);
-        let result = blueprint::send(&self.rec, n, scene.leader, scene.extent());
-        self.keep(result.map_err(VizError::from));
+        match blueprint::send(&self.rec, n, scene.leader, self.frame) {
+            Ok(layout) => self.layout = layout,
+            Err(err) => self.keep(Err(err.into())),
+        }
         // The initial configuration, at t = 0.
         self.set_time(0.0, 0);
         self.log_robots_now(0.0);
@@ -340,42 +374,22 @@ impl Recorder {
     }
 
     fn log_scene(&mut self, scene: &Scene<'_>) -> Result<(), VizError> {
-        let rec = &self.rec;
         // The map view draws +y down; flipping `world` makes the world frame read as a map
         // (x right, y up) while every logged coordinate stays in world metres.
-        rec.log_static(paths::WORLD, &Transform3D::from_scale([1.0, -1.0, 1.0]))?;
-        match scene.map {
-            MapGeometry::Walls(walls) => {
-                rec.log_static(
-                    paths::MAP,
-                    &LineStrips2D::new(walls.iter().map(|w| [xy(w[0]), xy(w[1])]))
-                        .with_colors([WALL_COLOR])
-                        .with_radii([Radius::new_ui_points(1.5)])
-                        .with_draw_order(DRAW_MAP),
-                )?;
-            }
-            MapGeometry::Grid(grid) => {
-                let window = free_window(grid, GRID_MARGIN_CELLS);
-                let res = grid.resolution_m;
-                let corner = [
-                    (grid.origin.x + window.col as f64 * res) as f32,
-                    (grid.origin.y + window.row as f64 * res) as f32,
-                    0.0,
-                ];
-                rec.log_static(
-                    paths::MAP,
-                    &Transform3D::from_translation_scale(corner, [res as f32, res as f32, 1.0]),
-                )?;
-                rec.log_static(
-                    paths::MAP,
-                    &Image::from_rgba32(
-                        grid_rgba(grid, window),
-                        [window.width as u32, window.height as u32],
-                    )
+        self.rec
+            .log_static(paths::WORLD, &Transform3D::from_scale([1.0, -1.0, 1.0]))?;
+        if let MapGeometry::Walls(walls) = scene.map {
+            self.rec.log_static(
+                paths::MAP,
+                &LineStrips2D::new(walls.iter().map(|w| [xy(w[0]), xy(w[1])]))
+                    .with_colors([WALL_COLOR])
+                    .with_radii([Radius::new_ui_points(WALL_RADIUS_UI)])
                     .with_draw_order(DRAW_MAP),
-                )?;
-            }
+            )?;
+        } else {
+            self.draw_grid()?;
         }
+        let rec = &self.rec;
         rec.log_static(
             paths::BASE,
             &Points2D::new([xy(scene.base)])
@@ -460,6 +474,86 @@ impl Recorder {
             )?;
         }
         Ok(())
+    }
+
+    /// Draws the part of the occupancy grid around the view's frame: the cells as an image
+    /// (`world/map/grid`, placed by its own transform) and the boundary of the occupied
+    /// cells as lines of a fixed screen width (`world/map`, world metres), the way vector
+    /// walls are drawn. Static: a later call replaces the picture.
+    fn draw_grid(&mut self) -> Result<(), VizError> {
+        let (Some(grid), Some(frame)) = (&self.grid, self.frame) else {
+            return Ok(());
+        };
+        let side = (frame[1][0] - frame[0][0]).max(frame[1][1] - frame[0][1]);
+        let beyond = (GRID_DRAWN_BEYOND * side).max(GRID_DRAWN_BEYOND_MIN_M);
+        let Some(window) = cells_covering(grid, grow(frame, beyond)) else {
+            return Ok(());
+        };
+        let res = grid.resolution_m;
+        let corner = [
+            (grid.origin.x + window.col as f64 * res) as f32,
+            (grid.origin.y + window.row as f64 * res) as f32,
+            0.0,
+        ];
+        self.rec.log_static(
+            paths::MAP_GRID,
+            &Transform3D::from_translation_scale(corner, [res as f32, res as f32, 1.0]),
+        )?;
+        self.rec.log_static(
+            paths::MAP_GRID,
+            &Image::from_rgba32(
+                grid_rgba(grid, window),
+                [window.width as u32, window.height as u32],
+            )
+            .with_draw_order(DRAW_MAP),
+        )?;
+        let mut edges = grid_edges(grid, window);
+        if edges.len() > GRID_EDGES_MAX {
+            edges.clear();
+        }
+        self.rec.log_static(
+            paths::MAP,
+            &LineStrips2D::new(edges.iter().map(|e| [xy(e[0]), xy(e[1])]))
+                .with_colors([WALL_COLOR])
+                .with_radii([Radius::new_ui_points(WALL_RADIUS_UI)])
+                .with_draw_order(DRAW_MAP + 0.5),
+        )?;
+        self.drawn = cells_box(grid, window);
+        Ok(())
+    }
+
+    /// Grows the view's frame to hold `points` (a planned path): sends the new frame to the
+    /// viewer, and draws more of an occupancy grid when the frame left the drawn part.
+    fn reframe(&mut self, points: impl IntoIterator<Item = Point>) -> Result<(), VizError> {
+        let Some(framing) = self.framing else {
+            return Ok(());
+        };
+        let Some(frame) = framing.add(self.frame, points) else {
+            return Ok(());
+        };
+        // A path that passes the frame by less than the slack (still that far from the
+        // view's edge) leaves it: a live viewer is re-framed, and loses the user's pan and
+        // zoom, only when a path would leave the view.
+        if self
+            .frame
+            .is_some_and(|old| contains(grow(old, REFRAME_SLACK_M), frame))
+        {
+            return Ok(());
+        }
+        self.frame = Some(frame);
+        if let Some(layout) = &mut self.layout {
+            blueprint::send_bounds(&self.rec, layout, frame)?;
+        }
+        if self.grid.is_some() && !self.drawn.is_some_and(|d| contains(d, frame)) {
+            self.draw_grid()?;
+        }
+        Ok(())
+    }
+
+    /// The view's frame: where the map view opens (world metres), after the paths planned
+    /// so far.
+    pub fn frame(&self) -> Option<Bounds> {
+        self.frame
     }
 
     fn keep(&mut self, result: Result<(), VizError>) {
@@ -821,6 +915,13 @@ impl Observer for Recorder {
     fn subtask_planned(&mut self, plan: &SubtaskPlan) {
         // The latest step seen, even if its positions were not logged yet.
         self.set_time(self.t_secs, self.step);
+        let path = plan.states.iter().flat_map(|s| s.robots.iter().copied());
+        let gamma = plan
+            .predicted_goal
+            .iter()
+            .flat_map(|g| g.gamma.iter().copied());
+        let result = self.reframe(path.chain(gamma));
+        self.keep(result);
         let result = self.try_subtask(plan);
         self.keep(result);
     }

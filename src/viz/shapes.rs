@@ -1,5 +1,5 @@
-//! Geometry turned into drawable primitives: capsule outlines of the enlarged goal regions
-//! and the occupancy grid as an RGBA image.
+//! Geometry turned into drawable primitives: capsule outlines of the enlarged goal regions,
+//! and the occupancy grid as an RGBA image with the outline of its occupied cells.
 
 use crate::Point;
 use crate::world::OccupancyGrid;
@@ -97,7 +97,7 @@ pub fn free_window(grid: &OccupancyGrid, margin: usize) -> CellWindow {
 /// grey and free cells transparent. Image row 0 is the window's bottom row (the lowest
 /// y): the map view flips y (see `Recorder`), so the picture comes out upright.
 pub fn grid_rgba(grid: &OccupancyGrid, window: CellWindow) -> Vec<u8> {
-    const OCCUPIED: [u8; 4] = [95, 95, 100, 255];
+    const OCCUPIED: [u8; 4] = [110, 110, 116, 255];
     const FREE: [u8; 4] = [0, 0, 0, 0];
     let mut px = Vec::with_capacity(4 * window.width * window.height);
     for r in window.row..window.row + window.height {
@@ -112,6 +112,56 @@ pub fn grid_rgba(grid: &OccupancyGrid, window: CellWindow) -> Vec<u8> {
         );
     }
     px
+}
+
+/// The boundary between occupied and free cells inside `window`, as segments along the
+/// cell edges in world metres, each maximal straight run one segment. Drawn as lines of a
+/// fixed width on screen, it keeps a wall one cell thick visible at any zoom, where the
+/// image's pixels alone shrink below a screen pixel and drop out. The window's own border
+/// is not a boundary.
+pub fn grid_edges(grid: &OccupancyGrid, window: CellWindow) -> Vec<[Point; 2]> {
+    let occ = |c: usize, r: usize| grid.is_occupied(c, r);
+    let res = grid.resolution_m;
+    let at = |c: usize, r: usize| {
+        Point::new(
+            grid.origin.x + c as f64 * res,
+            grid.origin.y + r as f64 * res,
+        )
+    };
+    let (c0, r0) = (window.col, window.row);
+    let (c1, r1) = (window.col + window.width, window.row + window.height);
+    let mut edges = Vec::new();
+    // Horizontal edges: the line y = r between cell rows r − 1 and r.
+    for r in r0 + 1..r1 {
+        let mut run: Option<usize> = None;
+        for c in c0..=c1 {
+            let edge = c < c1 && occ(c, r - 1) != occ(c, r);
+            match (edge, run) {
+                (true, None) => run = Some(c),
+                (false, Some(start)) => {
+                    edges.push([at(start, r), at(c, r)]);
+                    run = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    // Vertical edges: the line x = c between cell columns c − 1 and c.
+    for c in c0 + 1..c1 {
+        let mut run: Option<usize> = None;
+        for r in r0..=r1 {
+            let edge = r < r1 && occ(c - 1, r) != occ(c, r);
+            match (edge, run) {
+                (true, None) => run = Some(r),
+                (false, Some(start)) => {
+                    edges.push([at(c, start), at(c, r)]);
+                    run = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    edges
 }
 
 /// A point as rerun's `[x, y]`.
@@ -169,6 +219,56 @@ mod tests {
         assert_eq!(px.len(), 8);
         assert_eq!(px[3], 255);
         assert_eq!(px[7], 0);
+    }
+
+    #[test]
+    fn grid_edges_outline_a_one_cell_wall_and_a_block() {
+        // 8 × 6 cells of 0.5 m from (10, 20): a wall along row 1, columns 1..=4, and a
+        // 2 × 2 block at columns 5..=6, rows 3..=4.
+        let mut grid = OccupancyGrid::new(8, 6, 0.5, Point::new(10.0, 20.0));
+        for c in 1..=4 {
+            grid.set(c, 1, true);
+        }
+        for (c, r) in [(5, 3), (6, 3), (5, 4), (6, 4)] {
+            grid.set(c, r, true);
+        }
+        let whole = CellWindow {
+            col: 0,
+            row: 0,
+            width: 8,
+            height: 6,
+        };
+        let p = |c: f64, r: f64| Point::new(10.0 + 0.5 * c, 20.0 + 0.5 * r);
+        let mut edges = grid_edges(&grid, whole);
+        let key = |e: &[Point; 2]| (e[0].x, e[0].y, e[1].x, e[1].y);
+        edges.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
+        let mut expected = vec![
+            // The wall: two long sides, two ends.
+            [p(1.0, 1.0), p(5.0, 1.0)],
+            [p(1.0, 2.0), p(5.0, 2.0)],
+            [p(1.0, 1.0), p(1.0, 2.0)],
+            [p(5.0, 1.0), p(5.0, 2.0)],
+            // The block's four sides.
+            [p(5.0, 3.0), p(7.0, 3.0)],
+            [p(5.0, 5.0), p(7.0, 5.0)],
+            [p(5.0, 3.0), p(5.0, 5.0)],
+            [p(7.0, 3.0), p(7.0, 5.0)],
+        ];
+        expected.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
+        assert_eq!(edges, expected);
+        // A window that cuts the wall: its border is not an edge.
+        let part = CellWindow {
+            col: 2,
+            row: 0,
+            width: 2,
+            height: 3,
+        };
+        let mut edges = grid_edges(&grid, part);
+        edges.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
+        assert_eq!(
+            edges,
+            vec![[p(2.0, 1.0), p(4.0, 1.0)], [p(2.0, 2.0), p(4.0, 2.0)]]
+        );
     }
 
     #[test]
