@@ -49,6 +49,8 @@ pub struct Args {
 /// or 143 (SIGTERM) when a signal stopped the planning (the plan then holds the subtasks
 /// finished before it, with `"complete": false`).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // A build without recording refuses the recording flags before planning.
+    args.viz.ensure_built()?;
     let scenario = Scenario::load(&args.file)?;
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
