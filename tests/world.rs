@@ -858,6 +858,14 @@ fn golden_planner_and_sim_table_errors() {
     let routing = format!("{GOOD}[planner.routing_settings]\nmax_iter = 0\n");
     let got = error_of(&routing);
     assert!(got.contains("planner.routing_settings"), "{got}");
+    // The planner's routing method is `[planner] routing`: a second key for it would be
+    // silently ignored, so it is refused.
+    let method = format!("{GOOD}[planner.routing_settings]\nmethod = \"discounted\"\n");
+    let got = error_of(&method);
+    assert!(
+        got.contains("planner.routing_settings.method: unknown field `method`"),
+        "{got}"
+    );
     // The chain sampler's keys name themselves and their range too.
     for (key, value, says) in [
         ("chain_push", "1.5", "must be a probability in [0, 1]"),

@@ -220,7 +220,9 @@ pub struct RoutingSettings {
     pub r_min: f64,
     /// Half-duplex variant: Σ_j α_ij + Σ_j α_ji ≤ 1. Default false.
     pub half_duplex: bool,
-    /// The method [`RoutingProblem::solve`] uses. Default `robust`.
+    /// The method [`RoutingProblem::solve`] uses. Default `robust`. Not a world-file key:
+    /// the planner's method is `[planner] routing`, and `relaynet route` takes `--method`.
+    #[serde(skip)]
     pub method: RoutingMethod,
     /// Discount k of the baselines (R̂ = R̄ − k√R̃); `None` uses κ = Φ⁻¹(ε). Default None.
     pub discount_k: Option<f64>,
