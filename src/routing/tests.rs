@@ -298,16 +298,19 @@ fn workspace_can_move_to_another_thread() {
 fn settings_parse_with_defaults_and_reject_unknown_fields() {
     // Missing keys come from the planning settings, as when the table is absent.
     let s: RoutingSettings =
-        serde_json::from_str(r#"{"r_min": 0.02, "method": "single_route"}"#).unwrap();
+        serde_json::from_str(r#"{"r_min": 0.02, "half_duplex": true}"#).unwrap();
     assert_eq!(
         s,
         RoutingSettings {
             r_min: 0.02,
-            method: RoutingMethod::SingleRoute,
+            half_duplex: true,
             ..RoutingSettings::planning()
         }
     );
     assert!(serde_json::from_str::<RoutingSettings>(r#"{"rmin": 0.02}"#).is_err());
+    // The method is an argument of the solve, not a setting (the planner's is
+    // `[planner] routing`).
+    assert!(serde_json::from_str::<RoutingSettings>(r#"{"method": "robust"}"#).is_err());
     let bad = RoutingSettings {
         tol_feas: 0.0,
         ..Default::default()
