@@ -784,6 +784,40 @@ fn benchmark_world_shape() {
     assert!(d1 < 5.0, "the base is near waypoint 1 ({d1} m)");
 }
 
+/// docs/worlds/levine-occupancy.toml is worlds/levine.toml shifted into the f1tenth map's
+/// frame; without the map it fails with the file and the key that name it.
+#[test]
+fn levine_on_the_occupancy_map_is_the_drawing_shifted() {
+    let path = crate_dir().join("docs/worlds/levine-occupancy.toml");
+    let real = match scenario_load(&path) {
+        Ok(world) => world,
+        Err(e) => {
+            let text = e.to_string();
+            assert!(
+                text.contains("levine-occupancy.toml") && text.contains("map.occupancy"),
+                "{text}"
+            );
+            eprintln!("skipped the comparison: {text}");
+            return;
+        }
+    };
+    let drawn = scenario_load(crate_dir().join("worlds/levine.toml")).unwrap();
+    let off = nalgebra::Vector2::new(-16.375, -7.275);
+    let shifted = |a: &[Point], b: &[Point]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(p, q)| (p + off - q).norm() < 1e-9)
+    };
+    assert!(shifted(&[drawn.team.base], &[real.team.base]));
+    assert!(shifted(&drawn.team.robots, &real.team.robots));
+    assert!(shifted(&drawn.mission.waypoints, &real.mission.waypoints));
+    assert_eq!(drawn.team.leader, real.team.leader);
+    let (a, b) = (&drawn.requirements, &real.requirements);
+    assert_eq!(
+        (a.confidence, a.leader_rate, a.relay_rate),
+        (b.confidence, b.leader_rate, b.relay_rate)
+    );
+    assert!(real.map.grid().is_some());
+}
+
 /// The shared f1tenth Levine map, when present next to the repository (never copied in).
 #[test]
 fn shared_levine_map_loads_and_agrees_with_our_drawing() {
@@ -835,8 +869,8 @@ fn shared_levine_map_loads_and_agrees_with_our_drawing() {
     assert_eq!(real.map.obstacles_between(a + off, b + off), 2);
 }
 
-/// A bad `[planner]` or `[sim]` value is a located error at load time (regression: these
-/// tables were deserialised but not range-checked, so `Planner::new` panicked later).
+/// A bad `[planner]` or `[sim]` value is a located error at load time, not a panic when
+/// the planner or simulator is built.
 #[test]
 fn golden_planner_and_sim_table_errors() {
     let planner = format!("{GOOD}[planner]\nresolution_m = -0.1\n");
