@@ -1079,6 +1079,13 @@ fn cli_run_saves_by_default_and_rates_match_the_reports_samples() {
         stdout.contains("scripts/view.sh runs/tiny-seed3/recording.rrd"),
         "says how to open it:\n{stdout}"
     );
+    // The script it names can be called from where the command ran.
+    let script = stdout
+        .split_once("open it with `")
+        .and_then(|(_, rest)| rest.split_once(' '))
+        .map(|(script, _)| script)
+        .unwrap();
+    assert!(dir.path().join(script).is_file(), "{script}");
     assert_verifies(&rrd);
     let report: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())

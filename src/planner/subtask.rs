@@ -15,12 +15,14 @@
 //!
 //! [`RestartSchedule`]: super::RestartSchedule
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
 use rand::rngs::StdRng;
 
 use super::extend::AlphaCache;
+use super::grid::GoalDistance;
 use super::parts::Planner;
 use super::plan::{PlanState, SubtaskOutcome, SubtaskPlan};
 use super::rrt::{GoalTree, RrtStatus, Termination, Tree, solution_path};
@@ -110,10 +112,68 @@ struct Attempts {
     /// The attempt a later search from the same start begins with.
     next_attempt: u64,
     paused: bool,
+    /// What every attempt used.
+    spent: Spent,
+}
+
+/// What the attempts of one search have used so far.
+#[derive(Default)]
+struct Spent {
+    /// RRT iterations.
+    iterations: u64,
     /// Nodes over every attempt: (forward trees, goal trees).
     nodes: (usize, usize),
     /// The samplers' own oracle work and its wall time.
     sampler_work: (NetworkCounters, f64),
+}
+
+impl Spent {
+    /// Adds an attempt of `ran` iterations that grew `tree` and `goal_tree`, and its
+    /// sampler's oracle work.
+    fn add(
+        &mut self,
+        ran: u64,
+        tree: &Tree,
+        goal_tree: Option<&Tree>,
+        (counters, secs): (NetworkCounters, f64),
+    ) {
+        self.iterations += ran;
+        self.nodes.0 += tree.len();
+        self.nodes.1 += goal_tree.map_or(0, Tree::len);
+        self.sampler_work.0 += counters;
+        self.sampler_work.1 += secs;
+    }
+}
+
+/// The leader's goal set X_g = { x : ‖x_ℓ − x_ℓ,g‖ < δ }, and (beyond the paper) the states
+/// whose leader is within the goal-tree radius of x_ℓ,g both in the plane and along the
+/// map, where a connection to the goal tree is tried.
+struct GoalSet {
+    /// Index of the leader ℓ among the robots.
+    leader: usize,
+    goal: Point,
+    /// δ.
+    tolerance: f64,
+    /// The goal-tree radius.
+    near: f64,
+    to_goal: Arc<GoalDistance>,
+}
+
+impl GoalSet {
+    fn leader_of(&self, x: &[f64]) -> Point {
+        Point::new(x[2 * self.leader], x[2 * self.leader + 1])
+    }
+
+    /// x ∈ X_g.
+    fn contains(&self, x: &[f64]) -> bool {
+        (self.leader_of(x) - self.goal).norm() < self.tolerance
+    }
+
+    /// The leader of x is near enough the goal to try the goal tree.
+    fn near(&self, x: &[f64]) -> bool {
+        let p = self.leader_of(x);
+        (p - self.goal).norm() < self.near && self.to_goal.at(p) < self.near
+    }
 }
 
 impl<'w, G, N> Planner<'w, G, N>
@@ -181,7 +241,7 @@ where
         plan.outcome = match found {
             Err(outcome) => outcome,
             Ok(a) => {
-                sampler_work = a.sampler_work;
+                sampler_work = a.spent.sampler_work;
                 if a.paused {
                     paused_at = Some(a.next_attempt);
                 }
@@ -200,7 +260,9 @@ where
         SubtaskSearch { plan, paused_at }
     }
 
-    /// Checks the start and the goal, and runs the restart loop of Alg. 1.
+    /// Checks the start and the goal, and runs the restart loop of Alg. 1: attempts of
+    /// the RRT, each with fresh trees and a fresh sampler, until one ends without a
+    /// restart or the search pauses for another start.
     #[allow(clippy::too_many_arguments)]
     fn attempts(
         &mut self,
@@ -212,14 +274,9 @@ where
         plan: &mut SubtaskPlan,
         prediction_secs: &mut f64,
     ) -> Result<Attempts, SubtaskOutcome> {
-        let world = self.world;
         let x0 = flatten(&start.robots);
         let goal = self.check_start_and_goal(&x0, waypoint)?;
         let alpha0 = self.start_alpha(&x0, start)?;
-        let leader = world.team.leader - 1;
-        let tol = world.mission.goal_tolerance_m;
-        let in_goal =
-            move |x: &[f64]| (Point::new(x[2 * leader], x[2 * leader + 1]) - goal).norm() < tol;
         let mut sampler = self.build_sampler(
             &start.robots,
             waypoint,
@@ -228,41 +285,32 @@ where
             plan,
             prediction_secs,
         )?;
-        let near = self.settings.goal_tree_radius_m;
-        let tp = Instant::now();
-        let to_goal = self.goal_distance(goal);
-        *prediction_secs += tp.elapsed().as_secs_f64();
-        let near_goal = move |x: &[f64]| {
-            let p = Point::new(x[2 * leader], x[2 * leader + 1]);
-            (p - goal).norm() < near && to_goal.at(p) < near
-        };
+        let goals = self.goal_set(goal, prediction_secs);
+        let in_goal = |x: &[f64]| goals.contains(x);
+        let mut spent = Spent::default();
+        let mut attempt = budget.first_attempt;
+        if in_goal(&x0) {
+            return Ok(Attempts {
+                tree: Tree::new(&x0, alpha0),
+                goal_tree: None,
+                status: RrtStatus::Solved(0),
+                restarts: 0,
+                next_attempt: attempt,
+                paused: false,
+                spent,
+            });
+        }
         let timeout = budget.timeout_secs;
         let deadline =
             (timeout.is_finite() && timeout >= 0.0).then(|| t0 + Duration::from_secs_f64(timeout));
         let unit = self.settings.restart_iterations.filter(|&u| u > 0);
-        let mut spent = 0u64;
-        let mut nodes = (0, 0);
-        let mut work = (NetworkCounters::default(), 0.0);
-        let mut attempt = budget.first_attempt;
         loop {
             let mut tree = Tree::new(&x0, alpha0.clone());
-            let mut goal_tree = GoalTree::new(&near_goal);
-            if in_goal(&x0) {
-                return Ok(Attempts {
-                    tree,
-                    goal_tree: None,
-                    status: RrtStatus::Solved(0),
-                    restarts: attempt - budget.first_attempt,
-                    next_attempt: attempt,
-                    paused: false,
-                    nodes,
-                    sampler_work: work,
-                });
-            }
+            let mut goal_tree = GoalTree::new(|x: &[f64]| goals.near(x));
             let cap = self.attempt_cap(
                 unit.map(|u| self.settings.restart_schedule.budget(u, attempt)),
                 budget,
-                spent,
+                spent.iterations,
             );
             let before = self.rrt.counters.iterations;
             let status = self.rrt.grow_connect(
@@ -280,17 +328,9 @@ where
                 },
             );
             let ran = self.rrt.counters.iterations - before;
-            spent += ran;
-            nodes.0 += tree.len();
-            nodes.1 += goal_tree.tree.as_ref().map_or(0, Tree::len);
-            let (counters, secs) = sampler.oracle_work();
-            work.0 += counters;
-            work.1 += secs;
-            let restart = status == RrtStatus::Exhausted
-                && cap.attempt.is_some_and(|b| ran >= b)
-                && cap.left.is_none_or(|l| l > ran)
-                && deadline.is_none_or(|d| Instant::now() < d);
-            let paused = restart && budget.pause_after.is_some_and(|b| spent >= b);
+            spent.add(ran, &tree, goal_tree.tree.as_ref(), sampler.oracle_work());
+            let restart = cap.restarts(status, ran, deadline);
+            let paused = restart && budget.pause_after.is_some_and(|b| spent.iterations >= b);
             if !restart || paused {
                 return Ok(Attempts {
                     tree,
@@ -299,8 +339,7 @@ where
                     restarts: attempt - budget.first_attempt,
                     next_attempt: attempt + u64::from(restart),
                     paused,
-                    nodes,
-                    sampler_work: work,
+                    spent,
                 });
             }
             attempt += 1;
@@ -312,6 +351,21 @@ where
                 plan,
                 prediction_secs,
             )?;
+        }
+    }
+
+    /// X_g of `goal`, and the states near it where the goal tree grows (its time counts
+    /// as prediction: the map distance to the goal is a Dijkstra field).
+    fn goal_set(&mut self, goal: Point, prediction_secs: &mut f64) -> GoalSet {
+        let tp = Instant::now();
+        let to_goal = self.goal_distance(goal);
+        *prediction_secs += tp.elapsed().as_secs_f64();
+        GoalSet {
+            leader: self.world.team.leader - 1,
+            goal,
+            tolerance: self.world.mission.goal_tolerance_m,
+            near: self.settings.goal_tree_radius_m,
+            to_goal,
         }
     }
 
@@ -424,8 +478,9 @@ where
                 ]
             })
             .collect();
-        plan.stats.work.tree_nodes = (a.nodes.0 + a.nodes.1) as u64;
-        plan.stats.work.goal_tree_nodes = a.nodes.1 as u64;
+        let nodes = a.spent.nodes;
+        plan.stats.work.tree_nodes = (nodes.0 + nodes.1) as u64;
+        plan.stats.work.goal_tree_nodes = nodes.1 as u64;
         plan.stats.work.restarts = a.restarts;
         if a.status == RrtStatus::Exhausted {
             return match crate::interrupt::requested() {
@@ -541,4 +596,15 @@ struct Cap {
     left: Option<u64>,
     /// The smaller of the two.
     iterations: Option<u64>,
+}
+
+impl Cap {
+    /// An attempt that ended with `status` after `ran` iterations restarts when it ran out
+    /// of its own restart budget while the subtask's limits and the deadline leave more.
+    fn restarts(&self, status: RrtStatus, ran: u64, deadline: Option<Instant>) -> bool {
+        status == RrtStatus::Exhausted
+            && self.attempt.is_some_and(|b| ran >= b)
+            && self.left.is_none_or(|l| l > ran)
+            && deadline.is_none_or(|d| Instant::now() < d)
+    }
 }

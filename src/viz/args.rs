@@ -166,11 +166,29 @@ pub fn default_recording_path(world_file: &Path, seed: u64) -> PathBuf {
 /// How to open a recording, for commands to print.
 pub fn open_hint(path: &Path) -> String {
     format!(
-        "recording: {} (open it with `scripts/view.sh {}`, or `rerun {}` with rerun-sdk=={RERUN_VERSION})",
+        "recording: {} (open it with `{} {}`, or `rerun {}` with rerun-sdk=={RERUN_VERSION})",
         path.display(),
+        view_script().display(),
         path.display(),
         path.display()
     )
+}
+
+/// `scripts/view.sh` as the user can call it from where they are: relative in the
+/// checkout this binary was built from, absolute from anywhere else (when it exists).
+fn view_script() -> PathBuf {
+    let relative = PathBuf::from("scripts/view.sh");
+    let checkout = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let in_checkout = std::env::current_dir()
+        .ok()
+        .and_then(|d| d.canonicalize().ok())
+        .is_some_and(|d| checkout.canonicalize().is_ok_and(|c| c == d));
+    let absolute = checkout.join(&relative);
+    if in_checkout || !absolute.exists() {
+        relative
+    } else {
+        absolute
+    }
 }
 
 #[cfg(test)]
