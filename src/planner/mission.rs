@@ -27,7 +27,7 @@ use super::parts::Planner;
 use super::plan::{MissionPlan, PlanProgress, SubtaskOutcome, SubtaskPlan};
 use super::settings::{PlannerSettings, SamplerKind};
 use super::stats::PlanStats;
-use super::subtask::{Start, SubtaskBudget};
+use super::subtask::{Start, SubtaskBudget, SubtaskSearch};
 use super::validity::{GeometryChecker, NetworkOracle};
 use crate::seed::{along_route, replan_seed, route_seed, start_seed, subtask_seed};
 use crate::world::World;
@@ -124,6 +124,31 @@ impl Portfolio {
             .expect("a search in each group")
     }
 
+    /// Books search `j`'s turn: its attempts and samples. Returns its plan when the
+    /// turn ended the subtask (solved, or out of budget); `None` when it paused at a
+    /// restart, its work then counted as the portfolio's.
+    fn record(&mut self, j: usize, search: SubtaskSearch) -> Option<SubtaskPlan> {
+        let s = &mut self.searches[j];
+        let plan = search.plan;
+        self.attempts += search
+            .paused_at
+            .map_or(plan.stats.work.restarts + 1, |a| a - s.attempt);
+        if self.route_samples.len() <= s.route {
+            self.route_samples.resize(s.route + 1, 0);
+        }
+        self.route_samples[s.route] += plan.stats.work.samples;
+        let Some(next) = search
+            .paused_at
+            .filter(|_| plan.outcome == SubtaskOutcome::Timeout)
+        else {
+            return Some(plan);
+        };
+        self.work.add_work(&plan.stats);
+        s.attempt = next;
+        s.spent += plan.stats.work.samples;
+        None
+    }
+
     /// Iterations over every search.
     fn spent(&self) -> u64 {
         self.searches.iter().map(|s| s.spent).sum()
@@ -140,6 +165,22 @@ impl Portfolio {
             self.searches[self.routes..].iter().all(|s| s.spent >= each)
         }
     }
+}
+
+/// When the chosen search went on from a re-plan of the previous subtask, that re-plan
+/// replaces the previous plan `previous`, and the mission stands at the chosen start.
+fn adopt_replan(
+    chosen: &mut Search,
+    previous: Option<(&Planned, &mut SubtaskPlan)>,
+) -> Option<Start> {
+    let replan = chosen.replan.take()?;
+    let (_, old) = previous?;
+    old.stats.path = replan.stats.path;
+    old.stats.replans += 1;
+    old.states = replan.states;
+    old.predicted_goal = replan.predicted_goal;
+    old.tree_edges = replan.tree_edges;
+    Some(chosen.start.clone())
 }
 
 /// The k-th share of backtracking unit `b`: b·2^k iterations.
@@ -239,12 +280,6 @@ where
         previous: Option<(&Planned, &mut SubtaskPlan)>,
     ) -> (SubtaskPlan, Option<Start>, usize) {
         let t0 = Instant::now();
-        let timeout = self.world.mission.subtask_timeout_secs;
-        // The first subtask planned here has no previous one to re-plan.
-        let backtrack = self
-            .settings
-            .backtrack_iterations
-            .filter(|&b| b > 0 && previous.is_some());
         let with_routes =
             self.settings.sampler == SamplerKind::Chain && self.settings.chain_routes > 1;
         let mut p = Portfolio {
@@ -258,9 +293,40 @@ where
         };
         // The first start goes on with the cache the last search left, as it would alone.
         self.extender.swap_alpha_cache(&mut p.searches[0].cache);
+        let before = previous.as_ref().map(|(planned, _)| *planned);
+        let (mut plan, j) = self.take_turns(&mut p, seed, waypoint, t0, before);
+        let mut chosen = p.searches.swap_remove(j);
+        // The next subtask goes on with the cache of the search that solved this one.
+        self.extender.swap_alpha_cache(&mut chosen.cache);
+        let from = adopt_replan(&mut chosen, previous);
+        plan.stats.add_work(&p.work);
+        plan.stats.work.restarts = p.attempts.saturating_sub(1);
+        plan.stats.work.backtracks = p.replans as u64;
+        plan.stats.route_samples = p.route_samples;
+        plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
+        (plan, from, chosen.route)
+    }
+
+    /// Gives the portfolio's searches their turns until one ends without pausing (solved,
+    /// or out of budget), adding routes after the first attempt and re-plans of the
+    /// subtask `before` as they fall due. Returns that search's plan and its index.
+    fn take_turns(
+        &mut self,
+        p: &mut Portfolio,
+        seed: u64,
+        waypoint: usize,
+        t0: Instant,
+        before: Option<&Planned>,
+    ) -> (SubtaskPlan, usize) {
+        let timeout = self.world.mission.subtask_timeout_secs;
+        // The first subtask planned here has no previous one to re-plan.
+        let backtrack = self
+            .settings
+            .backtrack_iterations
+            .filter(|&b| b > 0 && before.is_some());
         // With more than one start, a search is one restart attempt.
-        let pause_after = (backtrack.is_some() || with_routes).then_some(1);
-        let (mut plan, j) = loop {
+        let pause_after = (backtrack.is_some() || p.routes_pending).then_some(1);
+        loop {
             let j = p.next();
             let iterations_before = p.spent();
             let s = &mut p.searches[j];
@@ -273,54 +339,19 @@ where
                 route: s.route,
             };
             let search = self.search(&s.start, waypoint, &mut s.rng, &budget, &mut s.cache);
-            let plan = search.plan;
-            p.attempts += search
-                .paused_at
-                .map_or(plan.stats.work.restarts + 1, |a| a - s.attempt);
-            if p.route_samples.len() <= s.route {
-                p.route_samples.resize(s.route + 1, 0);
+            if let Some(plan) = p.record(j, search) {
+                return (plan, j);
             }
-            p.route_samples[s.route] += plan.stats.work.samples;
-            let Some(next) = search
-                .paused_at
-                .filter(|_| plan.outcome == SubtaskOutcome::Timeout)
-            else {
-                break (plan, j);
-            };
-            p.work.add_work(&plan.stats);
-            s.attempt = next;
-            s.spent += plan.stats.work.samples;
             if std::mem::take(&mut p.routes_pending) {
-                self.add_routes(&mut p, seed, waypoint);
+                self.add_routes(p, seed, waypoint);
             }
-            if let (Some(b), Some((before, _))) = (backtrack, previous.as_ref())
+            if let (Some(b), Some(before)) = (backtrack, before)
                 && p.replan_due(b)
             {
                 let left = (timeout - t0.elapsed().as_secs_f64()).max(0.0);
-                self.replan_previous(&mut p, seed, waypoint, before, b, left);
+                self.replan_previous(p, seed, waypoint, before, b, left);
             }
-        };
-        let mut chosen = p.searches.swap_remove(j);
-        // The next subtask goes on with the cache of the search that solved this one.
-        self.extender.swap_alpha_cache(&mut chosen.cache);
-        let mut from = None;
-        if let Some(prev) = chosen.replan
-            && let Some((_, old)) = previous
-        {
-            // This subtask went on from a re-plan of the previous one: that plan stands.
-            old.stats.path = prev.stats.path;
-            old.stats.replans += 1;
-            old.states = prev.states;
-            old.predicted_goal = prev.predicted_goal;
-            old.tree_edges = prev.tree_edges;
-            from = Some(chosen.start.clone());
         }
-        plan.stats.add_work(&p.work);
-        plan.stats.work.restarts = p.attempts.saturating_sub(1);
-        plan.stats.work.backtracks = p.replans as u64;
-        plan.stats.route_samples = p.route_samples;
-        plan.stats.planning_time_secs = t0.elapsed().as_secs_f64();
-        (plan, from, chosen.route)
     }
 
     /// One search per other route worth a start ([`Planner::chain_route_options`]), from
