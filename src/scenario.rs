@@ -12,7 +12,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::planner::PlannerSettings;
+use crate::planner::{PlannerOverrides, PlannerSettings, PlannerSettingsError, Preset};
 use crate::radio::RadioParams;
 use crate::sim::SimSettings;
 use crate::world::{
@@ -55,8 +55,10 @@ pub struct ScenarioFile {
 pub struct Scenario {
     /// The world: map, radio, team, requirements and mission.
     pub world: World,
-    /// The `[planner]` table.
+    /// The `[planner]` settings: the preset's, with the keys the file sets over them.
     pub planner: PlannerSettings,
+    /// The keys the file's `[planner]` table sets explicitly (`preset` aside).
+    pub planner_overrides: PlannerOverrides,
     /// The `[sim]` table.
     pub sim: SimSettings,
 }
@@ -67,8 +69,16 @@ impl Scenario {
         Self {
             world,
             planner: PlannerSettings::default(),
+            planner_overrides: PlannerOverrides::default(),
             sim: SimSettings::default(),
         }
+    }
+
+    /// `--preset`: the planner settings of `preset` with the file's explicit `[planner]`
+    /// keys over them, in place of the file's own `preset`.
+    pub fn with_preset(mut self, preset: Preset) -> Result<Self, PlannerSettingsError> {
+        self.planner = self.planner_overrides.apply(preset)?;
+        Ok(self)
     }
 
     /// Loads and validates a world file.
@@ -97,10 +107,25 @@ impl Scenario {
             },
             &rep,
         )?;
-        check_settings(&world, &file.planner, &file.sim, &rep)?;
+        // The table was read over relaynet's defaults; its explicit keys now go over the
+        // defaults of the preset it names.
+        let explicit = toml::from_str::<toml::Table>(text)
+            .ok()
+            .and_then(|mut t| match t.remove("planner") {
+                Some(toml::Value::Table(p)) => Some(p),
+                _ => None,
+            })
+            .unwrap_or_default();
+        let planner_overrides = PlannerOverrides::of_table(&explicit, &file.planner);
+        let planner = match planner_overrides.apply(file.planner.preset) {
+            Ok(p) => p,
+            Err(e) => return Err(rep.err(&format!("planner.{}", e.key), e.problem)),
+        };
+        check_settings(&world, &planner, &file.sim, &rep)?;
         Ok(Self {
             world,
-            planner: file.planner,
+            planner,
+            planner_overrides,
             sim: file.sim,
         })
     }

@@ -65,6 +65,7 @@ fn world(
             max_iterations: Some(20_000),
             ..PlannerSettings::default()
         },
+        planner_overrides: Default::default(),
         sim: Default::default(),
     }
 }

@@ -42,6 +42,8 @@ pub mod signals;
 pub mod values;
 pub mod worlds;
 
+use relaynet::planner::Preset;
+use relaynet::scenario::Scenario;
 use std::io::Write;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -116,4 +118,31 @@ pub fn read_error(what: &str, path: &Path, err: &std::io::Error) -> anyhow::Erro
         _ => err.to_string(),
     };
     anyhow::anyhow!("cannot read {what} {}: {why}", path.display())
+}
+
+/// Loads a world file; `--preset` replaces its `[planner] preset` (its explicit keys
+/// still win).
+pub fn load_scenario(path: &Path, preset: Option<Preset>) -> anyhow::Result<Scenario> {
+    let scenario = Scenario::load(path)?;
+    match preset {
+        None => Ok(scenario),
+        Some(p) => scenario.with_preset(p).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: --preset {p}: the file's [planner] keys over it fail: {e}",
+                path.display()
+            )
+        }),
+    }
+}
+
+/// The line that says which planner ran: the preset and the keys set over it.
+pub fn planner_line(preset: Preset, overrides: &[String]) -> String {
+    if overrides.is_empty() {
+        format!("planner: preset {preset}, no keys set over it")
+    } else {
+        format!(
+            "planner: preset {preset}, keys set over it: {}",
+            overrides.join(", ")
+        )
+    }
 }

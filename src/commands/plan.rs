@@ -10,9 +10,8 @@ use std::process::ExitCode;
 use anyhow::{Context, anyhow, bail};
 use relaynet::Point;
 use relaynet::planner::{
-    MissionPlan, Planner, Start, SubtaskOutcome, SubtaskPlan, TimeSplit, Work,
+    MissionPlan, Planner, Preset, Start, SubtaskOutcome, SubtaskPlan, TimeSplit, Work,
 };
-use relaynet::scenario::Scenario;
 use relaynet::viz::{self, VizArgs};
 
 use super::progress::Progress;
@@ -40,6 +39,10 @@ pub struct Args {
     /// back on the `sim_time` timeline.
     #[command(flatten)]
     pub viz: VizArgs,
+    /// Planner preset, in place of the world's `[planner] preset`; the table's other keys
+    /// still override it.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<Preset>,
     /// Print no progress on standard error (the table still goes to standard output).
     #[arg(long, short)]
     pub quiet: bool,
@@ -51,7 +54,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // A build without recording refuses the recording flags before planning.
     args.viz.ensure_built()?;
-    let scenario = Scenario::load(&args.file)?;
+    let scenario = super::load_scenario(&args.file, args.preset)?;
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let first = args.from_waypoint.unwrap_or(1);
@@ -70,6 +73,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         Box::new(super::stdout())
     };
+    writeln!(
+        out,
+        "{}",
+        super::planner_line(scenario.planner.preset, &scenario.planner_overrides.keys())
+    )?;
     print_plan(&mut out, world, &plan)?;
     match &args.out {
         Some(_) if plan_out => {

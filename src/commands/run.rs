@@ -11,8 +11,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use super::progress::Progress;
-use relaynet::planner::SubtaskOutcome;
-use relaynet::scenario::Scenario;
+use relaynet::planner::{Preset, SubtaskOutcome};
 use relaynet::sim::{self, Report, RunOptions};
 use relaynet::viz::{self, Recorder, VizArgs};
 
@@ -39,6 +38,10 @@ pub struct Args {
     /// Planning budget per subtask, seconds (default: the world's `subtask_timeout_secs`).
     #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = super::values::positive)]
     pub subtask_timeout: Option<f64>,
+    /// Planner preset, in place of the world's `[planner] preset`; the table's other keys
+    /// still override it.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<Preset>,
     /// Print neither the table nor progress (the report and exit code still tell the
     /// outcome).
     #[arg(long, short)]
@@ -53,12 +56,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         !(report_out && samples_out),
         "--report - and --samples-csv - would both print on standard output: give one of them a file"
     );
-    let scenario = Scenario::load(&args.file)?;
+    let scenario = super::load_scenario(&args.file, args.preset)?;
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let options = RunOptions {
         record_samples: args.samples_csv.is_some(),
         subtask_timeout_secs: args.subtask_timeout,
+        planner_overrides: scenario.planner_overrides.keys(),
     };
 
     // Every exit path drops the recorder, which writes the .rrd file's footer.
@@ -164,6 +168,7 @@ fn table(r: &Report, n_robots: usize) -> String {
         r.confidence,
         pct(r.budget)
     );
+    let _ = writeln!(s, "{}", super::planner_line(r.preset, &r.planner_overrides));
     let _ = writeln!(s);
     let _ = writeln!(
         s,

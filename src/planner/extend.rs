@@ -75,6 +75,8 @@ pub struct ExtendSettings {
     /// On a handover failure that no blend saves, solve eq. (5) jointly at x_{k−1} and
     /// x_k ([`NetworkOracle::solve_pair`]) for one α that certifies both.
     pub joint_handover: bool,
+    /// In lazy mode, try the recently solved α ([`AlphaCache`]) before a solve of eq. (5).
+    pub alpha_cache: bool,
 }
 
 /// Counters of EXTEND.
@@ -268,7 +270,11 @@ impl Extender {
             blocked: Vec::with_capacity(dim / 2),
             prev: vec![0.0; dim],
             next: vec![0.0; dim],
-            handover: Handover::new(settings.blend_handover, settings.joint_handover),
+            handover: Handover::new(
+                settings.blend_handover,
+                settings.joint_handover,
+                settings.alpha_cache,
+            ),
             counters: ExtendCounters::default(),
         }
     }
@@ -610,6 +616,7 @@ pub(crate) mod tests {
             halt_on_blocked: None,
             blend_handover: false,
             joint_handover: false,
+            alpha_cache: true,
         }
     }
 

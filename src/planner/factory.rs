@@ -39,7 +39,9 @@ where
         let world = self.world;
         let tp = Instant::now();
         let mut uniform = UniformSampler::new(world.map.bounds(), world.team.radius_m);
-        if let Some(cells) = self.free_cells() {
+        if self.settings.sample_free_space
+            && let Some(cells) = self.free_cells()
+        {
             uniform = uniform.with_free_cells(cells);
         }
         *prediction_secs += tp.elapsed().as_secs_f64();

@@ -11,7 +11,7 @@
 //!   state that carries it: `m(α', x_{k−1}) ≥ 0` and `m(α', x_k) ≥ 0`. A re-solved α'
 //!   that fails at x_{k−1} is a *handover failure* (a link changed abruptly between the
 //!   two states, e.g. lost line of sight).
-//! - *Recent α first* ([`AlphaCache`], lazy mode only). Before a solve, the last
+//! - *Recent α first* ([`AlphaCache`], lazy mode only, `[planner] alpha_cache`). Before a solve, the last
 //!   [`ALPHA_CACHE`] solved α are tried in order; the first with `m(α, x_k) ≥ 0` is taken
 //!   when `m(α, x_{k−1}) ≥ 0` as well. A margin costs microseconds where a solve of (5)
 //!   costs about a millisecond, and the tree often walks where a nearby walk solved.
@@ -119,6 +119,7 @@ impl Switch {
 pub struct Handover {
     blend: bool,
     joint: bool,
+    use_cache: bool,
     cache: AlphaCache,
     /// Scratch: the blend under test, and each blend's margin at x_{k−1}.
     mix: DMatrix<f64>,
@@ -126,11 +127,12 @@ pub struct Handover {
 }
 
 impl Handover {
-    /// Rules with blends and the joint solve on or off.
-    pub fn new(blend: bool, joint: bool) -> Self {
+    /// Rules with blends, the joint solve and the α cache on or off.
+    pub fn new(blend: bool, joint: bool, use_cache: bool) -> Self {
         Self {
             blend,
             joint,
+            use_cache,
             cache: AlphaCache::default(),
             mix: DMatrix::zeros(0, 0),
             blend_margins: vec![0.0; BLEND_STEPS],
@@ -144,7 +146,7 @@ impl Handover {
 
     /// Finds an α' that holds at `prev` (x_{k−1}) and `next` (x_k), where `old` (α)
     /// failed at x_k, and writes it into `new`. The oracle is loaded at x_k on entry.
-    /// `update` is the routing mode: the cache serves only lazy walks.
+    /// `update` is the routing mode: the cache, when on, serves only lazy walks.
     pub fn switch<N>(
         &mut self,
         network: &mut N,
@@ -157,8 +159,8 @@ impl Handover {
     where
         N: NetworkOracle + ?Sized,
     {
-        let lazy = update == RoutingUpdate::Lazy;
-        if lazy && let Some(hit) = self.cache.find(network, prev, next) {
+        let cached = self.use_cache && update == RoutingUpdate::Lazy;
+        if cached && let Some(hit) = self.cache.find(network, prev, next) {
             new.copy_from(hit);
             return Switch::Cached;
         }
@@ -169,7 +171,7 @@ impl Handover {
         if !feasible {
             return Switch::Infeasible;
         }
-        if lazy {
+        if cached {
             self.cache.remember(new);
         }
         network.load(prev);

@@ -24,7 +24,8 @@
 //! restarts ([`subtask`]), routes ([`routes`]) and backtracking ([`mission`]), and
 //! smoothing ([`smoothing`]).
 //!
-//! How it is put together: [`settings`] is the `[planner]` table, [`parts`] the
+//! How it is put together: [`settings`] is the `[planner]` table, [`preset`] the named
+//! sets of its defaults (`paper`: Alg. 1–3 alone; `relaynet`: every extension on), [`parts`] the
 //! [`Planner`] of one world with its parts and grids, [`mission`] a whole mission,
 //! [`subtask`] one subtask's search and its restart loop, [`factory`] the sampler each
 //! attempt uses, [`plan`] and [`stats`] what comes out, [`grid`] and [`nn`] the grid
@@ -38,6 +39,7 @@ pub mod mission;
 pub mod nn;
 pub mod parts;
 pub mod plan;
+pub mod preset;
 pub mod routes;
 pub mod rrt;
 pub mod sampling;
@@ -51,6 +53,7 @@ pub mod validity;
 pub use mission::{plan_mission, plan_mission_from};
 pub use parts::Planner;
 pub use plan::{MissionPlan, PlanProgress, PlanState, SubtaskOutcome, SubtaskPlan};
+pub use preset::{PlannerOverrides, Preset};
 pub use routes::RouteChoice;
 pub use sampling::{GoalRegion, PredictedGoal};
 pub use settings::{

@@ -83,6 +83,7 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
                 .then(|| world.team.leader - 1),
             blend_handover: settings.blend_handover,
             joint_handover: settings.joint_handover,
+            alpha_cache: settings.alpha_cache,
         };
         Ok(Self {
             world,

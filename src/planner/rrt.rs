@@ -464,6 +464,7 @@ mod tests {
                 halt_on_blocked: None,
                 blend_handover: false,
                 joint_handover: false,
+                alpha_cache: true,
             },
         );
         let bounds = Bounds {
@@ -562,6 +563,7 @@ mod tests {
                     halt_on_blocked: None,
                     blend_handover: false,
                     joint_handover: false,
+                    alpha_cache: true,
                 },
             );
             // Little goal bias, so the goal tree has work to do.
@@ -702,6 +704,7 @@ mod real_network_tests {
                 halt_on_blocked: None,
                 blend_handover: false,
                 joint_handover: false,
+                alpha_cache: true,
             },
         );
         let bounds = Bounds {

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use super::preset::Preset;
 use crate::routing::{RoutingMethod, RoutingSettings};
 
 /// Which sampler RANDOMSTATE uses.
@@ -101,6 +102,9 @@ pub const DEFAULT_GOAL_SEARCH_SOLVES: usize = 1200;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerSettings {
+    /// The preset these settings start from ([`Preset`]); the other keys of a world
+    /// file's table override it. Default `relaynet`.
+    pub preset: Preset,
     /// Sampler. Default `chain`.
     pub sampler: SamplerKind,
     /// α update policy. Default `lazy` (Alg. 2).
@@ -117,6 +121,10 @@ pub struct PlannerSettings {
     pub goal_bias: f64,
     /// d̃_g of Alg. 3: enlargement of each relay's path segment, metres. Default 1.0.
     pub goal_region_m: f64,
+    /// Draw uniform samples over the free cells of the inflated grid that the team can
+    /// reach; false draws each robot over the map's bounds, as Alg. 3's Uniform(X).
+    /// Default true.
+    pub sample_free_space: bool,
     /// `chain` sampler: probability of a sample along the chain's predicted motion (the
     /// rest come from Alg. 3's sampler). Default 0.5.
     pub chain_bias: f64,
@@ -185,11 +193,16 @@ pub struct PlannerSettings {
     /// When no blend saves a handover, EXTEND solves eq. (5) jointly at both states for
     /// one α that certifies both. Default true.
     pub joint_handover: bool,
+    /// Where lazy EXTEND needs a new α, try the last few solved α first
+    /// ([`super::handover::AlphaCache`]) before a solve of eq. (5); false re-solves (5)
+    /// every time, as Alg. 2 line 7. Default true.
+    pub alpha_cache: bool,
 }
 
 impl Default for PlannerSettings {
     fn default() -> Self {
         Self {
+            preset: Preset::Relaynet,
             sampler: SamplerKind::Chain,
             routing_update: RoutingUpdate::Lazy,
             routing: RoutingMethod::Robust,
@@ -197,6 +210,7 @@ impl Default for PlannerSettings {
             resolution_m: 0.1,
             goal_bias: 0.5,
             goal_region_m: 1.0,
+            sample_free_space: true,
             chain_bias: 0.5,
             chain_spread_m: 0.5,
             chain_push: 0.2,
@@ -216,6 +230,7 @@ impl Default for PlannerSettings {
             freeze_blocked_robots: true,
             blend_handover: true,
             joint_handover: true,
+            alpha_cache: true,
         }
     }
 }

@@ -136,6 +136,7 @@ mod tests {
                 halt_on_blocked: None,
                 blend_handover: false,
                 joint_handover: false,
+                alpha_cache: true,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());
@@ -180,6 +181,7 @@ mod tests {
                 halt_on_blocked: None,
                 blend_handover: false,
                 joint_handover: false,
+                alpha_cache: true,
             },
         );
         let mut scratch = ExtendPath::new(2, net.n_nodes());

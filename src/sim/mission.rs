@@ -37,6 +37,9 @@ pub struct RunOptions {
     pub record_samples: bool,
     /// Overrides the world's `subtask_timeout_secs`.
     pub subtask_timeout_secs: Option<f64>,
+    /// The `[planner]` keys the caller set over the preset
+    /// ([`crate::planner::PlannerOverrides::keys`]), named in [`Report::planner_overrides`].
+    pub planner_overrides: Vec<String>,
 }
 
 /// What one call of [`Simulator::execute`] did.
@@ -574,6 +577,8 @@ impl<'w> Simulator<'w> {
             routing_changes: self.routing_changes,
             planning: self.planning,
             sim: self.settings.clone(),
+            preset: Default::default(),
+            planner_overrides: Vec::new(),
             series: self.series,
         }
     }
@@ -731,7 +736,10 @@ pub fn run_mission(
         }
         here = start_after(&plan, sim.robots());
     }
-    Ok(sim.into_report(observer))
+    let mut report = sim.into_report(observer);
+    report.preset = planner.settings().preset;
+    report.planner_overrides = options.planner_overrides.clone();
+    Ok(report)
 }
 
 /// The start of the next plan where the team stands after flying `plan`: with the α

@@ -15,6 +15,7 @@
 //! | `mission_duration_secs`, `samples`, `steps` | simulated time, channel samples, physics steps |
 //! | `planning_time_secs`, `sim_wall_secs`, `realtime_factor` | wall clock: planning, simulation (planning excluded), simulated / simulation wall seconds |
 //! | `replans`, `routing_changes`, `planning`, `sim` | re-plans, α switches, planner totals (`plans` flown or re-planned, `superseded` stale ones, time, nodes, solves, states), the `[sim]` settings used |
+//! | `preset`, `planner_overrides` | the planner preset (`paper` or `relaynet`) and the `[planner]` keys the world file set over it |
 //!
 //! Only the three wall-clock keys (and `planning_time_secs` inside `waypoints` and
 //! `planning`) differ between two runs of the same world and seed;
@@ -25,7 +26,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::planner::{SubtaskOutcome, Work};
+use crate::planner::{Preset, SubtaskOutcome, Work};
 
 use super::{Contact, SimError, SimSettings};
 
@@ -198,6 +199,10 @@ pub struct Report {
     pub planning: PlanningTotals,
     /// The `[sim]` settings used.
     pub sim: SimSettings,
+    /// The planner preset the settings started from.
+    pub preset: Preset,
+    /// The `[planner]` keys set over the preset, dotted and sorted.
+    pub planner_overrides: Vec<String>,
     /// The per-sample series (kept only with [`RunOptions::record_samples`]).
     ///
     /// [`RunOptions::record_samples`]: super::RunOptions::record_samples
