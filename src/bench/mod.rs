@@ -23,11 +23,15 @@
 //! variants of a cell see the same seeds, i.e. common random numbers). Shard `I/M` runs
 //! the trials whose global index is `I mod M`.
 //!
-//! # Ablations
+//! # Ablations and presets
 //! `--ablation` runs each cell under the world's planner settings (`default`) and under
 //! each single switch changed from them, one factor at a time ([`Variant::ablation_set`]):
 //! the sampler (uniform, goal, predicted; Alg. 3), the α update policy (lazy, always;
 //! Alg. 2 line 5) and the routing method (robust eq. 5, discounted, single route).
+//! `--variants paper,relaynet` runs each cell under each named preset
+//! ([`crate::planner::Preset`], the world file's explicit `[planner]` keys over it;
+//! [`Variant::presets`]) on the same trial seeds; each gets its own Figs. 5b and 5c and
+//! heat map ([`plot`]).
 //!
 //! # Files
 //! One CSV row per finished trial ([`Row`]) is appended and flushed at once; a killed
@@ -57,7 +61,7 @@ pub use crate::planner::{SubtaskOutcome, TimeSplit, Work};
 
 use std::path::PathBuf;
 
-use crate::planner::{PlannerSettings, RoutingUpdate, SamplerKind};
+use crate::planner::{PlannerOverrides, PlannerSettings, Preset, RoutingUpdate, SamplerKind};
 use crate::routing::RoutingMethod;
 
 /// An error of the benchmark: bad arguments, inconsistent files, or I/O.
@@ -107,17 +111,14 @@ pub enum BenchError {
     },
 }
 
-/// The planner switches of one ablation variant.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// The planner settings of one variant of a sweep.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Variant {
-    /// `default`, or the one switch changed, e.g. `sampler=uniform`.
+    /// `default` (the world's settings), a preset's name (`paper`, `relaynet`), or the
+    /// one switch changed, e.g. `sampler=uniform`.
     pub label: String,
-    /// RANDOMSTATE's sampler.
-    pub sampler: SamplerKind,
-    /// When EXTEND recomputes α.
-    pub routing_update: RoutingUpdate,
-    /// The routing method.
-    pub routing: RoutingMethod,
+    /// The `[planner]` settings its trials plan with.
+    pub settings: PlannerSettings,
 }
 
 impl Variant {
@@ -125,10 +126,30 @@ impl Variant {
     pub fn default_of(settings: &PlannerSettings) -> Self {
         Self {
             label: "default".into(),
-            sampler: settings.sampler,
-            routing_update: settings.routing_update,
-            routing: settings.routing,
+            settings: settings.clone(),
         }
+    }
+
+    /// `--variants paper,relaynet`: one variant per preset, labelled with its name, each
+    /// the preset's settings with the world file's explicit `[planner]` keys over them.
+    pub fn presets(
+        presets: &[Preset],
+        overrides: &PlannerOverrides,
+    ) -> Result<Vec<Self>, BenchError> {
+        presets
+            .iter()
+            .map(|&p| {
+                let settings = overrides.apply(p).map_err(|e| {
+                    BenchError::Config(format!(
+                        "--variants {p}: the world's [planner] keys over it fail: {e}"
+                    ))
+                })?;
+                Ok(Self {
+                    label: p.name().to_owned(),
+                    settings,
+                })
+            })
+            .collect()
     }
 
     /// The default and every single-switch change from it (one factor at a time), in a
@@ -136,6 +157,11 @@ impl Variant {
     /// not repeated.
     pub fn ablation_set(settings: &PlannerSettings) -> Vec<Self> {
         let base = Self::default_of(settings);
+        let changed = |label: String, change: &dyn Fn(&mut PlannerSettings)| {
+            let mut settings = base.settings.clone();
+            change(&mut settings);
+            Self { label, settings }
+        };
         let mut out = vec![base.clone()];
         for s in [
             SamplerKind::Uniform,
@@ -143,21 +169,17 @@ impl Variant {
             SamplerKind::Predicted,
             SamplerKind::Chain,
         ] {
-            if s != base.sampler {
-                out.push(Self {
-                    label: format!("sampler={}", enum_name(&s)),
-                    sampler: s,
-                    ..base.clone()
-                });
+            if s != settings.sampler {
+                out.push(changed(format!("sampler={}", enum_name(&s)), &|p| {
+                    p.sampler = s
+                }));
             }
         }
         for u in [RoutingUpdate::Lazy, RoutingUpdate::Always] {
-            if u != base.routing_update {
-                out.push(Self {
-                    label: format!("routing_update={}", enum_name(&u)),
-                    routing_update: u,
-                    ..base.clone()
-                });
+            if u != settings.routing_update {
+                out.push(changed(format!("routing_update={}", enum_name(&u)), &|p| {
+                    p.routing_update = u
+                }));
             }
         }
         for r in [
@@ -165,25 +187,19 @@ impl Variant {
             RoutingMethod::Discounted,
             RoutingMethod::SingleRoute,
         ] {
-            if r != base.routing {
-                out.push(Self {
-                    label: format!("routing={}", enum_name(&r)),
-                    routing: r,
-                    ..base.clone()
-                });
+            if r != settings.routing {
+                out.push(changed(format!("routing={}", enum_name(&r)), &|p| {
+                    p.routing = r
+                }));
             }
         }
         out
     }
 
-    /// `settings` with this variant's switches applied.
-    pub fn apply(&self, settings: &PlannerSettings) -> PlannerSettings {
-        PlannerSettings {
-            sampler: self.sampler,
-            routing_update: self.routing_update,
-            routing: self.routing,
-            ..settings.clone()
-        }
+    /// Whether `label` names a whole planner (`default` or a preset) rather than one
+    /// switch changed from it: such variants get Figs. 5b, 5c and a heat map each.
+    pub fn is_whole_planner(label: &str) -> bool {
+        label == "default" || Preset::from_name(label).is_some()
     }
 }
 
@@ -469,6 +485,17 @@ pub struct OutputPaths {
     pub ablation: PathBuf,
 }
 
+/// The per-variant plots of a whole-planner variant ([`Variant::is_whole_planner`]).
+#[derive(Clone, Debug)]
+pub struct VariantPlots {
+    /// Fig. 5b.
+    pub fig5b: PathBuf,
+    /// Fig. 5c.
+    pub fig5c: PathBuf,
+    /// The solved-fraction heat map.
+    pub solved: PathBuf,
+}
+
 impl OutputPaths {
     /// Names next to `rows` (its extension, if `.csv`, replaced).
     pub fn new(rows: impl Into<PathBuf>) -> Self {
@@ -491,6 +518,29 @@ impl OutputPaths {
             solved: with(".solved.svg"),
             ablation: with(".ablation.svg"),
             rows,
+        }
+    }
+
+    /// The plots of variant `label`: `results.fig5b.svg`, ... for `default`,
+    /// `results.paper.fig5b.svg`, ... for any other.
+    pub fn plots_of(&self, label: &str) -> VariantPlots {
+        if label == "default" {
+            return VariantPlots {
+                fig5b: self.fig5b.clone(),
+                fig5c: self.fig5c.clone(),
+                solved: self.solved.clone(),
+            };
+        }
+        let named = |p: &PathBuf, suffix: &str| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned());
+            let name = name.unwrap_or_default();
+            let stem = name.strip_suffix(suffix).unwrap_or(&name);
+            p.with_file_name(format!("{stem}.{label}{suffix}"))
+        };
+        VariantPlots {
+            fig5b: named(&self.fig5b, ".fig5b.svg"),
+            fig5c: named(&self.fig5c, ".fig5c.svg"),
+            solved: named(&self.solved, ".solved.svg"),
         }
     }
 }
@@ -690,9 +740,9 @@ mod tests {
             ]
         );
         for x in &v[1..] {
-            let changed = usize::from(x.sampler != v[0].sampler)
-                + usize::from(x.routing_update != v[0].routing_update)
-                + usize::from(x.routing != v[0].routing);
+            let changed = usize::from(x.settings.sampler != v[0].settings.sampler)
+                + usize::from(x.settings.routing_update != v[0].settings.routing_update)
+                + usize::from(x.settings.routing != v[0].settings.routing);
             assert_eq!(changed, 1, "{}", x.label);
         }
     }

@@ -2,8 +2,10 @@
 //! a_min, one line per N), Fig. 5c (spread over trials for one a_min, box plots per N),
 //! a heat map of the solved fraction over N × a_min, and the ablation comparison.
 //!
-//! Only the `default` variant enters Figs. 5b, 5c and the heat map; the ablation plot
-//! compares the variants. Times are over solved trials, as in [`super::CellSummary`].
+//! Figs. 5b, 5c and the heat map are drawn for each whole-planner variant of the sweep
+//! (`default`, or each preset of `--variants`; [`super::Variant::is_whole_planner`]), each
+//! in files of its own ([`super::OutputPaths::plots_of`]); the ablation plot compares
+//! all variants side by side. Times are over solved trials, as in [`super::CellSummary`].
 
 use std::path::Path;
 
@@ -72,15 +74,25 @@ fn no_data(root: &Area<'_>, title: &str, why: &str) -> Result<(), Box<dyn std::e
     Ok(())
 }
 
-/// Fig. 5b: mean planning time of solved trials against a_min, one line per N (default
-/// variant). The time axis is logarithmic when the means span more than a decade.
-pub fn plot_mean_time(path: &Path, cells: &[CellSummary]) -> Result<(), BenchError> {
-    let cells: Vec<&CellSummary> = cells.iter().filter(|c| c.variant == "default").collect();
+/// The title `base`, naming the variant unless it is `default`.
+fn titled(base: &str, variant: &str) -> String {
+    if variant == "default" {
+        base.to_owned()
+    } else {
+        format!("{base}, {variant}")
+    }
+}
+
+/// Fig. 5b: mean planning time of solved trials against a_min, one line per N (variant
+/// `variant`). The time axis is logarithmic when the means span more than a decade.
+pub fn plot_mean_time(path: &Path, cells: &[CellSummary], variant: &str) -> Result<(), BenchError> {
+    let cells: Vec<&CellSummary> = cells.iter().filter(|c| c.variant == variant).collect();
     let points: Vec<(usize, f64, f64)> = cells
         .iter()
         .filter_map(|c| c.time.map(|t| (c.n_robots, c.a_min, t.mean.max(1e-6))))
         .collect();
-    let title = "Mean planning time (Fig. 5b)";
+    let title = titled("Mean planning time (Fig. 5b)", variant);
+    let title = title.as_str();
     with_svg(path, |root| {
         if points.is_empty() {
             return no_data(root, title, "no solved trial");
@@ -183,17 +195,20 @@ fn minmax(v: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// Fig. 5c: box plots (quartiles; whiskers at the extremes within 1.5 IQR) of the
-/// solved trials' planning times per N at `a_min = rate` (default variant), each trial
+/// solved trials' planning times per N at `a_min = rate` (variant `variant`), each trial
 /// drawn as a dot. The time axis is logarithmic when the times span more than 30×.
-pub fn plot_spread(path: &Path, rows: &[Row], rate: f64) -> Result<(), BenchError> {
+pub fn plot_spread(path: &Path, rows: &[Row], rate: f64, variant: &str) -> Result<(), BenchError> {
     let rows: Vec<&Row> = rows
         .iter()
-        .filter(|r| r.variant == "default" && rate_key(r.a_min) == rate_key(rate))
+        .filter(|r| r.variant == variant && rate_key(r.a_min) == rate_key(rate))
         .collect();
     let mut ns: Vec<usize> = rows.iter().map(|r| r.n_robots).collect();
     ns.sort_unstable();
     ns.dedup();
-    let title = format!("Planning time over trials, a_min = {rate} (Fig. 5c)");
+    let title = titled(
+        &format!("Planning time over trials, a_min = {rate} (Fig. 5c)"),
+        variant,
+    );
     let groups: Vec<(i32, Vec<f64>)> = ns
         .iter()
         .map(|&n| {
@@ -280,17 +295,22 @@ where
     Ok(())
 }
 
-/// Heat map of the solved fraction over N × a_min (default variant), each cell labelled
-/// `solved/trials`.
-pub fn plot_solved_heatmap(path: &Path, cells: &[CellSummary]) -> Result<(), BenchError> {
-    let cells: Vec<&CellSummary> = cells.iter().filter(|c| c.variant == "default").collect();
+/// Heat map of the solved fraction over N × a_min (variant `variant`), each cell
+/// labelled `solved/trials`.
+pub fn plot_solved_heatmap(
+    path: &Path,
+    cells: &[CellSummary],
+    variant: &str,
+) -> Result<(), BenchError> {
+    let cells: Vec<&CellSummary> = cells.iter().filter(|c| c.variant == variant).collect();
     let mut rates: Vec<i64> = cells.iter().map(|c| rate_key(c.a_min)).collect();
     rates.sort_unstable();
     rates.dedup();
     let mut ns: Vec<usize> = cells.iter().map(|c| c.n_robots).collect();
     ns.sort_unstable();
     ns.dedup();
-    let title = "Solved fraction over N and a_min";
+    let title = titled("Solved fraction over N and a_min", variant);
+    let title = title.as_str();
     with_svg(path, |root| {
         if cells.is_empty() {
             return no_data(root, title, "no trial");
@@ -360,7 +380,7 @@ pub fn plot_solved_heatmap(path: &Path, cells: &[CellSummary]) -> Result<(), Ben
 pub fn plot_ablation(path: &Path, variants: &[VariantSummary]) -> Result<(), BenchError> {
     let mut vs: Vec<&VariantSummary> = variants.iter().collect();
     vs.sort_by_key(|v| variant_rank(&v.variant));
-    let title = "Ablation: median planning time of solved trials";
+    let title = "Variants: median planning time of solved trials";
     let ymax = vs
         .iter()
         .filter_map(|v| v.time.map(|t| t.median))
@@ -419,9 +439,10 @@ pub fn plot_ablation(path: &Path, variants: &[VariantSummary]) -> Result<(), Ben
     })
 }
 
-/// Writes every plot of a sweep next to its CSV: Figs. 5b and 5c, the solved heat map,
-/// and (when there are several variants) the ablation plot. `spread_rate` picks Fig.
-/// 5c's a_min; `None` takes the largest a_min with a solved trial.
+/// Writes every plot of a sweep next to its CSV: Figs. 5b and 5c and the solved heat map
+/// of each whole-planner variant, and (when there are several variants) the ablation
+/// plot. `spread_rate` picks Fig. 5c's a_min; `None` takes the largest a_min with a
+/// solved trial of the variant.
 pub fn plot_all(
     paths: &OutputPaths,
     rows: &[Row],
@@ -429,23 +450,31 @@ pub fn plot_all(
     variants: &[VariantSummary],
     spread_rate: Option<f64>,
 ) -> Result<Vec<std::path::PathBuf>, BenchError> {
-    plot_mean_time(&paths.fig5b, cells)?;
-    let rate = spread_rate
-        .or_else(|| {
-            cells
-                .iter()
-                .filter(|c| c.variant == "default" && c.solved > 0)
-                .map(|c| c.a_min)
-                .max_by(f64::total_cmp)
-        })
-        .unwrap_or(0.0);
-    plot_spread(&paths.fig5c, rows, rate)?;
-    plot_solved_heatmap(&paths.solved, cells)?;
-    let mut written = vec![
-        paths.fig5b.clone(),
-        paths.fig5c.clone(),
-        paths.solved.clone(),
-    ];
+    let mut whole: Vec<&str> = variants
+        .iter()
+        .map(|v| v.variant.as_str())
+        .filter(|v| super::Variant::is_whole_planner(v))
+        .collect();
+    if whole.is_empty() {
+        whole.push("default");
+    }
+    let mut written = Vec::new();
+    for variant in whole {
+        let out = paths.plots_of(variant);
+        plot_mean_time(&out.fig5b, cells, variant)?;
+        let rate = spread_rate
+            .or_else(|| {
+                cells
+                    .iter()
+                    .filter(|c| c.variant == variant && c.solved > 0)
+                    .map(|c| c.a_min)
+                    .max_by(f64::total_cmp)
+            })
+            .unwrap_or(0.0);
+        plot_spread(&out.fig5c, rows, rate, variant)?;
+        plot_solved_heatmap(&out.solved, cells, variant)?;
+        written.extend([out.fig5b, out.fig5c, out.solved]);
+    }
     if variants.len() > 1 {
         plot_ablation(&paths.ablation, variants)?;
         written.push(paths.ablation.clone());

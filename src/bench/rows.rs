@@ -7,10 +7,9 @@ use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::{
-    BenchError, SimMetrics, TrialResult, TrialSpec, Variant, enum_name, parse_enum, rate_key,
-};
-use crate::planner::{SubtaskOutcome, TimeSplit, Work};
+use super::{BenchError, SimMetrics, TrialResult, TrialSpec, enum_name, parse_enum, rate_key};
+use crate::planner::{RoutingUpdate, SamplerKind, SubtaskOutcome, TimeSplit, Work};
+use crate::routing::RoutingMethod;
 
 /// One finished trial, as a CSV record: the trial's identity and settings, how it
 /// ended, its planning work and time split ([`Work`], [`TimeSplit`], one column per
@@ -141,9 +140,9 @@ impl Row {
         };
         Self {
             variant: spec.variant.label.clone(),
-            sampler: enum_name(&spec.variant.sampler),
-            routing_update: enum_name(&spec.variant.routing_update),
-            routing: enum_name(&spec.variant.routing),
+            sampler: enum_name(&spec.variant.settings.sampler),
+            routing_update: enum_name(&spec.variant.settings.routing_update),
+            routing: enum_name(&spec.variant.settings.routing),
             n_robots: spec.n_robots,
             a_min: spec.a_min,
             trial: spec.trial,
@@ -194,14 +193,11 @@ impl Row {
         self.sim.as_ref().map_or(&[], |s| &s.fraction_below)
     }
 
-    /// The variant's switches, if its names parse.
-    pub fn variant(&self) -> Option<Variant> {
-        Some(Variant {
-            label: self.variant.clone(),
-            sampler: parse_enum(&self.sampler)?,
-            routing_update: parse_enum(&self.routing_update)?,
-            routing: parse_enum(&self.routing)?,
-        })
+    /// Whether the names of the variant's switches parse.
+    fn switches_parse(&self) -> bool {
+        parse_enum::<SamplerKind>(&self.sampler).is_some()
+            && parse_enum::<RoutingUpdate>(&self.routing_update).is_some()
+            && parse_enum::<RoutingMethod>(&self.routing).is_some()
     }
 
     /// The trial result this row records (for checks and re-summaries).
@@ -328,7 +324,7 @@ impl Row {
             subtask_routes,
             sim,
         };
-        if row.variant().is_none() {
+        if !row.switches_parse() {
             return Err(format!(
                 "unknown planner switch in `{}`, `{}`, `{}`",
                 row.sampler, row.routing_update, row.routing
@@ -526,6 +522,7 @@ pub fn write_rows_atomic(path: &Path, rows: &[Row]) -> Result<u64, BenchError> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::bench::Variant;
     use crate::planner::PlannerSettings;
 
     #[test]

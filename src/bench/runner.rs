@@ -66,7 +66,7 @@ impl<'w> PlannerRunner<'w> {
         w.requirements.leader_rate = spec.a_min;
         w.requirements.confidence = self.confidence;
         w.mission.subtask_timeout_secs = self.timeout_secs;
-        s.planner = spec.variant.apply(&s.planner);
+        s.planner = spec.variant.settings.clone();
         s
     }
 }

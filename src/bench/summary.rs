@@ -135,12 +135,14 @@ impl CellSummary {
     }
 }
 
-/// Sort rank of a variant label: `default` first, then sampler, routing_update and
-/// routing switches, each alphabetically.
+/// Sort rank of a variant label: `default` first, then the presets, then sampler,
+/// routing_update and routing switches, each alphabetically.
 pub(crate) fn variant_rank(label: &str) -> (u8, String) {
     // The order of `Variant::ablation_set`; unknown labels go last, alphabetically.
-    const KNOWN: [&str; 9] = [
+    const KNOWN: [&str; 11] = [
         "default",
+        "paper",
+        "relaynet",
         "sampler=uniform",
         "sampler=goal",
         "sampler=predicted",
@@ -496,19 +498,26 @@ pub fn format_variant_table(vs: &[VariantSummary]) -> String {
     s
 }
 
-/// The cells of the default variant whose solved fraction `solved / trials` is below
-/// `required` although some team of N or fewer robots (this cell's included) solved a
-/// trial at the same a_min: the cells that a team of their size can solve but did not
+/// The cells of the whole-planner variants (`default` and the presets, not the ablation
+/// switches) whose solved fraction `solved / trials` is below `required` although some
+/// team of N or fewer robots (this cell's included) solved a trial at the same a_min
+/// under the same variant: the cells that a team of their size can solve but did not
 /// solve often enough. Cells that no team of N or fewer solved at all are not named.
 /// This is the check of `relaynet bench --require-solved F`.
 pub fn cells_below_solved_fraction(cells: &[CellSummary], required: f64) -> Vec<&CellSummary> {
-    let default: Vec<&CellSummary> = cells.iter().filter(|c| c.variant == "default").collect();
-    default
+    let whole: Vec<&CellSummary> = cells
+        .iter()
+        .filter(|c| super::Variant::is_whole_planner(&c.variant))
+        .collect();
+    whole
         .iter()
         .copied()
         .filter(|c| {
-            let feasible = default.iter().any(|d| {
-                rate_key(d.a_min) == rate_key(c.a_min) && d.n_robots <= c.n_robots && d.solved > 0
+            let feasible = whole.iter().any(|d| {
+                d.variant == c.variant
+                    && rate_key(d.a_min) == rate_key(c.a_min)
+                    && d.n_robots <= c.n_robots
+                    && d.solved > 0
             });
             feasible && c.solved_fraction() < required
         })

@@ -11,7 +11,7 @@ use relaynet::bench::{
     self, OutputPaths, PlannerRunner, Shard, SweepConfig, Variant, cells_below_solved_fraction,
     format_table, format_variant_table, median_subtask_secs,
 };
-use relaynet::scenario::Scenario;
+use relaynet::planner::Preset;
 
 use super::values;
 
@@ -60,8 +60,16 @@ pub struct Args {
     #[arg(long)]
     pub simulate: bool,
     /// Run each cell under the world's planner settings and each single switch changed.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "variants")]
     pub ablation: bool,
+    /// Planner preset for every trial, in place of the world's `[planner] preset`; the
+    /// table's other keys still override it.
+    #[arg(long, value_name = "NAME", conflicts_with = "variants")]
+    pub preset: Option<Preset>,
+    /// Run each cell under each of these presets, on the same trial seeds, e.g.
+    /// `paper,relaynet` (the world's other `[planner]` keys over each).
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    pub variants: Option<Vec<Preset>>,
     /// Run only shard I of M (trials whose global index is I mod M), e.g. `0/4`.
     #[arg(long)]
     pub shard: Option<Shard>,
@@ -82,7 +90,8 @@ pub struct Args {
 /// The solved-fraction target of `bench` and `bench-merge`.
 #[derive(clap::Args)]
 pub struct Require {
-    /// Name every cell of the world's settings (not the ablation variants) that solved
+    /// Name every cell of the world's settings or of a `--variants` preset (not the
+    /// ablation variants) that solved
     /// less than this fraction of its trials although a team of N or fewer robots solved
     /// some trial at that a_min, and exit 1 if there is one. F in (0, 1], e.g. 0.9.
     #[arg(long, value_name = "F", allow_negative_numbers = true, value_parser = values::fraction)]
@@ -140,15 +149,32 @@ fn report(
     if out.variants.len() > 1 {
         outln!("{}", format_variant_table(&out.variants))?;
     }
-    match median_subtask_secs(
-        rows.iter()
-            .filter(|r| r.variant == "default")
+    let mut whole: Vec<&str> = out
+        .variants
+        .iter()
+        .map(|v| v.variant.as_str())
+        .filter(|v| Variant::is_whole_planner(v))
+        .collect();
+    if whole.is_empty() {
+        whole.push("default");
+    }
+    for variant in whole {
+        let named = if variant == "default" {
+            String::new()
+        } else {
+            format!("{variant}: ")
+        };
+        let rows: Vec<bench::Row> = rows
+            .iter()
+            .filter(|r| r.variant == variant)
             .cloned()
-            .collect::<Vec<_>>()
-            .as_slice(),
-    ) {
-        Some(m) => outln!("median planning time per subtask over solved trials: {m:.3} s")?,
-        None => outln!("no trial solved")?,
+            .collect();
+        match median_subtask_secs(&rows) {
+            Some(m) => {
+                outln!("{named}median planning time per subtask over solved trials: {m:.3} s")?
+            }
+            None => outln!("{named}no trial solved")?,
+        }
     }
     for p in &out.written {
         outln!("wrote {}", p.display())?;
@@ -194,7 +220,7 @@ fn needs_a_file(out: &std::path::Path) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     needs_a_file(&args.out)?;
     let defaults = if args.quick { QUICK } else { FULL };
-    let scenario = Scenario::load(&args.world)?;
+    let scenario = super::load_scenario(&args.world, args.preset)?;
     let world = &scenario.world;
     let robots = match args.robots {
         Some(values::Robots(r)) => r,
@@ -204,10 +230,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(values::Rates(r)) => r,
         None => bench::parse_rates(defaults.1)?,
     };
-    let variants = if args.ablation {
-        Variant::ablation_set(&scenario.planner)
-    } else {
-        vec![Variant::default_of(&scenario.planner)]
+    let variants = match &args.variants {
+        Some(presets) => {
+            let mut unique: Vec<Preset> = Vec::new();
+            for p in presets {
+                if !unique.contains(p) {
+                    unique.push(*p);
+                }
+            }
+            Variant::presets(&unique, &scenario.planner_overrides)?
+        }
+        None if args.ablation => Variant::ablation_set(&scenario.planner),
+        None => vec![Variant::default_of(&scenario.planner)],
     };
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
