@@ -1,0 +1,159 @@
+//! Planner presets: `paper` runs Alg. 1–3 with every extension off, explicit `[planner]`
+//! keys win over a preset, and a bad preset name is a located error.
+
+use std::path::Path;
+
+use relaynet::planner::{MissionPlan, PlanStats, Preset, SamplerKind, plan_mission};
+use relaynet::scenario::Scenario;
+
+mod common;
+use common::{TINY_WORLD, relaynet};
+
+/// The benchmark world with the bench's team of 3 at a_min = 0.11 (ε = 0.8), under
+/// `preset`, with an iteration budget so that the plan is the same on any machine.
+fn benchmark_team_of_three(preset: Preset) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
+    let mut s = Scenario::load(&path)
+        .expect("benchmark loads")
+        .with_preset(preset)
+        .expect("the preset applies");
+    s.world.keep_first_robots(3).expect("3 robots");
+    s.world.requirements.leader_rate = 0.11;
+    s.world.requirements.confidence = 0.8;
+    s.planner.max_iterations = Some(200_000);
+    s
+}
+
+fn plan(s: &Scenario, seed: u64) -> MissionPlan {
+    plan_mission(&s.world, &s.planner, seed)
+}
+
+/// The sum of the plan's statistics over its subtasks (path figures and counters).
+fn totals(m: &MissionPlan) -> PlanStats {
+    let mut t = PlanStats::default();
+    for s in &m.subtasks {
+        t.add_work(&s.stats);
+        t.path.shortcuts += s.stats.path.shortcuts;
+        t.replans += s.stats.replans;
+    }
+    t
+}
+
+#[test]
+fn the_paper_preset_switches_every_extension_off() {
+    let seed = 7;
+    let paper = benchmark_team_of_three(Preset::Paper);
+    let p = &paper.planner;
+    assert_eq!(p.preset, Preset::Paper);
+    assert_eq!(p.sampler, SamplerKind::Predicted);
+    let m = plan(&paper, seed);
+    assert!(m.solved, "the paper preset does not solve the benchmark's N = 3 cell");
+    let t = totals(&m);
+    let w = &t.work;
+    assert_eq!(
+        (w.restarts, w.backtracks, t.replans),
+        (0, 0, 0),
+        "restarts, backtracks, re-plans"
+    );
+    assert_eq!(w.goal_tree_nodes, 0, "goal-tree nodes");
+    assert_eq!(
+        (w.handover_blends, w.handover_pairs),
+        (0, 0),
+        "blends, joint solves"
+    );
+    assert_eq!(w.alpha_cache_hits, 0, "α taken from the cache");
+    assert_eq!(t.path.shortcuts, 0, "shortcuts");
+    for s in &m.subtasks {
+        assert_eq!(s.stats.chain_route, 0, "waypoint {}: a route", s.waypoint + 1);
+        assert!(s.stats.route_samples.len() <= 1, "more than one route searched");
+        assert_eq!(
+            s.stats.path.path_length_m, s.stats.path.path_length_raw_m,
+            "waypoint {}: the path was changed after the search",
+            s.waypoint + 1
+        );
+    }
+    // The same world and seed exercise the extensions under `relaynet`, so the zeros
+    // above are the switches' doing.
+    let ours = totals(&plan(&benchmark_team_of_three(Preset::Relaynet), seed));
+    assert!(ours.path.shortcuts > 0, "relaynet kept no shortcut");
+    assert!(ours.work.alpha_cache_hits > 0, "relaynet took no α from the cache");
+    assert!(
+        ours.work.goal_tree_nodes > 0,
+        "relaynet grew no goal-tree node"
+    );
+}
+
+/// A world file of the tiny world with `planner` as its `[planner]` table.
+fn tiny_with(dir: &Path, planner: &str) -> std::path::PathBuf {
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, format!("{TINY_WORLD}\n[planner]\n{planner}")).expect("write");
+    path
+}
+
+#[test]
+fn explicit_keys_win_over_the_preset_in_the_file_and_on_the_command_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = tiny_with(
+        dir.path(),
+        "preset = \"paper\"\nsmoothing = true\n[planner.routing_settings]\nmax_iter = 50\n",
+    );
+    let s = Scenario::load(&path).expect("loads");
+    assert_eq!(s.planner.preset, Preset::Paper);
+    assert!(s.planner.smoothing, "the explicit key lost to the preset");
+    assert_eq!(s.planner.routing_settings.max_iter, 50);
+    // The preset's other defaults hold.
+    assert_eq!(s.planner.sampler, SamplerKind::Predicted);
+    assert!(!s.planner.blend_handover);
+    assert_eq!(s.planner.restart_iterations, None);
+    assert_eq!(
+        s.planner_overrides.keys(),
+        ["routing_settings.max_iter", "smoothing"]
+    );
+    // `--preset relaynet` swaps the preset and keeps the keys.
+    let r = s.with_preset(Preset::Relaynet).expect("applies");
+    assert_eq!(r.planner.preset, Preset::Relaynet);
+    assert_eq!(r.planner.sampler, SamplerKind::Chain);
+    assert_eq!(r.planner.routing_settings.max_iter, 50);
+
+    // The CLI names the preset and the keys, in the table and in the report.
+    let out = relaynet(
+        dir.path(),
+        &["plan", "tiny.toml", "--preset", "relaynet", "-q"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("planner: preset relaynet, keys set over it: routing_settings.max_iter, smoothing"),
+        "{text}"
+    );
+    let out = relaynet(
+        dir.path(),
+        &["run", "tiny.toml", "--no-viz", "-q", "--report", "report.json"],
+    );
+    assert!(out.status.code().is_some_and(|c| c <= 1), "{out:?}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .expect("report JSON");
+    assert_eq!(report["preset"], "paper");
+    assert_eq!(
+        report["planner_overrides"],
+        serde_json::json!(["routing_settings.max_iter", "smoothing"])
+    );
+}
+
+#[test]
+fn a_bad_preset_name_is_an_error_at_its_file_line_and_key() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = tiny_with(dir.path(), "smoothing = false\npreset = \"alg1\"\n");
+    let err = Scenario::load(&path).expect_err("alg1 is no preset").to_string();
+    let line = TINY_WORLD.lines().count() + 4;
+    assert!(
+        err.contains(&format!("tiny.toml:{line}:")) && err.contains("planner.preset"),
+        "{err}"
+    );
+    assert!(err.contains("paper") && err.contains("relaynet"), "{err}");
+    // The command line refuses it too, naming the choices.
+    let out = relaynet(dir.path(), &["plan", "x.toml", "--preset", "alg1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("paper") && stderr.contains("relaynet"), "{stderr}");
+}
