@@ -2,9 +2,11 @@
 """Runs the Levine mission over several seeds and prints the Sec. IV table beside the
 paper's figures (README, "The Levine mission").
 
-usage: scripts/levine_table.py [--seeds 1..10] [--world WORLD] [--bin PATH] [--out DIR]
+usage: scripts/levine_table.py [--seeds 1..10] [--preset NAME] [--world WORLD] [--bin PATH]
+                               [--out DIR]
 
-Each seed runs `relaynet run WORLD --seed S --no-viz --report DIR/S.json`; the table
+Each seed runs `relaynet run WORLD --seed S --no-viz --report DIR/S.json` (with
+`--preset NAME` when given: `paper` or `relaynet`); the table
 averages each node's fraction of samples below its threshold over the seeds. It works from
 any directory: the defaults are the repository's worlds/levine.toml, the release binary
 ($CARGO_TARGET_DIR or the repository's target/, else `relaynet` on PATH) and the
@@ -52,8 +54,9 @@ def main():
     ap.add_argument("--seeds", default="1..10", help="A..B or A,B,C (default 1..10)")
     ap.add_argument("--world", default=os.path.join(REPO, "worlds", "levine.toml"))
     ap.add_argument("--bin", default=default_binary(), help="the relaynet binary")
-    ap.add_argument("--out", default=os.path.join(REPO, "runs", "levine-table"),
-                    help="where the per-seed reports go")
+    ap.add_argument("--preset", help="planner preset (paper or relaynet; default: the world's)")
+    ap.add_argument("--out", help="where the per-seed reports go "
+                    "(default runs/levine-table, or runs/levine-table-PRESET)")
     args = ap.parse_args()
     try:
         seed_list = seeds(args.seeds)
@@ -64,6 +67,9 @@ def main():
                  "in the repository, or pass --bin PATH")
     if not os.path.isfile(args.world):
         sys.exit(f"levine_table: no world file at {args.world}")
+    if args.out is None:
+        name = "levine-table" + (f"-{args.preset}" if args.preset else "")
+        args.out = os.path.join(REPO, "runs", name)
     os.makedirs(args.out, exist_ok=True)
     reports = []
     for s in seed_list:
@@ -71,6 +77,8 @@ def main():
         if os.path.exists(path):
             os.remove(path)
         cmd = [args.bin, "run", args.world, "--seed", str(s), "--no-viz", "-q", "--report", path]
+        if args.preset:
+            cmd += ["--preset", args.preset]
         rc = subprocess.run(cmd).returncode
         if rc == 2:
             sys.exit(f"levine_table: `{' '.join(cmd)}` failed with bad input (exit 2)")
@@ -84,7 +92,10 @@ def main():
     shown = os.path.relpath(os.path.abspath(args.world), REPO)
     if shown.startswith(".."):
         shown = args.world
-    print(f"{shown}: {n} seeds ({args.seeds}), ε = {reports[0]['confidence']}")
+    preset = reports[0].get("preset", "?")
+    keys = reports[0].get("planner_overrides") or []
+    over = f", keys set over it: {', '.join(keys)}" if keys else ""
+    print(f"{shown}: {n} seeds ({args.seeds}), ε = {reports[0]['confidence']}, preset {preset}{over}")
     print(f"{'node':>4}  {'role':<6}  {'ours: % below (mean, min–max)':<32}  {'predicted P':>11}  {'paper':>6}")
     for i in nodes:
         fr = [100 * next(x for x in r["nodes"] if x["id"] == i)["fraction_below"] for r in reports]
@@ -97,12 +108,23 @@ def main():
     print(f"{'any':>4}  {'union':<6}  {sum(union)/n:5.1f}%  ({min(union):4.1f}–{max(union):4.1f}%)")
     reached = sum(r["waypoints_reached"] == r["waypoints_total"] for r in reports)
     coll = sum(r["collisions"] for r in reports)
-    holds = sum(r["budgets_hold"] for r in reports)
-    dur = sum(r["mission_duration_secs"] for r in reports) / n
-    plan = sum(r["planning_time_secs"] for r in reports) / n
-    rtf = sum(r["realtime_factor"] for r in reports) / n
+    holds = sum(1 for r in reports if r["budgets_hold"])
+    durs = [r["mission_duration_secs"] for r in reports]
+    plans = [r["planning_time_secs"] for r in reports]
+    rtfs = [r["realtime_factor"] for r in reports if r["realtime_factor"]]
     print(f"all waypoints reached in {reached}/{n} runs; budgets held in {holds}/{n}; {coll} collisions")
-    print(f"mean mission {dur:.1f} s simulated, planning {plan:.2f} s wall, simulation {rtf:.0f}x real time")
+    print(f"mission {sum(durs)/n:.1f} s simulated (mean; {min(durs):.1f}–{max(durs):.1f}), "
+          f"planning {sum(plans)/n:.2f} s wall (mean; {min(plans):.2f}–{max(plans):.2f}), "
+          f"simulation {sum(rtfs)/max(len(rtfs), 1):.0f}x real time")
+    for s, r in zip(seed_list, reports):
+        if r["waypoints_reached"] == r["waypoints_total"]:
+            continue
+        failed = [w for w in r["waypoints"] if not w["reached"]]
+        where = ", ".join(
+            f"waypoint {w['waypoint']}: {w['outcome'].get('kind', '?')}"
+            + (f" ({w['outcome']['reason']})" if w["outcome"].get("reason") else "")
+            for w in failed) or "no waypoint attempted"
+        print(f"seed {s}: {r['waypoints_reached']}/{r['waypoints_total']} waypoints; {where}")
 
 
 if __name__ == "__main__":
