@@ -47,7 +47,10 @@ fn the_paper_preset_switches_every_extension_off() {
     assert_eq!(p.preset, Preset::Paper);
     assert_eq!(p.sampler, SamplerKind::Predicted);
     let m = plan(&paper, seed);
-    assert!(m.solved, "the paper preset does not solve the benchmark's N = 3 cell");
+    assert!(
+        m.solved,
+        "the paper preset does not solve the benchmark's N = 3 cell"
+    );
     let t = totals(&m);
     let w = &t.work;
     assert_eq!(
@@ -64,10 +67,19 @@ fn the_paper_preset_switches_every_extension_off() {
     assert_eq!(w.alpha_cache_hits, 0, "α taken from the cache");
     assert_eq!(t.path.shortcuts, 0, "shortcuts");
     for s in &m.subtasks {
-        assert_eq!(s.stats.chain_route, 0, "waypoint {}: a route", s.waypoint + 1);
-        assert!(s.stats.route_samples.len() <= 1, "more than one route searched");
         assert_eq!(
-            s.stats.path.path_length_m, s.stats.path.path_length_raw_m,
+            s.stats.chain_route,
+            0,
+            "waypoint {}: a route",
+            s.waypoint + 1
+        );
+        assert!(
+            s.stats.route_samples.len() <= 1,
+            "more than one route searched"
+        );
+        assert_eq!(
+            s.stats.path.path_length_m,
+            s.stats.path.path_length_raw_m,
             "waypoint {}: the path was changed after the search",
             s.waypoint + 1
         );
@@ -76,7 +88,10 @@ fn the_paper_preset_switches_every_extension_off() {
     // above are the switches' doing.
     let ours = totals(&plan(&benchmark_team_of_three(Preset::Relaynet), seed));
     assert!(ours.path.shortcuts > 0, "relaynet kept no shortcut");
-    assert!(ours.work.alpha_cache_hits > 0, "relaynet took no α from the cache");
+    assert!(
+        ours.work.alpha_cache_hits > 0,
+        "relaynet took no α from the cache"
+    );
     assert!(
         ours.work.goal_tree_nodes > 0,
         "relaynet grew no goal-tree node"
@@ -122,12 +137,21 @@ fn explicit_keys_win_over_the_preset_in_the_file_and_on_the_command_line() {
     );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        text.contains("planner: preset relaynet, keys set over it: routing_settings.max_iter, smoothing"),
+        text.contains(
+            "planner: preset relaynet, keys set over it: routing_settings.max_iter, smoothing"
+        ),
         "{text}"
     );
     let out = relaynet(
         dir.path(),
-        &["run", "tiny.toml", "--no-viz", "-q", "--report", "report.json"],
+        &[
+            "run",
+            "tiny.toml",
+            "--no-viz",
+            "-q",
+            "--report",
+            "report.json",
+        ],
     );
     assert!(out.status.code().is_some_and(|c| c <= 1), "{out:?}");
     let report: serde_json::Value =
@@ -144,7 +168,9 @@ fn explicit_keys_win_over_the_preset_in_the_file_and_on_the_command_line() {
 fn a_bad_preset_name_is_an_error_at_its_file_line_and_key() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = tiny_with(dir.path(), "smoothing = false\npreset = \"alg1\"\n");
-    let err = Scenario::load(&path).expect_err("alg1 is no preset").to_string();
+    let err = Scenario::load(&path)
+        .expect_err("alg1 is no preset")
+        .to_string();
     let line = TINY_WORLD.lines().count() + 4;
     assert!(
         err.contains(&format!("tiny.toml:{line}:")) && err.contains("planner.preset"),
@@ -155,5 +181,75 @@ fn a_bad_preset_name_is_an_error_at_its_file_line_and_key() {
     let out = relaynet(dir.path(), &["plan", "x.toml", "--preset", "alg1"]);
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("paper") && stderr.contains("relaynet"), "{stderr}");
+    assert!(
+        stderr.contains("paper") && stderr.contains("relaynet"),
+        "{stderr}"
+    );
+}
+
+/// A table cell as JSON: `absent` is null, `` `name` `` a string, else a number or bool.
+fn cell_value(cell: &str) -> serde_json::Value {
+    let cell = cell.trim();
+    if cell == "absent" {
+        return serde_json::Value::Null;
+    }
+    if let Some(name) = cell.strip_prefix('`').and_then(|c| c.strip_suffix('`')) {
+        return serde_json::Value::String(name.to_owned());
+    }
+    serde_json::from_str(cell).unwrap_or_else(|_| panic!("cell `{cell}` is no value"))
+}
+
+/// Whether two JSON values are equal, numbers compared as f64 (6 = 6.0).
+fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    match (a.as_f64(), b.as_f64()) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+#[test]
+fn paper_and_relaynet_differ_in_the_keys_of_docs_planner_md() {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/planner.md"))
+            .expect("docs/planner.md");
+    let section = text
+        .split("\n## ")
+        .find(|s| s.starts_with("Presets"))
+        .expect("a Presets section");
+    let rows: Vec<(String, serde_json::Value, serde_json::Value)> = section
+        .lines()
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.strip_prefix("| `")?.split(" | ").collect();
+            let key = cells[0].strip_suffix('`')?.to_owned();
+            Some((key, cell_value(cells[1]), cell_value(cells[2])))
+        })
+        .collect();
+    let json = |p: Preset| match serde_json::to_value(p.settings()).expect("serialises") {
+        serde_json::Value::Object(m) => m,
+        _ => unreachable!("settings are a table"),
+    };
+    let (paper, ours) = (json(Preset::Paper), json(Preset::Relaynet));
+    let mut differ: Vec<&String> = paper
+        .keys()
+        .filter(|k| *k != "preset" && paper[*k] != ours[*k])
+        .collect();
+    differ.sort();
+    let mut listed: Vec<&String> = rows.iter().map(|(k, _, _)| k).collect();
+    listed.sort();
+    assert_eq!(
+        listed, differ,
+        "the table's keys against the presets' differences"
+    );
+    for (key, p, r) in &rows {
+        assert!(
+            same(&paper[key], p),
+            "{key}: paper is {}, the table says {p}",
+            paper[key]
+        );
+        assert!(
+            same(&ours[key], r),
+            "{key}: relaynet is {}, the table says {r}",
+            ours[key]
+        );
+    }
 }
