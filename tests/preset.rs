@@ -253,3 +253,70 @@ fn paper_and_relaynet_differ_in_the_keys_of_docs_planner_md() {
         );
     }
 }
+
+#[test]
+fn bench_runs_both_presets_on_the_same_seeds_and_plots_each() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let world = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/benchmark.toml");
+    let world = world.to_str().expect("utf-8 path");
+    let out = relaynet(
+        dir.path(),
+        &[
+            "bench",
+            world,
+            "--variants",
+            "paper,relaynet",
+            "--robots",
+            "3",
+            "--rates",
+            "0.11",
+            "--trials",
+            "2",
+            "--timeout-secs",
+            "20",
+            "--jobs",
+            "1",
+            "--out",
+            "r.csv",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let rows = relaynet::bench::read_rows(&dir.path().join("r.csv"))
+        .expect("rows")
+        .rows;
+    let of = |variant: &str| -> Vec<(usize, u64, String)> {
+        let mut v: Vec<_> = rows
+            .iter()
+            .filter(|r| r.variant == variant)
+            .map(|r| (r.trial, r.seed, r.sampler.clone()))
+            .collect();
+        v.sort();
+        v
+    };
+    let (paper, ours) = (of("paper"), of("relaynet"));
+    assert_eq!(paper.len(), 2);
+    assert_eq!(ours.len(), 2);
+    for (p, r) in paper.iter().zip(&ours) {
+        assert_eq!((p.0, p.1), (r.0, r.1), "the presets saw other seeds");
+        assert_eq!((p.2.as_str(), r.2.as_str()), ("predicted", "chain"));
+    }
+    let paths = relaynet::bench::OutputPaths::new(dir.path().join("r.csv"));
+    for variant in ["paper", "relaynet"] {
+        let plots = paths.plots_of(variant);
+        for p in [plots.fig5b, plots.fig5c, plots.solved] {
+            let svg = std::fs::read_to_string(&p).unwrap_or_default();
+            assert!(
+                svg.contains(variant),
+                "{} does not name {variant}",
+                p.display()
+            );
+        }
+    }
+    assert!(paths.ablation.exists(), "no side-by-side plot");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("paper: median planning time per subtask")
+            && text.contains("relaynet: median planning time per subtask"),
+        "{text}"
+    );
+}
