@@ -5,7 +5,8 @@
 //! sampler: uniform, goal-biased (eq. 7, p_g = [`PlannerSettings::goal_bias`]) or Alg. 3's
 //! predicted goal (d̃_g = [`PlannerSettings::goal_region_m`]). Every other key switches or
 //! budgets a part that goes beyond the paper; `docs/planner.md` says what each buys, with
-//! the measurement that shows it. [`PlannerSettings::validate`] checks every range, and
+//! the measurement that shows it. [`Preset`] names whole sets of defaults (`paper` switches
+//! every such part off). [`PlannerSettings::validate`] checks every range, and
 //! [`Planner::try_new`](super::Planner::try_new) refuses settings that fail it.
 
 use serde::{Deserialize, Serialize};
