@@ -3,7 +3,11 @@
 
 use std::path::Path;
 
-use relaynet::planner::{MissionPlan, PlanStats, Preset, SamplerKind, plan_mission};
+use relaynet::bench::Variant;
+use relaynet::planner::preset::EXTENSIONS;
+use relaynet::planner::{
+    MissionPlan, PlanStats, PlannerOverrides, Preset, SamplerKind, plan_mission,
+};
 use relaynet::scenario::Scenario;
 
 mod common;
@@ -251,6 +255,48 @@ fn paper_and_relaynet_differ_in_the_keys_of_docs_planner_md() {
             "{key}: relaynet is {}, the table says {r}",
             ours[key]
         );
+    }
+    // The bench's extensions are exactly these keys, one each.
+    let mut own: Vec<&str> = EXTENSIONS.iter().map(|k| k[k.len() - 1]).collect();
+    own.sort_unstable();
+    let differ: Vec<&str> = differ.iter().map(|k| k.as_str()).collect();
+    assert_eq!(own, differ, "EXTENSIONS against the presets' differences");
+}
+
+#[test]
+fn the_ablation_from_both_ends_adds_each_extension_to_paper_and_removes_it_from_relaynet() {
+    let v = Variant::preset_ablation(&Preset::ALL, &PlannerOverrides::default()).expect("valid");
+    assert_eq!(v.len(), 2 + 2 * EXTENSIONS.len());
+    let by = |label: &str| {
+        v.iter()
+            .find(|x| x.label == label)
+            .unwrap_or_else(|| panic!("no variant {label}"))
+            .settings
+            .clone()
+    };
+    let (paper, ours) = (Preset::Paper.settings(), Preset::Relaynet.settings());
+    assert_eq!(by("paper"), paper);
+    assert_eq!(by("relaynet"), ours);
+    // Added to paper with the keys it needs; removed from relaynet by its own key.
+    let push = by("paper+chain_push");
+    assert_eq!(
+        (push.sampler, push.chain_push),
+        (ours.sampler, ours.chain_push)
+    );
+    assert_eq!(push.smoothing, paper.smoothing);
+    let no_push = by("relaynet-chain_push");
+    assert_eq!((no_push.sampler, no_push.chain_push), (ours.sampler, 0.0));
+    let back = by("paper+backtrack_iterations");
+    assert_eq!(back.restart_iterations, ours.restart_iterations);
+    assert_eq!(back.backtrack_iterations, ours.backtrack_iterations);
+    assert!(by("paper+smoothing").smoothing && !by("relaynet-smoothing").smoothing);
+    for x in &v[2..] {
+        let base = if x.label.starts_with("paper+") {
+            &paper
+        } else {
+            &ours
+        };
+        assert_ne!(&x.settings, base, "{} changes nothing", x.label);
     }
 }
 

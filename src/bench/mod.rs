@@ -31,7 +31,8 @@
 //! `--variants paper,relaynet` runs each cell under each named preset
 //! ([`crate::planner::Preset`], the world file's explicit `[planner]` keys over it;
 //! [`Variant::presets`]) on the same trial seeds; each gets its own Figs. 5b and 5c and
-//! heat map ([`plot`]).
+//! heat map ([`plot`]). `--ablation --variants paper,relaynet` adds each extension to
+//! `paper` alone and removes it from `relaynet` alone ([`Variant::preset_ablation`]).
 //!
 //! # Files
 //! One CSV row per finished trial ([`Row`]) is appended and flushed at once; a killed
@@ -150,6 +151,36 @@ impl Variant {
                 })
             })
             .collect()
+    }
+
+    /// `--ablation --variants paper,relaynet`: each preset of `presets` as
+    /// [`presets`](Self::presets) does, then each extension of
+    /// [`EXTENSIONS`](crate::planner::preset::EXTENSIONS) added to `paper` alone (label
+    /// `paper+smoothing`: all the extension's keys at relaynet's values) and removed from
+    /// `relaynet` alone (`relaynet-smoothing`: its own key at paper's value).
+    pub fn preset_ablation(
+        presets: &[Preset],
+        overrides: &PlannerOverrides,
+    ) -> Result<Vec<Self>, BenchError> {
+        let mut out = Self::presets(presets, overrides)?;
+        for &p in presets {
+            let (other, sign) = match p {
+                Preset::Paper => (Preset::Relaynet, '+'),
+                Preset::Relaynet => (Preset::Paper, '-'),
+            };
+            for keys in crate::planner::preset::EXTENSIONS {
+                let own = keys[keys.len() - 1];
+                let changed: &[&str] = if p == Preset::Paper { keys } else { &[own] };
+                let settings = overrides
+                    .apply_with(p, changed, other)
+                    .map_err(|e| BenchError::Config(format!("--ablation {p}{sign}{own}: {e}")))?;
+                out.push(Self {
+                    label: format!("{p}{sign}{own}"),
+                    settings,
+                });
+            }
+        }
+        Ok(out)
     }
 
     /// The default and every single-switch change from it (one factor at a time), in a

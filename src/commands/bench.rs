@@ -59,8 +59,10 @@ pub struct Args {
     /// simulated team stands) and record each node's fraction of time below threshold.
     #[arg(long)]
     pub simulate: bool,
-    /// Run each cell under the world's planner settings and each single switch changed.
-    #[arg(long, conflicts_with = "variants")]
+    /// Run each cell under the world's planner settings and each single switch changed;
+    /// with `--variants paper,relaynet`, under each preset, each extension added to
+    /// `paper` alone and each removed from `relaynet` alone.
+    #[arg(long)]
     pub ablation: bool,
     /// Planner preset for every trial, in place of the world's `[planner] preset`; the
     /// table's other keys still override it.
@@ -238,7 +240,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     unique.push(*p);
                 }
             }
-            Variant::presets(&unique, &scenario.planner_overrides)?
+            if args.ablation {
+                Variant::preset_ablation(&unique, &scenario.planner_overrides)?
+            } else {
+                Variant::presets(&unique, &scenario.planner_overrides)?
+            }
         }
         None if args.ablation => Variant::ablation_set(&scenario.planner),
         None => vec![Variant::default_of(&scenario.planner)],

@@ -94,6 +94,28 @@ impl Preset {
     }
 }
 
+/// The parts `relaynet` adds to `paper`, each as the keys that switch it, the part's own
+/// key last: a part of the chain sampler needs `sampler = "chain"`, backtracking needs
+/// restarts. Every key in which the presets differ is the last key of one part.
+/// `relaynet bench --ablation --variants paper,relaynet` measures each part added to
+/// `paper` alone (all its keys set to relaynet's values) and removed from `relaynet` alone
+/// (its own key set to paper's value).
+pub const EXTENSIONS: [&[&str]; 13] = [
+    &["sampler"],
+    &["sample_free_space"],
+    &["sampler", "chain_push"],
+    &["sampler", "chain_refine_iterations"],
+    &["sampler", "chain_routes"],
+    &["sampler", "goal_tree_radius_m"],
+    &["restart_iterations"],
+    &["restart_iterations", "backtrack_iterations"],
+    &["freeze_blocked_robots"],
+    &["blend_handover"],
+    &["joint_handover"],
+    &["alpha_cache"],
+    &["smoothing"],
+];
+
 impl std::fmt::Display for Preset {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
@@ -150,8 +172,27 @@ impl PlannerOverrides {
     /// `preset`'s settings with these keys set over them, checked
     /// ([`PlannerSettings::validate`]).
     pub fn apply(&self, preset: Preset) -> Result<PlannerSettings, PlannerSettingsError> {
+        self.apply_with(preset, &[], Preset::Relaynet)
+    }
+
+    /// [`apply`](Self::apply) with the top-level `keys` then set to `from`'s values: one
+    /// extension ([`EXTENSIONS`]) added to or removed from `preset`.
+    pub fn apply_with(
+        &self,
+        preset: Preset,
+        keys: &[&str],
+        from: Preset,
+    ) -> Result<PlannerSettings, PlannerSettingsError> {
         let mut base = serde_json::to_value(preset.settings()).map_err(|e| bad(e.to_string()))?;
         merge(&mut base, &self.values);
+        let source = serde_json::to_value(from.settings()).map_err(|e| bad(e.to_string()))?;
+        if let (Value::Object(b), Value::Object(f)) = (&mut base, &source) {
+            for &k in keys {
+                if let Some(v) = f.get(k) {
+                    b.insert(k.to_owned(), v.clone());
+                }
+            }
+        }
         let settings: PlannerSettings =
             serde_json::from_value(base).map_err(|e| bad(e.to_string()))?;
         settings.validate()?;
