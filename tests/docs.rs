@@ -1,5 +1,6 @@
-//! The documentation keeps up with the code: every settings key is in worlds/README.md,
-//! and every flag of `relaynet --help` is in the README's command table.
+//! The documentation keeps up with the code: worlds/README.md documents every settings key
+//! and no key that does not exist, and every flag of `relaynet --help` is in the README's
+//! command table.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -100,6 +101,61 @@ fn worlds_readme_documents_every_settings_key() {
         "worlds/README.md does not document {} key(s): {}",
         missing.len(),
         missing.join(", ")
+    );
+}
+
+/// The keys a settings section's table rows name: the backticked words of each row's first
+/// cell (`| `tol_gap_abs`, `tol_gap_rel` | ...`).
+fn documented_keys(section: &str) -> Vec<String> {
+    section
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `"))
+        .filter_map(|rest| rest.split_once(" |").map(|(cell, _)| format!("`{cell}")))
+        .flat_map(|cell| {
+            cell.split('`')
+                .skip(1)
+                .step_by(2)
+                .map(str::to_owned)
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn worlds_readme_documents_no_key_that_does_not_exist() {
+    let text = read("worlds/README.md");
+    let sections = sections(&text);
+    let mut all = Vec::new();
+    for (table, value) in [
+        (
+            "radio",
+            serde_json::to_value(RadioParams::default()).unwrap(),
+        ),
+        (
+            "planner",
+            serde_json::to_value(PlannerSettings::default()).unwrap(),
+        ),
+        ("sim", serde_json::to_value(SimSettings::default()).unwrap()),
+    ] {
+        keys(table, &value, &mut all);
+    }
+    let known: BTreeSet<(String, String)> = all.into_iter().collect();
+    let mut unknown = Vec::new();
+    for (table, body) in &sections {
+        if !["radio", "planner", "sim"].contains(&table.split('.').next().unwrap()) {
+            continue;
+        }
+        for key in documented_keys(body) {
+            if !known.contains(&(table.clone(), key.clone())) {
+                unknown.push(format!("[{table}] {key}"));
+            }
+        }
+    }
+    assert!(
+        unknown.is_empty(),
+        "worlds/README.md documents {} key(s) the settings do not have: {}",
+        unknown.len(),
+        unknown.join(", ")
     );
 }
 
