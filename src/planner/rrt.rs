@@ -341,95 +341,174 @@ impl Rrt {
             }
             iterations += 1;
             self.counters.iterations += 1;
-            let t0 = Instant::now();
-            let directed = sampler.direct(rng, &mut self.sample);
-            if directed.is_none() {
-                sampler.sample(rng, &mut self.sample);
-            }
-            let t1 = Instant::now();
-            let near = directed.unwrap_or_else(|| tree.nearest(&self.sample));
-            let t2 = Instant::now();
-            self.counters.sampling_secs += (t1 - t0).as_secs_f64();
-            self.counters.nn_secs += (t2 - t1).as_secs_f64();
-            let status = extender.extend(
-                geometry,
-                network,
-                tree.x(near),
-                tree.alpha(near),
-                &self.sample,
-                &goal,
-                &mut self.path,
-            );
-            if status == ExtendStatus::Trapped {
-                continue;
-            }
-            let last = tree.add_path(near, &self.path);
-            sampler.observe(last, tree.x(last));
-            if status == ExtendStatus::GoalReached {
-                return RrtStatus::Solved(last);
-            }
+            let last = match self.step(tree, extender, geometry, network, sampler, &goal, rng) {
+                Step::Trapped => continue,
+                Step::Solved(last) => return RrtStatus::Solved(last),
+                Step::Added(last) => last,
+            };
             if !(goal_tree.near_goal)(tree.x(last)) {
                 continue;
             }
             if goal_tree.tree.is_none() && !goal_tree.failed {
-                goal_tree.tree = sampler.goal_config(rng).and_then(|xg| {
-                    if !(goal(&xg) && geometry.state_is_free(&xg)) {
-                        return None;
-                    }
-                    let n1 = network.n_nodes();
-                    let mut alpha = DMatrix::zeros(n1, n1);
-                    network.load(&xg);
-                    (network.solve(&mut alpha) >= 0.0).then(|| Tree::new(&xg, alpha))
-                });
+                goal_tree.tree = root_goal_tree(sampler, geometry, network, &goal, rng);
                 goal_tree.failed = goal_tree.tree.is_none();
             }
             let Some(back) = goal_tree.tree.as_mut() else {
                 continue;
             };
-            // Both ways: the forward tree towards the goal tree's nearest node, then the
-            // goal tree towards the new forward node.
-            let b = back.nearest(tree.x(last));
-            let status = extender.extend(
-                geometry,
-                network,
-                tree.x(last),
-                tree.alpha(last),
-                back.x(b),
-                |_: &[f64]| false,
-                &mut self.path,
-            );
-            if status != ExtendStatus::Trapped {
-                let end = tree.add_path(last, &self.path);
-                sampler.observe(end, tree.x(end));
-                if status == ExtendStatus::Reached && tree.x(end) == back.x(b) {
-                    return RrtStatus::Connected {
-                        forward: end,
-                        backward: b,
-                    };
-                }
-            }
-            let b = back.nearest(tree.x(last));
-            let status = extender.extend(
-                geometry,
-                network,
-                back.x(b),
-                back.alpha(b),
-                tree.x(last),
-                |_: &[f64]| false,
-                &mut self.path,
-            );
-            if status == ExtendStatus::Trapped {
-                continue;
-            }
-            let end = back.add_path(b, &self.path);
-            if status == ExtendStatus::Reached && back.x(end) == tree.x(last) {
-                return RrtStatus::Connected {
-                    forward: last,
-                    backward: end,
-                };
+            let connected = self.connect(tree, back, last, extender, geometry, network, sampler);
+            if let Some(status) = connected {
+                return status;
             }
         }
     }
+
+    /// One iteration of Alg. 1: x_rand from RANDOMSTATE (or the sampler's own directed
+    /// node and target), NEAREST, and EXTEND from it; the walk's states join `tree`.
+    #[allow(clippy::too_many_arguments)]
+    fn step<G, N, S, F>(
+        &mut self,
+        tree: &mut Tree,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+        goal: &F,
+        rng: &mut StdRng,
+    ) -> Step
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+        F: Fn(&[f64]) -> bool,
+    {
+        let t0 = Instant::now();
+        let directed = sampler.direct(rng, &mut self.sample);
+        if directed.is_none() {
+            sampler.sample(rng, &mut self.sample);
+        }
+        let t1 = Instant::now();
+        let near = directed.unwrap_or_else(|| tree.nearest(&self.sample));
+        let t2 = Instant::now();
+        self.counters.sampling_secs += (t1 - t0).as_secs_f64();
+        self.counters.nn_secs += (t2 - t1).as_secs_f64();
+        let status = extender.extend(
+            geometry,
+            network,
+            tree.x(near),
+            tree.alpha(near),
+            &self.sample,
+            goal,
+            &mut self.path,
+        );
+        if status == ExtendStatus::Trapped {
+            return Step::Trapped;
+        }
+        let last = tree.add_path(near, &self.path);
+        sampler.observe(last, tree.x(last));
+        if status == ExtendStatus::GoalReached {
+            Step::Solved(last)
+        } else {
+            Step::Added(last)
+        }
+    }
+
+    /// Beyond the paper: the two trees walked towards each other from the new forward
+    /// node `last`, first the forward tree towards the goal tree's nearest node, then the
+    /// goal tree towards `last`. `Some` when a walk reached its target and joined them.
+    #[allow(clippy::too_many_arguments)]
+    fn connect<G, N, S>(
+        &mut self,
+        tree: &mut Tree,
+        back: &mut Tree,
+        last: usize,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+    ) -> Option<RrtStatus>
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+    {
+        let never = |_: &[f64]| false;
+        let b = back.nearest(tree.x(last));
+        let status = extender.extend(
+            geometry,
+            network,
+            tree.x(last),
+            tree.alpha(last),
+            back.x(b),
+            never,
+            &mut self.path,
+        );
+        if status != ExtendStatus::Trapped {
+            let end = tree.add_path(last, &self.path);
+            sampler.observe(end, tree.x(end));
+            if status == ExtendStatus::Reached && tree.x(end) == back.x(b) {
+                return Some(RrtStatus::Connected {
+                    forward: end,
+                    backward: b,
+                });
+            }
+        }
+        let b = back.nearest(tree.x(last));
+        let status = extender.extend(
+            geometry,
+            network,
+            back.x(b),
+            back.alpha(b),
+            tree.x(last),
+            never,
+            &mut self.path,
+        );
+        if status == ExtendStatus::Trapped {
+            return None;
+        }
+        let end = back.add_path(b, &self.path);
+        (status == ExtendStatus::Reached && back.x(end) == tree.x(last)).then_some(
+            RrtStatus::Connected {
+                forward: last,
+                backward: end,
+            },
+        )
+    }
+}
+
+/// What one iteration of Alg. 1 did.
+enum Step {
+    /// EXTEND made no progress.
+    Trapped,
+    /// The walk's last state, now in the tree.
+    Added(usize),
+    /// The walk's last state, in the goal set.
+    Solved(usize),
+}
+
+/// The goal tree's root x_g from [`StateSampler::goal_config`], when it is in the goal set,
+/// free, and reliable (a_Δ ≥ 0 under eq. 5, with the α solved there).
+fn root_goal_tree<G, N, S, F>(
+    sampler: &mut S,
+    geometry: &mut G,
+    network: &mut N,
+    goal: &F,
+    rng: &mut StdRng,
+) -> Option<Tree>
+where
+    G: GeometryChecker + ?Sized,
+    N: NetworkOracle + ?Sized,
+    S: StateSampler + ?Sized,
+    F: Fn(&[f64]) -> bool,
+{
+    let xg = sampler.goal_config(rng)?;
+    if !(goal(&xg) && geometry.state_is_free(&xg)) {
+        return None;
+    }
+    let n1 = network.n_nodes();
+    let mut alpha = DMatrix::zeros(n1, n1);
+    network.load(&xg);
+    (network.solve(&mut alpha) >= 0.0).then(|| Tree::new(&xg, alpha))
 }
 
 #[cfg(test)]
