@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::bail;
 use nalgebra::DMatrix;
-use relaynet::routing::{RoutingMethod, RoutingProblem, RoutingSettings};
+use relaynet::routing::{Columns, RoutingMethod, RoutingProblem, RoutingSettings};
 use serde::Deserialize;
 
 /// The instance format, the output fields and the exit code (`relaynet route --help`).
@@ -26,6 +26,10 @@ Output: one JSON line per instance, in order:
   feasible         a_Δ ≥ 0: the routing α meets every requirement (false: it cannot)
   alpha            the routing α, (N+1)x(N+1), α_ij the share of time i sends to j
   solve_time_secs, iterations, setup_time_secs   the solve's cost
+  rounds, links    Clarabel solves and links in the final one (the working set at the
+                   optimum with --method colgen; 1 and the kept links otherwise)
+  bound            with --method colgen, the certified upper bound on the optimal a_Δ
+                   from the duals (a_delta ≤ optimum ≤ bound); null otherwise
 
 A bad instance (or file) does not stop the batch: its line is
   {\"file\": ..., \"instance\": k, \"line\": L, \"error\": ...}
@@ -65,6 +69,9 @@ pub struct Args {
 pub enum MethodArg {
     /// The SOCP of eq. (5).
     Robust,
+    /// The SOCP of eq. (5) by column generation over links: the same optimum, certified.
+    #[value(alias = "column_generation", alias = "column-generation")]
+    Colgen,
     /// Discounted links, an LP (the paper's "simple way").
     Discounted,
     /// Widest-path single route per robot.
@@ -75,7 +82,7 @@ pub enum MethodArg {
 impl From<MethodArg> for RoutingMethod {
     fn from(m: MethodArg) -> Self {
         match m {
-            MethodArg::Robust => RoutingMethod::Robust,
+            MethodArg::Robust | MethodArg::Colgen => RoutingMethod::Robust,
             MethodArg::Discounted => RoutingMethod::Discounted,
             MethodArg::SingleRoute => RoutingMethod::SingleRoute,
         }
@@ -117,6 +124,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         half_duplex: args.half_duplex,
         ..Default::default()
     };
+    if matches!(args.method, MethodArg::Colgen) {
+        settings.columns = Columns::Generated;
+    }
     if let Some(tol) = args.tol {
         settings.tol_gap_abs = tol;
         settings.tol_gap_rel = tol;
@@ -282,6 +292,7 @@ impl Job<'_> {
         let t0 = Instant::now();
         let sol = prob.solve_with(self.method, &rbar, &rvar, &inst.a_min, inst.eps)?;
         let secs = t0.elapsed().as_secs_f64();
+        let st = prob.stats();
         let alpha: Vec<Vec<f64>> = (0..=n)
             .map(|i| (0..=n).map(|j| sol.alpha[(i, j)]).collect())
             .collect();
@@ -291,8 +302,11 @@ impl Job<'_> {
             "feasible": sol.a_delta >= 0.0,
             "alpha": alpha,
             "solve_time_secs": secs,
-            "iterations": prob.stats().last_iterations,
-            "setup_time_secs": prob.stats().last_setup_secs,
+            "iterations": st.last_iterations,
+            "setup_time_secs": st.last_setup_secs,
+            "rounds": st.last_rounds,
+            "links": st.last_links,
+            "bound": st.last_bound.is_finite().then_some(st.last_bound),
         }))
     }
 }

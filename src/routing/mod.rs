@@ -88,6 +88,7 @@
 //! x_k does not hold at x_{k−1} (a handover failure, [`crate::planner::handover`]). Its
 //! patterns are cached apart, keyed by the union of the two link sets.
 
+mod columns;
 mod dual;
 mod eval;
 mod pattern;
@@ -99,6 +100,8 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+pub use columns::SUPPORT_MIN;
+use columns::{Duals, Pricing, best_links};
 pub use dual::DualCertificate;
 pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin};
 use pattern::{Pattern, link_bit, mask_words, set_bit};
@@ -117,6 +120,21 @@ pub enum RoutingMethod {
     Discounted,
     /// One path per node by maximum bottleneck of R̄ − k√R̃.
     SingleRoute,
+}
+
+/// How the SOCP of eq. (5) is solved (`Robust`; the LP and the joint solve are always
+/// dense).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Columns {
+    /// One solve over every link that survives pruning.
+    #[default]
+    Dense,
+    /// Column generation over links (`columns.rs`): solves on a working set of links
+    /// priced by the dual until no left-out link can raise a_Δ. The same optimum within
+    /// the solver's tolerance, certified by an upper bound
+    /// ([`RoutingStats::last_bound`]).
+    Generated,
 }
 
 /// Outcome of one solve.
@@ -254,6 +272,18 @@ pub struct RoutingSettings {
     /// How many dual certificates of recent infeasible SOCP solves (a_Δ* < 0) to keep
     /// for [`RoutingProblem::proves_infeasible`]. Default 8; 0 turns the screen off.
     pub certificates: usize,
+    /// How the robust SOCP is solved: every kept link at once, or column generation over
+    /// links. Default `dense`.
+    pub columns: Columns,
+    /// With `generated` columns: each robot's best out-links by R̄ in the first working
+    /// set (besides the links of the last solve's α). Default 2.
+    pub columns_initial: usize,
+    /// With `generated` columns: at most this many of a sender's links enter the working
+    /// set per round. Default 2.
+    pub columns_add: usize,
+    /// With `generated` columns: rounds before the dense problem is solved instead.
+    /// Default 30.
+    pub columns_max_rounds: u32,
 }
 
 impl Default for RoutingSettings {
@@ -273,6 +303,10 @@ impl Default for RoutingSettings {
             max_patterns: 8,
             iterative_refinement: true,
             certificates: 8,
+            columns: Columns::Dense,
+            columns_initial: 2,
+            columns_add: 2,
+            columns_max_rounds: 30,
         }
     }
 }
@@ -324,6 +358,15 @@ impl RoutingSettings {
         if self.max_patterns == 0 {
             return bad("max_patterns must be ≥ 1".into());
         }
+        for (name, v) in [
+            ("columns_initial", self.columns_initial),
+            ("columns_add", self.columns_add),
+            ("columns_max_rounds", self.columns_max_rounds as usize),
+        ] {
+            if v == 0 {
+                return bad(format!("{name} must be ≥ 1"));
+            }
+        }
         Ok(())
     }
 }
@@ -344,11 +387,27 @@ pub struct RoutingStats {
     /// The solver's own a_Δ (its last iterate) of the last conic solve, before α is
     /// projected onto the constraints; NaN when no solver ran.
     pub last_solver_a_delta: f64,
-    /// Wall time of the last conic solve spent before Clarabel's iterations: pruning
-    /// mask, pattern lookup or build, value fill, and solver setup or value update.
+    /// Wall time of the last conic solve spent outside Clarabel's iterations: pruning
+    /// mask, pattern lookup or build, value fill, solver setup or value update, and with
+    /// generated columns the pricing.
     pub last_setup_secs: f64,
-    /// Wall time of Clarabel's `solve()` in the last conic solve.
+    /// Wall time of Clarabel's `solve()` in the last conic solve (summed over its rounds).
     pub last_iterate_secs: f64,
+    /// Clarabel solves of the last conic solve: 1 for a dense one, the rounds of column
+    /// generation (a dense fallback counts as one more), 0 when no solver ran.
+    pub last_rounds: u32,
+    /// Links of the last conic solve's final pattern: the kept links of a dense solve, the
+    /// working set at the optimum with generated columns.
+    pub last_links: usize,
+    /// With generated columns, the certified upper bound B ≥ a_Δ* on the full problem's
+    /// optimum from the last solve's duals (`columns.rs`); the reported a_Δ is a lower
+    /// bound, so `last_bound − a_delta` bounds the slack left. NaN otherwise.
+    pub last_bound: f64,
+    /// Column-generation rounds, summed.
+    pub rounds: u64,
+    /// Column-generation solves that reached `columns_max_rounds` (or whose round failed)
+    /// and were solved dense.
+    pub dense_fallbacks: u64,
     /// Calls of [`RoutingProblem::proves_infeasible`].
     pub screens: u64,
     /// Of those, the ones a dual certificate proved infeasible (a solve saved).
@@ -418,6 +477,13 @@ pub struct RoutingProblem {
     clock: u64,
     stats: RoutingStats,
     certificates: Certificates,
+    /// Column generation: the working set, the links a round adds, the support of the last
+    /// solve's α, the duals, and scratch.
+    work: Vec<u64>,
+    added: Vec<u64>,
+    support: Vec<u64>,
+    duals: Duals,
+    scratch: Vec<(f64, usize)>,
 }
 
 impl RoutingProblem {
@@ -438,6 +504,11 @@ impl RoutingProblem {
             clock: 0,
             stats: RoutingStats::default(),
             certificates: Certificates::new(n1),
+            work: vec![0; mask_words(n1)],
+            added: vec![0; mask_words(n1)],
+            support: vec![0; mask_words(n1)],
+            duals: Duals::zeros(n1),
+            scratch: Vec::new(),
         }
     }
 
@@ -579,6 +650,9 @@ impl RoutingProblem {
         self.stats.last_solver_a_delta = f64::NAN;
         self.stats.last_setup_secs = 0.0;
         self.stats.last_iterate_secs = 0.0;
+        self.stats.last_rounds = 0;
+        self.stats.last_links = 0;
+        self.stats.last_bound = f64::NAN;
     }
 
     /// Solves eq. (5) *jointly* at two configurations: one α and one a_Δ with every
@@ -623,7 +697,9 @@ impl RoutingProblem {
     /// constraints use, R̃); two configurations make the joint problem of
     /// [`solve_pair_into`](Self::solve_pair_into). The steps: prune the links into a mask,
     /// take the mask's cached pattern, write the rates into it, update (or build) its
-    /// solver, solve, keep a dual certificate of an infeasible optimum, and read α back.
+    /// solver, solve, keep a dual certificate of an infeasible optimum, and read α back;
+    /// with [`Columns::Generated`] (the robust SOCP at one configuration) the same on each
+    /// working set of the column-generation loop.
     fn solve_conic(
         &mut self,
         lp: bool,
@@ -634,12 +710,37 @@ impl RoutingProblem {
     ) -> RoutingStatus {
         let t0 = Instant::now();
         alpha.fill(0.0);
-        if !self.prune(lp, states) {
+        let status = if !self.prune(lp, states) {
             // No link survives pruning: α = 0 is the only routing.
-            return RoutingStatus::Optimal;
-        }
-        let n1 = self.n_robots + 1;
+            RoutingStatus::Optimal
+        } else if let [(_, rates, rvar)] = states
+            && !lp
+            && self.settings.columns == Columns::Generated
+        {
+            self.solve_columns(rates, rvar, a_min, kappa, alpha)
+        } else {
+            self.solve_dense(lp, states, a_min, kappa, alpha)
+        };
+        self.stats.last_setup_secs =
+            (t0.elapsed().as_secs_f64() - self.stats.last_iterate_secs).max(0.0);
+        status
+    }
+
+    /// One solve over every link of `mask`; keeps a dual certificate of an infeasible
+    /// optimum.
+    fn solve_dense(
+        &mut self,
+        lp: bool,
+        states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
+        a_min: &[f64],
+        kappa: f64,
+        alpha: &mut DMatrix<f64>,
+    ) -> RoutingStatus {
+        let Some(idx) = self.solve_pattern(lp, false, states, a_min, kappa) else {
+            return RoutingStatus::SolverFailed;
+        };
         let copies = states.len();
+        let half_duplex = self.settings.half_duplex;
         let cache = if lp {
             &mut self.lp
         } else if copies > 1 {
@@ -647,39 +748,11 @@ impl RoutingProblem {
         } else {
             &mut self.socp
         };
-        let (mask, half_duplex) = (&self.mask, self.settings.half_duplex);
-        let idx = cache.lookup(
-            mask,
-            self.settings.max_patterns,
-            self.clock,
-            &mut self.stats,
-            || Pattern::build(n1, mask, half_duplex, lp, copies),
-        );
-        let pat = &mut cache.entries[idx];
-        let unit = match states {
-            [(_, rates, rvar)] => pat.fill(rates, rvar, a_min, kappa),
-            [(_, ra, va), (_, rb, vb)] => pat.fill_copies(&[(ra, va), (rb, vb)], a_min, kappa),
-            _ => unreachable!("one or two configurations"),
-        };
-        if !prepare_solver(pat, &self.settings, &self.clarabel, &mut self.stats) {
-            return RoutingStatus::SolverFailed;
-        }
-        let Some(solver) = pat.solver.as_mut() else {
-            return RoutingStatus::SolverFailed;
-        };
-        let t1 = Instant::now();
-        solver.solve();
-        self.stats.last_setup_secs = (t1 - t0).as_secs_f64();
-        self.stats.last_iterate_secs = t1.elapsed().as_secs_f64();
-
         let pat = &cache.entries[idx];
         let Some(solver) = pat.solver.as_ref() else {
             return RoutingStatus::SolverFailed;
         };
         let sol = &solver.solution;
-        self.stats.last_iterations = sol.iterations;
-        self.stats.iterations += u64::from(sol.iterations);
-        self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
         // Only infeasible optima are kept: near a feasible one the bound is positive and
         // proves nothing.
         if !lp
@@ -698,12 +771,178 @@ impl RoutingProblem {
             status,
             RoutingStatus::Optimal | RoutingStatus::AlmostOptimal | RoutingStatus::SolverFailed
         ) {
-            read_alpha(alpha, &pat.links, &sol.x, self.settings.half_duplex);
+            read_alpha(alpha, &pat.links, &sol.x, half_duplex);
         }
         if !self.settings.reuse_solver {
             cache.entries[idx].solver = None;
         }
         status
+    }
+
+    /// Column generation over links (`columns.rs`): solves on the working set, prices
+    /// every left-out link with the duals and adds those that can raise a_Δ, until none
+    /// can or the certified bound meets a_Δ within the solver's tolerances. Past
+    /// `columns_max_rounds`, or when a round fails, solves the dense problem instead.
+    fn solve_columns(
+        &mut self,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        kappa: f64,
+        alpha: &mut DMatrix<f64>,
+    ) -> RoutingStatus {
+        let states = [(rbar, rbar, rvar)];
+        let s = &self.settings;
+        let (half_duplex, reuse) = (s.half_duplex, s.reuse_solver);
+        let (max_rounds, add_per_sender) = (s.columns_max_rounds, s.columns_add);
+        let (tol_abs, tol_rel) = (s.tol_gap_abs, s.tol_gap_rel);
+        self.work.fill(0);
+        best_links(
+            rbar,
+            &self.mask,
+            s.columns_initial,
+            &mut self.work,
+            &mut self.scratch,
+        );
+        for ((w, &sup), &m) in self.work.iter_mut().zip(&self.support).zip(&self.mask) {
+            *w |= sup & m;
+        }
+        for _ in 0..max_rounds {
+            self.stats.rounds += 1;
+            let Some(idx) = self.solve_pattern(false, true, &states, a_min, kappa) else {
+                break;
+            };
+            let pat = &self.socp.entries[idx];
+            let Some(solver) = pat.solver.as_ref() else {
+                break;
+            };
+            let sol = &solver.solution;
+            let status = routing_status(sol.status);
+            // A round that stopped short (iteration limit, insufficient progress) still
+            // has a feasible α and a dual point (projected into the cone): it ends the
+            // loop only if the certificate closes the gap, else the dense solve runs.
+            let solved = matches!(
+                status,
+                RoutingStatus::Optimal | RoutingStatus::AlmostOptimal
+            );
+            if status == RoutingStatus::Infeasible || !pat.duals(&sol.z, pat.unit, &mut self.duals)
+            {
+                break;
+            }
+            alpha.fill(0.0);
+            read_alpha(alpha, &pat.links, &sol.x, half_duplex);
+            let infeasible = solved && self.stats.last_solver_a_delta < 0.0;
+            if !reuse {
+                self.socp.entries[idx].solver = None;
+            }
+            let unit = self.socp.entries[idx].unit;
+            let a_delta = robust_margin(alpha, rbar, rvar, a_min, kappa);
+            let n = self.n_robots as f64;
+            let pricing = Pricing {
+                rbar,
+                rvar,
+                a_min,
+                kappa,
+                half_duplex,
+                full: &self.mask,
+                work: &self.work,
+                tau: tol_abs * unit / n,
+                add_per_sender,
+            };
+            self.added.fill(0);
+            let (bound, added) = pricing.run(&self.duals, &mut self.added, &mut self.scratch);
+            self.stats.last_bound = bound;
+            let closed = bound - a_delta <= tol_abs * unit + tol_rel * a_delta.abs();
+            if closed || (solved && added == 0) {
+                if infeasible && self.settings.certificates > 0 {
+                    self.certificates
+                        .keep_duals(&self.duals, self.settings.certificates);
+                }
+                self.remember_support(alpha);
+                return if solved {
+                    status
+                } else {
+                    RoutingStatus::AlmostOptimal
+                };
+            }
+            if !solved || added == 0 {
+                break;
+            }
+            for (w, &a) in self.work.iter_mut().zip(&self.added) {
+                *w |= a;
+            }
+        }
+        self.stats.dense_fallbacks += 1;
+        self.stats.last_bound = f64::NAN;
+        alpha.fill(0.0);
+        let status = self.solve_dense(false, &states, a_min, kappa, alpha);
+        self.remember_support(alpha);
+        status
+    }
+
+    /// Keeps the links that carry flow in `alpha` for the next working set.
+    fn remember_support(&mut self, alpha: &DMatrix<f64>) {
+        let n1 = self.n_robots + 1;
+        self.support.fill(0);
+        for i in 1..n1 {
+            for j in 0..n1 {
+                if j != i && alpha[(i, j)] > SUPPORT_MIN {
+                    set_bit(&mut self.support, link_bit(n1, i, j));
+                }
+            }
+        }
+    }
+
+    /// Solves on the pattern of `mask` (or of the working set, with `working`): takes the
+    /// mask's cached pattern (building it on a miss), writes the rates into it, updates
+    /// (or builds) its solver and solves. Returns the pattern's index in its cache, None
+    /// when Clarabel rejects the data.
+    fn solve_pattern(
+        &mut self,
+        lp: bool,
+        working: bool,
+        states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
+        a_min: &[f64],
+        kappa: f64,
+    ) -> Option<usize> {
+        let n1 = self.n_robots + 1;
+        let copies = states.len();
+        let cache = if lp {
+            &mut self.lp
+        } else if copies > 1 {
+            &mut self.joint
+        } else {
+            &mut self.socp
+        };
+        let mask = if working { &self.work } else { &self.mask };
+        let half_duplex = self.settings.half_duplex;
+        let idx = cache.lookup(
+            mask,
+            self.settings.max_patterns,
+            self.clock,
+            &mut self.stats,
+            || Pattern::build(n1, mask, half_duplex, lp, copies),
+        );
+        let pat = &mut cache.entries[idx];
+        let unit = match states {
+            [(_, rates, rvar)] => pat.fill(rates, rvar, a_min, kappa),
+            [(_, ra, va), (_, rb, vb)] => pat.fill_copies(&[(ra, va), (rb, vb)], a_min, kappa),
+            _ => unreachable!("one or two configurations"),
+        };
+        if !prepare_solver(pat, &self.settings, &self.clarabel, &mut self.stats) {
+            return None;
+        }
+        let solver = pat.solver.as_mut()?;
+        let t1 = Instant::now();
+        solver.solve();
+        self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
+        let sol = &solver.solution;
+        self.stats.last_rounds += 1;
+        self.stats.last_links = pat.links.len();
+        self.stats.last_iterations += sol.iterations;
+        self.stats.iterations += u64::from(sol.iterations);
+        self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
+        Some(idx)
     }
 
     /// Sets `mask` to the kept links: those with `R̄ ≥ r_min` in some configuration (and,
@@ -762,6 +1001,22 @@ impl Certificates {
             let slot = &mut self.kept[k];
             slot.lambda.copy_from_slice(&cert.lambda);
             slot.m.copy_from(&cert.m);
+        }
+        self.next = (self.next + 1) % cap;
+    }
+
+    /// Keeps the certificate of the duals of a column-generation solve (λ, and m zero off
+    /// the working set: a point of the full problem's dual cone).
+    fn keep_duals(&mut self, duals: &Duals, cap: usize) {
+        self.scratch.lambda.copy_from_slice(&duals.lambda);
+        self.scratch.m.copy_from(&duals.m);
+        if self.kept.len() < cap {
+            self.kept.push(self.scratch.clone());
+        } else {
+            let k = self.next % self.kept.len();
+            let slot = &mut self.kept[k];
+            slot.lambda.copy_from_slice(&duals.lambda);
+            slot.m.copy_from(&duals.m);
         }
         self.next = (self.next + 1) % cap;
     }
@@ -953,3 +1208,6 @@ fn validate_input(
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod columns_tests;

@@ -76,6 +76,8 @@ pub(crate) struct Pattern {
     pub solver: Option<DefaultSolver<f64>>,
     /// Logical clock of the last use, for LRU eviction.
     pub last_used: u64,
+    /// The rate unit of the last [`fill`](Self::fill): every cone row is divided by it.
+    pub unit: f64,
 }
 
 /// One entry of a column before sorting: (row, which slot it is).
@@ -318,6 +320,7 @@ impl Pattern {
             cones: rows.cones,
             solver: None,
             last_used: 0,
+            unit: 1.0,
         }
     }
 
@@ -377,6 +380,7 @@ impl Pattern {
         for &(r, i) in &self.amin_rows {
             self.b[r] = -a_min[i] * inv;
         }
+        self.unit = unit;
         unit
     }
 }
@@ -425,4 +429,58 @@ pub(crate) fn bit(mask: &[u64], k: usize) -> bool {
 #[inline]
 pub(crate) fn set_bit(mask: &mut [u64], k: usize) {
     mask[k / 64] |= 1 << (k % 64);
+}
+
+impl Pattern {
+    /// Fills `out` with the dual (λ, μ, ν) of a solve on this (single-configuration SOCP)
+    /// pattern from Clarabel's dual `z`, in rate units for a solve whose rows were divided
+    /// by `unit` (see `columns.rs`): λ_i from robot i's margin (or isolated) row, μ from its
+    /// deviation rows, summed per link into m_ij, ν_i from its budget row, all divided by
+    /// Σλ. Each μ_i is scaled down, if needed, to ‖μ_i‖ ≤ λ_i and negative λ, ν are set
+    /// to 0, so that the point lies in the dual cone exactly, whatever the solver's
+    /// tolerance, and the bound it gives is valid. Links outside the pattern get m = 0.
+    /// False when z gives no usable point (Σλ not positive and finite).
+    pub fn duals(&self, z: &[f64], unit: f64, out: &mut super::columns::Duals) -> bool {
+        assert_eq!(self.copies, 1, "duals of a single-configuration pattern");
+        let total: f64 = self.amin_rows.iter().map(|&(r, _)| z[r].max(0.0)).sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return false;
+        }
+        let inv = 1.0 / total;
+        out.lambda.fill(0.0);
+        out.norm2.fill(0.0);
+        for &(r, i) in &self.amin_rows {
+            out.lambda[i] = z[r].max(0.0);
+        }
+        let rows = &self.a.rowval;
+        let sd = |slot: usize| if slot == NONE { 0.0 } else { z[rows[slot]] };
+        for (&(i, j), s) in self.links.iter().zip(&self.slots) {
+            out.norm2[i] += sd(s.sd_i).powi(2);
+            if j >= 1 {
+                out.norm2[j] += sd(s.sd_j).powi(2);
+            }
+        }
+        // The factor that brings μ_i into the ball of radius λ_i, and the normalisation.
+        for (norm2, &l) in out.norm2.iter_mut().zip(&out.lambda) {
+            let norm = norm2.sqrt();
+            *norm2 = if norm > l { l / norm * inv } else { inv };
+        }
+        out.m.fill(0.0);
+        for (&(i, j), s) in self.links.iter().zip(&self.slots) {
+            let mut m = sd(s.sd_i) * out.norm2[i];
+            if j >= 1 {
+                m += sd(s.sd_j) * out.norm2[j];
+            }
+            out.m[(i, j)] = m;
+        }
+        for l in &mut out.lambda {
+            *l *= inv;
+        }
+        let budget_row0 = self.links.len();
+        out.nu[0] = 0.0;
+        for i in 1..out.nu.len() {
+            out.nu[i] = z[budget_row0 + i - 1].max(0.0) * unit * inv;
+        }
+        true
+    }
 }
