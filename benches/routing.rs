@@ -45,7 +45,7 @@ use nalgebra::DMatrix;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
-use relaynet::routing::{RoutingMethod, RoutingProblem, RoutingSettings, reliability};
+use relaynet::routing::{Columns, RoutingMethod, RoutingProblem, RoutingSettings, reliability};
 use relaynet::stats::erf;
 use std::hint::black_box;
 use std::time::Duration;
@@ -123,6 +123,139 @@ fn walk(n: usize, steps: usize, seed: u64) -> Vec<Instance> {
         });
     }
     out
+}
+
+/// N robots in a chain along a 4 m wide street from the base at the origin (spacing 3 to
+/// 6 m), on a random walk of 0.3 m steps, every pair in line of sight, rates from eq. (4)
+/// as in [`walk`]; half of the robots with a requirement in (0, 0.3). The instances of
+/// `scripts/compare_solvers.py --layout chain`.
+fn chain_walk(n: usize, steps: usize, seed: u64) -> Vec<Instance> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let n1 = n + 1;
+    let mut x = 0.0;
+    let mut pos: Vec<(f64, f64)> = vec![(0.0, 0.0)];
+    for _ in 0..n {
+        x += rng.random_range(3.0..6.0);
+        pos.push((x, rng.random_range(-2.0..2.0)));
+    }
+    let a_min: Vec<f64> = (0..n1)
+        .map(|i| {
+            if i > 0 && rng.random::<f64>() < 0.5 {
+                rng.random_range(0.0..0.3)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let mut out = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        for p in pos.iter_mut().skip(1) {
+            let (dx, dy): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
+            p.0 += 0.3 * dx;
+            p.1 = (p.1 + 0.3 * dy).clamp(-2.0, 2.0);
+        }
+        let mut rbar = DMatrix::zeros(n1, n1);
+        let mut rvar = DMatrix::zeros(n1, n1);
+        for i in 0..n1 {
+            for j in 0..i {
+                let d = ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2))
+                    .sqrt()
+                    .max(0.5);
+                let mean_dbm = -51.0 - 21.0 * d.log10();
+                let (mut s1, mut s2) = (0.0, 0.0);
+                for _ in 0..64 {
+                    let z: f64 = rng.sample(StandardNormal);
+                    let r = erf(10f64
+                        .powf((mean_dbm - 32f64.sqrt() * z + 70.0) / 10.0)
+                        .sqrt());
+                    s1 += r;
+                    s2 += r * r;
+                }
+                let m = s1 / 64.0;
+                let v = (s2 / 64.0 - m * m).max(0.0);
+                (rbar[(i, j)], rbar[(j, i)], rvar[(i, j)], rvar[(j, i)]) = (m, m, v, v);
+            }
+        }
+        out.push(Instance {
+            rbar,
+            rvar,
+            a_min: a_min.clone(),
+        });
+    }
+    out
+}
+
+/// Dense chains (every link kept, `r_min = 0`) at N = 8, 16, 24, 32: the dense solve
+/// against column generation over links, with the default and the planning tolerances.
+fn bench_chains(c: &mut Criterion) {
+    let dense = RoutingSettings {
+        r_min: 0.0,
+        ..Default::default()
+    };
+    let colgen = RoutingSettings {
+        columns: Columns::Generated,
+        ..dense.clone()
+    };
+    let plan_dense = RoutingSettings {
+        r_min: 0.0,
+        ..RoutingSettings::planning()
+    };
+    let plan_colgen = RoutingSettings {
+        columns: Columns::Generated,
+        ..plan_dense.clone()
+    };
+    let variants = [
+        ("dense", dense),
+        ("colgen", colgen),
+        ("planning_dense", plan_dense),
+        ("planning_colgen", plan_colgen),
+    ];
+    for n in [8usize, 16, 24, 32] {
+        let insts = chain_walk(n, 32, 200 + n as u64);
+        let mut group = c.benchmark_group(format!("routing_chain_n{n}"));
+        group
+            .sample_size(10)
+            .warm_up_time(Duration::from_millis(500))
+            .measurement_time(Duration::from_secs(3));
+        for (name, settings) in &variants {
+            let mut prob = RoutingProblem::new(n, settings.clone());
+            let (mut k, mut links, mut max_rounds) = (0, 0usize, 0u32);
+            let (mut setup, mut iterate) = (0.0, 0.0);
+            group.bench_function(BenchmarkId::new(*name, n), |b| {
+                b.iter(|| {
+                    let x = &insts[k % insts.len()];
+                    k += 1;
+                    let a = prob
+                        .solve(&x.rbar, &x.rvar, &x.a_min, EPS)
+                        .map(|s| s.a_delta);
+                    let st = prob.stats();
+                    links += st.last_links;
+                    max_rounds = max_rounds.max(st.last_rounds);
+                    setup += st.last_setup_secs;
+                    iterate += st.last_iterate_secs;
+                    black_box(a.ok())
+                })
+            });
+            let st = prob.stats();
+            let solves = st.solves.max(1) as f64;
+            eprintln!(
+                "routing_chain_n{n}/{name}: {} solves, {:.1} iterations/solve, {:.2} rounds/solve (max {max_rounds}), {:.1} links/solve, {} pattern builds, {} dense fallbacks, {:.2} ms setup + {:.2} ms iterations per solve",
+                st.solves,
+                st.iterations as f64 / solves,
+                if st.rounds > 0 {
+                    st.rounds as f64 / solves
+                } else {
+                    1.0
+                },
+                links as f64 / solves,
+                st.pattern_builds,
+                st.dense_fallbacks,
+                1e3 * setup / solves,
+                1e3 * iterate / solves,
+            );
+        }
+        group.finish();
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -295,5 +428,5 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, bench_chains);
 criterion_main!(benches);

@@ -12,20 +12,31 @@ It prints the median milliseconds per solve for each, side by side, for N = 3, 5
 default, and checks that the a_Δ agree. It writes the instance files (JSON lines) into a
 temporary directory, or reads `--files`.
 
+A second table compares `relaynet route --method colgen` (column generation over links,
+`src/routing/columns.rs`) with the dense solves: its median milliseconds per solve (with the
+default tolerances 1e-8, and with `--tol 1e-6`), the ratio of Clarabel-from-Python's dense
+solve time to it, the rounds of the loop and the links of the working set at the optimum
+(median and largest), and the largest |Δa_Δ| against relaynet's dense solve, which must
+stay within `--colgen-tol` (1e-6).
+
 Python packages: on its first run the script creates a venv with numpy, scipy, cvxpy and
 clarabel from PyPI, about 0.5 GB, at `.venv-solvers/` in the repository root (git-ignored),
 or at `--venv DIR`, and says so before it installs anything. Delete the folder to remove
 it.
 
-Instances: N robots on a random walk (0.5 m steps) in a 30 m square with the sink at a
-corner; eq. (4) path loss (L0 = -51 dBm, n = 2.1, 7.6 dB per wall, 0 to 4 walls per pair,
-none for 40% of pairs), fading variance 32 dB² over a -70 dBm noise floor, R =
-erf(sqrt(SNR)), and the rate moments R̄, R̃ from 64 fading samples per pair (reciprocal
-channel, so symmetric). The walk makes consecutive
+Instances (`--layout walk`, the default): N robots on a random walk (0.5 m steps) in a 30 m
+square with the sink at a corner; eq. (4) path loss (L0 = -51 dBm, n = 2.1, 7.6 dB per
+wall, 0 to 4 walls per pair, none for 40% of pairs), fading variance 32 dB² over a -70 dBm
+noise floor, R = erf(sqrt(SNR)), and the rate moments R̄, R̃ from 64 fading samples per
+pair (reciprocal channel, so symmetric), links with R̄ < 0.01 pruned. `--layout chain`
+(sizes 8, 16, 24, 32 by default): dense chains, N robots along a 4 m wide street from the
+sink (spacing 3 to 6 m), on a random walk of 0.3 m steps, every pair in line of sight and
+every link kept (r_min = 0), as `cargo bench --bench routing -- routing_chain` solves. Half
+of the robots have a requirement a_i,min in (0, 0.3), ε = 0.8. The walk makes consecutive
 instances similar, as the planner's EXTEND steps are.
 
-Usage: python3 scripts/compare_solvers.py [--sizes 3 5 8 10] [--count 60] [--relaynet PATH]
-                                         [--venv DIR]
+Usage: python3 scripts/compare_solvers.py [--layout walk|chain] [--sizes 3 5 8 10]
+                                         [--count 60] [--relaynet PATH] [--venv DIR]
 """
 
 import argparse
@@ -94,19 +105,30 @@ def rate_moments(np, rng, pos, walls):
     return rbar, rvar
 
 
-def make_instances(np, n, count, seed, r_min):
+def make_instances(np, n, count, seed, r_min, layout="walk"):
     rng = np.random.default_rng(seed)
-    pos = np.vstack([[0.0, 0.0], rng.uniform(0.0, 30.0, (n, 2))])
-    walls = np.where(rng.uniform(size=(n + 1, n + 1)) < 0.4, 0, rng.integers(1, 5, (n + 1, n + 1)))
-    walls = np.triu(walls, 1)
-    walls = (walls + walls.T).astype(float)
+    if layout == "chain":
+        x = np.cumsum(rng.uniform(3.0, 6.0, n))
+        pos = np.vstack([[0.0, 0.0], np.column_stack([x, rng.uniform(-2.0, 2.0, n)])])
+        walls = np.zeros((n + 1, n + 1))
+    else:
+        pos = np.vstack([[0.0, 0.0], rng.uniform(0.0, 30.0, (n, 2))])
+        walls = np.where(rng.uniform(size=(n + 1, n + 1)) < 0.4, 0, rng.integers(1, 5, (n + 1, n + 1)))
+        walls = np.triu(walls, 1)
+        walls = (walls + walls.T).astype(float)
     a_min = np.where(rng.uniform(size=n + 1) < 0.5, rng.uniform(0.0, 0.3, n + 1), 0.0)
     a_min[0] = 0.0
     out = []
     for _ in range(count):
-        step = rng.normal(0.0, 0.5, (n + 1, 2))
-        step[0] = 0.0
-        pos = np.clip(pos + step, 0.0, 30.0)
+        if layout == "chain":
+            step = rng.normal(0.0, 0.3, (n + 1, 2))
+            step[0] = 0.0
+            pos = pos + step
+            pos[:, 1] = np.clip(pos[:, 1], -2.0, 2.0)
+        else:
+            step = rng.normal(0.0, 0.5, (n + 1, 2))
+            step[0] = 0.0
+            pos = np.clip(pos + step, 0.0, 30.0)
         rbar, rvar = rate_moments(np, rng, pos, walls)
         out.append(
             {"rbar": rbar.tolist(), "rvar": rvar.tolist(), "a_min": a_min.tolist(), "eps": 0.8, "r_min": r_min}
@@ -253,10 +275,21 @@ def ms(xs):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[3, 5, 8, 10])
+    ap.add_argument(
+        "--layout",
+        choices=["walk", "chain"],
+        default="walk",
+        help="walk: robots in a 30 m square; chain: dense chains along a street, every link kept",
+    )
+    ap.add_argument("--sizes", type=int, nargs="+", help="robots (default 3 5 8 10; chain: 8 16 24 32)")
     ap.add_argument("--count", type=int, default=60, help="instances per size")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--r-min", type=float, default=0.01, help="pruning threshold (all three ways)")
+    ap.add_argument(
+        "--r-min", type=float, help="pruning threshold, all ways (default 0.01; chain: 0, every link kept)"
+    )
+    ap.add_argument(
+        "--colgen-tol", type=float, default=1e-6, help="allowed |a_delta| of column generation against dense"
+    )
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(REPO, "target"))
     ap.add_argument("--relaynet", default=os.path.join(target, "release", "relaynet"))
     ap.add_argument("--files", nargs="*", help="instance JSONL files instead of generated ones")
@@ -268,6 +301,10 @@ def main():
         help="the venv with numpy, scipy, cvxpy and clarabel (created on first use, about 0.5 GB)",
     )
     args = ap.parse_args()
+    if args.sizes is None:
+        args.sizes = [8, 16, 24, 32] if args.layout == "chain" else [3, 5, 8, 10]
+    if args.r_min is None:
+        args.r_min = 0.0 if args.layout == "chain" else 0.01
     if not os.path.exists(args.relaynet):
         sys.exit(f"no relaynet binary at {args.relaynet}: cargo build --release, or pass --relaynet")
     ensure_venv(os.path.abspath(args.venv))
@@ -279,7 +316,7 @@ def main():
             for n in args.sizes:
                 path = os.path.join(tmp, f"routing-n{n}.jsonl")
                 with open(path, "w") as f:
-                    for inst in make_instances(np, n, args.count, args.seed + n, args.r_min):
+                    for inst in make_instances(np, n, args.count, args.seed + n, args.r_min, args.layout):
                         f.write(json.dumps(inst) + "\n")
                 files.append(path)
                 if args.keep:
@@ -297,6 +334,7 @@ def main():
         print(header)
         print(sub)
         ok = True
+        colgen_rows = []
         for path in files:
             insts = [json.loads(l) for l in open(path) if l.strip()]
             n = len(insts[0]["rbar"]) - 1
@@ -306,6 +344,21 @@ def main():
             cold = run_relaynet(args.relaynet, path, cold=True)
             warm = run_relaynet(args.relaynet, path, cold=False)
             plan = run_relaynet(args.relaynet, path, cold=False, extra=["--tol", "1e-6"])
+            cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"])
+            cg_plan = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen", "--tol", "1e-6"])
+            cg_diff = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg, warm))
+            cg_diff_plan = max(abs(c["a_delta"] - p["a_delta"]) for c, p in zip(cg_plan, plan))
+            ok &= cg_diff <= args.colgen_tol
+            gap = max(c["bound"] - c["a_delta"] if c["bound"] is not None else 0.0 for c in cg)
+            colgen_rows.append(
+                f"{n:>3} {len(insts):>5} {statistics.median([d['links'] for d in warm]):>6.0f} "
+                f"{ms([b[3] for b in cl]):>9.3f} {ms([d['solve_time_secs'] for d in warm]):>9.3f} "
+                f"{ms([c['solve_time_secs'] for c in cg]):>9.3f} {ms([c['solve_time_secs'] for c in cg_plan]):>9.3f} "
+                f"{statistics.median([b[3] for b in cl]) / statistics.median([c['solve_time_secs'] for c in cg]):>6.1f}x "
+                f"{statistics.median([c['rounds'] for c in cg]):>4.0f}/{max(c['rounds'] for c in cg):<3} "
+                f"{statistics.median([c['links'] for c in cg]):>5.0f}/{max(c['links'] for c in cg):<5} "
+                f"{cg_diff:>8.1e} {cg_diff_plan:>8.1e} {gap:>8.1e}"
+            )
             diff = 0.0
             for a, b, c, d in zip(cv, cl, cold, warm):
                 diff = max(diff, abs(a[0] - b[0]), abs(a[0] - c["a_delta"]), abs(a[0] - d["a_delta"]))
@@ -332,8 +385,26 @@ def main():
             "plan: warm with --tol 1e-6; setup %cold: share of the cold solve before Clarabel's "
             "iterations; max |Δa_Δ|: cvxpy vs Clarabel-python vs relaynet cold and warm."
         )
+        print()
+        print("column generation (relaynet route --method colgen), median ms per solve")
+        print(
+            f"{'N':>3} {'inst':>5} {'links':>6} {'clar.py':>9} {'relaynet':>9} {'colgen':>9} {'colgen':>9} "
+            f"{'clar.py':>7} {'rounds':>8} {'links':>11} {'max':>8} {'max':>8} {'max':>8}"
+        )
+        print(
+            f"{'':>3} {'':>5} {'dense':>6} {'solve':>9} {'warm':>9} {'warm':>9} {'plan':>9} "
+            f"{'/colgen':>7} {'med/max':>8} {'med/max':>11} {'|Δa_Δ|':>8} {'plan':>8} {'B-a_Δ':>8}"
+        )
+        for row in colgen_rows:
+            print(row)
+        print(
+            "links dense: kept links; clar.py solve: Clarabel's own solve_time on the dense problem; "
+            "relaynet warm: dense, one workspace per N; colgen warm / plan: column generation, tolerances "
+            "1e-8 / 1e-6; rounds: Clarabel solves per instance; links: working set at the optimum; "
+            "max |Δa_Δ|: colgen against relaynet dense (plan: both at 1e-6); B-a_Δ: the certificate's gap."
+        )
         if not ok:
-            sys.exit(f"a_delta disagree by more than {args.tol}")
+            sys.exit(f"a_delta disagree by more than {args.tol} (column generation: {args.colgen_tol})")
 
 
 if __name__ == "__main__":

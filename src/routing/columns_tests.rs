@@ -4,9 +4,11 @@ use super::*;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
+/// Column generation at every N (the default solves teams below 12 robots dense).
 fn generated() -> RoutingSettings {
     RoutingSettings {
         columns: Columns::Generated,
+        columns_min_robots: 1,
         ..Default::default()
     }
 }
@@ -263,6 +265,7 @@ fn column_generation_along_a_motion_and_with_half_duplex_or_planning_tolerances(
                 n,
                 RoutingSettings {
                     columns: Columns::Generated,
+                    columns_min_robots: 1,
                     ..base.clone()
                 },
             );
@@ -321,6 +324,21 @@ fn the_round_limit_falls_back_to_the_dense_solve() {
 }
 
 #[test]
+fn small_teams_are_solved_dense_unless_asked() {
+    let mut rng = StdRng::seed_from_u64(32);
+    let (rbar, rvar, a_min) = chain_instance(&mut rng, 8);
+    let settings = RoutingSettings {
+        columns: Columns::Generated,
+        ..Default::default()
+    };
+    let mut prob = RoutingProblem::new(8, settings);
+    prob.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
+    let st = prob.stats();
+    assert_eq!((st.rounds, st.last_links), (0, 64), "dense below 12 robots");
+    assert!(st.last_bound.is_nan());
+}
+
+#[test]
 fn column_settings_are_validated() {
     for bad in [
         RoutingSettings {
@@ -333,6 +351,10 @@ fn column_settings_are_validated() {
         },
         RoutingSettings {
             columns_max_rounds: 0,
+            ..generated()
+        },
+        RoutingSettings {
+            columns_slack: -1.0,
             ..generated()
         },
     ] {

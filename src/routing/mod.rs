@@ -276,14 +276,21 @@ pub struct RoutingSettings {
     /// links. Default `dense`.
     pub columns: Columns,
     /// With `generated` columns: each robot's best out-links by R̄ in the first working
-    /// set (besides the links of the last solve's α). Default 2.
+    /// set. Default 2.
     pub columns_initial: usize,
+    /// With `generated` columns: the first working set also holds the links whose reduced
+    /// cost at the last column-generation solve's duals is above −`columns_slack` times
+    /// the largest R̄ (besides the links its α used). Default 1e-3; 0 leaves them out.
+    pub columns_slack: f64,
     /// With `generated` columns: at most this many of a sender's links enter the working
-    /// set per round. Default 2.
+    /// set per round, those of largest reduced cost. Default 16.
     pub columns_add: usize,
     /// With `generated` columns: rounds before the dense problem is solved instead.
     /// Default 30.
     pub columns_max_rounds: u32,
+    /// With `generated` columns: teams of fewer robots are solved dense, which is faster
+    /// there (`cargo bench --bench routing -- routing_chain`). Default 12.
+    pub columns_min_robots: usize,
 }
 
 impl Default for RoutingSettings {
@@ -305,8 +312,10 @@ impl Default for RoutingSettings {
             certificates: 8,
             columns: Columns::Dense,
             columns_initial: 2,
-            columns_add: 2,
+            columns_slack: 1e-3,
+            columns_add: 16,
             columns_max_rounds: 30,
+            columns_min_robots: 12,
         }
     }
 }
@@ -357,6 +366,12 @@ impl RoutingSettings {
         }
         if self.max_patterns == 0 {
             return bad("max_patterns must be ≥ 1".into());
+        }
+        if !(self.columns_slack.is_finite() && self.columns_slack >= 0.0) {
+            return bad(format!(
+                "columns_slack = {} must be finite and ≥ 0",
+                self.columns_slack
+            ));
         }
         for (name, v) in [
             ("columns_initial", self.columns_initial),
@@ -484,6 +499,8 @@ pub struct RoutingProblem {
     support: Vec<u64>,
     duals: Duals,
     scratch: Vec<(f64, usize)>,
+    /// Whether `duals` holds the duals of an earlier column-generation solve.
+    have_duals: bool,
 }
 
 impl RoutingProblem {
@@ -509,6 +526,7 @@ impl RoutingProblem {
             support: vec![0; mask_words(n1)],
             duals: Duals::zeros(n1),
             scratch: Vec::new(),
+            have_duals: false,
         }
     }
 
@@ -716,6 +734,7 @@ impl RoutingProblem {
         } else if let [(_, rates, rvar)] = states
             && !lp
             && self.settings.columns == Columns::Generated
+            && self.n_robots >= self.settings.columns_min_robots
         {
             self.solve_columns(rates, rvar, a_min, kappa, alpha)
         } else {
@@ -796,16 +815,37 @@ impl RoutingProblem {
         let (half_duplex, reuse) = (s.half_duplex, s.reuse_solver);
         let (max_rounds, add_per_sender) = (s.columns_max_rounds, s.columns_add);
         let (tol_abs, tol_rel) = (s.tol_gap_abs, s.tol_gap_rel);
+        let (columns_initial, slack) = (s.columns_initial, s.columns_slack);
         self.work.fill(0);
         best_links(
             rbar,
             &self.mask,
-            s.columns_initial,
+            columns_initial,
             &mut self.work,
             &mut self.scratch,
         );
         for ((w, &sup), &m) in self.work.iter_mut().zip(&self.support).zip(&self.mask) {
             *w |= sup & m;
+        }
+        if self.have_duals && slack > 0.0 {
+            // The links that nearly price in at the last solve's duals (`columns.rs`).
+            let unit = rbar.iter().copied().fold(0.0, f64::max);
+            let pricing = Pricing {
+                rbar,
+                rvar,
+                a_min,
+                kappa,
+                half_duplex,
+                full: &self.mask,
+                work: &self.work,
+                tau: -slack * unit,
+                add_per_sender: usize::MAX,
+            };
+            self.added.fill(0);
+            pricing.run(&self.duals, &mut self.added, &mut self.scratch);
+            for (w, &a) in self.work.iter_mut().zip(&self.added) {
+                *w |= a;
+            }
         }
         for _ in 0..max_rounds {
             self.stats.rounds += 1;
@@ -859,6 +899,7 @@ impl RoutingProblem {
                         .keep_duals(&self.duals, self.settings.certificates);
                 }
                 self.remember_support(alpha);
+                self.have_duals = true;
                 return if solved {
                     status
                 } else {
