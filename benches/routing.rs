@@ -39,6 +39,13 @@
 //!
 //! With `r_min = 0.1` the mask changes more often along the walk: at N = 10 it built 9
 //! patterns where `warm` built 2.
+//!
+//! `routing_chain_n{8,16,24,32}` solve dense chains (every link kept, [`chain_walk`]) with
+//! the dense solve and with column generation over links (`columns = generated`), each with
+//! the default and the planning tolerances (`colgen` solves teams below 12 robots dense,
+//! `colgen_every_n` does not); besides the times they print the rounds per
+//! solve and the links of the working set at the optimum. `docs/routing.md` gives the
+//! figures.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
@@ -204,9 +211,14 @@ fn bench_chains(c: &mut Criterion) {
         columns: Columns::Generated,
         ..plan_dense.clone()
     };
+    let colgen_every_n = RoutingSettings {
+        columns_min_robots: 1,
+        ..colgen.clone()
+    };
     let variants = [
         ("dense", dense),
         ("colgen", colgen),
+        ("colgen_every_n", colgen_every_n),
         ("planning_dense", plan_dense),
         ("planning_colgen", plan_colgen),
     ];
@@ -237,7 +249,11 @@ fn bench_chains(c: &mut Criterion) {
                 })
             });
             let st = prob.stats();
-            let solves = st.solves.max(1) as f64;
+            if st.solves == 0 {
+                // Filtered out.
+                continue;
+            }
+            let solves = st.solves as f64;
             eprintln!(
                 "routing_chain_n{n}/{name}: {} solves, {:.1} iterations/solve, {:.2} rounds/solve (max {max_rounds}), {:.1} links/solve, {} pattern builds, {} dense fallbacks, {:.2} ms setup + {:.2} ms iterations per solve",
                 st.solves,
@@ -363,6 +379,9 @@ fn bench(c: &mut Criterion) {
                 })
             });
             let st = prob.stats();
+            if st.solves == 0 {
+                continue;
+            }
             eprintln!(
                 "routing_n{n}/{name}: {} solves, {} pattern builds, {} solver builds, {:.1} iterations/solve",
                 st.solves,
@@ -403,6 +422,9 @@ fn bench(c: &mut Criterion) {
                 })
             });
             let st = prob.stats();
+            if st.solves == 0 {
+                continue;
+            }
             eprintln!(
                 "routing_n{n}/{name}: {} solves, {} pattern builds, {:.1} iterations/solve",
                 st.solves,

@@ -26,10 +26,12 @@ Output: one JSON line per instance, in order:
   feasible         a_Δ ≥ 0: the routing α meets every requirement (false: it cannot)
   alpha            the routing α, (N+1)x(N+1), α_ij the share of time i sends to j
   solve_time_secs, iterations, setup_time_secs   the solve's cost
-  rounds, links    Clarabel solves and links in the final one (the working set at the
-                   optimum with --method colgen; 1 and the kept links otherwise)
+  rounds, links    Clarabel solves, and the links of the last one: the working set at
+                   the optimum with --method colgen, else the kept links (0 and 0 when no
+                   solver ran)
   bound            with --method colgen, the certified upper bound on the optimal a_Δ
-                   from the duals (a_delta ≤ optimum ≤ bound); null otherwise
+                   from the duals (a_delta ≤ optimum ≤ bound); null otherwise (and for
+                   teams of fewer than 12 robots, which colgen solves dense)
 
 A bad instance (or file) does not stop the batch: its line is
   {\"file\": ..., \"instance\": k, \"line\": L, \"error\": ...}

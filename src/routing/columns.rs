@@ -65,15 +65,28 @@
 //!
 //! # The working set
 //! The first W holds, per robot, its [`RoutingSettings::columns_initial`] best out-links
-//! by R̄, and the links that carried flow (α_e > [`SUPPORT_MIN`]) in the workspace's last
-//! column-generation solve, which along a motion are mostly the links of the optimum. Each
-//! round adds, per sender, at most [`RoutingSettings::columns_add`] of its links with
-//! `d_e > τ`, the largest first. Every W is a pruning mask like any other, so its
-//! pattern and Clarabel solver are cached as the dense ones are.
+//! by R̄; the links that carried flow (α_e > [`SUPPORT_MIN`]) in the workspace's last
+//! column-generation solve; and the links whose reduced cost d_e at that solve's duals,
+//! evaluated at the new rates, is above `−columns_slack · u` (default 1e-3 of the largest
+//! R̄). Along a motion these are mostly the links of the new optimum, so that one round
+//! often suffices. Each round adds, per sender, at most [`RoutingSettings::columns_add`]
+//! of its links with `d_e > τ`, the largest first. Every W is a pruning mask like any
+//! other, so its pattern and Clarabel solver are cached as the dense ones are. Teams of
+//! fewer than [`RoutingSettings::columns_min_robots`] robots are solved dense.
+//!
+//! # What it buys
+//! The robust optimum spreads traffic: splitting a robot's flow over k links divides its
+//! variance term by up to k, so on dense chains (every pair in line of sight) the optimum
+//! uses about a third of the links (about 340 of 1024 at N = 32 with α > 1e-4), and the
+//! working set at the optimum is larger still. Interior-point iterations cost less on a
+//! smaller link set, but not in proportion, since the robots' coupling rows stay. The
+//! figures are in `docs/routing.md` (`scripts/compare_solvers.py --layout chain`,
+//! `cargo bench --bench routing -- routing_chain`).
 //!
 //! [`RoutingSettings::columns_max_rounds`]: super::RoutingSettings::columns_max_rounds
 //! [`RoutingSettings::columns_initial`]: super::RoutingSettings::columns_initial
 //! [`RoutingSettings::columns_add`]: super::RoutingSettings::columns_add
+//! [`RoutingSettings::columns_min_robots`]: super::RoutingSettings::columns_min_robots
 
 use nalgebra::DMatrix;
 

@@ -30,7 +30,12 @@
 //! compare on one scale and the reported value is exactly certified by the returned α.
 //!
 //! # Methods ([`RoutingMethod`])
-//! - `Robust`: the SOCP above, solved with Clarabel.
+//! - `Robust`: the SOCP above, solved with Clarabel over every kept link at once
+//!   ([`Columns::Dense`], the default and the reference), or by column generation over
+//!   links ([`Columns::Generated`], `columns.rs`): the SOCP on a working set of links, the
+//!   dual pricing every left-out link, links that can raise a_Δ added, until none can. The
+//!   result is the dense optimum within the solver's tolerance, certified by an upper bound
+//!   from the duals ([`RoutingStats::last_bound`]).
 //! - `Discounted`: the paper's "simple way". Each link is discounted to
 //!   `R̂_ij = R̄_ij − k√R̃_ij` (k = [`RoutingSettings::discount_k`], default κ), links with
 //!   `R̂ ≤ 0` are dropped, and the deterministic LP `max a_Δ s.t. Σ_j α_ij R̂_ij −
