@@ -16,8 +16,8 @@ A second table compares `relaynet route --method colgen` (column generation over
 `src/routing/columns.rs`) with the dense solves: its median milliseconds per solve (with the
 default tolerances 1e-8, and with `--tol 1e-6`), the ratio of Clarabel-from-Python's dense
 solve time to it, the rounds of the loop and the links of the working set at the optimum
-(median and largest), and the largest |Δa_Δ| against relaynet's dense solve, which must
-stay within `--colgen-tol` (1e-6).
+(median and largest), and the largest |Δa_Δ| against relaynet's dense solve at 1e-8, which
+must stay within `--colgen-tol` (1e-6) for the default tolerances.
 
 Python packages: on its first run the script creates a venv with numpy, scipy, cvxpy and
 clarabel from PyPI, about 0.5 GB, at `.venv-solvers/` in the repository root (git-ignored),
@@ -347,7 +347,7 @@ def main():
             cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"])
             cg_plan = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen", "--tol", "1e-6"])
             cg_diff = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg, warm))
-            cg_diff_plan = max(abs(c["a_delta"] - p["a_delta"]) for c, p in zip(cg_plan, plan))
+            cg_diff_plan = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg_plan, warm))
             ok &= cg_diff <= args.colgen_tol
             gap = max(c["bound"] - c["a_delta"] if c["bound"] is not None else 0.0 for c in cg)
             colgen_rows.append(
@@ -401,7 +401,8 @@ def main():
             "links dense: kept links; clar.py solve: Clarabel's own solve_time on the dense problem; "
             "relaynet warm: dense, one workspace per N; colgen warm / plan: column generation, tolerances "
             "1e-8 / 1e-6; rounds: Clarabel solves per instance; links: working set at the optimum; "
-            "max |Δa_Δ|: colgen against relaynet dense (plan: both at 1e-6); B-a_Δ: the certificate's gap."
+            "max |Δa_Δ|: colgen (plan: colgen at 1e-6) against relaynet's dense solve at 1e-8; "
+            "B-a_Δ: the largest gap of colgen's certificate (its dual bound B minus its a_Δ)."
         )
         if not ok:
             sys.exit(f"a_delta disagree by more than {args.tol} (column generation: {args.colgen_tol})")

@@ -503,3 +503,43 @@ fn cli_route_names_file_and_line_of_bad_input() {
         assert!(err.contains(msg), "{msg} not in {err}");
     }
 }
+
+#[test]
+fn cli_route_colgen_matches_the_dense_solve_and_prints_its_certificate() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = StdRng::seed_from_u64(28);
+    // 12 to 16 robots: column generation runs (smaller teams are solved dense).
+    let insts: Vec<Instance> = (0..5).map(|k| radio_instance(&mut rng, 12 + k)).collect();
+    let path = write_jsonl(dir.path(), "big.jsonl", &insts);
+    let parse = |out: std::process::Output| -> Vec<serde_json::Value> {
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let dense = parse(relaynet(&[path.as_os_str()]));
+    let colgen = parse(relaynet(&[
+        path.as_os_str(),
+        "--method".as_ref(),
+        "colgen".as_ref(),
+    ]));
+    assert_eq!(colgen.len(), insts.len());
+    for (d, c) in dense.iter().zip(&colgen) {
+        let (ad, ac) = (
+            d["a_delta"].as_f64().unwrap(),
+            c["a_delta"].as_f64().unwrap(),
+        );
+        assert!((ad - ac).abs() <= 1e-6, "colgen {ac} vs dense {ad}");
+        let bound = c["bound"].as_f64().expect("a certificate");
+        assert!(bound >= ad - 1e-7 && bound - ac <= 1e-6, "bound {bound}");
+        assert!(c["rounds"].as_u64().unwrap() >= 1);
+        assert!(c["links"].as_u64().unwrap() <= d["links"].as_u64().unwrap());
+        assert_eq!(d["bound"], serde_json::Value::Null);
+    }
+}
