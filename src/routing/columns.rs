@@ -39,7 +39,7 @@
 //! (R̃_ij drops out: at α_ij = 0 the standard deviation √ã_i has zero slope in α_ij).
 //! If every left-out link has d_e ≤ 0, the extended point is feasible for the full dual
 //! with the restricted dual's objective D_W, so the full optimum is at most D_W, which
-//! equals the restricted optimum (strong duality); since the restricted α is feasible for
+//! equals the restricted optimum (strong duality); as the restricted α is feasible for
 //! the full problem, it is optimal there. A left-out link with d_e > 0 can raise a_Δ
 //! (it violates the full dual's constraint); it joins W and the loop repeats. W only
 //! grows, so the loop ends after at most one round per link; [`RoutingSettings::
@@ -79,7 +79,7 @@
 //! variance term by up to k, so on dense chains (every pair in line of sight) the optimum
 //! uses about a third of the links (about 340 of 1024 at N = 32 with α > 1e-4), and the
 //! working set at the optimum is larger still. Interior-point iterations cost less on a
-//! smaller link set, but not in proportion, since the robots' coupling rows stay. The
+//! smaller link set, but not in proportion, as the robots' coupling rows stay. The
 //! figures are in `docs/routing.md` (`scripts/compare_solvers.py --layout chain`,
 //! `cargo bench --bench routing -- routing_chain`).
 //!
