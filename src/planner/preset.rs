@@ -34,39 +34,12 @@
 //!   extension of `docs/planner.md` on. `docs/planner.md` lists, in one table, each key
 //!   in which it differs from `paper`.
 
-use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
+pub use super::settings::Preset;
 use super::settings::{PlannerSettings, PlannerSettingsError, SamplerKind};
 
-/// A named set of `[planner]` defaults (`[planner] preset`, `--preset`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Preset {
-    /// Alg. 1–3 of the paper with no extension.
-    Paper,
-    /// relaynet's planner: Alg. 1–3 with every extension.
-    #[default]
-    Relaynet,
-}
-
 impl Preset {
-    /// Every preset, in the order the bench lists them.
-    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Relaynet];
-
-    /// The preset's name as a world file spells it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Preset::Paper => "paper",
-            Preset::Relaynet => "relaynet",
-        }
-    }
-
-    /// The preset of `name`, if there is one.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|p| p.name() == name)
-    }
-
     /// The `[planner]` settings this preset stands for.
     pub fn settings(self) -> PlannerSettings {
         match self {
@@ -115,12 +88,6 @@ pub const EXTENSIONS: [&[&str]; 13] = [
     &["alpha_cache"],
     &["smoothing"],
 ];
-
-impl std::fmt::Display for Preset {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
 
 /// The keys set explicitly in a `[planner]` table (`preset` aside), with their values:
 /// they win over any preset's defaults. Nested tables (`routing_settings`) override key

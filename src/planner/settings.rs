@@ -11,7 +11,6 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use super::preset::Preset;
 use crate::routing::{RoutingMethod, RoutingSettings};
 
 /// Which sampler RANDOMSTATE uses.
@@ -334,6 +333,41 @@ impl PlannerSettings {
             });
         }
         Ok(())
+    }
+}
+
+/// A named set of `[planner]` defaults (`[planner] preset`, `--preset`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// Alg. 1–3 of the paper with no extension.
+    Paper,
+    /// relaynet's planner: Alg. 1–3 with every extension.
+    #[default]
+    Relaynet,
+}
+
+impl Preset {
+    /// Every preset, in the order the bench lists them.
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Relaynet];
+
+    /// The preset's name as a world file spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Relaynet => "relaynet",
+        }
+    }
+
+    /// The preset of `name`, if there is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

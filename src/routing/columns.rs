@@ -90,35 +90,11 @@
 
 use nalgebra::DMatrix;
 
-use super::pattern::{bit, link_bit, set_bit};
+use super::pattern::{Duals, bit, link_bit, set_bit};
 
 /// A link carried flow in a solve when its α exceeds this; such links start the next
 /// column-generation solve's working set.
 pub const SUPPORT_MIN: f64 = 1e-6;
-
-/// The restricted problem's dual (λ, μ, ν) in rate units, extended to every link.
-#[derive(Clone, Debug)]
-pub(crate) struct Duals {
-    /// λ_i, normalised to Σλ = 1 (entry 0 is 0: the sink has no constraint).
-    pub lambda: Vec<f64>,
-    /// ν_i of the budget rows, in rate units (entry 0 unused).
-    pub nu: Vec<f64>,
-    /// m_ij = μ_i,ij + μ_j,ij for the links of W, zero for the others.
-    pub m: DMatrix<f64>,
-    /// Scratch: ‖μ_i‖² per node.
-    pub norm2: Vec<f64>,
-}
-
-impl Duals {
-    pub fn zeros(n1: usize) -> Self {
-        Self {
-            lambda: vec![0.0; n1],
-            nu: vec![0.0; n1],
-            m: DMatrix::zeros(n1, n1),
-            norm2: vec![0.0; n1],
-        }
-    }
-}
 
 /// The problem a round prices against.
 pub(crate) struct Pricing<'a> {

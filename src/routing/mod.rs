@@ -106,10 +106,10 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 pub use columns::SUPPORT_MIN;
-use columns::{Duals, Pricing, best_links};
+use columns::{Pricing, best_links};
 pub use dual::DualCertificate;
 pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin};
-use pattern::{Pattern, link_bit, mask_words, set_bit};
+use pattern::{Duals, Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
 
 use crate::stats::norm_ppf;

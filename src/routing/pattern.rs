@@ -431,6 +431,30 @@ pub(crate) fn set_bit(mask: &mut [u64], k: usize) {
     mask[k / 64] |= 1 << (k % 64);
 }
 
+/// The restricted problem's dual (λ, μ, ν) in rate units, extended to every link.
+#[derive(Clone, Debug)]
+pub(crate) struct Duals {
+    /// λ_i, normalised to Σλ = 1 (entry 0 is 0: the sink has no constraint).
+    pub lambda: Vec<f64>,
+    /// ν_i of the budget rows, in rate units (entry 0 unused).
+    pub nu: Vec<f64>,
+    /// m_ij = μ_i,ij + μ_j,ij for the links of W, zero for the others.
+    pub m: DMatrix<f64>,
+    /// Scratch: ‖μ_i‖² per node.
+    pub norm2: Vec<f64>,
+}
+
+impl Duals {
+    pub fn zeros(n1: usize) -> Self {
+        Self {
+            lambda: vec![0.0; n1],
+            nu: vec![0.0; n1],
+            m: DMatrix::zeros(n1, n1),
+            norm2: vec![0.0; n1],
+        }
+    }
+}
+
 impl Pattern {
     /// Fills `out` with the dual (λ, μ, ν) of a solve on this (single-configuration SOCP)
     /// pattern from Clarabel's dual `z`, in rate units for a solve whose rows were divided
@@ -440,7 +464,7 @@ impl Pattern {
     /// to 0, so that the point lies in the dual cone exactly, whatever the solver's
     /// tolerance, and the bound it gives is valid. Links outside the pattern get m = 0.
     /// False when z gives no usable point (Σλ not positive and finite).
-    pub fn duals(&self, z: &[f64], unit: f64, out: &mut super::columns::Duals) -> bool {
+    pub fn duals(&self, z: &[f64], unit: f64, out: &mut Duals) -> bool {
         assert_eq!(self.copies, 1, "duals of a single-configuration pattern");
         let total: f64 = self.amin_rows.iter().map(|&(r, _)| z[r].max(0.0)).sum();
         if !(total > 0.0 && total.is_finite()) {
