@@ -137,7 +137,15 @@ fn explicit_keys_win_over_the_preset_in_the_file_and_on_the_command_line() {
     // The CLI names the preset and the keys, in the table and in the report.
     let out = relaynet(
         dir.path(),
-        &["plan", "tiny.toml", "--preset", "relaynet", "-q"],
+        &[
+            "plan",
+            "tiny.toml",
+            "--preset",
+            "relaynet",
+            "-q",
+            "--out",
+            "plan.json",
+        ],
     );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -146,6 +154,10 @@ fn explicit_keys_win_over_the_preset_in_the_file_and_on_the_command_line() {
         ),
         "{text}"
     );
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plan.json")).unwrap())
+            .expect("plan JSON");
+    assert_eq!(plan["preset"], "relaynet");
     let out = relaynet(
         dir.path(),
         &[

@@ -259,6 +259,7 @@ where
         };
         MissionPlan {
             world: world.name.clone(),
+            preset: self.settings.preset,
             seed,
             solved,
             complete: incomplete_reason.is_none(),

@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use super::sampling::PredictedGoal;
 use super::ser;
+use super::settings::Preset;
 use super::stats::PlanStats;
 use crate::Point;
 
@@ -121,6 +122,8 @@ pub struct SubtaskPlan {
 pub struct MissionPlan {
     /// World name.
     pub world: String,
+    /// The planner preset the settings started from ([`Preset`]).
+    pub preset: Preset,
     /// The seed the subtask seeds derive from ([`crate::seed::subtask_seed`]).
     pub seed: u64,
     /// True when every subtask was solved.
