@@ -15,17 +15,7 @@ use rand::{RngExt, SeedableRng};
 use relaynet::Point;
 use relaynet::radio::{FreeSpace, LinkGeometry, RadioModel, RadioParams};
 
-/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
-#[allow(dead_code)]
-fn scenario_of_str(
-    text: &str,
-    path: &std::path::Path,
-) -> Result<relaynet::world::World, relaynet::world::WorldError> {
-    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
-}
-
 /// The world of a world file.
-#[allow(dead_code)]
 fn scenario_load(
     path: impl AsRef<std::path::Path>,
 ) -> Result<relaynet::world::World, relaynet::world::WorldError> {

@@ -15,23 +15,6 @@ use relaynet::bench::{
 };
 use relaynet::planner::PlannerSettings;
 
-/// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
-#[allow(dead_code)]
-fn scenario_of_str(
-    text: &str,
-    path: &std::path::Path,
-) -> Result<relaynet::world::World, relaynet::world::WorldError> {
-    relaynet::scenario::Scenario::from_toml_str(text, path).map(|s| s.world)
-}
-
-/// The world of a world file.
-#[allow(dead_code)]
-fn scenario_load(
-    path: impl AsRef<std::path::Path>,
-) -> Result<relaynet::world::World, relaynet::world::WorldError> {
-    relaynet::scenario::Scenario::load(path).map(|s| s.world)
-}
-
 /// A fake trial: everything is drawn from the trial's seed, so equal seeds give equal
 /// rows whatever the thread or order. It sleeps a little to shuffle finishing order.
 fn fake(spec: &TrialSpec) -> TrialResult {

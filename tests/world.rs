@@ -8,7 +8,6 @@ use relaynet::Point;
 use relaynet::world::{Bounds, Map, Mission, OccupancyGrid, Requirements, Team, World};
 
 /// The world of a world file's text (its `[planner]` and `[sim]` tables checked too).
-#[allow(dead_code)]
 fn scenario_of_str(
     text: &str,
     path: &std::path::Path,
@@ -17,7 +16,6 @@ fn scenario_of_str(
 }
 
 /// The world of a world file.
-#[allow(dead_code)]
 fn scenario_load(
     path: impl AsRef<std::path::Path>,
 ) -> Result<relaynet::world::World, relaynet::world::WorldError> {
