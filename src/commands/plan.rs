@@ -164,9 +164,10 @@ fn print_plan(out: &mut impl Write, world: &World, plan: &MissionPlan) -> std::i
         .collect();
     writeln!(
         out,
-        "total {:.3} s: {}",
+        "total {:.3} s: {}; the world's grids and fields took {:.3} s before planning",
         plan.planning_time_secs,
-        parts.join(", ")
+        parts.join(", "),
+        plan.preparation_secs
     )?;
     writeln!(
         out,

@@ -69,23 +69,30 @@ fn neighbours(grid: &OccupancyGrid, (c, r): Cell) -> impl Iterator<Item = (Cell,
         (-1, -1),
     ];
     let (w, h) = (grid.width as i64, grid.height as i64);
-    let free = move |c: i64, r: i64| {
-        c >= 0 && r >= 0 && c < w && r < h && !occ(grid, c as usize, r as usize)
+    let (c, r) = (c as i64, r as i64);
+    let free =
+        |c: i64, r: i64| c >= 0 && r >= 0 && c < w && r < h && !occ(grid, c as usize, r as usize);
+    // Each cell is read once: a diagonal move needs its own cell and the two orthogonal
+    // ones it passes between, which are the first four moves.
+    let open: [bool; 8] = MOVES.map(|(dc, dr)| free(c + dc, r + dr));
+    let side = move |d: i64, k_plus: usize, k_minus: usize| {
+        if d > 0 { open[k_plus] } else { open[k_minus] }
     };
-    MOVES.iter().filter_map(move |&(dc, dr)| {
-        let (nc, nr) = (c as i64 + dc, r as i64 + dr);
-        if !free(nc, nr) {
+    (0..8).filter_map(move |k| {
+        let (dc, dr) = MOVES[k];
+        if !open[k] {
             return None;
         }
-        if dc != 0 && dr != 0 && !(free(c as i64 + dc, r as i64) && free(c as i64, r as i64 + dr)) {
+        let diagonal = dc != 0 && dr != 0;
+        if diagonal && !(side(dc, 0, 1) && side(dr, 2, 3)) {
             return None;
         }
-        let cost = if dc != 0 && dr != 0 {
+        let cost = if diagonal {
             std::f64::consts::SQRT_2
         } else {
             1.0
         };
-        Some(((nc as usize, nr as usize), cost))
+        Some((((c + dc) as usize, (r + dr) as usize), cost))
     })
 }
 
@@ -99,15 +106,15 @@ pub fn astar(grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>
 }
 
 thread_local! {
-    /// A*'s per-cell arrays, reused by every search on this thread.
-    static SCRATCH: std::cell::RefCell<AstarScratch> = std::cell::RefCell::new(AstarScratch::default());
+    /// The per-cell arrays of A* and Dijkstra, reused by every search on this thread.
+    static SCRATCH: std::cell::RefCell<SearchScratch> = std::cell::RefCell::new(SearchScratch::default());
 }
 
-/// Per-cell state of A* that needs no clearing between searches: an entry is valid only
-/// where its stamp is the current search's, so a short search costs what it explores, not
-/// the size of the grid.
+/// Per-cell state of a grid search that needs no clearing between searches: an entry is
+/// valid only where its stamp is the current search's, so a short search costs what it
+/// explores, not the size of the grid.
 #[derive(Default)]
-struct AstarScratch {
+struct SearchScratch {
     search: u32,
     /// The search that last reached each cell (its `g` and `parent` are valid then).
     seen: Vec<u32>,
@@ -115,14 +122,64 @@ struct AstarScratch {
     closed: Vec<u32>,
     g: Vec<f64>,
     parent: Vec<usize>,
-    open: BinaryHeap<Open>,
+    open: OpenSet,
 }
 
-impl AstarScratch {
-    fn astar(&mut self, grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>, f64)> {
-        let w = grid.width;
-        let idx = |(c, r): Cell| r * w + c;
-        let n = grid.width * grid.height;
+/// The open set of A* and Dijkstra, a priority queue in the order of [`Open`] whose
+/// entries are bucketed by ⌊f⌋: a search pops keys that never fall below the last one
+/// popped (the octile heuristic is consistent), so only the current bucket needs to be a
+/// heap, and a push beyond it is an append. A key that rounding puts below the current
+/// bucket joins the current one, so every pop is the least entry, as a single heap's.
+#[derive(Default)]
+struct OpenSet {
+    /// The current bucket's index.
+    current: usize,
+    /// The entries of the current bucket and below.
+    heap: BinaryHeap<Open>,
+    /// The entries of later buckets, by index.
+    later: Vec<Vec<Open>>,
+    /// How many entries `later` holds.
+    pending: usize,
+}
+
+impl OpenSet {
+    fn clear(&mut self) {
+        self.current = 0;
+        self.heap.clear();
+        self.later.iter_mut().for_each(Vec::clear);
+        self.pending = 0;
+    }
+
+    fn push(&mut self, entry: Open) {
+        // Keys are finite and non-negative: the cast is the floor.
+        let b = entry.f as usize;
+        if b <= self.current {
+            self.heap.push(entry);
+            return;
+        }
+        if self.later.len() <= b {
+            self.later.resize_with(b + 1, Vec::new);
+        }
+        self.later[b].push(entry);
+        self.pending += 1;
+    }
+
+    fn pop(&mut self) -> Option<Open> {
+        while self.heap.is_empty() && self.pending > 0 {
+            self.current += 1;
+            if let Some(bucket) = self.later.get_mut(self.current) {
+                self.pending -= bucket.len();
+                self.heap.extend(bucket.drain(..));
+            }
+        }
+        self.heap.pop()
+    }
+}
+
+impl SearchScratch {
+    /// Starts a search over a grid of `n` cells from cell index `i0` with key `f0`, and
+    /// returns its stamp.
+    fn begin(&mut self, n: usize, i0: usize, f0: f64) -> u32 {
         if self.seen.len() != n || self.search == u32::MAX {
             self.seen = vec![0; n];
             self.closed = vec![0; n];
@@ -133,20 +190,54 @@ impl AstarScratch {
         self.search += 1;
         let now = self.search;
         self.open.clear();
-        let i0 = idx(start);
         self.seen[i0] = now;
         self.g[i0] = 0.0;
         self.parent[i0] = usize::MAX;
         self.open.push(Open {
-            f: octile(start, goal),
+            f: f0,
             g: 0.0,
             idx: i0,
         });
-        while let Some(Open { g: gc, idx: i, .. }) = self.open.pop() {
-            if self.closed[i] == now {
-                continue;
+        now
+    }
+
+    /// Relaxes the edge from closed cell `i` (at `gc`) to `j` at cost `cost`; `h` is `j`'s
+    /// heuristic (0 for Dijkstra).
+    fn relax(&mut self, now: u32, i: usize, gc: f64, j: usize, cost: f64, h: f64) {
+        let cand = gc + cost;
+        let g_j = if self.seen[j] == now {
+            self.g[j]
+        } else {
+            f64::INFINITY
+        };
+        if self.closed[j] != now && cand < g_j {
+            self.seen[j] = now;
+            self.g[j] = cand;
+            self.parent[j] = i;
+            self.open.push(Open {
+                f: cand + h,
+                g: cand,
+                idx: j,
+            });
+        }
+    }
+
+    /// The next open cell to close, with its `g`; `None` when the open set is empty.
+    fn close_next(&mut self, now: u32) -> Option<(usize, f64)> {
+        while let Some(Open { g, idx, .. }) = self.open.pop() {
+            if self.closed[idx] != now {
+                self.closed[idx] = now;
+                return Some((idx, g));
             }
-            self.closed[i] = now;
+        }
+        None
+    }
+
+    fn astar(&mut self, grid: &OccupancyGrid, start: Cell, goal: Cell) -> Option<(Vec<Cell>, f64)> {
+        let w = grid.width;
+        let idx = |(c, r): Cell| r * w + c;
+        let now = self.begin(grid.width * grid.height, idx(start), octile(start, goal));
+        while let Some((i, gc)) = self.close_next(now) {
             let cell = (i % w, i / w);
             if cell == goal {
                 let mut path = vec![cell];
@@ -159,26 +250,37 @@ impl AstarScratch {
                 return Some((path, gc));
             }
             for (nb, cost) in neighbours(grid, cell) {
-                let j = idx(nb);
-                let cand = gc + cost;
-                let g_j = if self.seen[j] == now {
-                    self.g[j]
-                } else {
-                    f64::INFINITY
-                };
-                if self.closed[j] != now && cand < g_j {
-                    self.seen[j] = now;
-                    self.g[j] = cand;
-                    self.parent[j] = i;
-                    self.open.push(Open {
-                        f: cand + octile(nb, goal),
-                        g: cand,
-                        idx: j,
-                    });
-                }
+                self.relax(now, i, gc, idx(nb), cost, octile(nb, goal));
             }
         }
         None
+    }
+
+    /// Dijkstra from the free cell `source` that stops once the distances it settles,
+    /// times `resolution_m`, reach `horizon_m`; calls `settle(cell index, distance,
+    /// parent index)` for every cell it settles, in order of distance. With `weight`, a
+    /// step costs its length times the mean factor of the two cells it joins.
+    fn dijkstra(
+        &mut self,
+        grid: &OccupancyGrid,
+        source: Cell,
+        weight: Option<&[f64]>,
+        horizon_m: f64,
+        mut settle: impl FnMut(usize, f64, usize),
+    ) {
+        let w = grid.width;
+        let now = self.begin(grid.width * grid.height, source.1 * w + source.0, 0.0);
+        while let Some((i, gc)) = self.close_next(now) {
+            if gc * grid.resolution_m >= horizon_m {
+                break;
+            }
+            settle(i, gc, self.parent[i]);
+            for (nb, cost) in neighbours(grid, (i % w, i / w)) {
+                let j = nb.1 * w + nb.0;
+                let cost = weight.map_or(cost, |f| cost * 0.5 * (f[i] + f[j]));
+                self.relax(now, i, gc, j, cost, 0.0);
+            }
+        }
     }
 }
 
@@ -205,57 +307,20 @@ impl DistanceField {
     /// Dijkstra with a cost factor per cell (row-major, ≥ 1): a step costs its length
     /// times the mean factor of the two cells it joins. `None` weighs every cell 1.
     pub fn weighted(grid: &OccupancyGrid, source: Cell, weight: Option<&[f64]>) -> Self {
-        Self::dijkstra(grid, source, weight, f64::INFINITY)
-    }
-
-    /// Dijkstra that stops once the distances it settles, times `resolution_m`, reach
-    /// `horizon_m`: every cell nearer than that has its exact distance; every other cell
-    /// reads at least `horizon_m`.
-    fn dijkstra(
-        grid: &OccupancyGrid,
-        source: Cell,
-        weight: Option<&[f64]>,
-        horizon_m: f64,
-    ) -> Self {
-        let w = grid.width;
         let n = grid.width * grid.height;
         let mut dist = vec![f64::INFINITY; n];
         let mut parent = vec![usize::MAX; n];
-        let mut closed = vec![false; n];
-        let mut open = BinaryHeap::new();
-        if source.0 < grid.width && source.1 < grid.height && !occ(grid, source.0, source.1) {
-            let i = source.1 * w + source.0;
-            dist[i] = 0.0;
-            open.push(Open {
-                f: 0.0,
-                g: 0.0,
-                idx: i,
+        if is_free(grid, source) {
+            SCRATCH.with(|s| {
+                s.borrow_mut()
+                    .dijkstra(grid, source, weight, f64::INFINITY, |i, d, p| {
+                        dist[i] = d;
+                        parent[i] = p;
+                    })
             });
         }
-        while let Some(Open { g: gc, idx: i, .. }) = open.pop() {
-            if closed[i] {
-                continue;
-            }
-            if gc * grid.resolution_m >= horizon_m {
-                break;
-            }
-            closed[i] = true;
-            for (nb, cost) in neighbours(grid, (i % w, i / w)) {
-                let j = nb.1 * w + nb.0;
-                let cand = gc + weight.map_or(cost, |f| cost * 0.5 * (f[i] + f[j]));
-                if !closed[j] && cand < dist[j] {
-                    dist[j] = cand;
-                    parent[j] = i;
-                    open.push(Open {
-                        f: cand,
-                        g: cand,
-                        idx: j,
-                    });
-                }
-            }
-        }
         Self {
-            width: w,
+            width: grid.width,
             dist,
             parent,
         }
@@ -283,36 +348,50 @@ impl DistanceField {
     }
 }
 
+/// True when `cell` is in the grid and free.
+fn is_free(grid: &OccupancyGrid, (c, r): Cell) -> bool {
+    c < grid.width && r < grid.height && !occ(grid, c, r)
+}
+
 /// Distances to one goal around the walls: the 8-connected grid distance of
 /// [`DistanceField`] on `grid`, from the nearest free cell of a point on a blocked cell
-/// (within `snap` steps; a disk in a doorway can sit on a conservatively inflated cell).
+/// (within `snap` steps; a disk in a doorway can sit on a conservatively inflated cell),
+/// as far as a horizon.
 #[derive(Clone, Debug)]
 pub struct GoalDistance {
     grid: Arc<OccupancyGrid>,
-    field: Option<DistanceField>,
+    /// The cells nearer than the horizon, by cell index, with their distances in cells.
+    near: Vec<(usize, f64)>,
     snap: usize,
 }
 
 impl GoalDistance {
     /// One Dijkstra from `goal` over `grid`, as far as `horizon_m`: distances below it
-    /// are exact, the others read at least `horizon_m` (a caller that only asks whether a
-    /// point is nearer than the horizon gets the answer of a full Dijkstra).
+    /// are exact, the others read infinite (a caller that only asks whether a point is
+    /// nearer than the horizon gets the answer of a full Dijkstra). It keeps only the
+    /// cells it settles, so a short horizon costs what it explores, not the grid.
     pub fn new(grid: Arc<OccupancyGrid>, goal: Point, snap: usize, horizon_m: f64) -> Self {
-        let field = nearest_free_cell(&grid, cell_of(&grid, goal), snap)
-            .map(|c| DistanceField::dijkstra(&grid, c, None, horizon_m));
-        Self { grid, field, snap }
+        let mut near = Vec::new();
+        if let Some(c) = nearest_free_cell(&grid, cell_of(&grid, goal), snap) {
+            SCRATCH.with(|s| {
+                s.borrow_mut()
+                    .dijkstra(&grid, c, None, horizon_m, |i, d, _| near.push((i, d)))
+            });
+        }
+        near.sort_unstable_by_key(|&(i, _)| i);
+        Self { grid, near, snap }
     }
 
-    /// The distance from `p` to the goal, metres (see [`GoalDistance::new`] beyond the
-    /// horizon); infinite when no path is known.
+    /// The distance from `p` to the goal, metres; infinite beyond the horizon and when no
+    /// path is known.
     pub fn at(&self, p: Point) -> f64 {
-        let Some(field) = &self.field else {
+        let Some((c, r)) = nearest_free_cell(&self.grid, cell_of(&self.grid, p), self.snap) else {
             return f64::INFINITY;
         };
-        nearest_free_cell(&self.grid, cell_of(&self.grid, p), self.snap)
-            .map_or(f64::INFINITY, |c| {
-                field.distance(c) * self.grid.resolution_m
-            })
+        let k = r * self.grid.width + c;
+        self.near
+            .binary_search_by_key(&k, |&(i, _)| i)
+            .map_or(f64::INFINITY, |at| self.near[at].1 * self.grid.resolution_m)
     }
 }
 
@@ -407,39 +486,58 @@ pub fn grid_route(grid: &OccupancyGrid, from: Point, to: Point, snap: usize) -> 
 /// True when every cell the segment a–b touches (a supercover traversal, in cell units
 /// with cell centres at integer + ½) is free.
 pub fn grid_line_is_free(grid: &OccupancyGrid, a: Point, b: Point) -> bool {
-    let res = grid.resolution_m;
-    let to_cell = |p: Point| ((p.x - grid.origin.x) / res, (p.y - grid.origin.y) / res);
-    let (ax, ay) = to_cell(a);
-    let (bx, by) = to_cell(b);
-    let len = ((bx - ax).powi(2) + (by - ay).powi(2)).sqrt();
-    // Sample at a quarter cell and test the cells around each sample point, conservative
-    // enough on a grid that is already inflated.
-    let n = (len * 4.0).ceil().max(1.0) as usize;
-    let (w, h) = (grid.width as f64, grid.height as f64);
-    for k in 0..=n {
-        let t = k as f64 / n as f64;
-        let (x, y) = (ax + t * (bx - ax), ay + t * (by - ay));
-        for (ox, oy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-            let (u, v) = (x + ox, y + oy);
-            // In the grid iff 0 ≤ u < width (likewise v); there truncation is the floor.
-            if u < 0.0 || v < 0.0 || u >= w || v >= h {
-                return false;
-            }
-            if occ(grid, u as usize, v as usize) {
-                return false;
-            }
-        }
+    let line = LineSamples::new(grid, a, b);
+    (0..=line.n).all(|k| line.sample_is_free(grid, k))
+}
+
+/// The samples [`grid_line_is_free`] tests along a segment: every quarter cell, in cell
+/// units, the cells around each sample point. Conservative enough on a grid that is
+/// already inflated.
+struct LineSamples {
+    a: (f64, f64),
+    b: (f64, f64),
+    /// Samples `0..=n`.
+    n: usize,
+}
+
+impl LineSamples {
+    fn new(grid: &OccupancyGrid, a: Point, b: Point) -> Self {
+        let res = grid.resolution_m;
+        let to_cell = |p: Point| ((p.x - grid.origin.x) / res, (p.y - grid.origin.y) / res);
+        let (a, b) = (to_cell(a), to_cell(b));
+        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        let n = (len * 4.0).ceil().max(1.0) as usize;
+        Self { a, b, n }
     }
-    true
+
+    /// Sample `k`, in cell units.
+    fn point(&self, k: usize) -> (f64, f64) {
+        let t = k as f64 / self.n as f64;
+        (
+            self.a.0 + t * (self.b.0 - self.a.0),
+            self.a.1 + t * (self.b.1 - self.a.1),
+        )
+    }
+
+    /// True when the cells within a quarter cell of sample `k` are in the grid and free.
+    fn sample_is_free(&self, grid: &OccupancyGrid, k: usize) -> bool {
+        let (x, y) = self.point(k);
+        let (w, h) = (grid.width as f64, grid.height as f64);
+        [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
+            .iter()
+            .all(|&(ox, oy)| {
+                let (u, v) = (x + ox, y + oy);
+                // In the grid iff 0 ≤ u < width (likewise v); there truncation is the floor.
+                u >= 0.0 && v >= 0.0 && u < w && v < h && !occ(grid, u as usize, v as usize)
+            })
+    }
 }
 
 /// Occupied-cell counts over rectangles of a grid (a summed-area table of the cells
-/// around a path), so that [`shorten`] can accept a line whose whole neighbourhood is free
-/// in O(1) instead of sampling it. It only ever answers "surely free"; anything else falls
-/// back to [`grid_line_is_free`], so the result is exactly that of sampling every line.
+/// around a path), so that [`shorten`] passes a stretch of a line whose neighbourhood is
+/// free in O(1) and samples only the stretches near walls: the answer is exactly that of
+/// [`grid_line_is_free`].
 struct FreeBoxes {
-    resolution_m: f64,
-    origin: Point,
     /// Cell range covered: columns `c0..c0 + w`, rows `r0..r0 + h`.
     c0: i64,
     r0: i64,
@@ -479,28 +577,18 @@ impl FreeBoxes {
                 sum[k] = sum[k - stride] + row;
             }
         }
-        Self {
-            resolution_m: res,
-            origin: grid.origin,
-            c0,
-            r0,
-            w,
-            h,
-            sum,
-        }
+        Self { c0, r0, w, h, sum }
     }
 
-    /// True when every cell that [`grid_line_is_free`] may test for the line a–b (the
-    /// cells within a quarter cell of it, with a cell to spare for rounding) is inside the
-    /// table and free.
-    fn surely_free(&self, a: Point, b: Point) -> bool {
-        let (res, o) = (self.resolution_m, self.origin);
-        let (ax, ay) = ((a.x - o.x) / res, (a.y - o.y) / res);
-        let (bx, by) = ((b.x - o.x) / res, (b.y - o.y) / res);
-        let lo_c = (ax.min(bx) - 0.25).floor() as i64 - 1;
-        let hi_c = (ax.max(bx) + 0.25).floor() as i64 + 1;
-        let lo_r = (ay.min(by) - 0.25).floor() as i64 - 1;
-        let hi_r = (ay.max(by) + 0.25).floor() as i64 + 1;
+    /// True when the cells within a quarter cell of the box with corners `p` and `q`
+    /// (cell units) are inside the table and free: the cells [`LineSamples`] tests for
+    /// every sample between two samples `p` and `q` (a sample's coordinates are monotone
+    /// in its index, also in floating point).
+    fn box_is_free(&self, p: (f64, f64), q: (f64, f64)) -> bool {
+        let lo_c = (p.0.min(q.0) - 0.25).floor() as i64;
+        let hi_c = (p.0.max(q.0) + 0.25).floor() as i64;
+        let lo_r = (p.1.min(q.1) - 0.25).floor() as i64;
+        let hi_r = (p.1.max(q.1) + 0.25).floor() as i64;
         if lo_c < self.c0 || lo_r < self.r0 || hi_c >= self.c0 + self.w || hi_r >= self.r0 + self.h
         {
             return false;
@@ -512,7 +600,33 @@ impl FreeBoxes {
             at(hi_r + 1, hi_c + 1) + at(lo_r, lo_c) - at(lo_r, hi_c + 1) - at(hi_r + 1, lo_c);
         blocked == 0
     }
+
+    /// [`grid_line_is_free`] for a–b, by stretches: a stretch of samples whose box is
+    /// free passes at once, a short one is sampled, a long one is halved. The samples lie
+    /// between their stretch's ends, so the answer is that of sampling every one.
+    fn line_is_free(&self, grid: &OccupancyGrid, a: Point, b: Point) -> bool {
+        let line = LineSamples::new(grid, a, b);
+        let mut stack = vec![(0, line.n)];
+        while let Some((k0, k1)) = stack.pop() {
+            if self.box_is_free(line.point(k0), line.point(k1)) {
+                continue;
+            }
+            if k1 - k0 <= SAMPLED_STRETCH {
+                if !(k0..=k1).all(|k| line.sample_is_free(grid, k)) {
+                    return false;
+                }
+                continue;
+            }
+            let mid = k0 + (k1 - k0) / 2;
+            stack.push((mid + 1, k1));
+            stack.push((k0, mid));
+        }
+        true
+    }
 }
+
+/// Samples in a stretch short enough to test one by one rather than halve (one cell).
+const SAMPLED_STRETCH: usize = 4;
 
 /// String pulling: keeps a vertex only when the straight line from the last kept vertex
 /// to the next one would cross a blocked cell.
@@ -521,7 +635,7 @@ pub fn shorten(grid: &OccupancyGrid, points: &[Point]) -> Vec<Point> {
         return points.to_vec();
     }
     let boxes = FreeBoxes::around(grid, points);
-    let visible = |a: Point, b: Point| boxes.surely_free(a, b) || grid_line_is_free(grid, a, b);
+    let visible = |a: Point, b: Point| boxes.line_is_free(grid, a, b);
     let mut out = vec![points[0]];
     let mut anchor = 0;
     let mut i = 1;
@@ -893,6 +1007,89 @@ mod tests {
         for w in short.windows(2) {
             assert!(grid_line_is_free(&g, w[0], w[1]));
         }
+    }
+
+    #[test]
+    fn the_bucketed_open_set_pops_as_one_heap() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let (mut set, mut heap) = (OpenSet::default(), BinaryHeap::new());
+        for round in 0..3 {
+            set.clear();
+            heap.clear();
+            let mut last = 0.0_f64;
+            for k in 0..4000 {
+                // Keys at or above the last popped, some a rounding below it, with ties.
+                let f = match rng.random_range(0..10) {
+                    0 => (last - 1e-13).max(0.0),
+                    1 => last,
+                    _ => last + rng.random_range(0.0..3.0_f64).floor() * 0.5,
+                };
+                let e = Open {
+                    f,
+                    g: rng.random_range(0..4) as f64,
+                    idx: rng.random_range(0..50),
+                };
+                set.push(e);
+                heap.push(e);
+                if k % 3 == round {
+                    let (a, b) = (set.pop(), heap.pop());
+                    assert!(a == b, "pop {k}");
+                    last = a.map_or(last, |e| e.f);
+                }
+            }
+            while let Some(b) = heap.pop() {
+                assert!(set.pop() == Some(b));
+            }
+            assert!(set.pop().is_none());
+        }
+    }
+
+    #[test]
+    fn stretches_of_a_line_answer_as_sampling_every_point() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let (w, h) = (60, 40);
+        let mut g = OccupancyGrid {
+            width: w,
+            height: h,
+            resolution_m: 0.1,
+            origin: Point::new(-1.0, 2.0),
+            occupied: vec![false; w * h],
+        };
+        // Walls and scattered cells, so that lines pass free boxes, graze walls and cross
+        // them.
+        for c in 10..50 {
+            g.occupied[20 * w + c] = true;
+        }
+        for _ in 0..60 {
+            let k = rng.random_range(0..w * h);
+            g.occupied[k] = true;
+        }
+        let corner = |rng: &mut rand::rngs::StdRng| {
+            Point::new(
+                -1.05 + 6.1 * rng.random::<f64>(),
+                1.95 + 4.1 * rng.random::<f64>(),
+            )
+        };
+        let points: Vec<Point> = (0..40).map(|_| corner(&mut rng)).collect();
+        let boxes = FreeBoxes::around(&g, &points);
+        let (mut free, mut blocked) = (0, 0);
+        for a in &points {
+            for b in &points {
+                let exact = grid_line_is_free(&g, *a, *b);
+                assert_eq!(boxes.line_is_free(&g, *a, *b), exact, "{a} – {b}");
+                if exact {
+                    free += 1;
+                } else {
+                    blocked += 1;
+                }
+            }
+        }
+        assert!(
+            free > 100 && blocked > 100,
+            "{free} free, {blocked} blocked"
+        );
     }
 
     #[test]

@@ -265,6 +265,7 @@ where
             complete: incomplete_reason.is_none(),
             incomplete_reason,
             planning_time_secs: subtasks.iter().map(|s| s.stats.planning_time_secs).sum(),
+            preparation_secs: self.preparation_secs(),
             subtasks,
         }
     }

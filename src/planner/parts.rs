@@ -10,13 +10,14 @@
 //! forked, the chain sampler's refiner.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use super::extend::{ExtendPath, ExtendSettings, Extender};
 use super::grid::{self, GoalDistance};
 use super::rrt::Rrt;
 use super::sampling::chain::{ChainMap, TakenRoute};
 use super::sampling::{FreeCells, PredictedGoal, predicted_goal};
-use super::settings::{PlannerSettings, PlannerSettingsError};
+use super::settings::{PlannerSettings, PlannerSettingsError, SamplerKind};
 use super::validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
 use crate::Point;
 use crate::world::{OccupancyGrid, World};
@@ -31,9 +32,11 @@ pub struct Planner<'w, G = MapGeometry<'w>, N = WorldNetwork<'w>> {
     pub(super) extender: Extender,
     pub(super) rrt: Rrt,
     pub(super) scratch: ExtendPath,
-    /// The map rasterised for A*: inflated by the radius, and not inflated (the fallback
-    /// when a passage is narrower than the conservative grid admits). Built on first use.
-    grids: Option<[Arc<OccupancyGrid>; 2]>,
+    /// The map rasterised for A*, inflated by the radius. Built on first use.
+    inflated: Option<Arc<OccupancyGrid>>,
+    /// The map rasterised and not inflated: A*'s fallback when a passage is narrower
+    /// than the conservative grid admits. Built on first use.
+    bare: Option<Arc<OccupancyGrid>>,
     /// The free cells of the inflated grid, for sampling (Y_free)^N. Built on first use.
     free_cells: Option<Option<Arc<FreeCells>>>,
     /// The chain sampler's grid and the base's distance field. Built on first use.
@@ -43,6 +46,8 @@ pub struct Planner<'w, G = MapGeometry<'w>, N = WorldNetwork<'w>> {
     /// The distance field from the last goal asked for on the inflated grid, which
     /// decides when the goal tree grows ([`Planner::goal_distance`]).
     goal_field: Option<(Point, Arc<GoalDistance>)>,
+    /// Wall time [`Planner::prepare`] took, seconds.
+    preparation_secs: f64,
 }
 
 impl<'w> Planner<'w> {
@@ -85,20 +90,51 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
             joint_handover: settings.joint_handover,
             alpha_cache: settings.alpha_cache,
         };
-        Ok(Self {
+        let mut planner = Self {
             world,
             geometry,
             network,
             extender: Extender::new(dim, extend),
             rrt: Rrt::new(dim, n + 1),
             scratch: ExtendPath::new(dim, n + 1),
-            grids: None,
+            inflated: None,
+            bare: None,
             free_cells: None,
             chain_map: None,
             chain_routes: Vec::new(),
             goal_field: None,
+            preparation_secs: 0.0,
             settings,
-        })
+        };
+        planner.prepare();
+        Ok(planner)
+    }
+
+    /// Builds, once for the world, what the settings' sampler stands on: the inflated
+    /// grid, the team's free cells and, for the chain sampler, the chain map with the
+    /// base's distance field. No subtask, attempt or restart builds them again, and
+    /// their time is the planner's preparation, not a subtask's planning.
+    fn prepare(&mut self) {
+        let t = Instant::now();
+        if self.settings.sample_free_space {
+            self.free_cells();
+        }
+        match self.settings.sampler {
+            SamplerKind::Chain => {
+                self.chain_map();
+            }
+            SamplerKind::Predicted => {
+                self.inflated_grid();
+            }
+            SamplerKind::Uniform | SamplerKind::Goal => {}
+        }
+        self.preparation_secs = t.elapsed().as_secs_f64();
+    }
+
+    /// Wall time spent building the world's grids and fields when the planner was made,
+    /// seconds ([`Planner::with_parts`]).
+    pub fn preparation_secs(&self) -> f64 {
+        self.preparation_secs
     }
 
     /// The settings in use.
@@ -119,17 +155,22 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         self.rrt.counters = Default::default();
     }
 
-    /// The map rasterised at `grid_resolution_m`, inflated by the radius and not.
-    fn grids(&mut self) -> &[Arc<OccupancyGrid>; 2] {
-        let res = self.settings.grid_resolution_m;
-        let radius = self.world.team.radius_m;
+    /// The map rasterised at `grid_resolution_m` and inflated by the radius.
+    fn inflated_grid(&mut self) -> Arc<OccupancyGrid> {
+        let (res, radius) = (self.settings.grid_resolution_m, self.world.team.radius_m);
         let map = &self.world.map;
-        self.grids.get_or_insert_with(|| {
-            [
-                Arc::new(map.rasterize(res, radius)),
-                Arc::new(map.rasterize(res, 0.0)),
-            ]
-        })
+        self.inflated
+            .get_or_insert_with(|| Arc::new(map.rasterize(res, radius)))
+            .clone()
+    }
+
+    /// The map rasterised at `grid_resolution_m`, not inflated.
+    fn bare_grid(&mut self) -> Arc<OccupancyGrid> {
+        let res = self.settings.grid_resolution_m;
+        let map = &self.world.map;
+        self.bare
+            .get_or_insert_with(|| Arc::new(map.rasterize(res, 0.0)))
+            .clone()
     }
 
     /// The free cells of the inflated grid that the team can reach: the components of the
@@ -140,13 +181,13 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         if self.free_cells.is_none() {
             let snap = self.snap_cells(2);
             let world = self.world;
-            let grid = &self.grids()[0];
+            let grid = self.inflated_grid();
             let seeds: Vec<grid::Cell> = std::iter::once(world.team.base)
                 .chain(world.team.robots.iter().copied())
-                .filter_map(|p| grid::nearest_free_cell(grid, grid::cell_of(grid, p), snap))
+                .filter_map(|p| grid::nearest_free_cell(&grid, grid::cell_of(&grid, p), snap))
                 .collect();
-            let mask = grid::reachable_cells(grid, &seeds);
-            self.free_cells = Some(FreeCells::from_mask(grid, &mask).map(Arc::new));
+            let mask = grid::reachable_cells(&grid, &seeds);
+            self.free_cells = Some(FreeCells::from_mask(&grid, &mask).map(Arc::new));
         }
         self.free_cells.clone().flatten()
     }
@@ -165,7 +206,7 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
                 .map
                 .rasterize(res, radius + self.settings.chain_clearance_m);
             let map = ChainMap::new(clear, base, snap)
-                .or_else(|| ChainMap::new(self.grids()[0].as_ref().clone(), base, snap));
+                .or_else(|| ChainMap::new(self.inflated_grid().as_ref().clone(), base, snap));
             self.chain_map = Some(map.map(Arc::new));
         }
         self.chain_map.clone().flatten()
@@ -189,12 +230,7 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         }
         let snap = self.snap_cells(2);
         let horizon = self.settings.goal_tree_radius_m;
-        let d = Arc::new(GoalDistance::new(
-            self.grids()[0].clone(),
-            goal,
-            snap,
-            horizon,
-        ));
+        let d = Arc::new(GoalDistance::new(self.inflated_grid(), goal, snap, horizon));
         self.goal_field = Some((goal, d.clone()));
         d
     }
@@ -202,10 +238,8 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
     /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
     pub fn shortest_path(&mut self, from: Point, to: Point) -> Option<Vec<Point>> {
         let snap = self.snap_cells(2);
-        let grids = self.grids();
-        grids
-            .iter()
-            .find_map(|grid| grid::grid_route(grid, from, to, snap))
+        grid::grid_route(&self.inflated_grid(), from, to, snap)
+            .or_else(|| grid::grid_route(&self.bare_grid(), from, to, snap))
     }
 
     /// X̃_g of Alg. 3 for the leader's goal `goal` with the team at `robots`.

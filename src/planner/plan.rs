@@ -136,6 +136,11 @@ pub struct MissionPlan {
     pub incomplete_reason: Option<String>,
     /// Sum of the subtasks' planning times, seconds.
     pub planning_time_secs: f64,
+    /// Wall time the planner spent building the world's grids and fields before the
+    /// first subtask ([`Planner::preparation_secs`](super::Planner::preparation_secs)),
+    /// seconds; not part of `planning_time_secs`.
+    #[serde(default)]
+    pub preparation_secs: f64,
     /// One plan per waypoint attempted, in order; planning stops at the first failure.
     pub subtasks: Vec<SubtaskPlan>,
 }

@@ -213,6 +213,11 @@ impl<'w> Simulator<'w> {
         self.planning.superseded += 1;
     }
 
+    /// The planner's preparation of the world's grids and fields, in the totals.
+    pub fn note_preparation(&mut self, secs: f64) {
+        self.planning.preparation_secs += secs;
+    }
+
     /// A plan's work, in its waypoint's entry and in the totals.
     fn add_work(&mut self, plan: &SubtaskPlan, wall_secs: f64) {
         let entry = self.waypoint_entry(plan.waypoint, plan);
@@ -668,6 +673,7 @@ pub fn run_mission(
     // One planner for the mission and its re-plans: the rest of a mission planned after
     // a re-plan starts with the α that re-plan ended with.
     let mut planner = Planner::try_new(world, planner)?;
+    sim.note_preparation(planner.preparation_secs());
     let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
 
     // The plans of waypoints `first..`, from where the team stood at `first`.

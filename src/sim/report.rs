@@ -14,11 +14,11 @@
 //! | `collisions`, `collision_events` | contact episodes with time, robot, what, where |
 //! | `mission_duration_secs`, `samples`, `steps` | simulated time, channel samples, physics steps |
 //! | `planning_time_secs`, `sim_wall_secs`, `realtime_factor` | wall clock: planning, simulation (planning excluded), simulated / simulation wall seconds |
-//! | `replans`, `routing_changes`, `planning`, `sim` | re-plans, α switches, planner totals (`plans` flown or re-planned, `superseded` stale ones, time, nodes, solves, states), the `[sim]` settings used |
+//! | `replans`, `routing_changes`, `planning`, `sim` | re-plans, α switches, planner totals (`plans` flown or re-planned, `superseded` stale ones, time, the world's `preparation_secs` before planning, nodes, solves, states), the `[sim]` settings used |
 //! | `preset`, `planner_overrides` | the planner preset (`paper` or `relaynet`) and the `[planner]` keys the world file set over it |
 //!
 //! Only the three wall-clock keys (and `planning_time_secs` inside `waypoints` and
-//! `planning`) differ between two runs of the same world and seed;
+//! `planning`, and `planning.preparation_secs`) differ between two runs of the same world and seed;
 //! [`Report::without_wall_clock`] zeroes them.
 
 use std::io::Write;
@@ -117,6 +117,9 @@ pub struct PlanningTotals {
     pub superseded: usize,
     /// Wall time, seconds.
     pub planning_time_secs: f64,
+    /// Wall time the planner spent on the world's grids and fields before the first
+    /// subtask, seconds (not part of `planning_time_secs`).
+    pub preparation_secs: f64,
     /// The planner's work over every plan (flattened: `tree_nodes`, `socp_solves`, …).
     #[serde(flatten)]
     pub work: Work,
@@ -232,6 +235,7 @@ impl Report {
         r.sim_wall_secs = 0.0;
         r.realtime_factor = None;
         r.planning.planning_time_secs = 0.0;
+        r.planning.preparation_secs = 0.0;
         for w in &mut r.waypoints {
             w.planning_time_secs = 0.0;
         }

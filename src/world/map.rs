@@ -249,9 +249,14 @@ impl Map {
                     );
                     for row in r0..=r1 {
                         for col in c0..=c1 {
+                            // A cell already blocked needs no more distance tests.
+                            let k = row * width + col;
+                            if out.occupied[k] {
+                                continue;
+                            }
                             let lo = Point::new(cell_lo(col, b.min.x), cell_lo(row, b.min.y));
                             if segment_square_dist2(u, v, lo, res) <= r2 {
-                                out.occupied[row * width + col] = true;
+                                out.occupied[k] = true;
                             }
                         }
                     }
@@ -273,6 +278,9 @@ impl Map {
                             let y0 = cell_lo(row, b.min.y);
                             let gy = (y0 - (sy0 + gr)).max(sy0 - (y0 + res)).max(0.0);
                             for col in c0..=c1 {
+                                if out.occupied[row * width + col] {
+                                    continue;
+                                }
                                 let x0 = cell_lo(col, b.min.x);
                                 let gx = (x0 - (sx0 + gr)).max(sx0 - (x0 + res)).max(0.0);
                                 // Touching squares (gap 0) block even at zero inflation;
