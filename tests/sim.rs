@@ -208,6 +208,28 @@ fn free_plan_does_not_collide() {
 }
 
 #[test]
+fn a_relay_that_needs_nothing_and_carries_nothing_is_never_below() {
+    // Relay 1 (a_min = 0) carries no flow, so â_1 = 0 at every sample: eq. (5) accepts
+    // it with a_Δ = 0, and the metric agrees that it is not below its threshold.
+    let w = world(vec![], vec![p(3.0, 8.0), p(2.0, 5.0)], 0.25, 0.5);
+    let mut a = DMatrix::zeros(3, 3);
+    a[(2, 0)] = 1.0;
+    let stay = plan(vec![
+        state(vec![p(3.0, 8.0), p(2.0, 5.0)], &a),
+        state(vec![p(3.0, 8.0), p(4.0, 5.0)], &a),
+    ]);
+    let r = simulate(&w, 5, &[stay], &mut NullObserver);
+    assert!(r.samples > 0);
+    assert_eq!(r.nodes[0].a_min, 0.0);
+    assert_eq!(r.nodes[0].mean_a_hat, 0.0, "the relay carries nothing");
+    assert_eq!(r.nodes[0].samples_below, 0);
+    assert!(
+        r.nodes[1].mean_a_hat > 0.25,
+        "the leader's link to the base carries it"
+    );
+}
+
+#[test]
 fn robots_that_cross_collide_with_each_other() {
     let w = world(vec![], vec![p(5.0, 4.0), p(5.0, 6.0)], 0.0, 0.5);
     let a = chain_alpha(2);

@@ -1,12 +1,21 @@
-//! Accumulators of eq. (9): per node, how often `â_i > a_i,min` fails, and the predicted
-//! probability `Φ((ā_i − a_i,min)/√ã_i)` averaged over the same samples.
+//! Accumulators of eq. (9): per node, how often `â_i` falls below `a_i,min`, and the
+//! predicted probability `Φ((ā_i − a_i,min)/√ã_i)` averaged over the same samples.
+//!
+//! A sample is below when `â_i < a_i,min`, the complement of the planner's
+//! `P[a_i ≥ a_i,min]` in eq. (5). Eq. (9) writes `â_i > a_i,min`; the two differ only at
+//! `â_i = a_i,min`, which a continuous rate reaches only as a relay with `a_i,min = 0`
+//! that carries no flow: it needs nothing, eq. (5) accepts it with a_Δ = 0, and it is not
+//! counted below.
 
 use crate::stats::norm_cdf;
 
-/// Eq. (9) fails: `â_i > a_i,min` does not hold (a NaN rate fails too).
+/// Node i is below its threshold: `â_i ≥ a_i,min` does not hold (a NaN rate is below).
 #[inline]
 pub(crate) fn fails(a_hat: f64, a_min: f64) -> bool {
-    a_hat.partial_cmp(&a_min) != Some(std::cmp::Ordering::Greater)
+    matches!(
+        a_hat.partial_cmp(&a_min),
+        None | Some(std::cmp::Ordering::Less)
+    )
 }
 
 /// P[a_i ≥ a_i,min] under the Gaussian prediction; a degenerate `ã_i = 0` is a step.
@@ -172,6 +181,25 @@ mod tests {
         w.clear();
         w.push(&[0.0, 0.0], &a_min);
         assert!(!w.short(0.0), "a window that is not full never triggers");
+    }
+
+    #[test]
+    fn a_relay_that_needs_nothing_and_carries_nothing_is_not_below() {
+        // a_min = 0 and no flow: â_i = 0, which eq. (5) accepts (a_Δ = 0).
+        assert!(!fails(0.0, 0.0));
+        assert!(fails(-1e-12, 0.0));
+        assert!(fails(0.2499, 0.25) && !fails(0.25, 0.25) && !fails(0.3, 0.25));
+        assert!(fails(f64::NAN, 0.0), "a NaN rate is below");
+        let mut m = Metrics::new(3);
+        let any = m.add(
+            &[0.0; 3],
+            &[0.0; 3],
+            &[0.0, 0.0, 0.1],
+            &[0.0, 0.0, 0.25],
+            |_, _| {},
+        );
+        assert!(any);
+        assert_eq!(m.below, vec![0, 0, 1]);
     }
 
     #[test]

@@ -28,7 +28,9 @@
 //!   and α. By default the truth channel *is* the planner's model (eq. 4 with independent
 //!   Gaussian fading `F ~ N(0, σ_F²)` per sample); [`TruthChannel`] adds documented
 //!   departures from it to measure robustness to model error.
-//! * **Metrics (eq. 9).** Node `i` fails a sample when `â_i(t) > a_i,min` does not hold.
+//! * **Metrics (eq. 9).** Node `i` fails a sample when `â_i(t) ≥ a_i,min` does not hold,
+//!   the complement of the planner's `P[a_i ≥ a_i,min]` (eq. 9's `>` differs only for a
+//!   relay with `a_i,min = 0` that carries no flow: it needs nothing, and eq. (5) accepts it).
 //!   The report gives, per node, the fraction of samples that fail and the mean predicted
 //!   probability `Φ((ā_i − a_i,min)/√ã_i)`; the fraction of samples in which any node fails
 //!   (the union) and the sum over nodes (the paper's 13.8 %). Node `i`'s budget holds when
@@ -170,7 +172,7 @@ impl Default for TruthChannel {
 ///
 /// When enabled, the simulator watches the last `window_samples` channel samples of the
 /// subtask being executed. As soon as the window is full and some node `i` failed
-/// (`â_i ≤ a_i,min`) in more than a fraction `1 − ε` of them, execution stops where the
+/// (`â_i < a_i,min`) in more than a fraction `1 − ε` of them, execution stops where the
 /// team is, a [`SimEvent::Replanned`] is emitted, and the planner plans the same waypoint
 /// again from the current configuration (with fresh draws from the planner's RNG stream);
 /// the window restarts empty. At most `max_per_subtask` re-plans happen per waypoint;

@@ -6,7 +6,7 @@
 //! |---|---|
 //! | `world`, `world_file`, `seed` | what ran |
 //! | `confidence`, `budget` | ε and the budget `1 − ε` each node's fraction must stay within |
-//! | `nodes` | per robot: `id`, `role` (`leader`/`relay`), `a_min`, `fraction_below` (eq. 9 fails), `samples_below`, `predicted_probability` (mean `Φ((ā − a_min)/√ã)`), `mean_a_hat`, `mean_abar`, `budget_holds` (`null` when nothing was flown) |
+//! | `nodes` | per robot: `id`, `role` (`leader`/`relay`), `a_min`, `fraction_below` (`â_i < a_i,min`, eq. 9 fails), `samples_below`, `predicted_probability` (mean `Φ((ā − a_min)/√ã)`), `mean_a_hat`, `mean_abar`, `budget_holds` (`null` when nothing was flown) |
 //! | `union_fraction_below` | fraction of samples in which any node fails |
 //! | `sum_fraction_below` | Σ_i `fraction_below` (the paper's 13.8 %) |
 //! | `budgets_hold`, `budgets_note` | every node's `fraction_below ≤ budget`; `null` with the reason in `budgets_note` when no channel sample was taken (nothing was flown), since a budget over no samples is not held |
@@ -49,7 +49,7 @@ pub struct NodeReport {
     pub role: Role,
     /// a_i,min.
     pub a_min: f64,
-    /// Fraction of samples with `â_i ≤ a_i,min` (eq. 9 fails).
+    /// Fraction of samples with `â_i < a_i,min` (eq. 9 fails).
     pub fraction_below: f64,
     /// Number of such samples.
     pub samples_below: u64,
