@@ -466,6 +466,36 @@ fn check_json_holds_the_whole_validated_world() {
 }
 
 #[test]
+fn check_gives_each_waypoint_the_margin_of_the_team_along_its_route() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = relaynet(root, &["check", "worlds/levine.toml"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    let at = text.find("chain     a_Δ").expect("the chain section");
+    let margins: Vec<f64> = text[at..]
+        .lines()
+        .skip(1)
+        .take(5)
+        .map(|l| l.rsplit(": ").next().unwrap().parse().expect(l))
+        .collect();
+    // The planner solves every Levine waypoint, and the chain it aims for holds there.
+    assert_eq!(margins.len(), 5, "{text}");
+    assert!(margins.iter().all(|a| (0.0..1.0).contains(a)), "{margins:?}");
+    let out = relaynet(root, &["check", "worlds/levine.toml", "--json"]);
+    let w: Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let json: Vec<f64> = w["chain_a_delta"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(json.len(), 5);
+    for (a, b) in json.iter().zip(&margins) {
+        assert!((a - b).abs() < 5e-4, "{json:?} against {margins:?}");
+    }
+}
+
+#[test]
 fn check_finds_an_unreachable_waypoint_and_strict_makes_it_an_error() {
     let dir = folder(&boxed_world("[[4.0, 4.5], [9.0, 4.5]]"));
     let out = relaynet(dir.path(), &["check", "tiny.toml"]);

@@ -8,6 +8,13 @@
 //! its start to every waypoint, and that the planner's goal prediction (Alg. 3), which
 //! lays a path from the base to each waypoint, finds one. A waypoint that fails is a
 //! warning (exit 0); with `--strict` it is an error (exit 2).
+//!
+//! For each waypoint it then gives the margin a_Δ of eq. (5) with the whole team laid
+//! along the route from the base, relays at its corners or at equal links and the leader
+//! at the goal (the chain configuration the planner's chain sampler aims for,
+//! [`Planner::chain_route_choices`], the best of its routes): a_Δ ≥ 0 shows the goal
+//! feasible for this team and by how much; a negative margin says that this chain falls
+//! short, not that every configuration does.
 
 use std::fmt::Write as _;
 use std::process::ExitCode;
@@ -39,12 +46,13 @@ pub struct Args {
 /// (exit 2 through main).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let scenario = Scenario::load(&args.file)?;
-    let problems = reach_problems(&scenario)?;
+    let mut planner = Planner::try_new(&scenario.world, &scenario.planner)?;
+    let problems = reach_problems(&scenario, &mut planner);
+    let margins = chain_margins(&scenario, &mut planner);
     if args.json {
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&world_json(&scenario, &problems))?
-        )?;
+        let mut w = world_json(&scenario, &problems);
+        w["chain_a_delta"] = json!(margins);
+        outln!("{}", serde_json::to_string_pretty(&w)?)?;
     } else {
         out!("{}", summary(&scenario))?;
         match problems.len() {
@@ -53,6 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             )?,
             n => outln!("reach     {n} problem(s), below")?,
         }
+        out!("{}", margin_lines(&scenario, &margins))?;
     }
     let file = args.file.display();
     for p in &problems {
@@ -75,13 +84,12 @@ const SNAP_CELLS: usize = 2;
 /// Why waypoints cannot be reached: by the leader's disk from its start (a flood fill
 /// over the map inflated by the radius), or by the path the planner's goal prediction
 /// lays from the base ([`Planner::shortest_path`]). One sentence per problem.
-pub fn reach_problems(s: &Scenario) -> anyhow::Result<Vec<String>> {
+pub fn reach_problems(s: &Scenario, planner: &mut Planner<'_>) -> Vec<String> {
     let w = &s.world;
     let radius = w.team.radius_m;
     let grid = w.map.rasterize(s.planner.grid_resolution_m, radius);
     let leader_start = w.team.robots[w.team.leader - 1];
     let reached = snap(&grid, leader_start).map(|cell| flood(&grid, cell));
-    let mut planner = Planner::try_new(w, &s.planner)?;
     let mut problems = Vec::new();
     let mut from_base = 0;
     for (k, &wp) in w.mission.waypoints.iter().enumerate() {
@@ -111,7 +119,42 @@ pub fn reach_problems(s: &Scenario) -> anyhow::Result<Vec<String>> {
             pt(w.team.base)
         ));
     }
-    Ok(problems)
+    problems
+}
+
+/// Per waypoint, eq. (5)'s a_Δ with the team laid along the best of the chain's routes
+/// from the base (see the module doc); `None` where no route reaches it.
+pub fn chain_margins(s: &Scenario, planner: &mut Planner<'_>) -> Vec<Option<f64>> {
+    s.world
+        .mission
+        .waypoints
+        .iter()
+        .map(|&wp| {
+            planner
+                .chain_route_choices(wp)
+                .iter()
+                .map(|c| c.a_delta)
+                .filter(|a| a.is_finite())
+                .max_by(f64::total_cmp)
+        })
+        .collect()
+}
+
+/// The `chain` lines of the summary: one per waypoint, with its margin.
+fn margin_lines(s: &Scenario, margins: &[Option<f64>]) -> String {
+    let n = s.world.n_robots();
+    let mut out = format!(
+        "chain     a_Δ of eq. (5) with the {n} robots along the route from the base (≥ 0: feasible)\n"
+    );
+    for (k, (wp, m)) in s.world.mission.waypoints.iter().zip(margins).enumerate() {
+        let verdict = match m {
+            Some(a) if *a >= 0.0 => format!("{a:+.3}"),
+            Some(a) => format!("{a:+.3} (this chain falls short)"),
+            None => "no route from the base".into(),
+        };
+        let _ = writeln!(out, "          {} at {}: {verdict}", k + 1, pt(*wp));
+    }
+    out
 }
 
 /// The free cell of `grid` nearest to `p`, within [`SNAP_CELLS`].
