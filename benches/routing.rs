@@ -14,6 +14,8 @@
 //!   own `update_*`);
 //! - `warm_tol1e-6`: `warm` with planning tolerances (gap and feasibility 1e-6);
 //! - `warm_rmin0`, `warm_rmin0.1`: `warm` with no pruning / pruning below R̄ = 0.1;
+//! - `warm_reciprocal`: `warm` with the reciprocal variance (`variance = "reciprocal"`:
+//!   one cone entry per robot pair);
 //! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls;
 //! - `planning`, `pair_planning`: the planner's settings ([`RoutingSettings::planning`]),
 //!   one solve per instance, and the joint solve of two consecutive instances of the walk
@@ -52,7 +54,9 @@ use nalgebra::DMatrix;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
-use relaynet::routing::{Columns, RoutingMethod, RoutingProblem, RoutingSettings, reliability};
+use relaynet::routing::{
+    Columns, RoutingMethod, RoutingProblem, RoutingSettings, Variance, reliability,
+};
 use relaynet::stats::erf;
 use std::hint::black_box;
 use std::time::Duration;
@@ -281,7 +285,7 @@ fn bench(c: &mut Criterion) {
         tol_feas: 1e-6,
         ..Default::default()
     };
-    let variants: [(&str, RoutingSettings, RoutingMethod); 10] = [
+    let variants: [(&str, RoutingSettings, RoutingMethod); 11] = [
         (
             "rebuild",
             RoutingSettings {
@@ -329,6 +333,14 @@ fn bench(c: &mut Criterion) {
             "warm_rmin0.1",
             RoutingSettings {
                 r_min: 0.1,
+                ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
+        (
+            "warm_reciprocal",
+            RoutingSettings {
+                variance: Variance::Reciprocal,
                 ..Default::default()
             },
             RoutingMethod::Robust,
@@ -442,7 +454,14 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let x = &insts[k % insts.len()];
                 k += 1;
-                reliability(&sol.alpha, &x.rbar, &x.rvar, &x.a_min, &mut out);
+                reliability(
+                    &sol.alpha,
+                    &x.rbar,
+                    &x.rvar,
+                    Variance::Independent,
+                    &x.a_min,
+                    &mut out,
+                );
                 black_box(out[n])
             })
         });

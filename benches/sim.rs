@@ -14,6 +14,7 @@ use nalgebra::DMatrix;
 use relaynet::Point;
 use relaynet::planner::{PlanState, PlanStats, SubtaskOutcome, SubtaskPlan};
 use relaynet::radio::RadioModel;
+use relaynet::routing::Variance;
 use relaynet::sim::{NullObserver, Report, RunOptions, SimSettings, Simulator};
 use relaynet::world::World;
 
@@ -90,7 +91,14 @@ fn bench_mission(c: &mut Criterion) {
                 b.iter_batched(
                     || {
                         let options = RunOptions::default();
-                        Simulator::with_radio(&w, &settings, 1, &options, radio.clone())
+                        Simulator::with_radio(
+                            &w,
+                            &settings,
+                            Variance::Independent,
+                            1,
+                            &options,
+                            radio.clone(),
+                        )
                     },
                     |sim| black_box(mission(sim.expect("simulator"), plans)),
                     BatchSize::SmallInput,

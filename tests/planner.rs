@@ -12,7 +12,7 @@ use relaynet::planner::{
     SubtaskOutcome, SubtaskPlan, luby, plan_mission,
 };
 use relaynet::radio::RadioModel;
-use relaynet::routing::reliability;
+use relaynet::routing::{Variance, reliability};
 use relaynet::scenario::Scenario;
 use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
 
@@ -175,7 +175,7 @@ fn verify_plan(world: &Scenario, plan: &SubtaskPlan, tol: f64) {
             &mut rbar,
             &mut rvar,
         );
-        reliability(alpha, &rbar, &rvar, &a_min, &mut rel);
+        reliability(alpha, &rbar, &rvar, Variance::Independent, &a_min, &mut rel);
         let worst = rel[1..].iter().copied().fold(f64::INFINITY, f64::min);
         assert!(worst >= min_rel, "{what}: reliability {worst} < {min_rel}");
     };

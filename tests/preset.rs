@@ -8,6 +8,7 @@ use relaynet::planner::preset::EXTENSIONS;
 use relaynet::planner::{
     MissionPlan, PlanStats, PlannerOverrides, Preset, SamplerKind, plan_mission,
 };
+use relaynet::routing::Variance;
 use relaynet::scenario::Scenario;
 
 mod common;
@@ -107,6 +108,35 @@ fn tiny_with(dir: &Path, planner: &str) -> std::path::PathBuf {
     let path = dir.join("tiny.toml");
     std::fs::write(&path, format!("{TINY_WORLD}\n[planner]\n{planner}")).expect("write");
     path
+}
+
+#[test]
+fn the_variance_key_parses_refuses_bad_values_and_paper_keeps_the_papers_form() {
+    assert_eq!(
+        Preset::Paper.settings().routing_settings.variance,
+        Variance::Independent
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = tiny_with(
+        dir.path(),
+        "preset = \"paper\"\n[planner.routing_settings]\nvariance = \"reciprocal\"\n",
+    );
+    let s = Scenario::load(&path).expect("loads");
+    assert_eq!(s.planner.routing_settings.variance, Variance::Reciprocal);
+    // The preset's own value holds when the key is not set.
+    let path = tiny_with(dir.path(), "preset = \"paper\"\n");
+    let s = Scenario::load(&path).expect("loads");
+    assert_eq!(s.planner.routing_settings.variance, Variance::Independent);
+    let path = tiny_with(
+        dir.path(),
+        "[planner.routing_settings]\nvariance = \"both\"\n",
+    );
+    let err = format!("{:#}", Scenario::load(&path).unwrap_err());
+    assert!(
+        err.contains("variance")
+            && err.contains("unknown variant `both`, expected `independent` or `reciprocal`"),
+        "{err}"
+    );
 }
 
 #[test]

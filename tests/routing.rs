@@ -5,7 +5,7 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use relaynet::routing::{
-    RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, RoutingStatus,
+    RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, RoutingStatus, Variance,
     end_to_end_moments, reliability, robust_margin,
 };
 use relaynet::stats::{erf, norm_ppf};
@@ -116,7 +116,14 @@ fn check_constraints(inst: &Instance, sol: &RoutingSolution, r_min: f64, half_du
     }
     let kappa = norm_ppf(inst.eps);
     let (mut abar, mut avar) = (vec![0.0; n1], vec![0.0; n1]);
-    end_to_end_moments(a, &inst.rbar, &inst.rvar, &mut abar, &mut avar);
+    end_to_end_moments(
+        a,
+        &inst.rbar,
+        &inst.rvar,
+        Variance::Independent,
+        &mut abar,
+        &mut avar,
+    );
     for i in 1..n1 {
         let slack = abar[i] - inst.a_min[i] - sol.a_delta - kappa * avar[i].sqrt();
         assert!(slack >= -TOL, "cone of robot {i} violated by {slack}");
@@ -156,8 +163,22 @@ fn random_instances_satisfy_every_constraint_and_match_the_solver() {
         let shifted: Vec<f64> = inst.a_min.iter().map(|a| a + sol.a_delta).collect();
         let mut rel = vec![0.0; n + 1];
         let (mut abar, mut avar) = (vec![0.0; n + 1], vec![0.0; n + 1]);
-        reliability(&sol.alpha, &inst.rbar, &inst.rvar, &shifted, &mut rel);
-        end_to_end_moments(&sol.alpha, &inst.rbar, &inst.rvar, &mut abar, &mut avar);
+        reliability(
+            &sol.alpha,
+            &inst.rbar,
+            &inst.rvar,
+            Variance::Independent,
+            &shifted,
+            &mut rel,
+        );
+        end_to_end_moments(
+            &sol.alpha,
+            &inst.rbar,
+            &inst.rvar,
+            Variance::Independent,
+            &mut abar,
+            &mut avar,
+        );
         for i in 1..=n {
             if avar[i] > 1e-9 {
                 assert!(
@@ -312,7 +333,14 @@ fn robust_margin_is_never_below_either_baseline() {
                 .unwrap();
             check_constraints(inst, &base, prob.settings().r_min, false);
             // Baselines report the same Gaussian margin of their α.
-            let margin = robust_margin(&base.alpha, &inst.rbar, &inst.rvar, &inst.a_min, kappa);
+            let margin = robust_margin(
+                &base.alpha,
+                &inst.rbar,
+                &inst.rvar,
+                Variance::Independent,
+                &inst.a_min,
+                kappa,
+            );
             assert_eq!(base.a_delta, margin);
             assert!(
                 robust.a_delta >= base.a_delta - TOL,

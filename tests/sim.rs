@@ -6,6 +6,7 @@ use nalgebra::DMatrix;
 use relaynet::Point;
 use relaynet::planner::{PlanState, PlanStats, SubtaskOutcome, SubtaskPlan};
 use relaynet::radio::{RadioModel, RadioParams, RateMap};
+use relaynet::routing::Variance;
 use relaynet::scenario::Scenario;
 use relaynet::sim::{
     self, ChannelSample, Contact, NullObserver, Observer, Report, RunOptions, SimEvent,
@@ -102,8 +103,10 @@ fn simulate_with(
         record_samples: true,
         ..Default::default()
     };
-    let mut sim =
-        Simulator::with_radio(&s.world, &s.sim, seed, &options, radio).expect("simulator");
+    // The prediction takes the planner's form of ã_i, as `run_mission` gives it.
+    let variance = s.planner.routing_settings.variance;
+    let mut sim = Simulator::with_radio(&s.world, &s.sim, variance, seed, &options, radio)
+        .expect("simulator");
     obs.world(&s.world);
     for plan in plans {
         obs.subtask_planned(plan);
@@ -238,7 +241,14 @@ fn starting_inside_a_wall_is_a_collision_at_step_zero() {
         (0, 0.0)
     );
     // Without any execution, the report still has it.
-    let sim = Simulator::new(&w.world, &w.sim, 3, &RunOptions::default()).unwrap();
+    let sim = Simulator::new(
+        &w.world,
+        &w.sim,
+        Variance::Independent,
+        3,
+        &RunOptions::default(),
+    )
+    .unwrap();
     assert_eq!(sim.into_report(&mut NullObserver).collisions, 1);
 }
 
@@ -262,7 +272,14 @@ fn plan_that_does_not_start_at_the_team_is_an_error() {
         state(vec![p(9.0, 5.0)], &a),
         state(vec![p(18.0, 5.0)], &a),
     ]);
-    let mut sim = Simulator::new(&w.world, &w.sim, 1, &RunOptions::default()).unwrap();
+    let mut sim = Simulator::new(
+        &w.world,
+        &w.sim,
+        Variance::Independent,
+        1,
+        &RunOptions::default(),
+    )
+    .unwrap();
     assert!(matches!(
         sim.execute(&jump, &mut NullObserver),
         Err(sim::SimError::PlanStart { node: 1, .. })
@@ -443,6 +460,71 @@ fn measured_rates_have_the_predicted_moments() {
             / n;
         assert!((z2 - 1.0).abs() < 0.15, "node {i}: mean z² = {z2}");
     }
+}
+
+/// The mean of `(â_i − ā_i)² / ã_i` over node i's samples of `r`.
+fn mean_z2(r: &Report, i: usize) -> f64 {
+    let rows: Vec<_> = r.series.iter().filter(|s| s.node == i).collect();
+    rows.iter()
+        .map(|s| (s.a_hat - s.abar).powi(2) / s.avar)
+        .sum::<f64>()
+        / rows.len() as f64
+}
+
+#[test]
+fn a_two_way_flow_has_the_reciprocal_variance_in_the_truth_channel() {
+    // The relays route to each other both ways (α_12 = 0.4, α_21 = 0.3). The truth
+    // channel draws one rate per pair, so relay 1's rate holds 0.4 R_12 − 0.3 R_21 =
+    // 0.1 R_12: the reciprocal ã_1 = (0.04 + 0.01 + 0.25) R̃ is its variance, the
+    // independent one (0.04 + 0.16 + 0.09 + 0.25) R̃ overstates it. The affine rate map
+    // makes every rate Gaussian with the same R̃, so mean z² estimates the ratio of the
+    // true variance to the predicted one, with standard error √(2/n) at a ratio of 1.
+    let params = RadioParams::default();
+    let radio = RadioModel::with_rate_map(params, std::sync::Arc::new(AffineRate)).unwrap();
+    let mut a = DMatrix::zeros(4, 4);
+    a[(1, 0)] = 0.2;
+    a[(2, 0)] = 0.2;
+    a[(1, 2)] = 0.4;
+    a[(2, 1)] = 0.3;
+    a[(3, 1)] = 0.5;
+    a[(3, 2)] = 0.5;
+    let start = vec![p(5.0, 4.0), p(5.0, 6.0), p(11.0, 5.0)];
+    let end = vec![p(5.0, 4.0), p(5.0, 6.0), p(13.0, 5.0)];
+    let pl = plan(vec![state(start.clone(), &a), state(end, &a)]);
+    let mut z2 = Vec::new();
+    for variance in [Variance::Reciprocal, Variance::Independent] {
+        let mut w = world(Vec::new(), start.clone(), 0.2, 0.01);
+        w.world.mission.waypoints = vec![p(13.0, 5.0)];
+        w.sim.channel_period_secs = 0.04; // 5001 samples
+        w.planner.routing_settings.variance = variance;
+        let r = simulate_with(
+            &w,
+            41,
+            std::slice::from_ref(&pl),
+            &mut NullObserver,
+            radio.clone(),
+        );
+        assert_eq!(r.samples, 5001);
+        z2.push([1, 2, 3].map(|i| mean_z2(&r, i)));
+    }
+    let se = (2.0 / 5001.0_f64).sqrt();
+    for (i, &z) in z2[0].iter().enumerate() {
+        assert!(
+            (z - 1.0).abs() < 4.0 * se,
+            "node {}: reciprocal mean z² = {z}",
+            i + 1
+        );
+    }
+    // The relays' independent ã is 0.54 / 0.30 = 1.8 times the true variance; the
+    // leader has no two-way flow, so both forms agree there.
+    for (i, &z) in z2[1][..2].iter().enumerate() {
+        assert!(
+            (z - 0.30 / 0.54).abs() < 4.0 * se,
+            "node {}: independent mean z² = {z}",
+            i + 1
+        );
+    }
+    assert_eq!(z2[0][2], z2[1][2], "the leader's prediction changed");
 }
 
 #[test]

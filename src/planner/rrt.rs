@@ -723,7 +723,7 @@ mod real_network_tests {
     use crate::planner::sampling::{PredictedGoalSampler, UniformSampler};
     use crate::planner::validity::{GeometryChecker, RadioNetwork, motion_keeps_separation, robot};
     use crate::radio::{FreeSpace, RadioModel, RadioParams};
-    use crate::routing::{RoutingMethod, RoutingSettings, reliability};
+    use crate::routing::{RoutingMethod, RoutingSettings, Variance, reliability};
     use crate::world::Bounds;
 
     /// Robots of radius 0.2 in a box, nothing else.
@@ -829,7 +829,14 @@ mod real_network_tests {
                 let mut nodes = vec![base];
                 nodes.extend((0..n).map(|i| robot(a, i) + (robot(b, i) - robot(a, i)) * t));
                 radio.fill_matrices(&FreeSpace, &nodes, &mut rbar, &mut rvar);
-                reliability(tree.alpha(w[0]), &rbar, &rvar, &a_min, &mut rel);
+                reliability(
+                    tree.alpha(w[0]),
+                    &rbar,
+                    &rvar,
+                    Variance::Independent,
+                    &a_min,
+                    &mut rel,
+                );
                 let worst = rel[1..].iter().copied().fold(f64::INFINITY, f64::min);
                 let tol = if s == 0 || s == steps { 1e-6 } else { 0.01 };
                 assert!(

@@ -417,6 +417,7 @@ impl<'g, L: LinkGeometry + ?Sized> RadioNetwork<'g, L> {
             alpha,
             &self.rbar,
             &self.rvar,
+            self.routing.settings().variance,
             &mut self.abar,
             &mut self.avar,
         );
@@ -466,7 +467,14 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
 
     fn margin(&mut self, alpha: &DMatrix<f64>) -> f64 {
         let t0 = Instant::now();
-        let m = robust_margin(alpha, &self.rbar, &self.rvar, &self.a_min, self.kappa);
+        let m = robust_margin(
+            alpha,
+            &self.rbar,
+            &self.rvar,
+            self.routing.settings().variance,
+            &self.a_min,
+            self.kappa,
+        );
         self.counters.reliability_checks += 1;
         self.counters.reliability_secs += t0.elapsed().as_secs_f64();
         m
@@ -493,7 +501,14 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
         // The certificate is the margin of the returned α itself, whatever the solver
         // status said: that is what EXTEND and execution rely on.
         if ok {
-            robust_margin(alpha, &self.rbar, &self.rvar, &self.a_min, self.kappa)
+            robust_margin(
+                alpha,
+                &self.rbar,
+                &self.rvar,
+                self.routing.settings().variance,
+                &self.a_min,
+                self.kappa,
+            )
         } else {
             f64::NEG_INFINITY
         }

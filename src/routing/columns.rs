@@ -45,6 +45,16 @@
 //! grows, so the loop ends after at most one round per link; [`RoutingSettings::
 //! columns_max_rounds`] bounds it, and the dense problem is solved past the bound.
 //!
+//! With the reciprocal variance (`RoutingSettings::variance`) the deviation coordinate
+//! of robot i's cone for a pair {i, j} is `κ(√R̃_ij α_ij − √R̃_ji α_ji)`, shared by both
+//! directions, so `μ_i,ij + μ_j,ij` above becomes `m_ij = ±(μ_i,{ij} + μ_j,{ij})`
+//! (+ for i < j, − for i > j, the rows' orientation). A left-out link whose reverse is
+//! in W has its pair's coordinates in the restricted cones already: its reduced cost
+//! keeps the term `κ√R̃_ij m_ij` (routing back over a pair lowers the variance of the
+//! flow the other way, so √ã_i has a negative slope there). Only links whose pair has
+//! no link in W have R̃ drop out. The loop, the bound and the stopping rule are
+//! otherwise the same.
+//!
 //! # The certificate
 //! For any (λ, μ, ν) as above, maximising the Lagrangian's right-hand side over the
 //! budgets gives an upper bound on the full optimum a_Δ* that needs no assumption on W:
@@ -103,6 +113,8 @@ pub(crate) struct Pricing<'a> {
     pub a_min: &'a [f64],
     pub kappa: f64,
     pub half_duplex: bool,
+    /// The reciprocal variance: a left-out link whose reverse is in W has its pair's rows.
+    pub reciprocal: bool,
     /// The full problem's links (those that survive pruning).
     pub full: &'a [u64],
     /// The working set W.
@@ -144,7 +156,9 @@ impl Pricing<'_> {
                 let lj = if j >= 1 { lambda[j] } else { 0.0 };
                 let mut c = (li - lj) * self.rbar[(i, j)];
                 let in_work = bit(self.work, k);
-                if in_work {
+                let in_rows =
+                    in_work || (self.reciprocal && j >= 1 && bit(self.work, link_bit(n1, j, i)));
+                if in_rows {
                     let m = duals.m[(i, j)];
                     if m != 0.0 {
                         c += self.kappa * self.rvar[(i, j)].sqrt() * m;

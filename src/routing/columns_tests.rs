@@ -101,7 +101,7 @@ fn agree(
     let kappa = norm_ppf(eps);
     assert_eq!(
         c.a_delta,
-        robust_margin(&c.alpha, rbar, rvar, a_min, kappa),
+        robust_margin(&c.alpha, rbar, rvar, Variance::Independent, a_min, kappa),
         "{what}"
     );
     let st = colgen.stats();

@@ -28,6 +28,11 @@
 //! be skipped: the α it would return has margin ≤ a_Δ* ≤ B < 0, so the planner's
 //! decision is the same. The half-duplex budget is a subset of the full-duplex one, so the
 //! bound holds there as well.
+//!
+//! With the reciprocal variance the deviation entry of a robot pair is
+//! `κ(√R̃_ij α_ij − √R̃_ji α_ji)` in both robots' cones, so with μ_i,{ij} its multiplier
+//! in robot i's cone the same bound holds with `m_ij = μ_i,{ij} + μ_j,{ij}` and
+//! `m_ji = −m_ij` (i < j) in place of `μ_i,ij + μ_j,ij` (`Pattern::dual_certificate`).
 
 use nalgebra::DMatrix;
 
@@ -37,7 +42,8 @@ use nalgebra::DMatrix;
 pub struct DualCertificate {
     /// λ_i per node (λ_0 = 0: the sink has no constraint).
     pub(crate) lambda: Vec<f64>,
-    /// m_ij per link i → j (zero for links the solve had pruned).
+    /// m_ij per link i → j (zero for links the solve had pruned, unless the reciprocal
+    /// variance's pair rows give them one).
     pub(crate) m: DMatrix<f64>,
 }
 

@@ -4,10 +4,41 @@
 //! # Model
 //! Nodes 0 (the operating center, the sink of the single flow) and 1..N (robots). Robot i
 //! spends the fraction α_ij of its time sending to node j over a link of random rate R_ij
-//! with mean R̄_ij and variance R̃_ij (links independent). Its end-to-end rate (eq. 1) has
+//! with mean R̄_ij and variance R̃_ij. Its end-to-end rate (eq. 1) has
 //!
 //! - mean `ā_i = Σ_j α_ij R̄_ij − Σ_{j≥1} α_ji R̄_ji`,
-//! - variance `ã_i = Σ_j α_ij² R̃_ij + Σ_{j≥1} α_ji² R̃_ji`.
+//! - variance, in the paper's form (every directed link independent,
+//!   [`Variance::Independent`], the default), `ã_i = Σ_j α_ij² R̃_ij + Σ_{j≥1} α_ji² R̃_ji`.
+//!
+//! **Reciprocal variance** ([`RoutingSettings::variance`] = [`Variance::Reciprocal`];
+//! beyond the paper). The channel is reciprocal: one fading draw F of eq. (4) serves both
+//! directions of a pair, so R_ij and R_ji are one random variable (the radio model's R̄
+//! and R̃ are symmetric, and the simulator's truth channel draws one rate per unordered
+//! pair, `src/sim/channel.rs`). Robot i's terms of a robot–robot pair are then
+//! `α_ij R_ij − α_ji R_ji`, whose variance is `(α_ij √R̃_ij − α_ji √R̃_ji)²`, that is
+//! `(α_ij − α_ji)² R̃_ij` for symmetric R̃ (for R_ij and R_ji perfectly correlated in
+//! general); the sink link keeps `α_i0² R̃_i0`:
+//!
+//! ```text
+//! ã_i = α_i0² R̃_i0 + Σ_{j≥1} (α_ij √R̃_ij − α_ji √R̃_ji)².
+//! ```
+//!
+//! A pair that carries flow one way only gives the same term in both forms; one that
+//! carries flow both ways (a *two-way flow*, α_ij > 0 and α_ji > 0) has a smaller
+//! variance in the reciprocal form, so the reciprocal feasible set contains the
+//! independent one and its optimal a_Δ is at least as large. With symmetric R̄ and R̃
+//! (the radio model's) the two optima are *equal*: replacing a two-way flow by its net
+//! one-way flow, `(α_ij − m, α_ji − m)` with `m = min(α_ij, α_ji)`, keeps every ā and the
+//! reciprocal ã, frees time in both budgets, and leaves no two-way flow, where the two
+//! forms agree. The forms then differ only on an α that routes both ways (an optimal α
+//! is not unique, and one that is slack at some robots may do so there), which the
+//! planner evaluates at other configurations along a motion, and on asymmetric rates
+//! (`relaynet route` instances), where the reciprocal form reads R_ij and R_ji as
+//! perfectly correlated and a two-way flow can hedge. The form holds in every
+//! solve (dense, generated columns, joint) and in every closed-form evaluation of an α
+//! ([`robust_margin`], [`end_to_end_moments`], [`reliability`]), so the reported a_Δ is
+//! certified under it; the baselines (`Discounted`, `SingleRoute`) choose α without a
+//! variance, and their margins are reported in the settings' form.
 //!
 //! In Gaussian form the chance constraint `P[a_i ≥ a_i,min + a_Δ] ≥ ε` of eq. (5) is the
 //! second-order cone `ā_i − a_i,min − a_Δ ≥ κ √ã_i` with `κ = Φ⁻¹(ε)` (κ > 0 for
@@ -19,15 +50,19 @@
 //!          Σ_j α_ij ≤ 1                                   for every robot i
 //! ```
 //!
-//! one cone of dimension 1 + (number of kept links touching i) per robot. With
+//! one cone of dimension 1 + (number of kept links touching i) per robot. In the
+//! reciprocal form the cone of robot i has one entry `√R̃_ij α_ij − √R̃_ji α_ji` per robot
+//! j with a kept link to or from i (and `√R̃_i0 α_i0` for the sink link): still a
+//! second-order cone, with fewer rows. With
 //! [`RoutingSettings::half_duplex`] the budget becomes `Σ_j α_ij + Σ_j α_ji ≤ 1` (a robot
 //! cannot receive while it sends). Links with `R̄_ij < r_min` are pruned (the paper's
 //! reduction of the N² term). Because α ≤ 1 bounds every ā_i, the optimum is finite; it is
 //! reported even when negative, and the configuration is feasible iff `a_Δ* ≥ 0`.
 //!
 //! Every method reports as `a_delta` the robust margin
-//! `min_i (ā_i − a_i,min − κ√ã_i)` of the α it returns ([`robust_margin`]), so the methods
-//! compare on one scale and the reported value is exactly certified by the returned α.
+//! `min_i (ā_i − a_i,min − κ√ã_i)` of the α it returns ([`robust_margin`], with ã_i in the
+//! settings' form), so the methods compare on one scale and the reported value is exactly
+//! certified by the returned α.
 //!
 //! # Methods ([`RoutingMethod`])
 //! - `Robust`: the SOCP above, solved with Clarabel over every kept link at once
@@ -35,7 +70,7 @@
 //!   links ([`Columns::Generated`], `columns.rs`): the SOCP on a working set of links, the
 //!   dual pricing every left-out link, links that can raise a_Δ added, until none can. The
 //!   result is the dense optimum within the solver's tolerance, certified by an upper bound
-//!   from the duals ([`RoutingStats::last_bound`]).
+//!   from the duals ([`RoutingStats::last_bound`]), in either variance form.
 //! - `Discounted`: the paper's "simple way". Each link is discounted to
 //!   `R̂_ij = R̄_ij − k√R̃_ij` (k = [`RoutingSettings::discount_k`], default κ), links with
 //!   `R̂ ≤ 0` are dropped, and the deterministic LP `max a_Δ s.t. Σ_j α_ij R̂_ij −
@@ -108,7 +143,7 @@ use std::time::Instant;
 pub use columns::SUPPORT_MIN;
 use columns::{Pricing, best_links};
 pub use dual::DualCertificate;
-pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin};
+pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin, two_way_pairs};
 use pattern::{Duals, Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
 
@@ -140,6 +175,19 @@ pub enum Columns {
     /// the solver's tolerance, certified by an upper bound
     /// ([`RoutingStats::last_bound`]).
     Generated,
+}
+
+/// How ã_i of eq. (1) combines the two directions of a robot–robot link (module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Variance {
+    /// The paper's: every directed link independent,
+    /// `ã_i = Σ_j α_ij² R̃_ij + Σ_{j≥1} α_ji² R̃_ji`.
+    #[default]
+    Independent,
+    /// One fading draw serves R_ij and R_ji (beyond the paper):
+    /// `ã_i = α_i0² R̃_i0 + Σ_{j≥1} (α_ij √R̃_ij − α_ji √R̃_ji)²`.
+    Reciprocal,
 }
 
 /// Outcome of one solve.
@@ -298,6 +346,9 @@ pub struct RoutingSettings {
     /// With `generated` columns: teams of fewer robots are solved dense, which is faster
     /// there (`cargo bench --bench routing -- routing_chain`). Default 12.
     pub columns_min_robots: usize,
+    /// The form of the variance ã_i in the SOCP and in every closed-form evaluation of an
+    /// α (margin, moments, reliability). Default `independent` (the paper's).
+    pub variance: Variance,
 }
 
 impl Default for RoutingSettings {
@@ -323,6 +374,7 @@ impl Default for RoutingSettings {
             columns_add: 16,
             columns_max_rounds: 30,
             columns_min_robots: 12,
+            variance: Variance::Independent,
         }
     }
 }
@@ -663,7 +715,7 @@ impl RoutingProblem {
                 status
             }
         };
-        out.a_delta = robust_margin(&out.alpha, rbar, rvar, a_min, kappa);
+        out.a_delta = robust_margin(&out.alpha, rbar, rvar, self.settings.variance, a_min, kappa);
         Ok(())
     }
 
@@ -712,8 +764,9 @@ impl RoutingProblem {
             kappa,
             &mut out.alpha,
         );
-        out.a_delta = robust_margin(&out.alpha, rbar_a, rvar_a, a_min, kappa)
-            .min(robust_margin(&out.alpha, rbar_b, rvar_b, a_min, kappa));
+        let v = self.settings.variance;
+        out.a_delta = robust_margin(&out.alpha, rbar_a, rvar_a, v, a_min, kappa)
+            .min(robust_margin(&out.alpha, rbar_b, rvar_b, v, a_min, kappa));
         Ok(())
     }
 
@@ -823,6 +876,8 @@ impl RoutingProblem {
         let (max_rounds, add_per_sender) = (s.columns_max_rounds, s.columns_add);
         let (tol_abs, tol_rel) = (s.tol_gap_abs, s.tol_gap_rel);
         let (columns_initial, slack) = (s.columns_initial, s.columns_slack);
+        let variance = s.variance;
+        let reciprocal = variance == Variance::Reciprocal;
         self.work.fill(0);
         best_links(
             rbar,
@@ -843,6 +898,7 @@ impl RoutingProblem {
                 a_min,
                 kappa,
                 half_duplex,
+                reciprocal,
                 full: &self.mask,
                 work: &self.work,
                 tau: -slack * unit,
@@ -883,7 +939,7 @@ impl RoutingProblem {
                 self.socp.entries[idx].solver = None;
             }
             let unit = self.socp.entries[idx].unit;
-            let a_delta = robust_margin(alpha, rbar, rvar, a_min, kappa);
+            let a_delta = robust_margin(alpha, rbar, rvar, variance, a_min, kappa);
             let n = self.n_robots as f64;
             let pricing = Pricing {
                 rbar,
@@ -891,6 +947,7 @@ impl RoutingProblem {
                 a_min,
                 kappa,
                 half_duplex,
+                reciprocal,
                 full: &self.mask,
                 work: &self.work,
                 tau: tol_abs * unit / n,
@@ -964,12 +1021,14 @@ impl RoutingProblem {
         };
         let mask = if working { &self.work } else { &self.mask };
         let half_duplex = self.settings.half_duplex;
+        // The LP has no cone rows, so the variance form does not reach its structure.
+        let reciprocal = !lp && self.settings.variance == Variance::Reciprocal;
         let idx = cache.lookup(
             mask,
             self.settings.max_patterns,
             self.clock,
             &mut self.stats,
-            || Pattern::build(n1, mask, half_duplex, lp, copies),
+            || Pattern::build(n1, mask, half_duplex, lp, copies, reciprocal),
         );
         let pat = &mut cache.entries[idx];
         let unit = match states {
@@ -1259,3 +1318,6 @@ mod tests;
 
 #[cfg(test)]
 mod columns_tests;
+
+#[cfg(test)]
+mod variance_tests;

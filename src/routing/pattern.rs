@@ -13,6 +13,12 @@
 //! In the LP variant the cone block of robot i is the single R₊ row
 //! `ā_i − a_i,min − a_Δ ≥ 0`, with discounted rates.
 //!
+//! With the reciprocal variance (`reciprocal` in [`Pattern::build`]) the two directions of
+//! a robot pair {i, j} share one deviation row in each of the two robots' blocks,
+//! `κ(√R̃_ij α_ij − √R̃_ji α_ji)` (oriented from the lower index to the higher; the sign
+//! of a cone entry does not change its norm), so robot i's block has one deviation row
+//! per neighbour instead of one per directed link.
+//!
 //! A *joint* pattern ([`Pattern::build`] with `copies` = 2) holds the cone blocks twice,
 //! one copy per configuration, over the same α and a_Δ: its optimum is the α with the
 //! largest smaller margin at both configurations (the joint solve of the planner's handover
@@ -78,6 +84,9 @@ pub(crate) struct Pattern {
     pub last_used: u64,
     /// The rate unit of the last [`fill`](Self::fill): every cone row is divided by it.
     pub unit: f64,
+    /// The two directions of a robot pair share their deviation rows (the reciprocal
+    /// variance).
+    reciprocal: bool,
 }
 
 /// One entry of a column before sorting: (row, which slot it is).
@@ -92,6 +101,8 @@ enum Slot {
 
 /// Where each row block of a pattern lies (see the module doc's table).
 struct RowLayout {
+    /// N+1.
+    n1: usize,
     /// First budget row (robot i's is `budget_row0 + i − 1`).
     budget_row0: usize,
     /// (row, robot) of the rows with right-hand side −a_i,min, as in [`Pattern`].
@@ -100,6 +111,10 @@ struct RowLayout {
     margin_row: Vec<usize>,
     /// `next_sd[c * n1 + i]`: the next free deviation row of that block.
     next_sd: Vec<usize>,
+    /// With the reciprocal variance, `pair_row[(c * n1 + i) * n1 + j]`: the deviation row
+    /// of robot i's block in copy c that the pair {i, j} shares (NONE until its first
+    /// link takes it). Empty otherwise.
+    pair_row: Vec<usize>,
     /// The cones, R₊ rows first.
     cones: Vec<SupportedConeT<f64>>,
     /// Number of rows.
@@ -110,7 +125,7 @@ impl RowLayout {
     /// Rows for `n_links` kept links with `degree[i]` of them touching robot i: links,
     /// budgets, isolated robots, then each copy's cone blocks (a single R₊ row per robot
     /// in the LP variant).
-    fn new(n_links: usize, degree: &[usize], lp: bool, copies: usize) -> Self {
+    fn new(n_links: usize, degree: &[usize], lp: bool, copies: usize, reciprocal: bool) -> Self {
         let n1 = degree.len();
         let n = n1 - 1;
         let budget_row0 = n_links;
@@ -145,14 +160,39 @@ impl RowLayout {
         }
         let mut cones = vec![NonnegativeConeT(nonneg)];
         cones.extend(socs);
+        let pair_row = if reciprocal && !lp {
+            vec![NONE; copies * n1 * n1]
+        } else {
+            Vec::new()
+        };
         Self {
+            n1,
             budget_row0,
             amin_rows,
             margin_row,
             next_sd,
+            pair_row,
             cones,
             m: row,
         }
+    }
+
+    /// The deviation row in robot `owner`'s block of copy `c` for its link with `other`:
+    /// the block's next free row, or, with the reciprocal variance and a robot `other`,
+    /// the row the pair {owner, other} shares (taken at the pair's first link).
+    fn deviation_row(&mut self, c: usize, owner: usize, other: usize) -> usize {
+        let block = c * self.n1 + owner;
+        if other >= 1 && !self.pair_row.is_empty() {
+            let k = block * self.n1 + other;
+            if self.pair_row[k] == NONE {
+                self.pair_row[k] = self.next_sd[block];
+                self.next_sd[block] += 1;
+            }
+            return self.pair_row[k];
+        }
+        let row = self.next_sd[block];
+        self.next_sd[block] += 1;
+        row
     }
 }
 
@@ -169,10 +209,17 @@ fn kept_links(n1: usize, mask: &[u64]) -> Vec<(usize, usize)> {
     links
 }
 
-/// Kept links touching each node (the base's entry is unused): each cone's size.
-fn robot_degrees(n1: usize, links: &[(usize, usize)]) -> Vec<usize> {
+/// Deviation rows of each node's cone (the base's entry is unused): the kept links
+/// touching it, or with `reciprocal` its sink link and the robots it has a kept link to
+/// or from.
+fn robot_degrees(n1: usize, links: &[(usize, usize)], reciprocal: bool) -> Vec<usize> {
     let mut degree = vec![0usize; n1];
+    let mut seen = vec![false; if reciprocal { n1 * n1 } else { 0 }];
     for &(i, j) in links {
+        if reciprocal && j >= 1 && std::mem::replace(&mut seen[i.min(j) * n1 + i.max(j)], true) {
+            // The pair's other direction already took its rows.
+            continue;
+        }
         degree[i] += 1;
         if j >= 1 {
             degree[j] += 1;
@@ -207,7 +254,8 @@ impl Columns {
 
     /// Link i → j's column: its `α_e ≥ 0` row `e`, the budget rows, and in each copy the
     /// mean and deviation entries of the sender's and (unless j is the base) the
-    /// receiver's cone block, taking the block's next free deviation row.
+    /// receiver's cone block, in the block's deviation row for the link
+    /// ([`RowLayout::deviation_row`]).
     fn push_link(
         &mut self,
         e: usize,
@@ -217,7 +265,7 @@ impl Columns {
         lp: bool,
         copies: usize,
     ) {
-        let n1 = rows.margin_row.len() / copies;
+        let n1 = rows.n1;
         let col = &mut self.col;
         col.clear();
         col.push((e, Slot::Const(-1.0)));
@@ -229,14 +277,12 @@ impl Columns {
             let (ri, rj) = (c * n1 + i, c * n1 + j);
             col.push((rows.margin_row[ri], Slot::MeanI(c)));
             if !lp {
-                col.push((rows.next_sd[ri], Slot::SdI(c)));
-                rows.next_sd[ri] += 1;
+                col.push((rows.deviation_row(c, i, j), Slot::SdI(c)));
             }
             if j >= 1 {
                 col.push((rows.margin_row[rj], Slot::MeanJ(c)));
                 if !lp {
-                    col.push((rows.next_sd[rj], Slot::SdJ(c)));
-                    rows.next_sd[rj] += 1;
+                    col.push((rows.deviation_row(c, j, i), Slot::SdJ(c)));
                 }
             }
         }
@@ -288,13 +334,23 @@ impl Columns {
 
 impl Pattern {
     /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`, with the
-    /// margin rows (and cones) repeated for `copies` configurations.
-    pub fn build(n1: usize, mask: &[u64], half_duplex: bool, lp: bool, copies: usize) -> Self {
+    /// margin rows (and cones) repeated for `copies` configurations; with `reciprocal`
+    /// (ignored by the LP) the deviation rows of the reciprocal variance.
+    pub fn build(
+        n1: usize,
+        mask: &[u64],
+        half_duplex: bool,
+        lp: bool,
+        copies: usize,
+        reciprocal: bool,
+    ) -> Self {
         assert!(copies >= 1, "a pattern needs one configuration");
         let n = n1 - 1;
+        let reciprocal = reciprocal && !lp;
         let links = kept_links(n1, mask);
         let n_links = links.len();
-        let mut rows = RowLayout::new(n_links, &robot_degrees(n1, &links), lp, copies);
+        let degree = robot_degrees(n1, &links, reciprocal);
+        let mut rows = RowLayout::new(n_links, &degree, lp, copies, reciprocal);
         let mut cols = Columns::with_capacity(n_links, copies);
         for (e, &link) in links.iter().enumerate() {
             cols.push_link(e, link, &mut rows, half_duplex, lp, copies);
@@ -321,6 +377,7 @@ impl Pattern {
             solver: None,
             last_used: 0,
             unit: 1.0,
+            reciprocal,
         }
     }
 
@@ -369,7 +426,11 @@ impl Pattern {
                     nz[s.mean_j] = r;
                 }
                 if s.sd_i != NONE {
-                    let sd = -kappa * rvar[(i, j)].sqrt() * inv;
+                    let mut sd = -kappa * rvar[(i, j)].sqrt() * inv;
+                    if self.reciprocal && j >= 1 && i > j {
+                        // The pair's row is κ(√R̃_ji α_ji − √R̃_ij α_ij) for j < i.
+                        sd = -sd;
+                    }
                     nz[s.sd_i] = sd;
                     if s.sd_j != NONE {
                         nz[s.sd_j] = sd;
@@ -391,6 +452,11 @@ impl Pattern {
     /// Σλ (the bound is invariant under that scaling, and the dual cone is a cone). The
     /// row unit cancels in the normalisation. Returns false when z gives no usable
     /// certificate (Σλ not positive and finite).
+    ///
+    /// With the reciprocal variance a pair's rows carry both directions: with M the sum
+    /// of the duals of the pair's two rows, `m_ij = M` and `m_ji = −M` for i < j (the
+    /// orientation of the rows), for the direction the solve had pruned as well, which
+    /// takes the same rows once it is kept.
     pub fn dual_certificate(&self, z: &[f64], cert: &mut DualCertificate) -> bool {
         // A joint pattern's duals bound the joint problem, not eq. (5) at one state.
         if self.copies != 1 {
@@ -415,7 +481,13 @@ impl Pattern {
             if s.sd_j != NONE {
                 m += z[rows[s.sd_j]];
             }
-            cert.m[(i, j)] = m * inv;
+            if self.reciprocal && j >= 1 {
+                let (lo, hi) = (i.min(j), i.max(j));
+                cert.m[(lo, hi)] = m * inv;
+                cert.m[(hi, lo)] = -m * inv;
+            } else {
+                cert.m[(i, j)] = m * inv;
+            }
         }
         true
     }
@@ -438,7 +510,8 @@ pub(crate) struct Duals {
     pub lambda: Vec<f64>,
     /// ν_i of the budget rows, in rate units (entry 0 unused).
     pub nu: Vec<f64>,
-    /// m_ij = μ_i,ij + μ_j,ij for the links of W, zero for the others.
+    /// m_ij = μ_i,ij + μ_j,ij for the links of W, zero for the others (with the reciprocal
+    /// variance, ± the pair's multipliers for both directions of a pair in W).
     pub m: DMatrix<f64>,
     /// Scratch: ‖μ_i‖² per node.
     pub norm2: Vec<f64>,
@@ -464,6 +537,11 @@ impl Pattern {
     /// to 0, so that the point lies in the dual cone exactly, whatever the solver's
     /// tolerance, and the bound it gives is valid. Links outside the pattern get m = 0.
     /// False when z gives no usable point (Σλ not positive and finite).
+    ///
+    /// With the reciprocal variance a pair's rows carry both directions, as in
+    /// [`dual_certificate`](Self::dual_certificate): `m_ij = M`, `m_ji = −M` (i < j) for the
+    /// sum M of the pair's two (scaled) row duals, also for a direction outside the
+    /// pattern.
     pub fn duals(&self, z: &[f64], unit: f64, out: &mut Duals) -> bool {
         assert_eq!(self.copies, 1, "duals of a single-configuration pattern");
         let total: f64 = self.amin_rows.iter().map(|&(r, _)| z[r].max(0.0)).sum();
@@ -478,7 +556,16 @@ impl Pattern {
         }
         let rows = &self.a.rowval;
         let sd = |slot: usize| if slot == NONE { 0.0 } else { z[rows[slot]] };
+        let n1 = out.lambda.len();
+        // A pair's shared rows count once: at the link from the lower index when both
+        // directions are in the pattern.
+        let shared = |i: usize, j: usize| {
+            self.reciprocal && j >= 1 && i > j && bit(&self.mask, link_bit(n1, j, i))
+        };
         for (&(i, j), s) in self.links.iter().zip(&self.slots) {
+            if shared(i, j) {
+                continue;
+            }
             out.norm2[i] += sd(s.sd_i).powi(2);
             if j >= 1 {
                 out.norm2[j] += sd(s.sd_j).powi(2);
@@ -495,7 +582,13 @@ impl Pattern {
             if j >= 1 {
                 m += sd(s.sd_j) * out.norm2[j];
             }
-            out.m[(i, j)] = m;
+            if self.reciprocal && j >= 1 {
+                let (lo, hi) = (i.min(j), i.max(j));
+                out.m[(lo, hi)] = m;
+                out.m[(hi, lo)] = -m;
+            } else {
+                out.m[(i, j)] = m;
+            }
         }
         for l in &mut out.lambda {
             *l *= inv;

@@ -130,7 +130,14 @@ fn moments_and_reliability_closed_form() {
     alpha[(2, 1)] = 0.5;
     alpha[(2, 0)] = 0.5;
     let (mut abar, mut avar) = ([9.0; 3], [9.0; 3]);
-    end_to_end_moments(&alpha, &rbar, &rvar, &mut abar, &mut avar);
+    end_to_end_moments(
+        &alpha,
+        &rbar,
+        &rvar,
+        Variance::Independent,
+        &mut abar,
+        &mut avar,
+    );
     assert_eq!(abar[0], 0.0);
     assert!((abar[1] - (0.8 * 0.9 - 0.5 * 0.5)).abs() < 1e-15);
     assert!((avar[1] - (0.64 * 0.04 + 0.25 * 0.01)).abs() < 1e-15);
@@ -138,14 +145,28 @@ fn moments_and_reliability_closed_form() {
     assert!((avar[2] - (0.25 * 0.01 + 0.25 * 0.09)).abs() < 1e-15);
     let a_min = [0.0, 0.3, 0.5];
     let mut rel = [0.0; 3];
-    reliability(&alpha, &rbar, &rvar, &a_min, &mut rel);
+    reliability(
+        &alpha,
+        &rbar,
+        &rvar,
+        Variance::Independent,
+        &a_min,
+        &mut rel,
+    );
     assert_eq!(rel[0], 1.0);
     let z1 = (abar[1] - 0.3) / avar[1].sqrt();
     assert!((rel[1] - crate::stats::norm_cdf(z1)).abs() < 1e-15);
     assert!(rel[2] < 0.5, "mean below requirement");
     // Zero variance: a step.
     let rvar0 = DMatrix::zeros(3, 3);
-    reliability(&alpha, &rbar, &rvar0, &a_min, &mut rel);
+    reliability(
+        &alpha,
+        &rbar,
+        &rvar0,
+        Variance::Independent,
+        &a_min,
+        &mut rel,
+    );
     assert_eq!(rel, [1.0, 1.0, 0.0]);
 }
 
@@ -493,8 +514,8 @@ fn joint_solves_certify_both_configurations_and_beat_every_blend() {
         prob.solve_pair_into((&ra, &va), (&rb, &vb), &a_min, eps, &mut out)
             .unwrap();
         let (ma, mb) = (
-            robust_margin(&out.alpha, &ra, &va, &a_min, kappa),
-            robust_margin(&out.alpha, &rb, &vb, &a_min, kappa),
+            robust_margin(&out.alpha, &ra, &va, Variance::Independent, &a_min, kappa),
+            robust_margin(&out.alpha, &rb, &vb, Variance::Independent, &a_min, kappa),
         );
         assert_eq!(out.a_delta, ma.min(mb), "case {case}");
         assert!(
@@ -508,8 +529,9 @@ fn joint_solves_certify_both_configurations_and_beat_every_blend() {
         for t in 0..=16 {
             let th = t as f64 / 16.0;
             mix.copy_from(&(&sa.alpha * th + &sb.alpha * (1.0 - th)));
-            let m = robust_margin(&mix, &ra, &va, &a_min, kappa)
-                .min(robust_margin(&mix, &rb, &vb, &a_min, kappa));
+            let m = robust_margin(&mix, &ra, &va, Variance::Independent, &a_min, kappa).min(
+                robust_margin(&mix, &rb, &vb, Variance::Independent, &a_min, kappa),
+            );
             best_blend = best_blend.max(m);
         }
         assert!(

@@ -13,6 +13,12 @@
 //! `fading_correlation > 0`), one draw per unordered pair; `R̂_ij = R̂_ji =
 //! rate_of_power(P̂_ij)`. With the defaults (`S = 0`, independent `F ~ N(0, σ_F²)`,
 //! the planner's `W`) this is exactly the model the planner predicts with.
+//!
+//! The channel is reciprocal, so a pair's two directions carry one rate: the prediction's
+//! ã_i is exact in the reciprocal form of eq. (1)'s variance
+//! ([`Variance::Reciprocal`](crate::routing::Variance)); the independent form (the
+//! paper's) overstates it where α routes both ways over a pair. The prediction uses the
+//! form of the planner's routing settings.
 
 use nalgebra::DMatrix;
 use rand::RngExt;
@@ -21,7 +27,7 @@ use rand_distr::StandardNormal;
 
 use crate::Point;
 use crate::radio::{RadioModel, ShadowingModel};
-use crate::routing::{end_to_end_moments, node_rate};
+use crate::routing::{Variance, end_to_end_moments, node_rate};
 use crate::world::World;
 
 use super::{TruthChannel, TruthObstacles};
@@ -29,6 +35,8 @@ use super::{TruthChannel, TruthObstacles};
 pub(crate) struct Channel {
     /// The planner's model: predictions.
     model: RadioModel,
+    /// The planner's form of ã_i: predictions.
+    variance: Variance,
     /// The truth's mean power when its obstacle shadowing differs from the model's.
     truth: Option<RadioModel>,
     settings: TruthChannel,
@@ -53,8 +61,15 @@ pub(crate) struct Channel {
 }
 
 impl Channel {
-    /// `model` is the planner's radio model (normally `RadioModel::new(world.radio)`).
-    pub fn new(world: &World, truth: &TruthChannel, model: RadioModel, rng: StdRng) -> Self {
+    /// `model` is the planner's radio model (normally `RadioModel::new(world.radio)`) and
+    /// `variance` its form of ã_i.
+    pub fn new(
+        world: &World,
+        truth: &TruthChannel,
+        model: RadioModel,
+        variance: Variance,
+        rng: StdRng,
+    ) -> Self {
         let n = world.n_robots() + 1;
         let settings = truth.clone();
         // The truth's mean power; the rate map is always the model's (a custom map cannot
@@ -74,6 +89,7 @@ impl Channel {
         Self {
             sigma_f_db: model.params().fading_var_db2.max(0.0).sqrt(),
             model,
+            variance,
             truth,
             settings,
             rng,
@@ -104,6 +120,7 @@ impl Channel {
             alpha,
             &self.rbar,
             &self.rvar,
+            self.variance,
             &mut self.abar,
             &mut self.avar,
         );

@@ -9,6 +9,7 @@ use rand::rngs::StdRng;
 use crate::Point;
 use crate::planner::{PlanState, Planner, PlannerSettings, Start, SubtaskOutcome, SubtaskPlan};
 use crate::radio::RadioModel;
+use crate::routing::Variance;
 use crate::seed::stream_seed;
 use crate::world::World;
 
@@ -104,15 +105,18 @@ pub struct Simulator<'w> {
 }
 
 impl<'w> Simulator<'w> {
-    /// Builds the Rapier world with the team at its initial configuration, at t = 0.
+    /// Builds the Rapier world with the team at its initial configuration, at t = 0. The
+    /// predicted ã_i takes the form `variance`, the planner's
+    /// ([`RoutingSettings::variance`](crate::routing::RoutingSettings)).
     pub fn new(
         world: &'w World,
         settings: &'w SimSettings,
+        variance: Variance,
         seed: u64,
         options: &RunOptions,
     ) -> Result<Self, SimError> {
         let radio = RadioModel::new(world.radio.clone());
-        Self::with_radio(world, settings, seed, options, radio)
+        Self::with_radio(world, settings, variance, seed, options, radio)
     }
 
     /// As [`new`](Self::new), with a radio model other than the one `world.radio`
@@ -122,6 +126,7 @@ impl<'w> Simulator<'w> {
     pub fn with_radio(
         world: &'w World,
         settings: &'w SimSettings,
+        variance: Variance,
         seed: u64,
         options: &RunOptions,
         radio: RadioModel,
@@ -148,7 +153,7 @@ impl<'w> Simulator<'w> {
             world,
             settings,
             physics,
-            channel: Channel::new(world, &settings.truth, radio, channel_rng),
+            channel: Channel::new(world, &settings.truth, radio, variance, channel_rng),
             metrics: Metrics::new(n + 1),
             window: Window::new(settings.replan.window_samples.max(1), n + 1),
             a_min: world.a_min(),
@@ -650,7 +655,8 @@ pub fn run_mission(
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<Report, SimError> {
-    let mut sim = Simulator::new(world, settings, seed, options)?;
+    let variance = planner.routing_settings.variance;
+    let mut sim = Simulator::new(world, settings, variance, seed, options)?;
     observer.world(world);
     // The planning budget the run asks for, in the world the mission planner reads it from.
     let timed;

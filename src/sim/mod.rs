@@ -25,9 +25,13 @@
 //!   ```
 //!
 //!   Alongside, the planner's model predicts `ā_i(t)`, `ã_i(t)` at the same configuration
-//!   and α. By default the truth channel *is* the planner's model (eq. 4 with independent
-//!   Gaussian fading `F ~ N(0, σ_F²)` per sample); [`TruthChannel`] adds documented
-//!   departures from it to measure robustness to model error.
+//!   and α, with ã_i in the form of the planner's routing settings
+//!   ([`Variance`](crate::routing::Variance); the reciprocal form is the exact variance of
+//!   this channel, the paper's independent form overstates it where α routes both ways
+//!   over a pair). By default the truth channel *is* the planner's model (eq. 4 with
+//!   independent Gaussian fading `F ~ N(0, σ_F²)` per sample and unordered pair);
+//!   [`TruthChannel`] adds documented departures from it to measure robustness to model
+//!   error.
 //! * **Metrics (eq. 9).** Node `i` fails a sample when `â_i(t) > a_i,min` does not hold.
 //!   The report gives, per node, the fraction of samples that fail and the mean predicted
 //!   probability `Φ((ā_i − a_i,min)/√ã_i)`; the fraction of samples in which any node fails
