@@ -480,7 +480,10 @@ fn check_gives_each_waypoint_the_margin_of_the_team_along_its_route() {
         .collect();
     // The planner solves every Levine waypoint, and the chain it aims for holds there.
     assert_eq!(margins.len(), 5, "{text}");
-    assert!(margins.iter().all(|a| (0.0..1.0).contains(a)), "{margins:?}");
+    assert!(
+        margins.iter().all(|a| (0.0..1.0).contains(a)),
+        "{margins:?}"
+    );
     let out = relaynet(root, &["check", "worlds/levine.toml", "--json"]);
     let w: Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
     let json: Vec<f64> = w["chain_a_delta"]
