@@ -403,6 +403,24 @@ fn route_says_whether_a_configuration_is_feasible_and_goes_past_bad_instances() 
     let err = stderr(&out);
     assert!(err.contains("batch.jsonl: instance 2 (line 2): "), "{err}");
     assert!(err.contains("batch.jsonl: instance 3 (line 3): "), "{err}");
+    // The reciprocal variance never lowers the margin; a form it does not know is refused.
+    let out = relaynet(
+        dir.path(),
+        &["route", "batch.jsonl", "--variance", "reciprocal"],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let reciprocal: Vec<Value> = stdout(&out)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    for k in [0, 3, 4] {
+        let (a, b) = (&lines[k]["a_delta"], &reciprocal[k]["a_delta"]);
+        assert!(b.as_f64().unwrap() >= a.as_f64().unwrap() - 1e-6, "{a} {b}");
+        assert_eq!(lines[k]["feasible"], reciprocal[k]["feasible"]);
+    }
+    let out = relaynet(dir.path(), &["route", "batch.jsonl", "--variance", "both"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("reciprocal"), "{}", stderr(&out));
 }
 
 /// TINY_WORLD with a planner sampler, model error in the truth channel and re-planning.

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::bail;
 use nalgebra::DMatrix;
-use relaynet::routing::{Columns, RoutingMethod, RoutingProblem, RoutingSettings};
+use relaynet::routing::{Columns, RoutingMethod, RoutingProblem, RoutingSettings, Variance};
 use serde::Deserialize;
 
 /// The instance format, the output fields and the exit code (`relaynet route --help`).
@@ -52,6 +52,11 @@ pub struct Args {
     /// Half-duplex time budget Σ_j α_ij + Σ_j α_ji ≤ 1.
     #[arg(long)]
     pub half_duplex: bool,
+    /// The form of the variance ã_i: every directed link independent (the paper's), or
+    /// the two directions of a robot pair as one term (α_ij√R̃_ij − α_ji√R̃_ji)², for a
+    /// reciprocal channel.
+    #[arg(long, value_enum, default_value = "independent")]
+    pub variance: VarianceArg,
     /// Clarabel gap and feasibility tolerance (all three of tol_gap_abs, tol_gap_rel,
     /// tol_feas); default 1e-8.
     #[arg(long, allow_negative_numbers = true, value_parser = super::values::positive)]
@@ -79,6 +84,24 @@ pub enum MethodArg {
     /// Widest-path single route per robot.
     #[value(alias = "single_route")]
     SingleRoute,
+}
+
+/// `--variance` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum VarianceArg {
+    /// Every directed link independent (the paper's).
+    Independent,
+    /// One fading draw serves both directions of a pair.
+    Reciprocal,
+}
+
+impl From<VarianceArg> for Variance {
+    fn from(v: VarianceArg) -> Self {
+        match v {
+            VarianceArg::Independent => Variance::Independent,
+            VarianceArg::Reciprocal => Variance::Reciprocal,
+        }
+    }
 }
 
 impl From<MethodArg> for RoutingMethod {
@@ -124,6 +147,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let method = RoutingMethod::from(args.method);
     let mut settings = RoutingSettings {
         half_duplex: args.half_duplex,
+        variance: args.variance.into(),
         ..Default::default()
     };
     if matches!(args.method, MethodArg::Colgen) {
