@@ -3,10 +3,12 @@
 //! ([`reachable_cells`]), string pulling ([`shorten`]), polyline arc length
 //! ([`split_polyline`], [`point_at`]) and the Hungarian method ([`hungarian`]).
 //!
-//! Alg. 3's path γ is [`grid_route`]: A* for one robot from the base x_0 to the leader's
+//! Alg. 3's path γ is a shortest path for one robot from the base x_0 to the leader's
 //! goal x_ℓ,g on the map rasterised and inflated by the robot radius (8-connected, no
-//! corner cutting, octile heuristic), shortened by string pulling over free cells. The
-//! chain sampler's guides use the same grids and fields.
+//! corner cutting), read off the base's [`DistanceField`] (one Dijkstra per world,
+//! [`Planner::shortest_path`](super::Planner::shortest_path)) and shortened by string
+//! pulling over free cells; [`grid_route`] is the same between any two points by A*
+//! (octile heuristic). The chain sampler's guides use the same grids and fields.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;

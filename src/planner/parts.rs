@@ -46,6 +46,9 @@ pub struct Planner<'w, G = MapGeometry<'w>, N = WorldNetwork<'w>> {
     /// The distance field from the last goal asked for on the inflated grid, which
     /// decides when the goal tree grows ([`Planner::goal_distance`]).
     goal_field: Option<(Point, Arc<GoalDistance>)>,
+    /// The base's distance field on the inflated grid, from which γ of Alg. 3 is read.
+    /// Built on first use.
+    base_field: Option<Option<Arc<grid::DistanceField>>>,
     /// Wall time [`Planner::prepare`] took, seconds.
     preparation_secs: f64,
 }
@@ -104,6 +107,7 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
             chain_routes: Vec::new(),
             goal_field: None,
             preparation_secs: 0.0,
+            base_field: None,
             settings,
         };
         planner.prepare();
@@ -111,8 +115,8 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
     }
 
     /// Builds, once for the world, what the settings' sampler stands on: the inflated
-    /// grid, the team's free cells and, for the chain sampler, the chain map with the
-    /// base's distance field. No subtask, attempt or restart builds them again, and
+    /// grid with the base's distance field (γ of Alg. 3), the team's free cells and, for
+    /// the chain sampler, the chain map with its own base field. No subtask, attempt or restart builds them again, and
     /// their time is the planner's preparation, not a subtask's planning.
     fn prepare(&mut self) {
         let t = Instant::now();
@@ -122,9 +126,10 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         match self.settings.sampler {
             SamplerKind::Chain => {
                 self.chain_map();
+                self.base_path(self.world.team.base);
             }
             SamplerKind::Predicted => {
-                self.inflated_grid();
+                self.base_path(self.world.team.base);
             }
             SamplerKind::Uniform | SamplerKind::Goal => {}
         }
@@ -235,11 +240,41 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         d
     }
 
-    /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`.
+    /// γ of Alg. 3: an obstacle-free path for one robot from `from` to `to`, string
+    /// pulled. From the base it is read off the base's distance field on the inflated grid
+    /// (one Dijkstra per world); otherwise, and where that field does not reach, it is A*
+    /// on the inflated grid, then on the bare one.
     pub fn shortest_path(&mut self, from: Point, to: Point) -> Option<Vec<Point>> {
         let snap = self.snap_cells(2);
-        grid::grid_route(&self.inflated_grid(), from, to, snap)
+        (from == self.world.team.base)
+            .then(|| self.base_path(to))
+            .flatten()
+            .or_else(|| grid::grid_route(&self.inflated_grid(), from, to, snap))
             .or_else(|| grid::grid_route(&self.bare_grid(), from, to, snap))
+    }
+
+    /// The shortest path from the base to `to` on the inflated grid, from the base's
+    /// distance field (built on first use), string pulled; `None` where it does not reach.
+    fn base_path(&mut self, to: Point) -> Option<Vec<Point>> {
+        let snap = self.snap_cells(2);
+        let grid = self.inflated_grid();
+        if self.base_field.is_none() {
+            let base =
+                grid::nearest_free_cell(&grid, grid::cell_of(&grid, self.world.team.base), snap);
+            self.base_field = Some(base.map(|c| Arc::new(grid::DistanceField::new(&grid, c))));
+        }
+        let field = self.base_field.clone().flatten()?;
+        let goal = grid::nearest_free_cell(&grid, grid::cell_of(&grid, to), snap)?;
+        let cells = field.path_to(goal)?;
+        let centres: Vec<Point> = cells
+            .into_iter()
+            .map(|c| grid::cell_center(&grid, c))
+            .collect();
+        let mut pts = grid::shorten(&grid, &centres);
+        pts.insert(0, self.world.team.base);
+        pts.push(to);
+        pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+        Some(pts)
     }
 
     /// X̃_g of Alg. 3 for the leader's goal `goal` with the team at `robots`.
