@@ -126,10 +126,10 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         match self.settings.sampler {
             SamplerKind::Chain => {
                 self.chain_map();
-                self.base_path(self.world.team.base);
+                self.base_field();
             }
             SamplerKind::Predicted => {
-                self.base_path(self.world.team.base);
+                self.base_field();
             }
             SamplerKind::Uniform | SamplerKind::Goal => {}
         }
@@ -258,12 +258,7 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
     fn base_path(&mut self, to: Point) -> Option<Vec<Point>> {
         let snap = self.snap_cells(2);
         let grid = self.inflated_grid();
-        if self.base_field.is_none() {
-            let base =
-                grid::nearest_free_cell(&grid, grid::cell_of(&grid, self.world.team.base), snap);
-            self.base_field = Some(base.map(|c| Arc::new(grid::DistanceField::new(&grid, c))));
-        }
-        let field = self.base_field.clone().flatten()?;
+        let field = self.base_field()?;
         let goal = grid::nearest_free_cell(&grid, grid::cell_of(&grid, to), snap)?;
         let cells = field.path_to(goal)?;
         let centres: Vec<Point> = cells
@@ -275,6 +270,19 @@ impl<'w, G: GeometryChecker + Clone, N: NetworkOracle> Planner<'w, G, N> {
         pts.push(to);
         pts.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
         Some(pts)
+    }
+
+    /// The base's distance field on the inflated grid; `None` when no free cell is near
+    /// the base. Built on first use.
+    fn base_field(&mut self) -> Option<Arc<grid::DistanceField>> {
+        if self.base_field.is_none() {
+            let snap = self.snap_cells(2);
+            let grid = self.inflated_grid();
+            let base =
+                grid::nearest_free_cell(&grid, grid::cell_of(&grid, self.world.team.base), snap);
+            self.base_field = Some(base.map(|c| Arc::new(grid::DistanceField::new(&grid, c))));
+        }
+        self.base_field.clone().flatten()
     }
 
     /// X̃_g of Alg. 3 for the leader's goal `goal` with the team at `robots`.

@@ -356,6 +356,19 @@ impl<'w> RadioNetwork<'w, Map> {
 }
 
 impl<'g, L: LinkGeometry + ?Sized> RadioNetwork<'g, L> {
+    /// The robust margin of `alpha` at the loaded configuration, in the variance form of
+    /// the routing settings.
+    fn margin_of(&self, alpha: &DMatrix<f64>) -> f64 {
+        robust_margin(
+            alpha,
+            &self.rbar,
+            &self.rvar,
+            self.routing.settings().variance,
+            &self.a_min,
+            self.kappa,
+        )
+    }
+
     /// An oracle for `n` robots and the base at `base`, requirements `a_min` (nodes 0..=N)
     /// and confidence `eps`.
     #[allow(clippy::too_many_arguments)]
@@ -467,14 +480,7 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
 
     fn margin(&mut self, alpha: &DMatrix<f64>) -> f64 {
         let t0 = Instant::now();
-        let m = robust_margin(
-            alpha,
-            &self.rbar,
-            &self.rvar,
-            self.routing.settings().variance,
-            &self.a_min,
-            self.kappa,
-        );
+        let m = self.margin_of(alpha);
         self.counters.reliability_checks += 1;
         self.counters.reliability_secs += t0.elapsed().as_secs_f64();
         m
@@ -501,14 +507,7 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
         // The certificate is the margin of the returned α itself, whatever the solver
         // status said: that is what EXTEND and execution rely on.
         if ok {
-            robust_margin(
-                alpha,
-                &self.rbar,
-                &self.rvar,
-                self.routing.settings().variance,
-                &self.a_min,
-                self.kappa,
-            )
+            self.margin_of(alpha)
         } else {
             f64::NEG_INFINITY
         }
