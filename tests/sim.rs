@@ -620,6 +620,13 @@ fn sim_settings_reject_typos_and_bad_values() {
     let mut bad = SimSettings::default();
     bad.truth.fading_correlation = 1.0;
     assert_eq!(bad.validate().unwrap_err().key, "truth.fading_correlation");
+    let learn: SimSettings =
+        toml::from_str("[learning]\nenabled = true\nrssi_noise_db = 1.5\n").unwrap();
+    assert!(learn.learning.enabled && learn.validate().is_ok());
+    assert!(toml::from_str::<SimSettings>("[learning]\nrssi_nose_db = 1.5\n").is_err());
+    let mut bad = SimSettings::default();
+    bad.learning.change_db = 0.0;
+    assert_eq!(bad.validate().unwrap_err().key, "learning.change_db");
 }
 
 #[test]
@@ -820,6 +827,89 @@ fn replanning_reacts_to_a_harsher_truth() {
     assert!(r.planning.superseded <= r.replans * r.waypoints_total);
     assert_eq!(r.waypoints_reached, r.waypoints_total);
     assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
+}
+
+#[test]
+fn the_learner_recovers_the_budgets_when_every_wall_attenuates() {
+    // The truth charges every wall crossed while the planner's model charges any number of
+    // walls once: open loop, the leader's link through two walls fails about half the
+    // time. The learner fits the two-wall loss from the radios' readings, and the team
+    // re-plans with it.
+    let mut w = levine();
+    w.sim.truth.obstacle_shadowing = TruthObstacles::PerObstacle;
+    let run = |w: &Scenario| {
+        sim::run_mission(
+            &w.world,
+            &w.planner,
+            &w.sim,
+            1,
+            &RunOptions::default(),
+            &mut NullObserver,
+        )
+        .expect("mission")
+    };
+    let open = run(&w);
+    assert_eq!(open.budgets_hold, Some(false), "{:?}", open.nodes);
+    assert!(open.learning.is_none());
+
+    #[derive(Default)]
+    struct Updates(usize);
+    impl Observer for Updates {
+        fn event(&mut self, _: f64, _: u64, e: &SimEvent) {
+            if matches!(e, SimEvent::ModelUpdated { .. }) {
+                self.0 += 1;
+            }
+        }
+    }
+    w.sim.learning.enabled = true;
+    let mut obs = Updates::default();
+    let learned = sim::run_mission(
+        &w.world,
+        &w.planner,
+        &w.sim,
+        1,
+        &RunOptions::default(),
+        &mut obs,
+    )
+    .expect("mission");
+    let l = learned.learning.as_ref().expect("the learning report");
+    assert!(!l.updates.is_empty());
+    assert_eq!(obs.0, l.updates.len());
+    assert!(l.updates.len() <= w.sim.learning.max_updates);
+    // Levine's links cross two walls or four and more; the truth charges 7.6 dB per
+    // wall, capped at 30.
+    let e = &l.estimate;
+    assert!((e.wall_loss_db[1] - 15.2).abs() < 1.5, "{e:?}");
+    assert!((e.wall_loss_db[3] - 30.0).abs() < 3.0, "{e:?}");
+    assert!((e.fading_var_db2 - 32.0).abs() < 4.0, "{e:?}");
+    assert_eq!(learned.waypoints_reached, learned.waypoints_total);
+    assert_eq!(learned.collisions, 0, "{:?}", learned.collision_events);
+    assert_eq!(learned.budgets_hold, Some(true), "{:?}", learned.nodes);
+}
+
+#[test]
+fn with_the_model_as_truth_the_learner_changes_nothing() {
+    let mut w = levine();
+    let run = |w: &Scenario| {
+        sim::run_mission(
+            &w.world,
+            &w.planner,
+            &w.sim,
+            2,
+            &RunOptions::default(),
+            &mut NullObserver,
+        )
+        .expect("mission")
+        .without_wall_clock()
+    };
+    let open = run(&w);
+    w.sim.learning.enabled = true;
+    let mut learned = run(&w);
+    let l = learned.learning.take().expect("the learning report");
+    assert!(l.updates.is_empty(), "{:?}", l.updates);
+    assert!(l.estimate.samples > 1000);
+    learned.sim.learning.enabled = false;
+    assert_eq!(open.to_json(), learned.to_json());
 }
 
 #[test]

@@ -42,6 +42,10 @@ pub struct Args {
     /// still override it.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<Preset>,
+    /// Learn the channel from the radios' readings and re-plan with it
+    /// (`[sim.learning] enabled = true`, the table's other keys as the world sets them).
+    #[arg(long)]
+    pub learn: bool,
     /// Print neither the table nor progress (the report and exit code still tell the
     /// outcome).
     #[arg(long, short)]
@@ -56,7 +60,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         !(report_out && samples_out),
         "--report - and --samples-csv - would both print on standard output: give one of them a file"
     );
-    let scenario = super::load_scenario(&args.file, args.preset)?;
+    let mut scenario = super::load_scenario(&args.file, args.preset)?;
+    scenario.sim.learning.enabled |= args.learn;
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let options = RunOptions {
@@ -245,6 +250,21 @@ fn table(r: &Report, n_robots: usize) -> String {
         r.samples,
         r.replans
     );
+    if let Some(l) = &r.learning {
+        let e = &l.estimate;
+        let walls: Vec<String> = e.wall_loss_db.iter().map(|w| format!("{w:.1}")).collect();
+        let _ = writeln!(
+            s,
+            "channel learned from {} readings ({} below the sensitivity): L0 {:.1} dBm, n {:.2}, walls [{}] dB, σ_F² {:.1} dB²; {} model update(s)",
+            e.samples,
+            e.censored,
+            e.l0_dbm,
+            e.path_loss_exponent,
+            walls.join(", "),
+            e.fading_var_db2,
+            l.updates.len()
+        );
+    }
     for c in &r.collision_events {
         let _ = writeln!(
             s,

@@ -20,6 +20,7 @@ use super::sampling::{FreeCells, PredictedGoal, predicted_goal};
 use super::settings::{PlannerSettings, PlannerSettingsError, SamplerKind};
 use super::validity::{GeometryChecker, MapGeometry, NetworkOracle, WorldNetwork};
 use crate::Point;
+use crate::radio::RadioModel;
 use crate::world::{OccupancyGrid, World};
 
 /// The planner of one world: its validity parts, its workspaces and its grids, reused
@@ -65,6 +66,26 @@ impl<'w> Planner<'w> {
             settings.clone(),
             MapGeometry::new(&world.map, world.team.radius_m),
             WorldNetwork::new(world, settings.routing, settings.routing_settings.clone()),
+        )
+    }
+
+    /// As [`try_new`](Self::try_new), with `radio` in place of the model `world.radio`
+    /// describes (the simulator's learned channel model re-plans through this).
+    pub fn with_radio(
+        world: &'w World,
+        settings: &PlannerSettings,
+        radio: RadioModel,
+    ) -> Result<Self, PlannerSettingsError> {
+        Self::with_parts(
+            world,
+            settings.clone(),
+            MapGeometry::new(&world.map, world.team.radius_m),
+            WorldNetwork::with_radio(
+                world,
+                radio,
+                settings.routing,
+                settings.routing_settings.clone(),
+            ),
         )
     }
 }

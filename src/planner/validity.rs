@@ -342,9 +342,25 @@ pub type WorldNetwork<'w> = RadioNetwork<'w, Map>;
 impl<'w> RadioNetwork<'w, Map> {
     /// The oracle of `world` with routing `method` and solver `settings`.
     pub fn new(world: &'w World, method: RoutingMethod, settings: RoutingSettings) -> Self {
+        Self::with_radio(
+            world,
+            RadioModel::new(world.radio.clone()),
+            method,
+            settings,
+        )
+    }
+
+    /// As [`new`](Self::new), with `radio` in place of the one `world.radio` describes
+    /// (e.g. a model learned from measurements).
+    pub fn with_radio(
+        world: &'w World,
+        radio: RadioModel,
+        method: RoutingMethod,
+        settings: RoutingSettings,
+    ) -> Self {
         Self::from_parts(
             &world.map,
-            RadioModel::new(world.radio.clone()),
+            radio,
             world.team.base,
             world.n_robots(),
             world.a_min(),

@@ -13,7 +13,8 @@
 //! - `W`, shadowing, from the number `k` of obstacles the straight link crosses
 //!   ([`LinkGeometry::obstacles_between`]): [`ShadowingModel::Binary`] (the paper's)
 //!   `W = nlos_db` if `k ≥ 1`, else 0; or [`ShadowingModel::PerObstacle`]
-//!   `W = min(k · nlos_db, shadowing_cap_db)`.
+//!   `W = min(k · nlos_db, shadowing_cap_db)`; or [`ShadowingModel::Table`], `W = w_k` from a
+//!   table per obstacle count (the form the channel learner of the simulator fits).
 //! - `F ~ N(0, σ_F²)`, fading, with `σ_F² =` [`RadioParams::fading_var_db2`].
 //!
 //! The paper's experimental values are the defaults: `L0 = −51 dBm`, `n = 2.1`,
@@ -64,6 +65,9 @@ pub enum ShadowingModel {
     Binary,
     /// W = nlos_db × obstacles, capped at `shadowing_cap_db`.
     PerObstacle,
+    /// W from `shadowing_table_db`: its k-th entry for a link through k obstacles, its last
+    /// for more (a measured or learned loss per wall count).
+    Table,
 }
 
 /// The `[radio]` table: eq. (4) and the rate map. Every key has the paper's default.
@@ -84,6 +88,9 @@ pub struct RadioParams {
     pub shadowing: ShadowingModel,
     /// Cap of W with `per_obstacle`, dB. Default 30.
     pub shadowing_cap_db: f64,
+    /// W with `table`, dB: entry k − 1 for a link through k obstacles, the last entry for
+    /// more. Default empty; `table` needs at least one entry.
+    pub shadowing_table_db: Vec<f64>,
     /// Distances below this are clamped, metres. Default 0.1.
     pub min_distance_m: f64,
     /// The map from SNR to rate: `erf` (Fink's `erf(√(P_R/N0))`) or `oqpsk802154`
@@ -103,6 +110,7 @@ impl Default for RadioParams {
             noise_dbm: -70.0,
             shadowing: ShadowingModel::Binary,
             shadowing_cap_db: 30.0,
+            shadowing_table_db: Vec::new(),
             min_distance_m: 0.1,
             rate_model: RateModelKind::Erf,
             packet_bytes: 50,
@@ -156,6 +164,24 @@ impl RadioParams {
                 });
             }
         }
+        if let Some(w) = self
+            .shadowing_table_db
+            .iter()
+            .find(|w| !(w.is_finite() && **w >= 0.0))
+        {
+            return Err(RadioParamsError {
+                key: "shadowing_table_db",
+                problem: format!("every entry must be a finite number ≥ 0, got {w}"),
+            });
+        }
+        if self.shadowing == ShadowingModel::Table && self.shadowing_table_db.is_empty() {
+            return Err(RadioParamsError {
+                key: "shadowing_table_db",
+                problem:
+                    "shadowing = \"table\" needs at least one entry (dB for 1, 2, ... obstacles)"
+                        .into(),
+            });
+        }
         if self.min_distance_m <= 0.0 {
             return Err(RadioParamsError {
                 key: "min_distance_m",
@@ -184,6 +210,27 @@ impl RadioParams {
     /// σ_F, dB.
     pub fn fading_std_db(&self) -> f64 {
         self.fading_var_db2.sqrt()
+    }
+
+    /// Shadowing W for a link crossing `obstacles` obstacles, dB.
+    #[inline]
+    pub fn shadowing_db(&self, obstacles: u32) -> f64 {
+        match self.shadowing {
+            ShadowingModel::Binary if obstacles > 0 => self.nlos_db,
+            ShadowingModel::Binary => 0.0,
+            ShadowingModel::PerObstacle => {
+                (f64::from(obstacles) * self.nlos_db).min(self.shadowing_cap_db)
+            }
+            ShadowingModel::Table => match obstacles {
+                0 => 0.0,
+                // An empty table is refused by `validate`; here it reads as no loss.
+                k => {
+                    let table = &self.shadowing_table_db;
+                    let at = (k as usize).min(table.len()).saturating_sub(1);
+                    table.get(at).copied().unwrap_or(0.0)
+                }
+            },
+        }
     }
 }
 
@@ -309,13 +356,7 @@ impl RadioModel {
     /// Shadowing W for a link crossing `obstacles` obstacles, dB.
     #[inline]
     pub fn shadowing_db(&self, obstacles: u32) -> f64 {
-        match self.params.shadowing {
-            ShadowingModel::Binary if obstacles > 0 => self.params.nlos_db,
-            ShadowingModel::Binary => 0.0,
-            ShadowingModel::PerObstacle => {
-                (f64::from(obstacles) * self.params.nlos_db).min(self.params.shadowing_cap_db)
-            }
-        }
+        self.params.shadowing_db(obstacles)
     }
 
     /// Mean received power L0 − 10 n log10(max(d, d_min)) − W, dBm.

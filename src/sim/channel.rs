@@ -58,6 +58,17 @@ pub(crate) struct Channel {
     pub abar: Vec<f64>,
     pub avar: Vec<f64>,
     pub a_hat: Vec<f64>,
+    /// Per unordered pair (the order of `fading_db`): the truth received power of the
+    /// sample, dBm, the link's length, m, and the obstacles it crosses.
+    pub links: Vec<LinkReading>,
+}
+
+/// One link at one sample, as the truth channel drew it.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct LinkReading {
+    pub power_dbm: f64,
+    pub distance_m: f64,
+    pub obstacles: u32,
 }
 
 impl Channel {
@@ -104,6 +115,7 @@ impl Channel {
             abar: vec![0.0; n],
             avar: vec![0.0; n],
             a_hat: vec![0.0; n],
+            links: vec![LinkReading::default(); pairs],
         }
     }
 
@@ -164,7 +176,13 @@ impl Channel {
                     .as_ref()
                     .unwrap_or(&self.model)
                     .mean_power_dbm(d, obstacles);
-                let rate = self.model.rate_of_power(mean - s - f);
+                let power_dbm = mean - s - f;
+                self.links[k] = LinkReading {
+                    power_dbm,
+                    distance_m: d,
+                    obstacles,
+                };
+                let rate = self.model.rate_of_power(power_dbm);
                 self.rhat[(i, j)] = rate;
                 self.rhat[(j, i)] = rate;
                 k += 1;

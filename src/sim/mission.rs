@@ -3,17 +3,19 @@
 use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
-use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
 
 use crate::Point;
 use crate::planner::{PlanState, Planner, PlannerSettings, Start, SubtaskOutcome, SubtaskPlan};
-use crate::radio::RadioModel;
-use crate::routing::Variance;
+use crate::radio::{RadioModel, RadioParams};
+use crate::routing::{Variance, robust_margin};
 use crate::seed::stream_seed;
 use crate::world::World;
 
 use super::channel::Channel;
+use super::learning::{ChannelLearner, LearningReport, ModelUpdate};
 use super::metrics::{Metrics, Window};
 use super::physics::{ContactStart, Other, Physics};
 use super::report;
@@ -26,6 +28,9 @@ use super::{ChannelSample, Contact, Observer, SimError, SimEvent, SimSettings};
 /// draws do not depend on how many random numbers the planner used, and vice versa.
 const PLANNER_STREAM: u64 = 0x706c_616e_6e65_7200; // "planner"
 const CHANNEL_STREAM: u64 = 0x6368_616e_6e65_6c00; // "channel"
+/// The radios' reading noise: its own stream, so that learning leaves the channel's draws
+/// as they are without it.
+const RSSI_STREAM: u64 = 0x7273_7369_0000_0000; // "rssi"
 
 /// Tolerance on a plan's first state versus the team's position, metres.
 const START_TOLERANCE_M: f64 = 1e-6;
@@ -52,13 +57,33 @@ pub struct SubtaskExecution {
     pub end_secs: f64,
     /// The plan was followed to its last state.
     pub completed: bool,
-    /// Execution stopped early on a reliability shortfall (re-planning monitor); the team
-    /// is inside segment `segment` (from state `segment` to `segment + 1`).
-    pub shortfall_in_segment: Option<usize>,
+    /// Execution stopped early, for [`stop`](Self::stop); the team is inside this segment
+    /// (from state `segment` to `segment + 1`).
+    pub stopped_in_segment: Option<usize>,
+    /// Why execution stopped early.
+    pub stop: Option<Stop>,
     /// The leader ended within the goal tolerance of the plan's waypoint.
     pub leader_at_goal: bool,
     /// Collisions that started during this execution.
     pub collisions: usize,
+}
+
+/// What [`Simulator::execute_watched`] watches for, to stop early.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Watch<'a> {
+    /// Stop when the `[sim.replan]` window reports a shortfall.
+    pub shortfall: bool,
+    /// Stop when the channel learner departs from this model (`[sim.learning]`).
+    pub model: Option<&'a RadioParams>,
+}
+
+/// Why an execution stopped early.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// Measured reliability fell short in the `[sim.replan]` window.
+    Shortfall,
+    /// The learned channel model departed from the one the plan was made with.
+    ModelDeparts,
 }
 
 /// A simulated team in a Rapier world with the channel in the loop. Build one per run;
@@ -102,6 +127,12 @@ pub struct Simulator<'w> {
     planning: PlanningTotals,
     sim_wall: Duration,
     seed: u64,
+    /// The channel learner, with `[sim.learning] enabled`.
+    learner: Option<ChannelLearner>,
+    /// The radios' reading noise.
+    rssi_rng: StdRng,
+    /// The models the mission took up from the learner.
+    updates: Vec<ModelUpdate>,
 }
 
 impl<'w> Simulator<'w> {
@@ -149,7 +180,14 @@ impl<'w> Simulator<'w> {
         let mut contacts = Vec::new();
         physics.detect(&mut contacts);
         let channel_rng = StdRng::seed_from_u64(stream_seed(seed, CHANNEL_STREAM));
+        let learner = settings
+            .learning
+            .enabled
+            .then(|| ChannelLearner::new(radio.params(), &settings.learning));
         Ok(Self {
+            learner,
+            rssi_rng: StdRng::seed_from_u64(stream_seed(seed, RSSI_STREAM)),
+            updates: Vec::new(),
             world,
             settings,
             physics,
@@ -271,7 +309,7 @@ impl<'w> Simulator<'w> {
         plan: &SubtaskPlan,
         observer: &mut dyn Observer,
     ) -> Result<SubtaskExecution, SimError> {
-        self.run_plan(plan, false, observer)
+        self.run_plan(plan, &Watch::default(), observer)
     }
 
     /// Follows `plan`, but stops at the first channel sample at which the re-planning
@@ -281,7 +319,58 @@ impl<'w> Simulator<'w> {
         plan: &SubtaskPlan,
         observer: &mut dyn Observer,
     ) -> Result<SubtaskExecution, SimError> {
-        self.run_plan(plan, true, observer)
+        let watch = Watch {
+            shortfall: true,
+            model: None,
+        };
+        self.run_plan(plan, &watch, observer)
+    }
+
+    /// Follows `plan`, but stops at the first channel sample at which `watch` sees a
+    /// shortfall or a departure of the learned model.
+    pub fn execute_watched(
+        &mut self,
+        plan: &SubtaskPlan,
+        watch: &Watch,
+        observer: &mut dyn Observer,
+    ) -> Result<SubtaskExecution, SimError> {
+        self.run_plan(plan, watch, observer)
+    }
+
+    /// The channel learner (`[sim.learning] enabled`).
+    pub fn learner(&self) -> Option<&ChannelLearner> {
+        self.learner.as_ref()
+    }
+
+    /// Records that the mission took up the learner's model while flying `waypoint`, and
+    /// emits [`SimEvent::ModelUpdated`].
+    pub fn note_model_update(
+        &mut self,
+        waypoint: usize,
+        plan_holds: bool,
+        observer: &mut dyn Observer,
+    ) {
+        let Some(learner) = &self.learner else {
+            return;
+        };
+        self.updates.push(ModelUpdate {
+            t_secs: self.time_secs(),
+            waypoint: waypoint + 1,
+            plan_holds,
+            estimate: learner.estimate(),
+        });
+        self.emit(
+            &SimEvent::ModelUpdated {
+                subtask: waypoint,
+                plan_holds,
+            },
+            observer,
+        );
+    }
+
+    /// The models taken up so far.
+    pub fn model_updates(&self) -> usize {
+        self.updates.len()
     }
 
     fn check_plan(&self, plan: &SubtaskPlan) -> Result<(), SimError> {
@@ -330,7 +419,7 @@ impl<'w> Simulator<'w> {
     fn run_plan(
         &mut self,
         plan: &SubtaskPlan,
-        stop_on_shortfall: bool,
+        watch: &Watch,
         observer: &mut dyn Observer,
     ) -> Result<SubtaskExecution, SimError> {
         self.check_plan(plan)?;
@@ -364,7 +453,7 @@ impl<'w> Simulator<'w> {
             self.seg_end.push(total);
         }
 
-        let mut shortfall = None;
+        let mut stopped = None;
         if let Some(first) = plan.states.first() {
             self.set_alpha(plan, 0, &first.alpha, observer);
             self.maybe_sample(observer);
@@ -386,11 +475,10 @@ impl<'w> Simulator<'w> {
                 observer.step(self.time_secs(), self.step, &self.robots);
                 self.record_contacts(observer);
                 if self.maybe_sample(observer)
-                    && stop_on_shortfall
-                    && self.window.short(self.budget)
                     && tau < total
+                    && let Some(stop) = self.watched_stop(watch)
                 {
-                    shortfall = Some(seg);
+                    stopped = Some((seg, stop));
                     break;
                 }
             }
@@ -403,7 +491,7 @@ impl<'w> Simulator<'w> {
             }
             None => false,
         };
-        let completed = shortfall.is_none();
+        let completed = stopped.is_none();
         if completed {
             let t = self.time_secs();
             let entry = self.waypoint_entry(plan.waypoint, plan);
@@ -424,10 +512,45 @@ impl<'w> Simulator<'w> {
             start_secs,
             end_secs: self.time_secs(),
             completed,
-            shortfall_in_segment: shortfall,
+            stopped_in_segment: stopped.map(|(seg, _)| seg),
+            stop: stopped.map(|(_, stop)| stop),
             leader_at_goal,
             collisions: self.collisions.len() - collisions_before,
         })
+    }
+
+    /// Whether `watch` stops execution at the sample just taken.
+    fn watched_stop(&self, watch: &Watch) -> Option<Stop> {
+        if watch.shortfall && self.window.short(self.budget) {
+            return Some(Stop::Shortfall);
+        }
+        let learner = self.learner.as_ref()?;
+        watch
+            .model
+            .is_some_and(|model| learner.departs(model))
+            .then_some(Stop::ModelDeparts)
+    }
+
+    /// The radios' readings of the sample just drawn, to the learner: each link's truth
+    /// power with the reading noise, rounded, or no reading below the sensitivity.
+    fn feed_learner(&mut self) {
+        let Some(learner) = &mut self.learner else {
+            return;
+        };
+        let s = &self.settings.learning;
+        for link in &self.channel.links {
+            let rssi = (link.power_dbm >= s.sensitivity_dbm).then(|| {
+                let e: f64 = self.rssi_rng.sample(StandardNormal);
+                let reading = link.power_dbm + s.rssi_noise_db * e;
+                if s.rssi_step_db > 0.0 {
+                    (reading / s.rssi_step_db).round() * s.rssi_step_db
+                } else {
+                    reading
+                }
+            });
+            learner.observe(link.distance_m, link.obstacles, rssi);
+        }
+        learner.refit();
     }
 
     fn set_alpha(
@@ -489,6 +612,7 @@ impl<'w> Simulator<'w> {
         self.next_sample_step = self.step + self.steps_per_sample;
         let t = self.time_secs();
         self.channel.sample(self.world, &self.robots, &self.alpha);
+        self.feed_learner();
         let ch = &self.channel;
         let edges = &mut self.edges;
         edges.clear();
@@ -590,6 +714,10 @@ impl<'w> Simulator<'w> {
             preset: Default::default(),
             planner_overrides: Vec::new(),
             series: self.series,
+            learning: self.learner.map(|l| LearningReport {
+                updates: self.updates,
+                estimate: l.estimate(),
+            }),
         }
     }
 }
@@ -660,7 +788,8 @@ pub fn run_mission(
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<Report, SimError> {
-    let variance = planner.routing_settings.variance;
+    let planner_settings = planner;
+    let variance = planner_settings.routing_settings.variance;
     let mut sim = Simulator::new(world, settings, variance, seed, options)?;
     observer.world(world);
     // The planning budget the run asks for, in the world the mission planner reads it from.
@@ -676,14 +805,23 @@ pub fn run_mission(
     };
     let timeout = world.mission.subtask_timeout_secs;
     let replan = &settings.replan;
-    // One planner for the mission and its re-plans: the rest of a mission planned after
-    // a re-plan starts with the α that re-plan ended with.
-    let mut planner = Planner::try_new(world, planner)?;
+    let learning = &settings.learning;
+    // One planner for the mission and its re-plans, until the learner's model replaces
+    // its radio model: the rest of a mission planned after a re-plan starts with the α
+    // that re-plan ended with.
+    let mut planner = Planner::try_new(world, planner_settings)?;
     sim.note_preparation(planner.preparation_secs());
     let mut rng = StdRng::seed_from_u64(stream_seed(seed, PLANNER_STREAM));
+    // The radio model the planner plans with, and the model itself once learned.
+    let mut in_use = world.radio.clone();
+    let mut learned_radio: Option<RadioModel> = None;
+    // The states the team has passed, in order: the way back to a reliable one.
+    let mut trail: Vec<PlanState> = Vec::new();
 
-    // The plans of waypoints `first..`, from where the team stood at `first`.
+    // The plans of waypoints `first..`, from where the team stood at `first`, made with
+    // the model of update `mission_model`.
     let mut first = 0;
+    let mut mission_model = 0;
     let mut mission = planner
         .plan_mission_observed(seed, 0, &Start::at(sim.robots()), &mut |p| {
             observer.planning(&p)
@@ -692,17 +830,18 @@ pub fn run_mission(
     // Where the last flown plan left the team, with the α it verified there.
     let mut here = Start::at(sim.robots());
     for waypoint in 0..world.mission.waypoints.len() {
-        // A re-plan on a shortfall moved where the team ended the last subtask.
-        let stale = mission
+        // A re-plan moved where the team ended the last subtask, or the model changed.
+        let moved = mission
             .get(waypoint - first)
             .and_then(|p| p.states.first())
             .is_some_and(|s| !same_pose(&s.robots, sim.robots()));
-        if stale {
+        if moved || mission_model != sim.model_updates() {
             for old in mission.drain(waypoint - first..) {
                 sim.note_superseded(&old);
                 observer.subtask_superseded(&old);
             }
             first = waypoint;
+            mission_model = sim.model_updates();
             mission = planner
                 .plan_mission_observed(seed, waypoint, &here, &mut |p| observer.planning(&p))
                 .subtasks;
@@ -713,6 +852,32 @@ pub fn run_mission(
         };
         sim.note_plan(&plan, plan.stats.planning_time_secs, false);
         observer.subtask_planned(&plan);
+        if let (SubtaskOutcome::InvalidStart(_), Some(radio)) = (&plan.outcome, &learned_radio) {
+            // The learned model says the network fails where the last subtask left the
+            // team: it backs off along the way it came to the last state that holds, and
+            // the rest of the mission is planned from there.
+            let back = retreat(&trail, sim.robots(), waypoint, |s| {
+                holds_under(radio, world, &single(waypoint, s), variance)
+            });
+            if let Some(back) = back {
+                sim.execute(&back, observer)?;
+                trail.extend(back.states.iter().cloned());
+                for old in mission.drain(waypoint - first..) {
+                    sim.note_superseded(&old);
+                    observer.subtask_superseded(&old);
+                }
+                first = waypoint;
+                here = Start::at(sim.robots());
+                mission = planner
+                    .plan_mission_observed(seed, waypoint, &here, &mut |p| observer.planning(&p))
+                    .subtasks;
+                if let Some(fresh) = mission.first() {
+                    plan = fresh.clone();
+                    sim.note_plan(&plan, plan.stats.planning_time_secs, true);
+                    observer.subtask_planned(&plan);
+                }
+            }
+        }
         if plan.outcome != SubtaskOutcome::Solved {
             let reason = plan.outcome.to_string();
             sim.emit(
@@ -726,24 +891,76 @@ pub fn run_mission(
         }
         let mut replans = 0;
         loop {
-            let exec = if replan.enabled && replans < replan.max_per_subtask {
-                sim.execute_until_shortfall(&plan, observer)?
-            } else {
-                sim.execute(&plan, observer)?
+            let may_replan = replans < replan.max_per_subtask;
+            let watch = Watch {
+                shortfall: replan.enabled && may_replan,
+                model: (learning.enabled && sim.model_updates() < learning.max_updates)
+                    .then_some(&in_use),
             };
-            let Some(seg) = exec.shortfall_in_segment else {
+            let exec = sim.execute_watched(&plan, &watch, observer)?;
+            passed(&mut trail, &plan, exec.stopped_in_segment, sim.robots());
+            let (Some(seg), Some(stop)) = (exec.stopped_in_segment, exec.stop) else {
                 break;
             };
+            let rest = remainder(&plan, seg, sim.robots());
+            // The learner's model, when it departs from the one in use, replaces it
+            // before any re-plan.
+            let learned = sim
+                .learner()
+                .filter(|l| sim.model_updates() < learning.max_updates && l.departs(&in_use))
+                .map(|l| l.corrected());
+            let mut adopted = None;
+            if let Some(params) = learned {
+                let radio = RadioModel::try_new(params.clone()).map_err(|e| {
+                    SimError::World(format!("the learned channel model is invalid: {e}"))
+                })?;
+                let holds = holds_under(&radio, world, &rest, variance);
+                planner = Planner::with_radio(world, planner_settings, radio.clone())?;
+                learned_radio = Some(radio.clone());
+                adopted = Some(radio);
+                sim.note_preparation(planner.preparation_secs());
+                in_use = params;
+                sim.note_model_update(waypoint, holds, observer);
+                // A shortfall re-plans even when the plan holds under the new model.
+                if (stop == Stop::ModelDeparts && holds) || !may_replan {
+                    plan = rest;
+                    continue;
+                }
+            } else if stop == Stop::ModelDeparts || !may_replan {
+                plan = rest;
+                continue;
+            }
             replans += 1;
             sim.emit(&SimEvent::Replanned { subtask: waypoint }, observer);
             let t0 = Instant::now();
-            let fresh = planner.plan_subtask(&Start::at(sim.robots()), waypoint, &mut rng, timeout);
+            let mut fresh =
+                planner.plan_subtask(&Start::at(sim.robots()), waypoint, &mut rng, timeout);
             sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
             observer.subtask_planned(&fresh);
+            let mut fallback = rest;
+            if let Some(radio) = adopted.filter(|_| fresh.outcome != SubtaskOutcome::Solved) {
+                // Where the new model says the network fails here, no plan can start
+                // here: the team backs off along the path it came by to the last state
+                // that holds under the new model, and plans from there.
+                // If no plan starts there either, the team stays where the network holds.
+                let back = retreat(&trail, sim.robots(), waypoint, |s| {
+                    holds_under(&radio, world, &single(waypoint, s), variance)
+                });
+                if let Some(back) = back {
+                    sim.execute(&back, observer)?;
+                    trail.extend(back.states.iter().cloned());
+                    let t0 = Instant::now();
+                    fresh =
+                        planner.plan_subtask(&Start::at(sim.robots()), waypoint, &mut rng, timeout);
+                    sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
+                    observer.subtask_planned(&fresh);
+                    fallback = back.states.last().map_or(fallback, |s| single(waypoint, s));
+                }
+            }
             plan = if fresh.outcome == SubtaskOutcome::Solved {
                 fresh
             } else {
-                remainder(&plan, seg, sim.robots())
+                fallback
             };
         }
         here = start_after(&plan, sim.robots());
@@ -752,6 +969,77 @@ pub fn run_mission(
     report.preset = planner.settings().preset;
     report.planner_overrides = options.planner_overrides.clone();
     Ok(report)
+}
+
+/// The way back from the team's position `at` along `trail` (the states it passed) to the
+/// last one for which `holds`, each reversed segment with the α that served it forwards,
+/// as a plan for `waypoint`. `None` when no state passed holds.
+fn retreat(
+    trail: &[PlanState],
+    at: &[Point],
+    waypoint: usize,
+    holds: impl Fn(&PlanState) -> bool,
+) -> Option<SubtaskPlan> {
+    let last = trail.len().checked_sub(1)?;
+    let j = (0..=last).rev().find(|&j| holds(&trail[j]))?;
+    let mut states = vec![PlanState {
+        robots: at.to_vec(),
+        ..trail[last].clone()
+    }];
+    for k in (j..=last).rev() {
+        states.push(PlanState {
+            robots: trail[k].robots.clone(),
+            ..trail[k.saturating_sub(1).max(j)].clone()
+        });
+    }
+    let mut back = single(waypoint, &trail[j]);
+    back.states = states;
+    Some(back)
+}
+
+/// Appends to `trail` the states of `plan` the team passed: all of them, or up to the
+/// segment it stopped in and then its position `at`.
+fn passed(trail: &mut Vec<PlanState>, plan: &SubtaskPlan, stopped: Option<usize>, at: &[Point]) {
+    match stopped {
+        None => trail.extend(plan.states.iter().cloned()),
+        Some(seg) => {
+            let upto = (seg + 1).min(plan.states.len());
+            trail.extend(plan.states[..upto].iter().cloned());
+            if let Some(s) = plan.states.get(seg) {
+                trail.push(PlanState {
+                    robots: at.to_vec(),
+                    ..s.clone()
+                });
+            }
+        }
+    }
+}
+
+/// A plan of the one state `state`, for `waypoint`.
+fn single(waypoint: usize, state: &PlanState) -> SubtaskPlan {
+    SubtaskPlan {
+        waypoint,
+        outcome: SubtaskOutcome::Solved,
+        states: vec![state.clone()],
+        predicted_goal: None,
+        tree_edges: Vec::new(),
+        stats: Default::default(),
+    }
+}
+
+/// Whether every state of `plan` meets eq. (5) with its own α under `radio`: the robust
+/// margin `min_i (ā_i − a_i,min − Φ⁻¹(ε) √ã_i)` is non-negative (to rounding).
+fn holds_under(radio: &RadioModel, world: &World, plan: &SubtaskPlan, variance: Variance) -> bool {
+    let n1 = world.n_robots() + 1;
+    let a_min = world.a_min();
+    let kappa = crate::stats::norm_ppf(world.requirements.confidence);
+    let mut nodes = vec![world.team.base; n1];
+    let (mut rbar, mut rvar) = (DMatrix::zeros(n1, n1), DMatrix::zeros(n1, n1));
+    plan.states.iter().all(|s| {
+        nodes[1..].copy_from_slice(&s.robots);
+        radio.fill_matrices(&world.map, &nodes, &mut rbar, &mut rvar);
+        robust_margin(&s.alpha, &rbar, &rvar, variance, &a_min, kappa) >= -1e-9
+    })
 }
 
 /// The start of the next plan where the team stands after flying `plan`: with the α

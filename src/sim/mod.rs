@@ -60,12 +60,16 @@
 //! flies it, re-planning from the simulated state on a shortfall.
 
 mod channel;
+mod learning;
 mod metrics;
 mod mission;
 mod physics;
 mod report;
 
-pub use mission::{RunOptions, Simulator, SubtaskExecution, run_mission};
+pub use learning::{
+    ChannelEstimate, ChannelLearner, LearningReport, LearningSettings, ModelUpdate, WALL_BINS,
+};
+pub use mission::{RunOptions, Simulator, Stop, SubtaskExecution, Watch, run_mission};
 pub use physics::CONTACT_TOLERANCE_M;
 pub use report::{
     CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,
@@ -95,6 +99,9 @@ use crate::world::World;
 /// enabled = false
 /// window_samples = 25
 /// max_per_subtask = 2
+///
+/// [sim.learning]              # see LearningSettings
+/// enabled = false
 /// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -107,6 +114,9 @@ pub struct SimSettings {
     pub truth: TruthChannel,
     /// Re-planning when measured reliability falls short. Default: off.
     pub replan: ReplanSettings,
+    /// Learning the channel from the radios' readings, and re-planning with it. Default:
+    /// off.
+    pub learning: LearningSettings,
 }
 
 impl Default for SimSettings {
@@ -116,6 +126,7 @@ impl Default for SimSettings {
             channel_period_secs: 0.2,
             truth: TruthChannel::default(),
             replan: ReplanSettings::default(),
+            learning: LearningSettings::default(),
         }
     }
 }
@@ -280,6 +291,9 @@ impl SimSettings {
         if self.replan.window_samples == 0 {
             return err("replan.window_samples", "must be at least 1".into());
         }
+        if let Some((key, problem)) = self.learning.problem() {
+            return err(key, problem);
+        }
         Ok(())
     }
 
@@ -338,10 +352,19 @@ pub enum SimEvent {
         /// Where, metres.
         position: [f64; 2],
     },
-    /// The mission re-planned a subtask because measured reliability fell short.
+    /// The mission re-planned a subtask because measured reliability fell short or the
+    /// learned channel model showed that its plan no longer holds.
     Replanned {
         /// Waypoint index.
         subtask: usize,
+    },
+    /// The channel learner's model departed from the one in use, and the planner took it
+    /// up ([`LearningSettings`]).
+    ModelUpdated {
+        /// Waypoint index.
+        subtask: usize,
+        /// Whether the rest of the plan being flown still holds under the new model.
+        plan_holds: bool,
     },
 }
 

@@ -206,6 +206,9 @@ pub struct Report {
     pub preset: Preset,
     /// The `[planner]` keys set over the preset, dotted and sorted.
     pub planner_overrides: Vec<String>,
+    /// The channel learner's models and final fit (`[sim.learning] enabled`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learning: Option<super::LearningReport>,
     /// The per-sample series (kept only with [`RunOptions::record_samples`]).
     ///
     /// [`RunOptions::record_samples`]: super::RunOptions::record_samples

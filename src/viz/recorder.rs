@@ -872,8 +872,23 @@ pub fn describe(event: &SimEvent) -> (&'static str, String) {
         SimEvent::Replanned { subtask } => (
             "WARN",
             format!(
-                "subtask {} re-planned: measured reliability fell short",
+                "subtask {} re-planned: measured reliability fell short, or the learned channel model says its plan no longer holds",
                 subtask + 1
+            ),
+        ),
+        SimEvent::ModelUpdated {
+            subtask,
+            plan_holds,
+        } => (
+            "INFO",
+            format!(
+                "subtask {}: the channel model learned from the radios' readings replaces the planner's; the plan being flown {}",
+                subtask + 1,
+                if *plan_holds {
+                    "still holds under it"
+                } else {
+                    "does not hold under it"
+                }
             ),
         ),
     }
