@@ -898,3 +898,40 @@ fn plan_and_run_show_one_progress_line_per_subtask_unless_quiet() {
         );
     }
 }
+
+#[test]
+fn a_fault_that_leaves_a_waypoint_unreachable_says_why_and_exits_1() {
+    let levine = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
+    let dir = tempfile::tempdir().unwrap();
+    // Without relay 3 from 80 s on, seed 5's team cannot make a reliable network where it
+    // stands: waypoints 4 and 5 are dropped, with the planner's reason.
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run", levine, "--seed", "5", "--no-viz", "--report", "r.json", "--fault", "3@80",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let report = read_json(&dir.path().join("r.json"));
+    let f = &report["faults"][0];
+    assert_eq!(f["robot"], 3);
+    assert_eq!(f["kind"], "radio_off");
+    assert_eq!(f["outcome"], "waypoints_dropped", "{f:#}");
+    let detail = f["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("waypoint 4 dropped") && detail.contains("not reliable"),
+        "{detail}"
+    );
+    assert!(
+        stdout(&out).contains("fault: robot 3 radio_off at 80.0 s"),
+        "{}",
+        stdout(&out)
+    );
+    // A malformed fault is a usage error.
+    let out = relaynet(
+        dir.path(),
+        &["run", levine, "--no-viz", "--fault", "3@soon"],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("ROBOT@SECS"), "{}", stderr(&out));
+}

@@ -29,6 +29,16 @@ fn keys(table: &str, value: &Value, out: &mut Vec<(String, String)>) {
     }
 }
 
+/// One `[[sim.faults]]` entry, whose keys the default (no faults) does not show.
+fn one_fault() -> Value {
+    serde_json::to_value(relaynet::sim::FaultSpec {
+        robot: 1,
+        at_secs: 0.0,
+        kind: Default::default(),
+    })
+    .unwrap()
+}
+
 /// worlds/README.md's `### ...` sections by the tables their headings name:
 /// "### `[sim.truth]` (...)" → "sim.truth".
 fn sections(text: &str) -> BTreeMap<String, String> {
@@ -74,6 +84,7 @@ fn worlds_readme_documents_every_settings_key() {
         &serde_json::to_value(SimSettings::default()).unwrap(),
         &mut all,
     );
+    keys("sim.faults", &one_fault(), &mut all);
     assert!(all.len() > 40, "only {} keys found", all.len());
     let mut missing = Vec::new();
     for (table, key) in &all {
@@ -136,6 +147,7 @@ fn worlds_readme_documents_no_key_that_does_not_exist() {
             serde_json::to_value(PlannerSettings::default()).unwrap(),
         ),
         ("sim", serde_json::to_value(SimSettings::default()).unwrap()),
+        ("sim.faults", one_fault()),
     ] {
         keys(table, &value, &mut all);
     }

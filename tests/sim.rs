@@ -9,8 +9,8 @@ use relaynet::radio::{RadioModel, RadioParams, RateMap};
 use relaynet::routing::Variance;
 use relaynet::scenario::Scenario;
 use relaynet::sim::{
-    self, ChannelSample, Contact, NullObserver, Observer, Report, RunOptions, SimEvent,
-    SimSettings, Simulator, TruthObstacles,
+    self, ChannelSample, Contact, FaultKind, FaultSpec, NullObserver, Observer, Report, RunOptions,
+    SimEvent, SimSettings, Simulator, TruthObstacles,
 };
 use relaynet::world::{Bounds, Map, Mission, Requirements, Team, World};
 
@@ -910,6 +910,118 @@ fn with_the_model_as_truth_the_learner_changes_nothing() {
     assert!(l.estimate.samples > 1000);
     learned.sim.learning.enabled = false;
     assert_eq!(open.to_json(), learned.to_json());
+}
+
+fn fly(w: &Scenario, seed: u64, obs: &mut dyn Observer) -> Report {
+    sim::run_mission(
+        &w.world,
+        &w.planner,
+        &w.sim,
+        seed,
+        &RunOptions::default(),
+        obs,
+    )
+    .expect("mission")
+}
+
+#[test]
+fn a_dead_radio_is_detected_within_its_window_and_the_team_flies_on_without_it() {
+    let mut w = levine();
+    w.sim.faults = vec![FaultSpec {
+        robot: 2,
+        at_secs: 20.0,
+        kind: FaultKind::RadioOff,
+    }];
+    #[derive(Default)]
+    struct Seen(Vec<&'static str>);
+    impl Observer for Seen {
+        fn event(&mut self, _: f64, _: u64, e: &SimEvent) {
+            match e {
+                SimEvent::Fault { robot: 2, .. } => self.0.push("fault"),
+                SimEvent::FaultDetected { robot: 2, .. } => self.0.push("detected"),
+                _ => {}
+            }
+        }
+    }
+    let mut seen = Seen::default();
+    let r = fly(&w, 1, &mut seen);
+    assert_eq!(seen.0, ["fault", "detected"]);
+    let f = &r.faults[0];
+    let detected = f.detected_secs.expect("detected");
+    // No packet for `detection_secs` since the last sample before the fault.
+    let window = w.sim.fault_handling.detection_secs + w.sim.channel_period_secs;
+    assert!(
+        detected > f.at_secs && detected <= f.at_secs + window + 1e-9,
+        "{f:?}"
+    );
+    assert_eq!(f.outcome, "replanned", "{f:?}");
+    assert!(f.replan_latency_secs.unwrap() < 2.0, "{f:?}");
+    assert_eq!(r.waypoints_reached, r.waypoints_total);
+    assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
+    assert_eq!(r.budgets_hold, Some(true), "{:?}", r.nodes);
+}
+
+#[test]
+fn a_stopped_robot_is_seen_off_its_plan_and_a_slow_one_slows_the_team() {
+    let mut w = levine();
+    let plain = fly(&w, 1, &mut NullObserver);
+    w.sim.faults = vec![FaultSpec {
+        robot: 2,
+        at_secs: 30.0,
+        kind: FaultKind::Stop,
+    }];
+    let stopped = fly(&w, 1, &mut NullObserver);
+    let f = &stopped.faults[0];
+    assert!(
+        f.detected_secs.is_some() && f.outcome == "replanned",
+        "{f:?}"
+    );
+    assert_eq!(stopped.waypoints_reached, stopped.waypoints_total);
+    assert_eq!(stopped.collisions, 0, "{:?}", stopped.collision_events);
+    w.sim.faults[0].kind = FaultKind::Slow;
+    let slow = fly(&w, 1, &mut NullObserver);
+    assert_eq!(slow.faults[0].outcome, "team_slowed", "{:?}", slow.faults);
+    assert_eq!(slow.waypoints_reached, slow.waypoints_total);
+    assert!(slow.mission_duration_secs > plain.mission_duration_secs + 10.0);
+}
+
+#[test]
+fn losing_the_leader_ends_the_mission_with_the_reason() {
+    let mut w = levine();
+    w.sim.faults = vec![FaultSpec {
+        robot: w.world.team.leader,
+        at_secs: 40.0,
+        kind: FaultKind::RadioOff,
+    }];
+    let r = fly(&w, 1, &mut NullObserver);
+    let f = &r.faults[0];
+    assert_eq!(f.outcome, "leader_lost", "{f:?}");
+    assert!(
+        f.detail.as_deref().unwrap().contains("the leader failed"),
+        "{f:?}"
+    );
+    assert!(r.waypoints_reached < r.waypoints_total);
+    assert!(!r.success());
+}
+
+#[test]
+fn faults_are_read_from_a_world_file_and_checked_against_the_team() {
+    let text = "[[faults]]\nrobot = 2\nat_secs = 5.0\n\n[[faults]]\nrobot = 9\nat_secs = 1.0\nkind = \"stop\"\n";
+    let s: SimSettings = toml::from_str(text).unwrap();
+    assert_eq!(s.faults.len(), 2);
+    assert_eq!(s.faults[0].kind, FaultKind::RadioOff);
+    let w = levine();
+    let err = Simulator::new(
+        &w.world,
+        &s,
+        Variance::Independent,
+        1,
+        &RunOptions::default(),
+    )
+    .err()
+    .expect("robot 9 is not in a team of 5");
+    assert!(err.to_string().contains("entry 2"), "{err}");
+    assert!(toml::from_str::<SimSettings>("[[faults]]\nrobot = 2\nat = 5.0\n").is_err());
 }
 
 #[test]

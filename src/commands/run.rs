@@ -46,6 +46,10 @@ pub struct Args {
     /// (`[sim.learning] enabled = true`, the table's other keys as the world sets them).
     #[arg(long)]
     pub learn: bool,
+    /// A robot failure, ROBOT@SECS[:KIND] with KIND radio_off (the default), stop or slow
+    /// (repeatable; added to the world's `[[sim.faults]]`).
+    #[arg(long = "fault", value_name = "ROBOT@SECS[:KIND]")]
+    pub faults: Vec<sim::FaultSpec>,
     /// Print neither the table nor progress (the report and exit code still tell the
     /// outcome).
     #[arg(long, short)]
@@ -62,6 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     );
     let mut scenario = super::load_scenario(&args.file, args.preset)?;
     scenario.sim.learning.enabled |= args.learn;
+    scenario.sim.faults.extend(args.faults.iter().cloned());
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let options = RunOptions {
@@ -250,6 +255,26 @@ fn table(r: &Report, n_robots: usize) -> String {
         r.samples,
         r.replans
     );
+    for f in &r.faults {
+        let detected = f.detected_secs.map_or("never detected".to_owned(), |t| {
+            format!("detected at {t:.1} s")
+        });
+        let latency = f.replan_latency_secs.map_or(String::new(), |l| {
+            format!(", new plan {l:.2} s after the fault")
+        });
+        let detail = f
+            .detail
+            .as_deref()
+            .map_or(String::new(), |d| format!(" ({d})"));
+        let _ = writeln!(
+            s,
+            "fault: robot {} {} at {:.1} s, {detected}{latency}: {}{detail}",
+            f.robot,
+            f.kind.name(),
+            f.at_secs,
+            f.outcome
+        );
+    }
     if let Some(l) = &r.learning {
         let e = &l.estimate;
         let walls: Vec<String> = e.wall_loss_db.iter().map(|w| format!("{w:.1}")).collect();

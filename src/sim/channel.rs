@@ -119,8 +119,15 @@ impl Channel {
         }
     }
 
-    /// One sample at base + `robots` under `alpha`: fills every workspace.
-    pub fn sample(&mut self, world: &World, robots: &[Point], alpha: &DMatrix<f64>) {
+    /// One sample at base + `robots` under `alpha`: fills every workspace. A node whose
+    /// `radio_off` entry is set delivers nothing on any link.
+    pub fn sample(
+        &mut self,
+        world: &World,
+        robots: &[Point],
+        alpha: &DMatrix<f64>,
+        radio_off: &[bool],
+    ) {
         self.nodes[0] = world.team.base;
         self.nodes[1..].copy_from_slice(robots);
         let map = &world.map;
@@ -176,13 +183,23 @@ impl Channel {
                     .as_ref()
                     .unwrap_or(&self.model)
                     .mean_power_dbm(d, obstacles);
-                let power_dbm = mean - s - f;
+                let dead = radio_off.get(i).copied().unwrap_or(false)
+                    || radio_off.get(j).copied().unwrap_or(false);
+                let power_dbm = if dead {
+                    f64::NEG_INFINITY
+                } else {
+                    mean - s - f
+                };
                 self.links[k] = LinkReading {
                     power_dbm,
                     distance_m: d,
                     obstacles,
                 };
-                let rate = self.model.rate_of_power(power_dbm);
+                let rate = if dead {
+                    0.0
+                } else {
+                    self.model.rate_of_power(power_dbm)
+                };
                 self.rhat[(i, j)] = rate;
                 self.rhat[(j, i)] = rate;
                 k += 1;

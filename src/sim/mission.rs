@@ -1,5 +1,6 @@
 //! Execution of plans in the Rapier world, and the mission driver.
 
+use std::cell::OnceCell;
 use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
@@ -8,6 +9,7 @@ use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
 use crate::Point;
+use crate::planner::validity::{GeometryChecker, MapGeometry, NetworkOracle, RadioNetwork};
 use crate::planner::{PlanState, Planner, PlannerSettings, Start, SubtaskOutcome, SubtaskPlan};
 use crate::radio::{RadioModel, RadioParams};
 use crate::routing::{Variance, robust_margin};
@@ -15,6 +17,7 @@ use crate::seed::stream_seed;
 use crate::world::World;
 
 use super::channel::Channel;
+use super::faults::{FaultKind, FaultState, Survivors, fault_problem, survivors};
 use super::learning::{ChannelLearner, LearningReport, ModelUpdate};
 use super::metrics::{Metrics, Window};
 use super::physics::{ContactStart, Other, Physics};
@@ -31,6 +34,8 @@ const CHANNEL_STREAM: u64 = 0x6368_616e_6e65_6c00; // "channel"
 /// The radios' reading noise: its own stream, so that learning leaves the channel's draws
 /// as they are without it.
 const RSSI_STREAM: u64 = 0x7273_7369_0000_0000; // "rssi"
+/// Random faults: their own stream, so that they do not move the channel's draws.
+const FAULT_STREAM: u64 = 0x6661_756c_7400_0000; // "fault"
 
 /// Tolerance on a plan's first state versus the team's position, metres.
 const START_TOLERANCE_M: f64 = 1e-6;
@@ -84,6 +89,13 @@ pub enum Stop {
     Shortfall,
     /// The learned channel model departed from the one the plan was made with.
     ModelDeparts,
+    /// The team detected that robot `robot` (node index) failed, as `kind`.
+    Fault {
+        /// Node index.
+        robot: usize,
+        /// What the measurements make of it.
+        kind: FaultKind,
+    },
 }
 
 /// A simulated team in a Rapier world with the channel in the loop. Build one per run;
@@ -133,6 +145,15 @@ pub struct Simulator<'w> {
     rssi_rng: StdRng,
     /// The models the mission took up from the learner.
     updates: Vec<ModelUpdate>,
+    /// Robot failures.
+    faults: FaultState,
+    /// Scratch: where the plan puts the team at the current step.
+    commanded: Vec<Point>,
+    /// Requirements the metrics judge: a_i,min, or −∞ for a robot the team has lost.
+    a_min_live: Vec<f64>,
+    /// The team's speed as a fraction of `max_speed_mps` (below 1 once a slow robot is
+    /// detected).
+    speed_factor: f64,
 }
 
 impl<'w> Simulator<'w> {
@@ -184,7 +205,24 @@ impl<'w> Simulator<'w> {
             .learning
             .enabled
             .then(|| ChannelLearner::new(radio.params(), &settings.learning));
+        if let Some((k, problem)) = fault_problem(&settings.faults, n) {
+            return Err(SimError::Settings(super::SimSettingsError {
+                key: "faults",
+                problem: format!("entry {}: {problem}", k + 1),
+            }));
+        }
+        let mut fault_rng = StdRng::seed_from_u64(stream_seed(seed, FAULT_STREAM));
+        let faults = FaultState::new(
+            &settings.faults,
+            &settings.fault_handling,
+            n,
+            &mut fault_rng,
+        );
         Ok(Self {
+            faults,
+            commanded: robots.clone(),
+            a_min_live: world.a_min(),
+            speed_factor: 1.0,
             learner,
             rssi_rng: StdRng::seed_from_u64(stream_seed(seed, RSSI_STREAM)),
             updates: Vec::new(),
@@ -430,8 +468,8 @@ impl<'w> Simulator<'w> {
         let collisions_before = self.collisions.len();
         self.window.clear();
 
-        // Segment timing: the longest leg at max speed.
-        let v = self.world.team.max_speed_mps;
+        // Segment timing: the longest leg at the team's speed.
+        let v = self.world.team.max_speed_mps * self.speed_factor;
         self.seg_end.clear();
         let mut total = 0.0;
         let mut length = 0.0;
@@ -469,12 +507,21 @@ impl<'w> Simulator<'w> {
                     self.set_alpha(plan, seg, &plan.states[seg].alpha, observer);
                 }
                 pose_at(plan, &self.seg_end, seg, tau, &mut self.next);
+                self.commanded.copy_from_slice(&self.next);
+                self.strike_faults(n as f64 * self.dt, observer);
+                self.faults
+                    .constrain(&self.robots, &mut self.next, v / self.speed_factor, self.dt);
                 self.physics.step(&self.next, n, &mut self.contacts);
                 self.step = n;
                 std::mem::swap(&mut self.robots, &mut self.next);
                 observer.step(self.time_secs(), self.step, &self.robots);
                 self.record_contacts(observer);
-                if self.maybe_sample(observer)
+                let sampled = self.maybe_sample(observer);
+                if let Some(stop) = self.detect_fault(observer) {
+                    stopped = Some((seg, stop));
+                    break;
+                }
+                if sampled
                     && tau < total
                     && let Some(stop) = self.watched_stop(watch)
                 {
@@ -517,6 +564,37 @@ impl<'w> Simulator<'w> {
             leader_at_goal,
             collisions: self.collisions.len() - collisions_before,
         })
+    }
+
+    /// Strikes the faults due at time `t`, each an event.
+    fn strike_faults(&mut self, t: f64, observer: &mut dyn Observer) {
+        for (robot, kind) in self.faults.strike(t, &self.robots) {
+            observer.event(t, self.step + 1, &SimEvent::Fault { robot, kind });
+        }
+    }
+
+    /// A fault the team sees at this step: the robot leaves the metrics (if it stands)
+    /// and the event is emitted.
+    fn detect_fault(&mut self, observer: &mut dyn Observer) -> Option<Stop> {
+        let t = self.time_secs();
+        let (robot, kind) = self
+            .faults
+            .detect(t, &self.commanded, &self.robots, &self.next)?;
+        if kind.stands() {
+            self.a_min_live[robot] = f64::NEG_INFINITY;
+        }
+        self.emit(&SimEvent::FaultDetected { robot, kind }, observer);
+        Some(Stop::Fault { robot, kind })
+    }
+
+    /// Moves the team at `fraction` of its speed from now on (a slow robot sets the pace).
+    pub fn slow_team(&mut self, fraction: f64) {
+        self.speed_factor = self.speed_factor.min(fraction);
+    }
+
+    /// The fault record of robot `robot` (node index), to fill in its outcome.
+    pub fn fault_record(&mut self, robot: usize) -> Option<&mut super::FaultRecord> {
+        self.faults.record(robot)
     }
 
     /// Whether `watch` stops execution at the sample just taken.
@@ -611,16 +689,27 @@ impl<'w> Simulator<'w> {
         }
         self.next_sample_step = self.step + self.steps_per_sample;
         let t = self.time_secs();
-        self.channel.sample(self.world, &self.robots, &self.alpha);
+        self.channel.sample(
+            self.world,
+            &self.robots,
+            &self.alpha,
+            &self.faults.radio_off,
+        );
+        let sensitivity = self.settings.learning.sensitivity_dbm;
+        let links = &self.channel.links;
+        self.faults.heard(t, |k| links[k].power_dbm >= sensitivity);
         self.feed_learner();
         let ch = &self.channel;
         let edges = &mut self.edges;
         edges.clear();
-        self.metrics
-            .add(&ch.abar, &ch.avar, &ch.a_hat, &self.a_min, |node, start| {
-                edges.push((node, start))
-            });
-        self.window.push(&ch.a_hat, &self.a_min);
+        self.metrics.add(
+            &ch.abar,
+            &ch.avar,
+            &ch.a_hat,
+            &self.a_min_live,
+            |node, start| edges.push((node, start)),
+        );
+        self.window.push(&ch.a_hat, &self.a_min_live);
         if self.record_samples {
             for i in 1..self.a_min.len() {
                 self.series.push(SampleRow {
@@ -714,6 +803,7 @@ impl<'w> Simulator<'w> {
             preset: Default::default(),
             planner_overrides: Vec::new(),
             series: self.series,
+            faults: self.faults.records,
             learning: self.learner.map(|l| LearningReport {
                 updates: self.updates,
                 estimate: l.estimate(),
@@ -817,6 +907,13 @@ pub fn run_mission(
     let mut learned_radio: Option<RadioModel> = None;
     // The states the team has passed, in order: the way back to a reliable one.
     let mut trail: Vec<PlanState> = Vec::new();
+    // After a fault, the team that is left (one slot per robot that can fail) and the
+    // robots that are gone; the planner then plans for the survivors, whose plans are
+    // lifted to the whole team.
+    let slots: Vec<OnceCell<Survivors>> = (0..world.n_robots()).map(|_| OnceCell::new()).collect();
+    let mut team: Option<&Survivors> = None;
+    let mut gone: Vec<usize> = Vec::new();
+    let mut mission_team = 0;
 
     // The plans of waypoints `first..`, from where the team stood at `first`, made with
     // the model of update `mission_model`.
@@ -834,19 +931,23 @@ pub fn run_mission(
         let moved = mission
             .get(waypoint - first)
             .and_then(|p| p.states.first())
-            .is_some_and(|s| !same_pose(&s.robots, sim.robots()));
-        if moved || mission_model != sim.model_updates() {
+            .is_some_and(|s| !same_pose(&s.robots, &pose(team, sim.robots())));
+        if moved || mission_model != sim.model_updates() || mission_team != gone.len() {
             for old in mission.drain(waypoint - first..) {
                 sim.note_superseded(&old);
                 observer.subtask_superseded(&old);
             }
             first = waypoint;
             mission_model = sim.model_updates();
+            mission_team = gone.len();
             mission = planner
                 .plan_mission_observed(seed, waypoint, &here, &mut |p| observer.planning(&p))
                 .subtasks;
         }
-        let Some(mut plan) = mission.get(waypoint - first).cloned() else {
+        let Some(mut plan) = mission
+            .get(waypoint - first)
+            .map(|p| lift(team, p, sim.robots()))
+        else {
             // The mission plan ended at an earlier failure.
             break;
         };
@@ -867,12 +968,12 @@ pub fn run_mission(
                     observer.subtask_superseded(&old);
                 }
                 first = waypoint;
-                here = Start::at(sim.robots());
+                here = Start::at(&pose(team, sim.robots()));
                 mission = planner
                     .plan_mission_observed(seed, waypoint, &here, &mut |p| observer.planning(&p))
                     .subtasks;
                 if let Some(fresh) = mission.first() {
-                    plan = fresh.clone();
+                    plan = lift(team, fresh, sim.robots());
                     sim.note_plan(&plan, plan.stats.planning_time_secs, true);
                     observer.subtask_planned(&plan);
                 }
@@ -880,6 +981,14 @@ pub fn run_mission(
         }
         if plan.outcome != SubtaskOutcome::Solved {
             let reason = plan.outcome.to_string();
+            if let Some(&robot) = gone.last() {
+                let total = world.mission.waypoints.len();
+                let detail = match waypoint + 1 {
+                    w if w == total => format!("waypoint {w} dropped: {reason}"),
+                    w => format!("waypoints {w}..={total} dropped: waypoint {w}: {reason}"),
+                };
+                fault_outcome(&mut sim, robot, "waypoints_dropped", Some(detail), None);
+            }
             sim.emit(
                 &SimEvent::SubtaskFailed {
                     index: waypoint,
@@ -890,6 +999,7 @@ pub fn run_mission(
             break;
         }
         let mut replans = 0;
+        let mut lost = false;
         loop {
             let may_replan = replans < replan.max_per_subtask;
             let watch = Watch {
@@ -903,6 +1013,77 @@ pub fn run_mission(
                 break;
             };
             let rest = remainder(&plan, seg, sim.robots());
+            if let Stop::Fault { robot, kind } = stop {
+                if !kind.stands() {
+                    // A slow robot sets the team's pace; the plan itself still holds.
+                    sim.slow_team(settings.fault_handling.slow_fraction);
+                    fault_outcome(&mut sim, robot, "team_slowed", None, Some(0.0));
+                    plan = rest;
+                    continue;
+                }
+                gone.push(robot);
+                let Some(left) = survivors(world, &gone, sim.robots()) else {
+                    let total = world.mission.waypoints.len();
+                    let detail = format!(
+                        "waypoints {}..={total} dropped: the leader failed",
+                        waypoint + 1
+                    );
+                    fault_outcome(&mut sim, robot, "leader_lost", Some(detail), None);
+                    lost = true;
+                    break;
+                };
+                let left = slots[gone.len() - 1].get_or_init(|| left);
+                team = Some(left);
+                let radio = learned_radio
+                    .clone()
+                    .unwrap_or_else(|| RadioModel::new(world.radio.clone()));
+                planner = team_planner(world, left, planner_settings, radio.clone())?;
+                sim.note_preparation(planner.preparation_secs());
+                let t0 = Instant::now();
+                let start = Start::at(&left.positions(sim.robots()));
+                let fresh = planner.plan_subtask(&start, waypoint, &mut rng, timeout);
+                let secs = t0.elapsed().as_secs_f64();
+                let fresh = lift(team, &fresh, sim.robots());
+                sim.note_plan(&fresh, secs, true);
+                observer.subtask_planned(&fresh);
+                let detected = sim.time_secs();
+                let struck = sim.fault_record(robot).map_or(detected, |r| r.at_secs);
+                let latency = Some(detected - struck + secs);
+                if fresh.outcome == SubtaskOutcome::Solved {
+                    fault_outcome(&mut sim, robot, "replanned", None, latency);
+                    plan = fresh;
+                    continue;
+                }
+                // No plan without the robot from here (typically: the chain lost a link):
+                // the survivors back off along the way they came, while the way is free,
+                // to the last configuration where their network holds, and plan again
+                // from there; failing that, they hold there, or here.
+                plan = hold(&rest, &gone);
+                let back =
+                    fault_retreat(&trail, sim.robots(), left, world, radio, planner_settings);
+                if let Some(back) = back.map(|b| SubtaskPlan { waypoint, ..b }) {
+                    sim.execute(&back, observer)?;
+                    trail.extend(back.states.iter().cloned());
+                    let t0 = Instant::now();
+                    let start = Start::at(&left.positions(sim.robots()));
+                    let again = planner.plan_subtask(&start, waypoint, &mut rng, timeout);
+                    let again = lift(team, &again, sim.robots());
+                    sim.note_plan(&again, t0.elapsed().as_secs_f64(), true);
+                    observer.subtask_planned(&again);
+                    if again.outcome == SubtaskOutcome::Solved {
+                        let latency =
+                            Some(sim.time_secs() - struck + secs + t0.elapsed().as_secs_f64());
+                        fault_outcome(&mut sim, robot, "replanned", None, latency);
+                        plan = again;
+                        continue;
+                    }
+                    plan = hold(&back, &gone);
+                    plan.states = back.states.last().cloned().into_iter().collect();
+                }
+                let detail = format!("waypoint {} dropped: {}", waypoint + 1, fresh.outcome);
+                fault_outcome(&mut sim, robot, "waypoints_dropped", Some(detail), latency);
+                continue;
+            }
             // The learner's model, when it departs from the one in use, replaces it
             // before any re-plan.
             let learned = sim
@@ -915,7 +1096,10 @@ pub fn run_mission(
                     SimError::World(format!("the learned channel model is invalid: {e}"))
                 })?;
                 let holds = holds_under(&radio, world, &rest, variance);
-                planner = Planner::with_radio(world, planner_settings, radio.clone())?;
+                planner = match team {
+                    None => Planner::with_radio(world, planner_settings, radio.clone())?,
+                    Some(left) => team_planner(world, left, planner_settings, radio.clone())?,
+                };
                 learned_radio = Some(radio.clone());
                 adopted = Some(radio);
                 sim.note_preparation(planner.preparation_secs());
@@ -933,8 +1117,12 @@ pub fn run_mission(
             replans += 1;
             sim.emit(&SimEvent::Replanned { subtask: waypoint }, observer);
             let t0 = Instant::now();
-            let mut fresh =
-                planner.plan_subtask(&Start::at(sim.robots()), waypoint, &mut rng, timeout);
+            let start = Start::at(&pose(team, sim.robots()));
+            let mut fresh = lift(
+                team,
+                &planner.plan_subtask(&start, waypoint, &mut rng, timeout),
+                sim.robots(),
+            );
             sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
             observer.subtask_planned(&fresh);
             let mut fallback = rest;
@@ -950,8 +1138,12 @@ pub fn run_mission(
                     sim.execute(&back, observer)?;
                     trail.extend(back.states.iter().cloned());
                     let t0 = Instant::now();
-                    fresh =
-                        planner.plan_subtask(&Start::at(sim.robots()), waypoint, &mut rng, timeout);
+                    let start = Start::at(&pose(team, sim.robots()));
+                    fresh = lift(
+                        team,
+                        &planner.plan_subtask(&start, waypoint, &mut rng, timeout),
+                        sim.robots(),
+                    );
                     sim.note_plan(&fresh, t0.elapsed().as_secs_f64(), true);
                     observer.subtask_planned(&fresh);
                     fallback = back.states.last().map_or(fallback, |s| single(waypoint, s));
@@ -963,12 +1155,145 @@ pub fn run_mission(
                 fallback
             };
         }
-        here = start_after(&plan, sim.robots());
+        if lost {
+            break;
+        }
+        here = match team {
+            None => start_after(&plan, sim.robots()),
+            Some(left) => Start::at(&left.positions(sim.robots())),
+        };
     }
     let mut report = sim.into_report(observer);
     report.preset = planner.settings().preset;
     report.planner_overrides = options.planner_overrides.clone();
     Ok(report)
+}
+
+/// The team's positions as the planner sees them: the survivors' after a fault, else all.
+fn pose(team: Option<&Survivors>, robots: &[Point]) -> Vec<Point> {
+    team.map_or_else(|| robots.to_vec(), |left| left.positions(robots))
+}
+
+/// A plan of the planner's team as a plan of the whole team (unchanged without a fault).
+fn lift(team: Option<&Survivors>, plan: &SubtaskPlan, robots: &[Point]) -> SubtaskPlan {
+    team.map_or_else(|| plan.clone(), |left| left.lift(plan, robots))
+}
+
+/// The planner of the survivors: their world, with the robots that are gone as obstacles
+/// for motion, and `radio` over the whole map for the links (a standing robot does not
+/// shadow a link).
+fn team_planner<'w>(
+    world: &'w World,
+    left: &'w Survivors,
+    settings: &PlannerSettings,
+    radio: RadioModel,
+) -> Result<Planner<'w>, SimError> {
+    let w = &left.world;
+    let network = RadioNetwork::from_parts(
+        &world.map,
+        radio,
+        w.team.base,
+        w.n_robots(),
+        w.a_min(),
+        w.requirements.confidence,
+        settings.routing,
+        settings.routing_settings.clone(),
+    );
+    let geometry = MapGeometry::new(&w.map, w.team.radius_m);
+    Ok(Planner::with_parts(w, settings.clone(), geometry, network)?)
+}
+
+/// The survivors' way back from `at` (the whole team's positions) along `trail`, for as
+/// long as each reversed segment is free of walls and of the robots that are gone, to the
+/// last configuration where eq. (5) has a solution with `a_Δ ≥ 0` for them; every state
+/// carries the α solved there. `None` when the way back reaches no such configuration.
+fn fault_retreat(
+    trail: &[PlanState],
+    at: &[Point],
+    left: &Survivors,
+    world: &World,
+    radio: RadioModel,
+    settings: &PlannerSettings,
+) -> Option<SubtaskPlan> {
+    let w = &left.world;
+    let mut geometry = MapGeometry::new(&w.map, w.team.radius_m);
+    let mut network = RadioNetwork::from_parts(
+        &world.map,
+        radio,
+        w.team.base,
+        w.n_robots(),
+        w.a_min(),
+        w.requirements.confidence,
+        settings.routing,
+        settings.routing_settings.clone(),
+    );
+    let flat = |robots: &[Point]| -> Vec<f64> {
+        left.positions(robots)
+            .iter()
+            .flat_map(|p| [p.x, p.y])
+            .collect()
+    };
+    let n1 = w.n_robots() + 1;
+    let mut alpha = DMatrix::zeros(n1, n1);
+    let mut way = vec![at.to_vec()];
+    let mut last = flat(at);
+    for state in trail.iter().rev() {
+        let next = flat(&state.robots);
+        if !geometry.motion_is_free(&last, &next) {
+            return None;
+        }
+        way.push(state.robots.clone());
+        network.load(&next);
+        if network.solve(&mut alpha) >= 0.0 {
+            let states = way
+                .iter()
+                .map(|robots| PlanState {
+                    robots: left.positions(robots),
+                    alpha: alpha.clone(),
+                    abar: Vec::new(),
+                    avar: Vec::new(),
+                })
+                .collect();
+            let back = SubtaskPlan {
+                states,
+                ..single(0, &trail[0])
+            };
+            return Some(left.lift(&back, at));
+        }
+        last = next;
+    }
+    None
+}
+
+/// The team holding at the first state of `rest`, with no flow through the robots `gone`.
+fn hold(rest: &SubtaskPlan, gone: &[usize]) -> SubtaskPlan {
+    let mut plan = rest.clone();
+    plan.states.truncate(1);
+    for s in &mut plan.states {
+        for &i in gone {
+            s.alpha.row_mut(i).fill(0.0);
+            s.alpha.column_mut(i).fill(0.0);
+        }
+    }
+    plan
+}
+
+/// Fills in the outcome of robot `robot`'s fault record.
+fn fault_outcome(
+    sim: &mut Simulator,
+    robot: usize,
+    outcome: &str,
+    detail: Option<String>,
+    latency: Option<f64>,
+) {
+    if let Some(r) = sim.fault_record(robot) {
+        r.outcome = outcome.to_owned();
+        r.detail = match (r.detail.take(), detail) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => b.or(a),
+        };
+        r.replan_latency_secs = latency.or(r.replan_latency_secs);
+    }
 }
 
 /// The way back from the team's position `at` along `trail` (the states it passed) to the

@@ -60,12 +60,16 @@
 //! flies it, re-planning from the simulated state on a shortfall.
 
 mod channel;
+mod faults;
 mod learning;
 mod metrics;
 mod mission;
 mod physics;
 mod report;
 
+pub use faults::{
+    FaultHandling, FaultKind, FaultRecord, FaultSpec, Survivors, fault_problem, survivors,
+};
 pub use learning::{
     ChannelEstimate, ChannelLearner, LearningReport, LearningSettings, ModelUpdate, WALL_BINS,
 };
@@ -117,6 +121,10 @@ pub struct SimSettings {
     /// Learning the channel from the radios' readings, and re-planning with it. Default:
     /// off.
     pub learning: LearningSettings,
+    /// Robot failures (`[[sim.faults]]`). Default: none.
+    pub faults: Vec<FaultSpec>,
+    /// How faults are detected, the slow kind, and random faults.
+    pub fault_handling: FaultHandling,
 }
 
 impl Default for SimSettings {
@@ -127,6 +135,8 @@ impl Default for SimSettings {
             truth: TruthChannel::default(),
             replan: ReplanSettings::default(),
             learning: LearningSettings::default(),
+            faults: Vec::new(),
+            fault_handling: FaultHandling::default(),
         }
     }
 }
@@ -294,6 +304,12 @@ impl SimSettings {
         if let Some((key, problem)) = self.learning.problem() {
             return err(key, problem);
         }
+        if let Some((key, problem)) = self.fault_handling.problem() {
+            return err(key, problem);
+        }
+        if let Some((k, problem)) = fault_problem(&self.faults, usize::MAX) {
+            return err("faults", format!("entry {}: {problem}", k + 1));
+        }
         Ok(())
     }
 
@@ -357,6 +373,20 @@ pub enum SimEvent {
     Replanned {
         /// Waypoint index.
         subtask: usize,
+    },
+    /// A robot failed (the team does not know yet).
+    Fault {
+        /// Node index.
+        robot: usize,
+        /// How.
+        kind: FaultKind,
+    },
+    /// The team detected a robot's failure from what it measures.
+    FaultDetected {
+        /// Node index.
+        robot: usize,
+        /// What the measurements make of it.
+        kind: FaultKind,
     },
     /// The channel learner's model departed from the one in use, and the planner took it
     /// up ([`LearningSettings`]).

@@ -206,6 +206,8 @@ pub struct Report {
     pub preset: Preset,
     /// The `[planner]` keys set over the preset, dotted and sorted.
     pub planner_overrides: Vec<String>,
+    /// One entry per robot failure, in the order they struck.
+    pub faults: Vec<super::FaultRecord>,
     /// The channel learner's models and final fit (`[sim.learning] enabled`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub learning: Option<super::LearningReport>,

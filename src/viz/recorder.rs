@@ -876,6 +876,16 @@ pub fn describe(event: &SimEvent) -> (&'static str, String) {
                 subtask + 1
             ),
         ),
+        SimEvent::Fault { robot, kind } => {
+            ("ERROR", format!("robot {robot} failed ({})", kind.name()))
+        }
+        SimEvent::FaultDetected { robot, kind } => (
+            "WARN",
+            format!(
+                "the team detected robot {robot}'s failure ({}); it re-plans without it",
+                kind.name()
+            ),
+        ),
         SimEvent::ModelUpdated {
             subtask,
             plan_holds,

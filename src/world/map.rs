@@ -170,6 +170,49 @@ impl Map {
         }
     }
 
+    /// This map with a square obstacle of half-side `half_m` centred at `center` added
+    /// (as a closed wall polyline, or as occupied cells): a robot that stopped for good.
+    pub fn with_box(&self, center: Point, half_m: f64) -> Map {
+        let corner = |dx: f64, dy: f64| Point::new(center.x + dx * half_m, center.y + dy * half_m);
+        let square = vec![
+            corner(-1.0, -1.0),
+            corner(1.0, -1.0),
+            corner(1.0, 1.0),
+            corner(-1.0, 1.0),
+            corner(-1.0, -1.0),
+        ];
+        let kind = match &self.kind {
+            MapKind::Walls(w) => {
+                let mut lines: Vec<Vec<Point>> =
+                    w.segments().iter().map(|[a, b]| vec![*a, *b]).collect();
+                lines.push(square);
+                MapKind::Walls(WallMap::new(&lines))
+            }
+            MapKind::Grid(g) => {
+                let mut g = g.clone();
+                let r = g.resolution_m;
+                let (lo, hi) = (corner(-1.0, -1.0), corner(1.0, 1.0));
+                let mut y = lo.y;
+                while y <= hi.y + r {
+                    let mut x = lo.x;
+                    while x <= hi.x + r {
+                        let p = Point::new(x.min(hi.x), y.min(hi.y));
+                        if let Some((col, row)) = g.cell_of(p) {
+                            g.set(col, row, true);
+                        }
+                        x += r;
+                    }
+                    y += r;
+                }
+                MapKind::Grid(g)
+            }
+        };
+        Map {
+            kind,
+            bounds: self.bounds,
+        }
+    }
+
     /// The grid, for occupancy maps.
     pub fn grid(&self) -> Option<&OccupancyGrid> {
         match &self.kind {
