@@ -1015,9 +1015,12 @@ pub fn run_mission(
             let rest = remainder(&plan, seg, sim.robots());
             if let Stop::Fault { robot, kind } = stop {
                 if !kind.stands() {
-                    // A slow robot sets the team's pace; the plan itself still holds.
+                    // A slow robot sets the team's pace; the plan itself still holds, and
+                    // flying on at the new pace is the new plan.
                     sim.slow_team(settings.fault_handling.slow_fraction);
-                    fault_outcome(&mut sim, robot, "team_slowed", None, Some(0.0));
+                    let now = sim.time_secs();
+                    let latency = sim.fault_record(robot).map(|r| now - r.at_secs);
+                    fault_outcome(&mut sim, robot, "team_slowed", None, latency);
                     plan = rest;
                     continue;
                 }
