@@ -7,7 +7,8 @@ usage: scripts/mismatch_table.py [--world WORLD] [--seeds 1..10] [--bin PATH]
                                  [--out DIR] [--subtask-timeout SECS]
 
 For each truth (the model itself; every wall attenuating, `obstacle_shadowing =
-"per_obstacle"`; σ_S = 8 dB of shadowing with fading correlation 0.9) and each strategy
+"per_obstacle"`; σ_S = 8 dB of shadowing with fading correlation 0.9; the path-loss
+exponent 0.3 above and below the model's) and each strategy
 (open loop; `[sim.replan] enabled`; `[sim.learning] enabled`; both), the script writes
 the world with those `[sim]` tables appended to DIR (the world must not set `[sim.truth]`,
 `[sim.replan]` or `[sim.learning]` itself), runs `relaynet run` for every seed and reads
@@ -36,6 +37,8 @@ TRUTHS = [
         "σ_S = 8 dB, fading correlation 0.9",
         "[sim.truth]\nshadowing_std_db = 8.0\nfading_correlation = 0.9\n",
     ),
+    ("path-loss exponent +0.3", "[sim.truth]\npath_loss_exponent_offset = 0.3\n"),
+    ("path-loss exponent −0.3", "[sim.truth]\npath_loss_exponent_offset = -0.3\n"),
 ]
 STRATEGIES = [
     ("open loop", ""),

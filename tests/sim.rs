@@ -888,6 +888,18 @@ fn the_learner_recovers_the_budgets_when_every_wall_attenuates() {
 }
 
 #[test]
+fn the_learner_finds_a_path_loss_exponent_off_the_model() {
+    let mut w = levine();
+    w.sim.truth.path_loss_exponent_offset = 0.3;
+    w.sim.learning.enabled = true;
+    let r = fly(&w, 3, &mut NullObserver);
+    let e = &r.learning.as_ref().expect("the learning report").estimate;
+    let n = w.world.radio.path_loss_exponent + 0.3;
+    assert!((e.path_loss_exponent - n).abs() < 0.1, "{e:?}");
+    assert!((e.l0_dbm - w.world.radio.l0_dbm).abs() < 1.5, "{e:?}");
+}
+
+#[test]
 fn with_the_model_as_truth_the_learner_changes_nothing() {
     let mut w = levine();
     let run = |w: &Scenario| {

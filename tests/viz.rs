@@ -1463,3 +1463,29 @@ fn cli_spawn_starts_the_viewer_on_path_and_streams_to_it() {
         Some(samples)
     );
 }
+
+#[test]
+fn a_fault_and_its_detection_are_in_the_recording() {
+    needs_reader!();
+    let dir = tempfile::tempdir().unwrap();
+    let levine = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/levine.toml");
+    let out = relaynet(
+        dir.path(),
+        &["run", levine, "-q", "--save", "f.rrd", "--fault", "2@20"],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rrd = dir.path().join("f.rrd");
+    assert_verifies(&rrd);
+    let events = read_back(&rrd, &["events"])["rows"]["/events"].to_string();
+    for text in [
+        "robot 2 failed (radio_off)",
+        "the team detected robot 2's failure (radio_off)",
+    ] {
+        assert!(events.contains(text), "{text:?} not in {events}");
+    }
+}

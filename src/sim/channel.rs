@@ -85,17 +85,15 @@ impl Channel {
         let settings = truth.clone();
         // The truth's mean power; the rate map is always the model's (a custom map cannot
         // be rebuilt from parameters, and mean power does not depend on it).
-        let truth = match settings.obstacle_shadowing {
-            TruthObstacles::Planner => None,
-            TruthObstacles::Binary | TruthObstacles::PerObstacle => {
-                let mut params = model.params().clone();
-                params.shadowing = match settings.obstacle_shadowing {
-                    TruthObstacles::PerObstacle => ShadowingModel::PerObstacle,
-                    _ => ShadowingModel::Binary,
-                };
-                Some(RadioModel::new(params))
-            }
+        let mut params = model.params().clone();
+        params.shadowing = match settings.obstacle_shadowing {
+            TruthObstacles::Planner => params.shadowing,
+            TruthObstacles::PerObstacle => ShadowingModel::PerObstacle,
+            TruthObstacles::Binary => ShadowingModel::Binary,
         };
+        params.path_loss_exponent =
+            (params.path_loss_exponent + settings.path_loss_exponent_offset).max(0.0);
+        let truth = (params != *model.params()).then(|| RadioModel::new(params));
         let pairs = n * (n - 1) / 2;
         Self {
             sigma_f_db: model.params().fading_var_db2.max(0.0).sqrt(),

@@ -180,6 +180,10 @@ pub struct TruthChannel {
     /// `per_obstacle` while the planner keeps `[radio] shadowing = "binary"`, links through
     /// several walls are weaker than planned.
     pub obstacle_shadowing: TruthObstacles,
+    /// Added to the path-loss exponent n of eq. (4) in the truth: a building whose power
+    /// falls off faster (> 0) or slower (< 0) with distance than the planner's model says.
+    /// Default 0.
+    pub path_loss_exponent_offset: f64,
 }
 
 impl Default for TruthChannel {
@@ -189,6 +193,7 @@ impl Default for TruthChannel {
             shadowing_std_db: 0.0,
             shadowing_decorrelation_m: 5.0,
             obstacle_shadowing: TruthObstacles::Planner,
+            path_loss_exponent_offset: 0.0,
         }
     }
 }
@@ -296,6 +301,13 @@ impl SimSettings {
             return err(
                 "truth.shadowing_decorrelation_m",
                 format!("must be positive, got {}", t.shadowing_decorrelation_m),
+            );
+        }
+        let n = t.path_loss_exponent_offset;
+        if !n.is_finite() {
+            return err(
+                "truth.path_loss_exponent_offset",
+                format!("must be a finite number, got {n}"),
             );
         }
         if self.replan.window_samples == 0 {
