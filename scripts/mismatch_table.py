@@ -4,7 +4,8 @@ with re-planning on a shortfall and with the channel learner, over several seeds
 prints how often every budget held (README, "When the world is not the model").
 
 usage: scripts/mismatch_table.py [--world WORLD] [--seeds 1..10] [--bin PATH]
-                                 [--out DIR] [--subtask-timeout SECS]
+                                 [--out DIR] [--subtask-timeout SECS] [--robots N]
+                                 [--leader-rate A]
 
 For each truth (the model itself; every wall attenuating, `obstacle_shadowing =
 "per_obstacle"`; σ_S = 8 dB of shadowing with fading correlation 0.9; the path-loss
@@ -12,7 +13,8 @@ exponent 0.3 above and below the model's) and each strategy
 (open loop; `[sim.replan] enabled`; `[sim.learning] enabled`; both), the script writes
 the world with those `[sim]` tables appended to DIR (the world must not set `[sim.truth]`,
 `[sim.replan]` or `[sim.learning]` itself), runs `relaynet run` for every seed and reads
-the reports. A run "holds" when every waypoint is reached, every node is within its
+the reports (`--robots`, `--leader-rate` and `--subtask-timeout` go to `relaynet run`).
+A run "holds" when every waypoint is reached, every node is within its
 budget and no robot collided (exit code 0). The table goes to standard output; one CSV
 row per run goes to DIR/runs.csv. Paths on the command line are relative to the current
 directory; the defaults are the repository's worlds/levine.toml, the release binary
@@ -83,6 +85,8 @@ def main():
     ap.add_argument("--bin")
     ap.add_argument("--out", default=os.path.join(REPO, "runs", "mismatch"))
     ap.add_argument("--subtask-timeout", type=float)
+    ap.add_argument("--robots", type=int, help="the team of the first N robot starts")
+    ap.add_argument("--leader-rate", type=float, help="the leader's a_min")
     args = ap.parse_args()
     exe = binary(args.bin)
     with open(args.world) as f:
@@ -112,6 +116,10 @@ def main():
                            "--report", report]
                     if args.subtask_timeout:
                         cmd += ["--subtask-timeout", str(args.subtask_timeout)]
+                    if args.robots:
+                        cmd += ["--robots", str(args.robots)]
+                    if args.leader_rate is not None:
+                        cmd += ["--leader-rate", str(args.leader_rate)]
                     code = subprocess.run(cmd, stdout=subprocess.DEVNULL).returncode
                     if code not in (0, 1):
                         sys.exit(f"mismatch_table.py: {' '.join(cmd)} exited {code}")

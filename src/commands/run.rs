@@ -42,6 +42,14 @@ pub struct Args {
     /// still override it.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<Preset>,
+    /// Fly the team of the first N robot starts, with robot N as the leader (as `relaynet
+    /// bench --robots N` does).
+    #[arg(long, value_name = "N", value_parser = super::values::at_least_one)]
+    pub robots: Option<usize>,
+    /// The leader's required rate a_min, in place of the world's
+    /// `[requirements] leader_rate`.
+    #[arg(long, value_name = "A", allow_negative_numbers = true, value_parser = super::values::rate)]
+    pub leader_rate: Option<f64>,
     /// Learn the channel from the radios' readings and re-plan with it
     /// (`[sim.learning] enabled = true`, the table's other keys as the world sets them).
     #[arg(long)]
@@ -65,6 +73,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "--report - and --samples-csv - would both print on standard output: give one of them a file"
     );
     let mut scenario = super::load_scenario(&args.file, args.preset)?;
+    if let Some(n) = args.robots {
+        scenario
+            .world
+            .keep_first_robots(n)
+            .map_err(|e| anyhow::anyhow!("{}: --robots {n}: {e}", args.file.display()))?;
+    }
+    if let Some(a) = args.leader_rate {
+        scenario.world.requirements.leader_rate = a;
+    }
     scenario.sim.learning.enabled |= args.learn;
     scenario.sim.faults.extend(args.faults.iter().cloned());
     let world = &scenario.world;
