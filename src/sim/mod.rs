@@ -60,6 +60,7 @@
 //! flies it, re-planning from the simulated state on a shortfall.
 
 mod channel;
+mod driver;
 mod faults;
 mod learning;
 mod metrics;
@@ -67,13 +68,14 @@ mod mission;
 mod physics;
 mod report;
 
+pub use driver::run_mission;
 pub use faults::{
     FaultHandling, FaultKind, FaultRecord, FaultSpec, Survivors, fault_problem, survivors,
 };
 pub use learning::{
     ChannelEstimate, ChannelLearner, LearningReport, LearningSettings, ModelUpdate, WALL_BINS,
 };
-pub use mission::{RunOptions, Simulator, Stop, SubtaskExecution, Watch, run_mission};
+pub use mission::{RunOptions, Simulator, Stop, SubtaskExecution, Watch};
 pub use physics::CONTACT_TOLERANCE_M;
 pub use report::{
     CollisionRecord, NodeReport, PlanningTotals, Report, Role, SampleRow, WaypointReport,
