@@ -101,7 +101,7 @@ pub enum Stop {
 /// [`into_report`](Self::into_report) closes the run.
 ///
 /// The simulator never calls [`Observer::world`]: the caller does, once (as
-/// [`run_mission`] does).
+/// [`run_mission`](super::run_mission) does).
 pub struct Simulator<'w> {
     world: &'w World,
     settings: &'w SimSettings,
