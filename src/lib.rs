@@ -31,7 +31,7 @@
 //! | [`radio`] | Sec. II-B, eq. 4 | received power, rate map, rate moments `R̄_ij`, `R̃_ij` |
 //! | [`routing`] | Sec. II-C, eq. 5 | the robust-routing SOCP (Clarabel) and its baselines |
 //! | [`planner`] | Sec. III, Alg. 1–3 | RRT, EXTEND, biased sampling, goal prediction |
-//! | [`sim`] | Sec. IV, eq. 9 | Rapier world, 5 Hz channel, reliability metrics |
+//! | [`sim`] | Sec. IV, eq. 9 | Rapier world, 5 Hz channel, reliability metrics; a learned channel model and robot failures |
 //! | [`viz`] | Figs. 4, 6, 7 | Rerun recordings |
 //! | [`bench`](mod@bench) | Sec. IV-B, Fig. 5 | the planning-time sweep and its plots |
 

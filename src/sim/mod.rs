@@ -40,6 +40,14 @@
 //!   (the union) and the sum over nodes (the paper's 13.8 %). Node `i`'s budget holds when
 //!   its fraction is at most `1 − ε`.
 //!
+//! * **Learning (beyond the paper).** With `[sim.learning]`, every radio reports the RSSI
+//!   of each link at each sample; an online Bayesian fit of eq. (4) with a loss per wall
+//!   count corrects the planner's model, and the mission driver re-plans with it
+//!   ([`LearningSettings`], `learning.rs`).
+//! * **Faults (beyond the paper).** `[[sim.faults]]` fails robots; the team detects a
+//!   failure from missing packets or a robot off its plan, and the survivors re-plan
+//!   without it ([`FaultSpec`], `faults.rs`).
+//!
 //! Simulated time does not advance while the planner plans (the paper plans centrally
 //! before the team moves); planning wall time is reported separately.
 //!
@@ -57,7 +65,8 @@
 //! [`Simulator`] executes any plan (a test can hand-build one through a wall);
 //! [`run_mission`] plans the mission as `relaynet plan` does with the same seed
 //! ([`plan_mission_from`](crate::planner::plan_mission_from), with backtracking) and
-//! flies it, re-planning from the simulated state on a shortfall.
+//! flies it, re-planning from the simulated state on a shortfall, a learned model that
+//! departs from the planner's, or a detected fault.
 
 mod channel;
 mod driver;
