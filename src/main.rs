@@ -31,6 +31,9 @@ enum Command {
     Bench(commands::bench::Args),
     /// Merge shard CSVs of `bench --shard` into one summary and plots.
     BenchMerge(commands::bench::MergeArgs),
+    /// Sweep truth channels that depart from the model against open loop, re-plan and
+    /// learn, over seeds: how much model error a mission tolerates.
+    Mismatch(commands::mismatch::Args),
     /// List the shipped worlds (worlds/*.toml), one line each.
     Worlds(commands::worlds::Args),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
@@ -48,6 +51,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => commands::plan::run(args),
         Command::Run(args) => commands::run::run(args),
         Command::Bench(args) => commands::bench::run(args),
+        Command::Mismatch(args) => commands::mismatch::run(args),
         Command::BenchMerge(args) => commands::bench::merge(args),
         Command::Worlds(args) => commands::worlds::run(args),
         Command::Completions(args) => commands::completions::completions(args, Cli::command()),

@@ -935,3 +935,38 @@ fn a_fault_that_leaves_a_waypoint_unreachable_says_why_and_exits_1() {
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("ROBOT@SECS"), "{}", stderr(&out));
 }
+
+#[test]
+fn mismatch_writes_a_row_per_run_a_table_and_a_plot() {
+    let dir = folder(TINY_WORLD);
+    let out = relaynet(
+        dir.path(),
+        &[
+            "mismatch",
+            "tiny.toml",
+            "--seeds",
+            "1,2",
+            "--out",
+            "mm",
+            "-q",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let mm = dir.path().join("mm");
+    let mut csv = csv::Reader::from_path(mm.join("runs.csv")).unwrap();
+    let header = csv.headers().unwrap().clone();
+    assert_eq!(&header[0], "truth");
+    let rows: Vec<csv::StringRecord> = csv.records().map(Result::unwrap).collect();
+    // 5 truth channels × 4 strategies × 2 seeds.
+    assert_eq!(rows.len(), 40);
+    let table = stdout(&out);
+    assert!(table.contains("| every wall attenuates |"), "{table}");
+    assert_eq!(table.lines().count(), 2 + 5, "{table}");
+    assert!(
+        std::fs::read_to_string(mm.join("table.md"))
+            .unwrap()
+            .contains(&table)
+    );
+    let svg = std::fs::read_to_string(mm.join("held.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("learn + re-plan"));
+}

@@ -40,6 +40,7 @@
 //! mid-write) is dropped. The summary per cell ([`CellSummary`]) is written atomically
 //! next to the CSV, with SVG plots ([`plot`]).
 
+pub mod mismatch;
 pub mod plot;
 mod rows;
 mod runner;

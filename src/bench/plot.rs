@@ -19,7 +19,7 @@ use super::summary::{CellSummary, VariantSummary, variant_rank};
 use super::{BenchError, OutputPaths, rate_key};
 
 /// A colour-blind-safe qualitative palette (Tableau 10).
-const PALETTE: [RGBColor; 10] = [
+pub(super) const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -52,7 +52,7 @@ fn with_svg(
 }
 
 /// [`with_svg`] with a canvas of `size` pixels.
-fn with_svg_sized(
+pub(super) fn with_svg_sized(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&Area<'_>) -> Result<(), Box<dyn std::error::Error>>,

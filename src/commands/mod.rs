@@ -34,6 +34,7 @@ pub mod bench;
 pub mod channel;
 pub mod check;
 pub mod completions;
+pub mod mismatch;
 pub mod plan;
 pub mod progress;
 pub mod route;

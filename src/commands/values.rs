@@ -84,6 +84,32 @@ pub fn robots(s: &str) -> Result<Robots, String> {
     Ok(Robots(sizes))
 }
 
+/// `--seeds`: run seeds `A..B` (inclusive) or `A,B,C`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seeds(pub Vec<u64>);
+
+/// Parses `--seeds`.
+pub fn seeds(s: &str) -> Result<Seeds, String> {
+    let bad = || format!("`{s}`: give seeds as A..B or A,B,C");
+    let out: Vec<u64> = match s.split_once("..") {
+        Some((a, b)) => {
+            let (a, b): (u64, u64) = (
+                a.trim().parse().map_err(|_| bad())?,
+                b.trim().parse().map_err(|_| bad())?,
+            );
+            (a..=b).collect()
+        }
+        None => s
+            .split(',')
+            .map(|x| x.trim().parse().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?,
+    };
+    if out.is_empty() {
+        return Err(bad());
+    }
+    Ok(Seeds(out))
+}
+
 fn finite(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
@@ -108,6 +134,9 @@ mod tests {
         assert_eq!(rates("0.11, 0.5").unwrap(), Rates(vec![0.11, 0.5]));
         assert!(rates("0.11,1.5").is_err());
         assert_eq!(robots("3..5").unwrap(), Robots(vec![3, 4, 5]));
+        assert_eq!(seeds("1..3").unwrap(), Seeds(vec![1, 2, 3]));
+        assert_eq!(seeds("4, 9").unwrap(), Seeds(vec![4, 9]));
+        assert!(seeds("3..1").is_err() && seeds("x").is_err());
         assert!(robots("0..2").is_err());
         assert_eq!(rates("1.5").unwrap_err(), "`1.5` is not a rate in [0, 1)");
         assert_eq!(robots("x").unwrap_err(), "expected A..B, A or A,B,C");
