@@ -1017,6 +1017,27 @@ fn losing_the_leader_ends_the_mission_with_the_reason() {
 }
 
 #[test]
+fn random_faults_are_drawn_from_the_run_seed() {
+    let mut w = levine();
+    // About one failure per robot per minute: some strike during the mission. A team
+    // too small for a waypoint searches until its budget runs out: a short one.
+    w.sim.fault_handling.random_rate_per_hour = 60.0;
+    w.world.mission.subtask_timeout_secs = 1.0;
+    let times = |seed| -> Vec<(usize, f64)> {
+        fly(&w, seed, &mut NullObserver)
+            .faults
+            .iter()
+            .map(|f| (f.robot, f.at_secs))
+            .collect()
+    };
+    let a = times(1);
+    assert!(!a.is_empty());
+    assert!(a.windows(2).all(|p| p[0].1 <= p[1].1), "{a:?}");
+    assert_eq!(a, times(1), "same seed, same faults");
+    assert_ne!(a, times(2));
+}
+
+#[test]
 fn faults_are_read_from_a_world_file_and_checked_against_the_team() {
     let text = "[[faults]]\nrobot = 2\nat_secs = 5.0\n\n[[faults]]\nrobot = 9\nat_secs = 1.0\nkind = \"stop\"\n";
     let s: SimSettings = toml::from_str(text).unwrap();
