@@ -837,18 +837,7 @@ fn the_learner_recovers_the_budgets_when_every_wall_attenuates() {
     // re-plans with it.
     let mut w = levine();
     w.sim.truth.obstacle_shadowing = TruthObstacles::PerObstacle;
-    let run = |w: &Scenario| {
-        sim::run_mission(
-            &w.world,
-            &w.planner,
-            &w.sim,
-            1,
-            &RunOptions::default(),
-            &mut NullObserver,
-        )
-        .expect("mission")
-    };
-    let open = run(&w);
+    let open = fly(&w, 1, &mut NullObserver);
     assert_eq!(open.budgets_hold, Some(false), "{:?}", open.nodes);
     assert!(open.learning.is_none());
 
@@ -863,15 +852,7 @@ fn the_learner_recovers_the_budgets_when_every_wall_attenuates() {
     }
     w.sim.learning.enabled = true;
     let mut obs = Updates::default();
-    let learned = sim::run_mission(
-        &w.world,
-        &w.planner,
-        &w.sim,
-        1,
-        &RunOptions::default(),
-        &mut obs,
-    )
-    .expect("mission");
+    let learned = fly(&w, 1, &mut obs);
     let l = learned.learning.as_ref().expect("the learning report");
     assert!(!l.updates.is_empty());
     assert_eq!(obs.0, l.updates.len());
@@ -902,18 +883,7 @@ fn the_learner_finds_a_path_loss_exponent_off_the_model() {
 #[test]
 fn with_the_model_as_truth_the_learner_changes_nothing() {
     let mut w = levine();
-    let run = |w: &Scenario| {
-        sim::run_mission(
-            &w.world,
-            &w.planner,
-            &w.sim,
-            2,
-            &RunOptions::default(),
-            &mut NullObserver,
-        )
-        .expect("mission")
-        .without_wall_clock()
-    };
+    let run = |w: &Scenario| fly(w, 2, &mut NullObserver).without_wall_clock();
     let open = run(&w);
     w.sim.learning.enabled = true;
     let mut learned = run(&w);

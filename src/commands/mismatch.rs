@@ -49,15 +49,7 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut scenario = super::load_scenario(&args.file, args.preset)?;
-    if let Some(n) = args.robots {
-        scenario
-            .world
-            .keep_first_robots(n)
-            .map_err(|e| anyhow::anyhow!("{}: --robots {n}: {e}", args.file.display()))?;
-    }
-    if let Some(a) = args.leader_rate {
-        scenario.world.requirements.leader_rate = a;
-    }
+    super::set_team(&mut scenario, &args.file, args.robots, args.leader_rate)?;
     let stem = args
         .file
         .file_stem()

@@ -136,6 +136,26 @@ pub fn load_scenario(path: &Path, preset: Option<Preset>) -> anyhow::Result<Scen
     }
 }
 
+/// `--robots N` (the first N robot starts, robot N the leader) and `--leader-rate A` over
+/// the world of `scenario`, loaded from `file`.
+pub fn set_team(
+    scenario: &mut Scenario,
+    file: &Path,
+    robots: Option<usize>,
+    leader_rate: Option<f64>,
+) -> anyhow::Result<()> {
+    if let Some(n) = robots {
+        scenario
+            .world
+            .keep_first_robots(n)
+            .map_err(|e| anyhow::anyhow!("{}: --robots {n}: {e}", file.display()))?;
+    }
+    if let Some(a) = leader_rate {
+        scenario.world.requirements.leader_rate = a;
+    }
+    Ok(())
+}
+
 /// The line that says which planner ran: the preset and the keys set over it.
 pub fn planner_line(preset: Preset, overrides: &[String]) -> String {
     if overrides.is_empty() {

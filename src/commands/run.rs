@@ -73,15 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "--report - and --samples-csv - would both print on standard output: give one of them a file"
     );
     let mut scenario = super::load_scenario(&args.file, args.preset)?;
-    if let Some(n) = args.robots {
-        scenario
-            .world
-            .keep_first_robots(n)
-            .map_err(|e| anyhow::anyhow!("{}: --robots {n}: {e}", args.file.display()))?;
-    }
-    if let Some(a) = args.leader_rate {
-        scenario.world.requirements.leader_rate = a;
-    }
+    super::set_team(&mut scenario, &args.file, args.robots, args.leader_rate)?;
     scenario.sim.learning.enabled |= args.learn;
     scenario.sim.faults.extend(args.faults.iter().cloned());
     let world = &scenario.world;

@@ -530,7 +530,20 @@ fn team_planner<'w>(
     radio: RadioModel,
 ) -> Result<Planner<'w>, SimError> {
     let w = &left.world;
-    let network = RadioNetwork::from_parts(
+    let network = team_network(world, left, settings, radio);
+    let geometry = MapGeometry::new(&w.map, w.team.radius_m);
+    Ok(Planner::with_parts(w, settings.clone(), geometry, network)?)
+}
+
+/// The survivors' eq. (5) with `radio`, its links over the whole map of `world`.
+fn team_network<'w>(
+    world: &'w World,
+    left: &Survivors,
+    settings: &PlannerSettings,
+    radio: RadioModel,
+) -> RadioNetwork<'w, crate::world::Map> {
+    let w = &left.world;
+    RadioNetwork::from_parts(
         &world.map,
         radio,
         w.team.base,
@@ -539,9 +552,7 @@ fn team_planner<'w>(
         w.requirements.confidence,
         settings.routing,
         settings.routing_settings.clone(),
-    );
-    let geometry = MapGeometry::new(&w.map, w.team.radius_m);
-    Ok(Planner::with_parts(w, settings.clone(), geometry, network)?)
+    )
 }
 
 /// The survivors' way back from `at` (the whole team's positions) along `trail`, for as
@@ -558,16 +569,7 @@ fn fault_retreat(
 ) -> Option<SubtaskPlan> {
     let w = &left.world;
     let mut geometry = MapGeometry::new(&w.map, w.team.radius_m);
-    let mut network = RadioNetwork::from_parts(
-        &world.map,
-        radio,
-        w.team.base,
-        w.n_robots(),
-        w.a_min(),
-        w.requirements.confidence,
-        settings.routing,
-        settings.routing_settings.clone(),
-    );
+    let mut network = team_network(world, left, settings, radio);
     let flat = |robots: &[Point]| -> Vec<f64> {
         left.positions(robots)
             .iter()

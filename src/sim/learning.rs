@@ -236,6 +236,17 @@ fn class_of(k: u32) -> usize {
     (k as usize).min(WALL_BINS)
 }
 
+/// θ of `model`: its L0, n and shadowing of 1, 2, 3 and 4 obstacles.
+fn parameters_of(model: &RadioParams) -> Vector {
+    let mut theta = Vector::zeros();
+    theta[0] = model.l0_dbm;
+    theta[1] = model.path_loss_exponent;
+    for b in 0..WALL_BINS {
+        theta[2 + b] = model.shadowing_db(b as u32 + 1);
+    }
+    theta
+}
+
 /// φ(d, k): the regressors of eq. (4) in the parameters θ.
 fn features(distance_m: f64, obstacles: u32, min_distance_m: f64) -> Vector {
     let mut phi = Vector::zeros();
@@ -251,16 +262,10 @@ fn features(distance_m: f64, obstacles: u32, min_distance_m: f64) -> Vector {
 impl ChannelLearner {
     /// A learner whose prior is `model` (the planner's `[radio]`).
     pub fn new(model: &RadioParams, settings: &LearningSettings) -> Self {
-        let mut prior_mean = Vector::zeros();
-        let mut prior_precision = Vector::zeros();
-        prior_mean[0] = model.l0_dbm;
-        prior_mean[1] = model.path_loss_exponent;
+        let prior_mean = parameters_of(model);
+        let mut prior_precision = Vector::from_element(settings.prior_wall_std_db.powi(-2));
         prior_precision[0] = settings.prior_l0_std_db.powi(-2);
         prior_precision[1] = settings.prior_exponent_std.powi(-2);
-        for b in 0..WALL_BINS {
-            prior_mean[2 + b] = model.shadowing_db(b as u32 + 1);
-            prior_precision[2 + b] = settings.prior_wall_std_db.powi(-2);
-        }
         let covariance = Matrix::from_diagonal(&prior_precision.map(|p| 1.0 / p));
         Self {
             settings: settings.clone(),
@@ -398,8 +403,7 @@ impl ChannelLearner {
         if total < self.settings.min_samples {
             return false;
         }
-        let current = Self::new(in_use, &self.settings).prior_mean;
-        let delta = self.theta - current;
+        let delta = self.theta - parameters_of(in_use);
         let limit = self.settings.change_db;
         let per_class = (self.settings.min_samples / 10).max(1);
         let moved = (0..CLASSES).any(|c| {
@@ -413,7 +417,8 @@ impl ChannelLearner {
                 change > limit + 3.0 * spread
             }
         });
-        let fading = (self.corrected().fading_var_db2.sqrt() - in_use.fading_var_db2.sqrt()).abs();
+        let fitted = self.fading_var + self.parameter_var();
+        let fading = (fitted.sqrt() - in_use.fading_var_db2.sqrt()).abs();
         moved || fading > limit
     }
 }
