@@ -3,12 +3,50 @@
 use super::*;
 
 fn tight() -> RoutingSettings {
+    tight_with(Variance::default())
+}
+
+/// Solver settings tight enough to compare optima to 1e-8, with ã_i in `variance`'s form.
+pub(super) fn tight_with(variance: Variance) -> RoutingSettings {
     RoutingSettings {
         tol_gap_abs: 1e-10,
         tol_gap_rel: 1e-10,
         tol_feas: 1e-10,
+        variance,
         ..Default::default()
     }
+}
+
+/// At other rates `(r2, v2)`, the certificate `cert` that `prob`'s last infeasible solve
+/// kept bounds the dense optimum from above, and `prob`'s screen, when it fires, is right
+/// (that optimum is infeasible). Returns whether the screen fired.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn bound_holds_at(
+    prob: &mut RoutingProblem,
+    cert: &DualCertificate,
+    (r2, v2): (&DMatrix<f64>, &DMatrix<f64>),
+    a_min: &[f64],
+    eps: f64,
+    r_min: f64,
+    case: usize,
+) -> bool {
+    let screened = prob.proves_infeasible(r2, v2, a_min, eps);
+    let other = RoutingProblem::new(prob.n_robots(), prob.settings().clone())
+        .solve(r2, v2, a_min, eps)
+        .unwrap();
+    let b = cert.bound(r2, v2, a_min, norm_ppf(eps), r_min);
+    assert!(
+        b >= other.a_delta - 1e-8,
+        "case {case}: bound {b} below {}",
+        other.a_delta
+    );
+    if screened {
+        assert!(
+            other.a_delta < 0.0,
+            "case {case}: screened a feasible instance"
+        );
+    }
+    screened
 }
 
 fn mats(n1: usize, links: &[(usize, usize, f64, f64)]) -> (DMatrix<f64>, DMatrix<f64>) {
@@ -404,22 +442,8 @@ fn dual_certificates_bound_the_optimum_and_are_tight_where_they_were_solved() {
                 perturbed(&mut rng, &rbar, 0.2),
                 perturbed(&mut rng, &rvar, 0.4),
             );
-            let screened = prob.proves_infeasible(&r2, &v2, &a_min, eps);
-            let other = RoutingProblem::new(n, tight())
-                .solve(&r2, &v2, &a_min, eps)
-                .unwrap();
-            let b = cert.bound(&r2, &v2, &a_min, kappa, r_min);
-            assert!(
-                b >= other.a_delta - 1e-8,
-                "case {case}: bound {b} below {}",
-                other.a_delta
-            );
-            if screened {
+            if bound_holds_at(&mut prob, &cert, (&r2, &v2), &a_min, eps, r_min, case) {
                 proven += 1;
-                assert!(
-                    other.a_delta < 0.0,
-                    "case {case}: screened a feasible instance"
-                );
             }
         }
     }

@@ -4,15 +4,7 @@ use super::*;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-fn tight(variance: Variance) -> RoutingSettings {
-    RoutingSettings {
-        tol_gap_abs: 1e-10,
-        tol_gap_rel: 1e-10,
-        tol_feas: 1e-10,
-        variance,
-        ..Default::default()
-    }
-}
+use super::tests::{bound_holds_at, tight_with as tight};
 
 /// A reciprocal radio-like instance: every pair of nodes linked with probability 0.8, the
 /// same mean rate in (0.05, 1) and standard deviation 10–40% of it both ways (as the radio
@@ -288,19 +280,8 @@ fn reciprocal_dual_certificates_bound_the_optimum_at_any_rates() {
                     }
                 }
             }
-            let screened = prob.proves_infeasible(&r2, &v2, &a_min, eps);
-            let other = RoutingProblem::new(n, tight(Variance::Reciprocal))
-                .solve(&r2, &v2, &a_min, eps)
-                .unwrap();
-            let b = cert.bound(&r2, &v2, &a_min, kappa, r_min);
-            assert!(
-                b >= other.a_delta - 1e-8,
-                "case {case}: bound {b} below {}",
-                other.a_delta
-            );
-            if screened {
+            if bound_holds_at(&mut prob, &cert, (&r2, &v2), &a_min, eps, r_min, case) {
                 proven += 1;
-                assert!(other.a_delta < 0.0, "case {case}: screened a feasible one");
             }
         }
     }
