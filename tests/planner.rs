@@ -45,6 +45,7 @@ fn world(
     let team = Team {
         base,
         robots,
+        spare_starts: Vec::new(),
         leader,
         radius_m: 0.2,
         max_speed_mps: 0.5,

@@ -40,6 +40,7 @@ fn world(walls: Vec<Vec<Point>>, robots: Vec<Point>, leader_rate: f64, speed: f6
         team: Team {
             base: p(1.0, 5.0),
             robots,
+            spare_starts: Vec::new(),
             leader: n,
             radius_m: 0.2,
             max_speed_mps: speed,

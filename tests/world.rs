@@ -548,6 +548,21 @@ fn golden_error_messages() {
         ),
         (
             "leader = 3",
+            "size = 4",
+            "worlds/x.toml:8:8: team.size: size 4 is not a team on the 3 starts of team.robots: give 1 to 3",
+        ),
+        (
+            "leader = 3",
+            "size = 2\nleader = 3",
+            "worlds/x.toml:9:10: team.leader: leader 3 is not in the team of the first 2 starts (team.size)",
+        ),
+        (
+            "robots = [[2.0, 1.0], [3.0, 1.0], [4.0, 1.0]]\nleader = 3",
+            "robots = [[2.0, 1.0], [3.0, 1.0], [5.0, 2.0]]\nsize = 2",
+            "worlds/x.toml:7:35: team.robots[2]: robot 3 at (5.0, 2.0) is inside an obstacle",
+        ),
+        (
+            "leader = 3",
             "leader = -1",
             "worlds/x.toml:8:10: team.leader: invalid value: integer `-1`, expected usize",
         ),
@@ -589,7 +604,7 @@ fn golden_error_messages() {
         (
             "leader = 3",
             "leader = 3\nspeed = 1.0",
-            "worlds/x.toml:9:1: team.speed: unknown field `speed`, expected one of `base`, `robots`, `leader`, `radius_m`, `max_speed_mps`",
+            "worlds/x.toml:9:1: team.speed: unknown field `speed`, expected one of `base`, `robots`, `size`, `leader`, `radius_m`, `max_speed_mps`",
         ),
         (
             "base = [1.0, 1.0]",
@@ -707,6 +722,7 @@ fn worlds_built_in_code_are_validated() {
     let team = Team {
         base: p(0.0, 1.0),
         robots: vec![p(1.0, 1.0), p(2.0, 1.0)],
+        spare_starts: Vec::new(),
         leader: 2,
         radius_m: 0.2,
         max_speed_mps: 0.5,
@@ -780,6 +796,28 @@ fn benchmark_world_shape() {
     assert_eq!(w.mission.waypoints.len(), 8);
     let d1 = (w.mission.waypoints[0] - w.team.base).norm();
     assert!(d1 < 5.0, "the base is near waypoint 1 ({d1} m)");
+}
+
+/// The campus fields a team of 16 and lists 32 starts, in pairs each farther east than
+/// those before, so that the team of the first N is led from the front.
+#[test]
+fn campus_world_has_a_team_of_16_and_starts_for_32() {
+    let mut w = scenario_load(crate_dir().join("worlds/campus.toml")).unwrap();
+    assert_eq!((w.n_robots(), w.team.leader), (16, 16));
+    assert_eq!(w.team.n_starts(), 32);
+    let first16 = w.team.robots.clone();
+    for n in [8, 24, 32] {
+        w.keep_first_robots(n).unwrap();
+        assert_eq!((w.n_robots(), w.team.leader, w.team.n_starts()), (n, n, 32));
+        let k = n.min(16);
+        assert_eq!(w.team.robots[..k], first16[..k]);
+        let leader = w.team.robots[n - 1];
+        assert!(w.team.robots[..n - 1].iter().all(|p| p.x <= leader.x));
+    }
+    assert_eq!(
+        w.keep_first_robots(33).unwrap_err(),
+        "the world has 32 robot starts, so no team of 33"
+    );
 }
 
 /// docs/worlds/levine-occupancy.toml is worlds/levine.toml shifted into the f1tenth map's

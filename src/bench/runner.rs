@@ -33,12 +33,12 @@ impl<'w> PlannerRunner<'w> {
         simulate: bool,
     ) -> Result<Self, BenchError> {
         let world = &scenario.world;
-        if world.team.robots.len() < max_robots {
+        if world.team.n_starts() < max_robots {
             return Err(BenchError::Config(format!(
                 "{}: the sweep needs {max_robots} robot starts (team of N uses the first N), \
                  the world has {}",
                 world.source.display(),
-                world.team.robots.len()
+                world.team.n_starts()
             )));
         }
         if world.mission.waypoints.is_empty() {

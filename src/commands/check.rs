@@ -40,12 +40,15 @@ pub struct Args {
     /// Make an unreachable waypoint an error (exit 2) instead of a warning.
     #[arg(long)]
     pub strict: bool,
+    #[command(flatten)]
+    pub team: super::TeamArgs,
 }
 
 /// Runs the command: exit 0 with a summary (warnings on standard error), or the error
 /// (exit 2 through main).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let scenario = Scenario::load(&args.file)?;
+    let mut scenario = Scenario::load(&args.file)?;
+    args.team.apply(&mut scenario, &args.file)?;
     let mut planner = Planner::try_new(&scenario.world, &scenario.planner)?;
     let problems = reach_problems(&scenario, &mut planner);
     let margins = chain_margins(&scenario, &mut planner);

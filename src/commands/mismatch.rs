@@ -26,12 +26,8 @@ pub struct Args {
     /// Run seeds: `A..B` (inclusive) or `A,B,C`.
     #[arg(long, default_value = "1..10", value_parser = values::seeds)]
     pub seeds: values::Seeds,
-    /// Fly the team of the first N robot starts, with robot N as the leader.
-    #[arg(long, value_name = "N", value_parser = values::at_least_one)]
-    pub robots: Option<usize>,
-    /// The leader's required rate a_min, in place of the world's.
-    #[arg(long, value_name = "A", allow_negative_numbers = true, value_parser = values::rate)]
-    pub leader_rate: Option<f64>,
+    #[command(flatten)]
+    pub team: super::TeamArgs,
     /// Planning budget per subtask, seconds (default: the world's).
     #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = values::positive)]
     pub subtask_timeout: Option<f64>,
@@ -49,7 +45,7 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut scenario = super::load_scenario(&args.file, args.preset)?;
-    super::set_team(&mut scenario, &args.file, args.robots, args.leader_rate)?;
+    args.team.apply(&mut scenario, &args.file)?;
     let stem = args
         .file
         .file_stem()

@@ -136,24 +136,34 @@ pub fn load_scenario(path: &Path, preset: Option<Preset>) -> anyhow::Result<Scen
     }
 }
 
-/// `--robots N` (the first N robot starts, robot N the leader) and `--leader-rate A` over
-/// the world of `scenario`, loaded from `file`.
-pub fn set_team(
-    scenario: &mut Scenario,
-    file: &Path,
-    robots: Option<usize>,
-    leader_rate: Option<f64>,
-) -> anyhow::Result<()> {
-    if let Some(n) = robots {
-        scenario
-            .world
-            .keep_first_robots(n)
-            .map_err(|e| anyhow::anyhow!("{}: --robots {n}: {e}", file.display()))?;
+/// `--robots N` and `--leader-rate A`: the team and the leader's requirement over the
+/// world's, for `plan`, `run`, `check` and `mismatch`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct TeamArgs {
+    /// The team of the first N robot starts (the world's `[team] robots`, spare starts
+    /// included), with robot N as the leader (as `relaynet bench --robots N` does).
+    #[arg(long, value_name = "N", value_parser = values::at_least_one)]
+    pub robots: Option<usize>,
+    /// The leader's required rate a_min, in place of the world's
+    /// `[requirements] leader_rate`.
+    #[arg(long, value_name = "A", allow_negative_numbers = true, value_parser = values::rate)]
+    pub leader_rate: Option<f64>,
+}
+
+impl TeamArgs {
+    /// Sets the team and the leader's rate of `scenario`, loaded from `file`.
+    pub fn apply(&self, scenario: &mut Scenario, file: &Path) -> anyhow::Result<()> {
+        if let Some(n) = self.robots {
+            scenario
+                .world
+                .keep_first_robots(n)
+                .map_err(|e| anyhow::anyhow!("{}: --robots {n}: {e}", file.display()))?;
+        }
+        if let Some(a) = self.leader_rate {
+            scenario.world.requirements.leader_rate = a;
+        }
+        Ok(())
     }
-    if let Some(a) = leader_rate {
-        scenario.world.requirements.leader_rate = a;
-    }
-    Ok(())
 }
 
 /// The line that says which planner ran: the preset and the keys set over it.

@@ -43,6 +43,8 @@ pub struct Args {
     /// still override it.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<Preset>,
+    #[command(flatten)]
+    pub team: super::TeamArgs,
     /// Print no progress on standard error (the table still goes to standard output).
     #[arg(long, short)]
     pub quiet: bool,
@@ -54,7 +56,8 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // A build without recording refuses the recording flags before planning.
     args.viz.ensure_built()?;
-    let scenario = super::load_scenario(&args.file, args.preset)?;
+    let mut scenario = super::load_scenario(&args.file, args.preset)?;
+    args.team.apply(&mut scenario, &args.file)?;
     let world = &scenario.world;
     let seed = args.seed.unwrap_or(world.seed);
     let first = args.from_waypoint.unwrap_or(1);

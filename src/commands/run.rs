@@ -42,14 +42,8 @@ pub struct Args {
     /// still override it.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<Preset>,
-    /// Fly the team of the first N robot starts, with robot N as the leader (as `relaynet
-    /// bench --robots N` does).
-    #[arg(long, value_name = "N", value_parser = super::values::at_least_one)]
-    pub robots: Option<usize>,
-    /// The leader's required rate a_min, in place of the world's
-    /// `[requirements] leader_rate`.
-    #[arg(long, value_name = "A", allow_negative_numbers = true, value_parser = super::values::rate)]
-    pub leader_rate: Option<f64>,
+    #[command(flatten)]
+    pub team: super::TeamArgs,
     /// Learn the channel from the radios' readings and re-plan with it
     /// (`[sim.learning] enabled = true`, the table's other keys as the world sets them).
     #[arg(long)]
@@ -73,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "--report - and --samples-csv - would both print on standard output: give one of them a file"
     );
     let mut scenario = super::load_scenario(&args.file, args.preset)?;
-    super::set_team(&mut scenario, &args.file, args.robots, args.leader_rate)?;
+    args.team.apply(&mut scenario, &args.file)?;
     scenario.sim.learning.enabled |= args.learn;
     scenario.sim.faults.extend(args.faults.iter().cloned());
     let world = &scenario.world;

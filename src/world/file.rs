@@ -91,8 +91,11 @@ pub struct MapFile {
 pub struct TeamFile {
     /// Operating center (node 0), metres.
     pub base: [f64; 2],
-    /// Initial robot positions (nodes 1..N), metres.
+    /// Robot starts, metres: the team's first `size` (nodes 1..N), then spare starts.
     pub robots: Vec<[f64; 2]>,
+    /// Team size N: the team stands on the first N starts; defaults to all of them.
+    #[serde(default)]
+    pub size: Option<usize>,
     /// 1-based node index of the leader; defaults to N.
     #[serde(default)]
     pub leader: Option<usize>,
@@ -391,13 +394,32 @@ impl World {
         let dir = path_for_errors.parent().unwrap_or(Path::new(""));
         let map = build_map(&file.map, dir, rep)?;
         let map_source = file.map.occupancy.as_ref().map(|rel| dir.join(rel));
-        let team = Team {
+        let starts = file.team.robots.len();
+        let size = file.team.size.unwrap_or(starts);
+        // An empty list is validate's error.
+        if starts > 0 && !(1..=starts).contains(&size) {
+            return Err(rep.err(
+                "team.size",
+                format!("size {size} is not a team on the {starts} starts of team.robots: give 1 to {starts}"),
+            ));
+        }
+        let mut team = Team {
             base: pt(file.team.base),
             robots: file.team.robots.iter().copied().map(pt).collect(),
-            leader: file.team.leader.unwrap_or(file.team.robots.len()),
+            spare_starts: Vec::new(),
+            leader: file.team.leader.unwrap_or(size),
             radius_m: file.team.radius_m,
             max_speed_mps: file.team.max_speed_mps,
         };
+        if team.leader > size && team.leader <= starts {
+            return Err(rep.err(
+                "team.leader",
+                format!(
+                    "leader {} is not in the team of the first {size} starts (team.size)",
+                    team.leader
+                ),
+            ));
+        }
         let requirements = Requirements {
             confidence: file.requirements.confidence,
             leader_rate: file.requirements.leader_rate,
@@ -408,7 +430,10 @@ impl World {
             goal_tolerance_m: file.mission.goal_tolerance_m,
             subtask_timeout_secs: file.mission.subtask_timeout_secs,
         };
+        // Every start is checked, so that a larger team (`keep_first_robots`) stands on
+        // valid ones too.
         validate(&map, &team, &requirements, &mission, &file.radio, rep)?;
+        team.spare_starts = team.robots.split_off(size);
         let name = file.name.unwrap_or_else(|| {
             path_for_errors
                 .file_stem()

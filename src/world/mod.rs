@@ -46,12 +46,22 @@ pub struct Team {
     pub base: Point,
     /// Initial positions of robots 1..N (index 0 here is node 1), metres.
     pub robots: Vec<Point>,
+    /// Starts listed after the team's own (`[team] size`), for larger teams
+    /// ([`World::keep_first_robots`]).
+    pub spare_starts: Vec<Point>,
     /// Node index of the lead robot ℓ, 1-based (1..=N).
     pub leader: usize,
     /// Robot disk radius, metres.
     pub radius_m: f64,
     /// Maximum speed of every robot, metres per second.
     pub max_speed_mps: f64,
+}
+
+impl Team {
+    /// Robot starts listed: the team's and the spare ones.
+    pub fn n_starts(&self) -> usize {
+        self.robots.len() + self.spare_starts.len()
+    }
 }
 
 /// The network requirements of eq. (2).
@@ -121,17 +131,20 @@ impl World {
         self.team.robots.len()
     }
 
-    /// Keeps the team of the first `n` robot starts, with robot `n` as the leader (the
-    /// team rule of `relaynet bench`); an error names the range when `n` is not in
-    /// 1..=N.
+    /// Keeps the team of the first `n` robot starts (the team's and then the spare ones),
+    /// with robot `n` as the leader (the team rule of `relaynet bench`); an error names
+    /// the range when `n` is not in 1 to the number of starts.
     pub fn keep_first_robots(&mut self, n: usize) -> Result<(), String> {
-        if n == 0 || n > self.team.robots.len() {
+        let starts = self.team.n_starts();
+        if n == 0 || n > starts {
             return Err(format!(
-                "the world has {} robot starts, so no team of {n}",
-                self.team.robots.len()
+                "the world has {starts} robot starts, so no team of {n}"
             ));
         }
-        self.team.robots.truncate(n);
+        let mut all = std::mem::take(&mut self.team.robots);
+        all.append(&mut self.team.spare_starts);
+        self.team.spare_starts = all.split_off(n);
+        self.team.robots = all;
         self.team.leader = n;
         Ok(())
     }
