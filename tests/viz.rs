@@ -1489,3 +1489,129 @@ fn a_fault_and_its_detection_are_in_the_recording() {
         assert!(events.contains(text), "{text:?} not in {events}");
     }
 }
+
+/// A 10-robot team in an open hall: large enough for the summary layout.
+const TEN_ROBOTS: &str = r#"
+name = "ten"
+seed = 2
+
+[map]
+bounds = [[0.0, 0.0], [30.0, 6.0]]
+walls = [[[0.0, 0.0], [30.0, 0.0], [30.0, 6.0], [0.0, 6.0], [0.0, 0.0]]]
+
+[team]
+base = [1.0, 3.0]
+robots = [[2.0, 2.0], [2.0, 4.0], [3.0, 2.0], [3.0, 4.0], [4.0, 2.0],
+          [4.0, 4.0], [5.0, 2.0], [5.0, 4.0], [6.0, 2.0], [6.0, 3.0]]
+max_speed_mps = 1.0
+
+[requirements]
+confidence = 0.75
+leader_rate = 0.3
+
+[mission]
+waypoints = [[26.0, 3.0]]
+"#;
+
+/// The worst-relay views of a recording's blueprint, as the viewer ends up with them:
+/// (title, origin) per view, in the order of their paths.
+fn worst_views(rrd: &Path) -> Vec<(String, String)> {
+    const SCRIPT: &str = r#"
+import json, sys
+from rerun.experimental import RrdReader
+reader = RrdReader(sys.argv[1])
+latest = {}
+for store in reader.blueprints():
+    for chunk in reader.stream(store=store):
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if "ViewBlueprint:space_origin" not in names:
+            continue
+        seqs = batch.column("blueprint").to_pylist() if "blueprint" in names else [0] * batch.num_rows
+        origins = batch.column("ViewBlueprint:space_origin").to_pylist()
+        titles = batch.column("ViewBlueprint:display_name").to_pylist()
+        for seq, origin, title in zip(seqs, origins, titles):
+            if origin is None or title is None or not title[0].startswith("worst relay"):
+                continue
+            key = chunk.entity_path
+            if key not in latest or (seq or 0) >= latest[key][0]:
+                latest[key] = (seq or 0, title[0], origin[0])
+print(json.dumps([[t, o] for _, (_, t, o) in sorted(latest.items())]))
+"#;
+    let out = Command::new(venv_bin("python"))
+        .args(["-c", SCRIPT])
+        .arg(rrd)
+        .output()
+        .expect("run the blueprint reader");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn a_large_team_records_its_summary_and_shows_its_worst_relays() {
+    needs_reader!();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ten.toml"), TEN_ROBOTS).unwrap();
+    let out = relaynet(
+        dir.path(),
+        &[
+            "run", "ten.toml", "-q", "--save", "t.rrd", "--report", "r.json",
+        ],
+    );
+    assert!(
+        out.status.code().is_some_and(|c| c < 2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rrd = dir.path().join("t.rrd");
+    assert_verifies(&rrd);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
+    let samples = report["samples"].as_u64().unwrap();
+    let summary = read_back(&rrd, &["team/below/measured"]);
+    assert_eq!(
+        entity(&summary, "/team/below/measured")["rows"].as_u64(),
+        Some(samples)
+    );
+    // Every share is a fraction of the 9 relays.
+    let rows = summary["rows"]["/team/below/measured"].to_string();
+    assert!(rows.contains("Scalars"), "{rows}");
+    // The shown relays spent at least as much of the mission below a_min as any other.
+    let below: Vec<(usize, u64)> = report["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| {
+            (
+                n["id"].as_u64().unwrap() as usize,
+                n["samples_below"].as_u64().unwrap(),
+            )
+        })
+        .filter(|&(id, _)| id != 10)
+        .collect();
+    let views = worst_views(&rrd);
+    assert_eq!(views.len(), 3, "{views:?}");
+    let shown: Vec<usize> = views
+        .iter()
+        .map(|(_, origin)| origin.trim_start_matches("/rates/").parse().unwrap())
+        .collect();
+    let fraction = |id: usize| below.iter().find(|b| b.0 == id).unwrap().1;
+    assert!(
+        below.iter().any(|b| b.1 > 0),
+        "some relay dips below: {below:?}"
+    );
+    let least_shown = shown.iter().map(|&id| fraction(id)).min().unwrap();
+    for &(id, f) in &below {
+        assert!(
+            shown.contains(&id) || f <= least_shown,
+            "relay {id} ({f}) is worse than the shown {shown:?}: {below:?}"
+        );
+    }
+    for (title, origin) in &views {
+        assert!(title.contains(&format!("node {}", origin.trim_start_matches("/rates/"))));
+    }
+}

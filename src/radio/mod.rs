@@ -503,9 +503,14 @@ impl RadioModel {
         a: Point,
         b: Point,
     ) -> (f64, f64) {
-        let d2 = (b - a).norm_squared();
-        let k = geometry.obstacles_between(a, b);
-        self.moments(self.mean_power_dbm_d2(d2, k))
+        self.moments_d2((b - a).norm_squared(), geometry.obstacles_between(a, b))
+    }
+
+    /// (R̄, R̃) of a link of squared length `distance2_m2` crossing `obstacles`: the
+    /// entries [`fill_matrices`](Self::fill_matrices) writes.
+    #[inline]
+    pub fn moments_d2(&self, distance2_m2: f64, obstacles: u32) -> (f64, f64) {
+        self.moments(self.mean_power_dbm_d2(distance2_m2, obstacles))
     }
 
     /// Fills the matrix of mean received powers `P̄_ij` (dBm; diagonal +∞, a node does not

@@ -61,6 +61,10 @@ pub(crate) struct Channel {
     /// Per unordered pair (the order of `fading_db`): the truth received power of the
     /// sample, dBm, the link's length, m, and the obstacles it crosses.
     pub links: Vec<LinkReading>,
+    /// Per unordered pair: the truth's mean received power at the pair's positions, dBm.
+    mean_dbm: Vec<f64>,
+    /// Per node: whether it moved since the last sample (all, before the first).
+    moved: Vec<bool>,
 }
 
 /// One link at one sample, as the truth channel drew it.
@@ -114,6 +118,8 @@ impl Channel {
             avar: vec![0.0; n],
             a_hat: vec![0.0; n],
             links: vec![LinkReading::default(); pairs],
+            mean_dbm: vec![0.0; pairs],
+            moved: Vec::with_capacity(n),
         }
     }
 
@@ -129,21 +135,16 @@ impl Channel {
         self.nodes[0] = world.team.base;
         self.nodes[1..].copy_from_slice(robots);
         let map = &world.map;
-
-        // Prediction: the planner's pipeline.
-        self.model
-            .fill_matrices(map, &self.nodes, &mut self.rbar, &mut self.rvar);
-        end_to_end_moments(
-            alpha,
-            &self.rbar,
-            &self.rvar,
-            self.variance,
-            &mut self.abar,
-            &mut self.avar,
-        );
-
-        // Truth.
         let n = self.nodes.len();
+        // A pair neither of whose nodes moved since the last sample keeps its length,
+        // obstacle count, predicted moments and truth mean power: the line-of-sight query
+        // is most of a sample's cost, and half the team often stands still.
+        self.moved.clear();
+        let (nodes, last) = (&self.nodes, &self.last_nodes);
+        let primed = self.primed;
+        self.moved
+            .extend((0..n).map(|i| !primed || nodes[i] != last[i]));
+
         let rho_f = self.settings.fading_correlation;
         let keep_f = (1.0 - rho_f * rho_f).sqrt();
         let sigma_s = self.settings.shadowing_std_db;
@@ -151,7 +152,28 @@ impl Channel {
         let mut k = 0;
         for i in 0..n {
             self.rhat[(i, i)] = 0.0;
+            self.rbar[(i, i)] = 0.0;
+            self.rvar[(i, i)] = 0.0;
             for j in i + 1..n {
+                let (a, b) = (self.nodes[i], self.nodes[j]);
+                if self.moved[i] || self.moved[j] {
+                    let obstacles = map.obstacles_between(a, b);
+                    // Prediction: the planner's pipeline.
+                    let (m, v) = self.model.moments_d2((b - a).norm_squared(), obstacles);
+                    self.rbar[(i, j)] = m;
+                    self.rbar[(j, i)] = m;
+                    self.rvar[(i, j)] = v;
+                    self.rvar[(j, i)] = v;
+                    let d = (a - b).norm();
+                    self.links[k].distance_m = d;
+                    self.links[k].obstacles = obstacles;
+                    self.mean_dbm[k] = self
+                        .truth
+                        .as_ref()
+                        .unwrap_or(&self.model)
+                        .mean_power_dbm(d, obstacles);
+                }
+                // Truth.
                 let z: f64 = self.rng.sample(StandardNormal);
                 let f = if self.primed {
                     rho_f * self.fading_db[k] + keep_f * self.sigma_f_db * z
@@ -174,25 +196,14 @@ impl Channel {
                 } else {
                     0.0
                 };
-                let (a, b) = (self.nodes[i], self.nodes[j]);
-                let (d, obstacles) = ((a - b).norm(), map.obstacles_between(a, b));
-                let mean = self
-                    .truth
-                    .as_ref()
-                    .unwrap_or(&self.model)
-                    .mean_power_dbm(d, obstacles);
                 let dead = radio_off.get(i).copied().unwrap_or(false)
                     || radio_off.get(j).copied().unwrap_or(false);
                 let power_dbm = if dead {
                     f64::NEG_INFINITY
                 } else {
-                    mean - s - f
+                    self.mean_dbm[k] - s - f
                 };
-                self.links[k] = LinkReading {
-                    power_dbm,
-                    distance_m: d,
-                    obstacles,
-                };
+                self.links[k].power_dbm = power_dbm;
                 let rate = if dead {
                     0.0
                 } else {
@@ -203,6 +214,14 @@ impl Channel {
                 k += 1;
             }
         }
+        end_to_end_moments(
+            alpha,
+            &self.rbar,
+            &self.rvar,
+            self.variance,
+            &mut self.abar,
+            &mut self.avar,
+        );
         self.last_nodes.copy_from_slice(&self.nodes);
         self.primed = true;
 

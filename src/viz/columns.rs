@@ -210,6 +210,14 @@ impl NodeColumns {
     }
 }
 
+/// The buffered rows of a large team's summary (`team/below`): the measured share at the
+/// channel samples, the predicted one at every rate row.
+#[derive(Debug)]
+pub(crate) struct TeamColumns {
+    pub(crate) measured: ScalarRows,
+    pub(crate) predicted: ScalarRows,
+}
+
 /// Everything buffered: per-node columns, the links, and the row times they share.
 #[derive(Debug, Default)]
 pub(crate) struct Columns {
@@ -221,6 +229,8 @@ pub(crate) struct Columns {
     /// Rows of `rates/<id>/measured` (only channel samples have them).
     pub(crate) measured_times: Times,
     pub(crate) links: Option<StripRows>,
+    /// A large team's summary ([`super::team::LARGE_TEAM`]).
+    pub(crate) team: Option<TeamColumns>,
 }
 
 impl Columns {
@@ -228,6 +238,10 @@ impl Columns {
         Self {
             nodes: (1..=n).map(NodeColumns::new).collect(),
             links: Some(StripRows::new(EntityPath::from(paths::LINKS), true)),
+            team: (n >= super::team::LARGE_TEAM).then(|| TeamColumns {
+                measured: ScalarRows::new(paths::team_below("measured"), 1),
+                predicted: ScalarRows::new(paths::team_below("predicted"), 1),
+            }),
             ..Default::default()
         }
     }
@@ -252,6 +266,10 @@ impl Columns {
         }
         if let Some(links) = &mut self.links {
             links.send(rec)?;
+        }
+        if let Some(team) = &mut self.team {
+            team.predicted.send(rec, &self.rate_times)?;
+            team.measured.send(rec, &self.measured_times)?;
         }
         self.robot_times.clear();
         self.rate_times.clear();

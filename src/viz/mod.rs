@@ -28,12 +28,16 @@
 //!   lower, upper), the measured `â_i` of eq. (1) on the sampled rates
 //!   (`rates/<id>/measured`, one row per channel sample), and `a_i,min`
 //!   (`rates/<id>/threshold`);
+//! - for a team of [`team::LARGE_TEAM`] robots or more, at each channel sample the share
+//!   of relays below a_i,min, measured (`team/below/measured`) and predicted
+//!   (`team/below/predicted`: the band's lower edge below a_i,min);
 //! - a text log (`events`): subtasks planned, waypoints reached, routing recomputed,
 //!   below-threshold episodes, collisions.
 //!
 //! Timelines: `sim_time` (simulated seconds) and `step` (physics step). The recording
 //! carries a blueprint: the map beside one rate plot per robot, the event log under the
-//! map. The map view is framed on the area the mission uses ([`Scene::extent`]): on an
+//! map; a large team shows the leader's plot, the summary and the worst relays so far
+//! instead, with every robot's plot in a tab. The map view is framed on the area the mission uses ([`Scene::extent`]): on an
 //! occupancy grid, the team's positions, waypoints and planned paths with a margin, not
 //! the whole scan; the frame grows when a planned path leaves it.
 //!
@@ -56,6 +60,8 @@ pub mod scene;
 pub mod shapes;
 #[cfg(feature = "viz")]
 mod sinks;
+#[cfg(feature = "viz")]
+pub mod team;
 
 pub use args::{
     CONNECT_WAIT, DEFAULT_CONNECT_URL, DEFAULT_VIEWER_PORT, Opened, SPAWN_WAIT, SinkPlan, VizArgs,

@@ -37,6 +37,11 @@ pub const TREE: &str = "world/tree";
 pub const COLLISIONS: &str = "world/collisions";
 /// Parent of the per-node rate plots `rates/<id>/...`.
 pub const RATES: &str = "rates";
+/// Parent of the team's summary series `team/below/{measured,predicted}`.
+pub const TEAM: &str = "team";
+/// The share of relays below a_i,min at each channel sample: `measured` (â_i), and
+/// `predicted` (the lower edge ā_i − Φ⁻¹(ε)√ã_i of the ε band).
+pub const TEAM_BELOW: &str = "team/below";
 /// The text log of events.
 pub const EVENTS: &str = "events";
 
@@ -58,6 +63,11 @@ pub fn trail_recent(id: usize) -> EntityPath {
 /// `rates/<id>`.
 pub fn rates(id: usize) -> EntityPath {
     EntityPath::from(format!("{RATES}/{id}"))
+}
+
+/// `team/below/<series>`: `measured` or `predicted`.
+pub fn team_below(series: &str) -> EntityPath {
+    EntityPath::from(format!("{TEAM_BELOW}/{series}"))
 }
 
 /// `rates/<id>/<series>`: `predicted`, `band`, `measured` or `threshold`.

@@ -11,6 +11,7 @@ use rerun::{
 use super::columns::Columns;
 use super::scene::{Bounds, Framing, cells_box, cells_covering, contains, grow};
 use super::shapes::{grid_edges, grid_rgba, polyline_capsules, xy};
+use super::team::{self, TeamWatch};
 use super::{MapGeometry, Scene, VizError, blueprint, paths};
 use crate::Point;
 use crate::planner::{SubtaskOutcome, SubtaskPlan};
@@ -132,6 +133,8 @@ pub struct Recorder {
     /// An occupancy map, and the part of it drawn so far.
     grid: Option<OccupancyGrid>,
     drawn: Option<Bounds>,
+    /// A large team's samples below a_i,min ([`team::LARGE_TEAM`]).
+    team: Option<TeamWatch>,
 }
 
 /// How far an occupancy grid is drawn beyond the view's frame, as a share of the frame's
@@ -224,6 +227,7 @@ impl Recorder {
             layout: None,
             grid: None,
             drawn: None,
+            team: None,
         }
     }
 
@@ -284,6 +288,7 @@ impl Recorder {
             .unwrap_or(LINK_RADII_PER_RATE * scene.radius_m);
         self.nodes = (1..=n).map(NodePaths::new).collect();
         self.columns = Columns::new(n);
+        self.team = (n >= team::LARGE_TEAM).then(|| TeamWatch::new(n, scene.leader));
         self.trails = (0..n).map(|_| Trail::default()).collect();
         self.base = Some(xy(scene.base));
         self.a_min = scene.a_min.clone();
@@ -366,6 +371,10 @@ impl Recorder {
                 node.band.push(&[abar - half, abar + half]);
                 node.threshold
                     .push(&[self.a_min.get(i).copied().unwrap_or(f64::NAN)]);
+            }
+            if let (Some(watch), Some(rows)) = (&self.team, &mut self.columns.team) {
+                rows.predicted
+                    .push(&[watch.predicted(&state.abar, &state.avar, &self.a_min, z)]);
             }
         }
         self.playback = (t, k);
@@ -472,6 +481,24 @@ impl Recorder {
                     .with_names(["a_min"])
                     .with_widths([1.5]),
             )?;
+        }
+        if self.team.is_some() {
+            for (series, color, name) in [
+                ("measured", MEASURED_COLOR, "share of relays with â < a_min"),
+                (
+                    "predicted",
+                    PREDICTED_COLOR,
+                    "share of relays with ā − Φ⁻¹(ε)√ã < a_min",
+                ),
+            ] {
+                rec.log_static(
+                    paths::team_below(series),
+                    &SeriesLines::new()
+                        .with_colors([color])
+                        .with_names([name])
+                        .with_widths([1.5]),
+                )?;
+            }
         }
         Ok(())
     }
@@ -655,6 +682,15 @@ impl Recorder {
         self.keep(result);
         let result = self.send_columns();
         self.keep(result);
+        self.show_worst();
+    }
+
+    /// Points a large team's worst-relay plots at the relays worst so far.
+    fn show_worst(&mut self) {
+        if let (Some(watch), Some(layout)) = (&self.team, &mut self.layout) {
+            let result = blueprint::send_worst(&self.rec, layout, &watch.worst(team::WORST_SHOWN));
+            self.keep(result.map_err(VizError::from));
+        }
     }
 
     /// Sends the buffered rows.
@@ -715,6 +751,11 @@ impl Recorder {
             node.band.push(&[abar - half, abar + half]);
             node.measured.push(&[value(sample.a_hat, i)]);
             node.threshold.push(&[value(sample.a_min, i)]);
+        }
+        if let (Some(watch), Some(rows)) = (&mut self.team, &mut self.columns.team) {
+            let below = watch.add(sample.a_hat, sample.abar, sample.avar, sample.a_min, z);
+            rows.measured.push(&[below.measured]);
+            rows.predicted.push(&[below.predicted]);
         }
         Ok(())
     }
@@ -944,6 +985,7 @@ impl Observer for Recorder {
         self.keep(result);
         let result = self.try_subtask(plan);
         self.keep(result);
+        self.show_worst();
     }
 
     fn step(&mut self, t_secs: f64, step: u64, robots: &[Point]) {
