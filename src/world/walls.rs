@@ -41,6 +41,10 @@ impl std::fmt::Debug for WallMap {
     }
 }
 
+/// Maps of at most this many wall segments are scanned instead of traversing the BVH
+/// (the office floors and the campus have 20 to 150; an occupancy map's outline, thousands).
+const SCAN_MAX: usize = 64;
+
 /// (q − p) × (r − p): positive when r is left of p→q.
 #[inline(always)]
 fn orient(p: Point, q: Point, r: Point) -> f64 {
@@ -186,19 +190,21 @@ impl WallMap {
     }
 
     /// Number of wall segments the closed link a–b touches (see the module doc).
+    ///
+    /// A map of at most [`SCAN_MAX`] segments is scanned segment by segment behind a box
+    /// test, which is several times faster there than the BVH's traversal; either way each
+    /// segment that may touch the link gets the same [`touches`](Self::touches) test, so
+    /// the count is the same.
     pub(crate) fn obstacles_between(&self, a: Point, b: Point) -> u32 {
+        if self.segments.len() <= SCAN_MAX {
+            return self.obstacles_between_scan(a, b);
+        }
         let d = b - a;
-        let len2 = d.norm_squared();
         // Slab test of the link against node boxes, in f32 with the padding as slack.
         let (ax, ay) = (a.x as f32, a.y as f32);
         let (dx, dy) = (d.x as f32, d.y as f32);
         let (ix, iy) = (1.0 / dx, 1.0 / dy);
         let pad = self.pad;
-        let side = |v: Point| d.x * (v.y - a.y) - d.y * (v.x - a.x);
-        let within = |v: Point| {
-            let t = (v - a).dot(&d);
-            t >= 0.0 && t <= len2
-        };
         let mut count = 0u32;
         self.bvh.traverse(|node: &BvhNode| {
             let (mn, mx) = (node.mins(), node.maxs());
@@ -225,33 +231,62 @@ impl WallMap {
             if t0 > t1 + 1e-5 {
                 return TraversalAction::Prune;
             }
-            let Some(k) = node.leaf_data() else {
-                return TraversalAction::Continue;
-            };
-            let k = k as usize;
-            let [u, v] = self.segments[k];
-            let su = sign(side(u));
-            let sv = sign(side(v));
-            let touch_u = su == 0 && within(u);
-            let hit = if touch_u || (sv == 0 && within(v)) {
-                true
-            } else if su == 0 && sv == 0 {
-                let tu = (u - a).dot(&d);
-                let tv = (v - a).dot(&d);
-                (tu < 0.0 && tv > len2) || (tv < 0.0 && tu > len2)
-            } else if su == 0 || sv == 0 || su == sv {
-                false
-            } else {
-                let ta = sign(orient(u, v, a));
-                let tb = sign(orient(u, v, b));
-                ta != tb || ta == 0
-            };
-            if hit && !(touch_u && self.has_pred[k]) {
-                count += 1;
+            if let Some(k) = node.leaf_data() {
+                count += u32::from(self.touches(k as usize, a, b));
             }
             TraversalAction::Continue
         });
         count
+    }
+
+    /// [`obstacles_between`](Self::obstacles_between) by a scan: a segment whose box,
+    /// grown by the padding, misses the link's box cannot touch it.
+    fn obstacles_between_scan(&self, a: Point, b: Point) -> u32 {
+        let pad = f64::from(self.pad);
+        let (lo, hi) = (a.inf(&b), a.sup(&b));
+        let mut count = 0u32;
+        for (k, [u, v]) in self.segments.iter().enumerate() {
+            if u.x.max(v.x) + pad < lo.x
+                || u.x.min(v.x) - pad > hi.x
+                || u.y.max(v.y) + pad < lo.y
+                || u.y.min(v.y) - pad > hi.y
+            {
+                continue;
+            }
+            count += u32::from(self.touches(k, a, b));
+        }
+        count
+    }
+
+    /// Whether segment `k` counts for the closed link a–b: it touches the link, and not
+    /// only at its start vertex when a predecessor ends there (the counting rule).
+    #[inline(always)]
+    fn touches(&self, k: usize, a: Point, b: Point) -> bool {
+        let d = b - a;
+        let len2 = d.norm_squared();
+        let side = |v: Point| d.x * (v.y - a.y) - d.y * (v.x - a.x);
+        let within = |v: Point| {
+            let t = (v - a).dot(&d);
+            t >= 0.0 && t <= len2
+        };
+        let [u, v] = self.segments[k];
+        let su = sign(side(u));
+        let sv = sign(side(v));
+        let touch_u = su == 0 && within(u);
+        let hit = if touch_u || (sv == 0 && within(v)) {
+            true
+        } else if su == 0 && sv == 0 {
+            let tu = (u - a).dot(&d);
+            let tv = (v - a).dot(&d);
+            (tu < 0.0 && tv > len2) || (tv < 0.0 && tu > len2)
+        } else if su == 0 || sv == 0 || su == sv {
+            false
+        } else {
+            let ta = sign(orient(u, v, a));
+            let tb = sign(orient(u, v, b));
+            ta != tb || ta == 0
+        };
+        hit && !(touch_u && self.has_pred[k])
     }
 
     /// True when no wall is within `radius_m` of `center` (distance exactly `radius_m`
@@ -315,6 +350,52 @@ mod tests {
 
     fn p(x: f64, y: f64) -> Point {
         Point::new(x, y)
+    }
+
+    /// The scan and the BVH count the same on links in general position, along the axes,
+    /// through wall vertices and along walls.
+    #[test]
+    fn scan_and_bvh_count_alike() {
+        use rand::rngs::StdRng;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = StdRng::seed_from_u64(11);
+        let mut lines = Vec::new();
+        for _ in 0..50 {
+            // Points on a 0.5 m lattice, so that links meet vertices and run along walls.
+            let mut q = || (rng.random_range(-16..16) as f64) * 0.5;
+            let mut line = vec![p(q(), q())];
+            for _ in 0..3 {
+                line.push(p(q(), q()));
+            }
+            lines.push(line);
+        }
+        let m = WallMap::new(&lines);
+        assert!(
+            m.segments.len() > SCAN_MAX,
+            "the BVH path: {}",
+            m.segments.len()
+        );
+        let vertices: Vec<Point> = lines.iter().flatten().copied().collect();
+        let (mut total, mut links) = (0, 0);
+        for i in 0..20_000 {
+            let mut pick = |k: usize| match k % 3 {
+                0 => vertices[rng.random_range(0..vertices.len())],
+                1 => p(
+                    (rng.random_range(-20..20) as f64) * 0.5,
+                    (rng.random_range(-20..20) as f64) * 0.5,
+                ),
+                _ => p(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0)),
+            };
+            let (a, b) = (pick(i), pick(i / 3));
+            let n = m.obstacles_between(a, b);
+            assert_eq!(n, m.obstacles_between_scan(a, b), "{a} {b}");
+            total += n;
+            links += 1;
+        }
+        assert!(
+            total > links,
+            "the layout should be busy: {total} over {links} links"
+        );
     }
 
     #[test]
