@@ -1,6 +1,7 @@
 //! Geometry queries the planner calls for every node pair at every EXTEND step:
 //! `obstacles_between` on a vector map with a few hundred walls (parry2d BVH against brute
-//! force) and on a Levine-size occupancy grid (~650 x 430 cells at 0.05 m), plus
+//! force), on the campus world's 32 walls (scanned) and on a Levine-size occupancy grid
+//! (~650 x 430 cells at 0.05 m), plus
 //! `disk_is_free` and `capsule_is_free`. Throughput is reported in queries per second.
 
 use std::hint::black_box;
@@ -76,11 +77,21 @@ fn bench_links(c: &mut Criterion) {
     let office = office();
     assert_eq!(office.walls().unwrap().len(), 288);
     let grid = levine_grid();
+    let campus = scenario_load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/campus.toml"))
+        .unwrap()
+        .map;
+    assert_eq!(campus.walls().unwrap().len(), 32);
     let mut g = c.benchmark_group("obstacles_between");
     g.throughput(Throughput::Elements(BATCH as u64));
-    for (name, map, len) in [("walls288", &office, 20.0), ("walls288_any", &office, 1e9)] {
+    // `obstacles_between` traverses the BVH on the office and scans the campus.
+    for (name, map, len, path) in [
+        ("walls288", &office, 20.0, "bvh"),
+        ("walls288_any", &office, 1e9, "bvh"),
+        ("campus32", &campus, 20.0, "scan"),
+        ("campus32_any", &campus, 1e9, "scan"),
+    ] {
         let ps = pairs(map, len, 1);
-        g.bench_function(format!("{name}/bvh"), |b| {
+        g.bench_function(format!("{name}/{path}"), |b| {
             b.iter(|| {
                 ps.iter()
                     .map(|&(p, q)| map.obstacles_between(black_box(p), black_box(q)))
