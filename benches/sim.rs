@@ -6,6 +6,11 @@
 //! `cargo bench --bench sim`. The mission lasts about 104 simulated seconds; the
 //! real-time factor is 104 s divided by the time reported. `relaynet run WORLD --no-viz`
 //! prints the factor of a real run (planner in the loop, planning excluded).
+//!
+//! `campus32_street`: the 32-robot team of `worlds/campus.toml` driving 70 m east along
+//! the south street and back (280 simulated seconds), every robot moving, so that every
+//! link's line of sight changes at every sample: the real-time factor is 280 s divided by
+//! the time reported.
 
 use std::hint::black_box;
 
@@ -65,6 +70,41 @@ fn plans(w: &World) -> Vec<SubtaskPlan> {
         .collect()
 }
 
+fn campus32() -> World {
+    let mut w = scenario_load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/campus.toml"))
+        .expect("campus");
+    w.keep_first_robots(32).expect("32 starts");
+    w
+}
+
+/// The whole team east by `dx` metres and back, in one subtask; chain routing.
+fn street_plan(w: &World, dx: f64) -> SubtaskPlan {
+    let n = w.n_robots();
+    let mut alpha = DMatrix::zeros(n + 1, n + 1);
+    for i in 1..=n {
+        alpha[(i, i - 1)] = 1.0;
+    }
+    let state = |shift: f64| PlanState {
+        robots: w
+            .team
+            .robots
+            .iter()
+            .map(|p| Point::new(p.x + shift, p.y))
+            .collect(),
+        alpha: alpha.clone(),
+        abar: vec![0.0; n + 1],
+        avar: vec![0.0; n + 1],
+    };
+    SubtaskPlan {
+        waypoint: 0,
+        outcome: SubtaskOutcome::Solved,
+        states: vec![state(0.0), state(dx), state(0.0)],
+        predicted_goal: None,
+        tree_edges: Vec::new(),
+        stats: PlanStats::default(),
+    }
+}
+
 fn mission(mut sim: Simulator<'_>, plans: &[SubtaskPlan]) -> Report {
     for plan in plans {
         sim.execute(plan, &mut NullObserver).expect("execute");
@@ -106,6 +146,30 @@ fn bench_mission(c: &mut Criterion) {
             },
         );
     }
+    group.finish();
+
+    let w = campus32();
+    let plans = [street_plan(&w, 70.0)];
+    let radio = RadioModel::new(w.radio.clone());
+    let settings = SimSettings::default();
+    let mut group = c.benchmark_group("campus32_street");
+    group.sample_size(10);
+    group.bench_function("mission", |b| {
+        b.iter_batched(
+            || {
+                Simulator::with_radio(
+                    &w,
+                    &settings,
+                    Variance::Independent,
+                    1,
+                    &RunOptions::default(),
+                    radio.clone(),
+                )
+            },
+            |sim| black_box(mission(sim.expect("simulator"), &plans)),
+            BatchSize::SmallInput,
+        )
+    });
     group.finish();
 }
 
