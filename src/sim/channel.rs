@@ -136,9 +136,10 @@ impl Channel {
         self.nodes[1..].copy_from_slice(robots);
         let map = &world.map;
         let n = self.nodes.len();
-        // A pair neither of whose nodes moved since the last sample keeps its length,
-        // obstacle count, predicted moments and truth mean power: the line-of-sight query
-        // is most of a sample's cost, and half the team often stands still.
+        // Each pair's line of sight, the largest part of a sample's cost, is queried once
+        // for the prediction and the truth, and not at all while both its nodes stand (a
+        // held configuration, a stopped robot): such a pair keeps its length, obstacle
+        // count, predicted moments and truth mean power.
         self.moved.clear();
         let (nodes, last) = (&self.nodes, &self.last_nodes);
         let primed = self.primed;
