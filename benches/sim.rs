@@ -71,8 +71,8 @@ fn plans(w: &World) -> Vec<SubtaskPlan> {
 }
 
 fn campus32() -> World {
-    let mut w = scenario_load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/campus.toml"))
-        .expect("campus");
+    let mut w =
+        scenario_load(concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/campus.toml")).expect("campus");
     w.keep_first_robots(32).expect("32 starts");
     w
 }

@@ -643,6 +643,21 @@ fn occupancy_grid_is_an_image_placed_by_origin_and_resolution() {
     assert!(map.contains("LineStrips2D:strips"), "{map}");
 }
 
+/// What the reader's Python prints on standard output for `script` run on `rrd`, as JSON.
+fn python_json<T: serde::de::DeserializeOwned>(script: &str, rrd: &Path) -> T {
+    let out = Command::new(venv_bin("python"))
+        .args(["-c", script])
+        .arg(rrd)
+        .output()
+        .expect("run the reader's Python");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// The map view's frames in the recording's blueprint, in the order the viewer gets them
 /// (the last is the one it shows), in world metres `[[xmin, ymin], [xmax, ymax]]` (the
 /// view's y is flipped).
@@ -664,17 +679,7 @@ for store in reader.blueprints():
 found.sort(key=lambda f: f[0])
 print(json.dumps([[x, y] for _, x, y in found]))
 "#;
-    let out = Command::new(venv_bin("python"))
-        .args(["-c", SCRIPT])
-        .arg(rrd)
-        .output()
-        .expect("run the blueprint reader");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let ranges: Vec<[[f64; 2]; 2]> = serde_json::from_slice(&out.stdout).unwrap();
+    let ranges: Vec<[[f64; 2]; 2]> = python_json(SCRIPT, rrd);
     ranges
         .into_iter()
         .map(|[x, y]| [[x[0], -y[1]], [x[1], -y[0]]])
@@ -1538,17 +1543,7 @@ for store in reader.blueprints():
                 latest[key] = (seq or 0, title[0], origin[0])
 print(json.dumps([[t, o] for _, (_, t, o) in sorted(latest.items())]))
 "#;
-    let out = Command::new(venv_bin("python"))
-        .args(["-c", SCRIPT])
-        .arg(rrd)
-        .output()
-        .expect("run the blueprint reader");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    python_json(SCRIPT, rrd)
 }
 
 #[test]
