@@ -66,9 +66,10 @@
 //!
 //! # Methods ([`RoutingMethod`])
 //! - `Robust`: the SOCP above, solved with Clarabel over every kept link at once
-//!   ([`Columns::Dense`], the default and the reference), or by column generation over
-//!   links ([`Columns::Generated`], `columns.rs`): the SOCP on a working set of links, the
-//!   dual pricing every left-out link, links that can raise a_Δ added, until none can. The
+//!   ([`Columns::Dense`], the reference and [`RoutingSettings::default`]'s), or by column
+//!   generation over links ([`Columns::Generated`], `columns.rs`; the planner's for teams
+//!   of 20 or more): the SOCP on a working set of links, the dual pricing every left-out
+//!   link, links that can raise a_Δ added, until none can. The
 //!   result is the dense optimum within the solver's tolerance, certified by an upper bound
 //!   from the duals ([`RoutingStats::last_bound`]), in either variance form.
 //! - `Discounted`: the paper's "simple way". Each link is discounted to
@@ -379,6 +380,10 @@ impl Default for RoutingSettings {
     }
 }
 
+/// The planner solves eq. (5) by column generation for teams of this many robots or more
+/// ([`RoutingSettings::planning`]).
+pub const PLANNING_COLUMNS_MIN_ROBOTS: usize = 20;
+
 impl RoutingSettings {
     /// Settings for planning, the defaults of the planner and of a world file's
     /// `[planner.routing_settings]`: gap and feasibility tolerances 1e-6 instead of 1e-8,
@@ -390,12 +395,19 @@ impl RoutingSettings {
     /// as well (`warm_tol1e-6_unrefined`). The reported a_Δ is the exact
     /// margin of the returned α, so looser settings can only under-report the slack,
     /// never certify an infeasible configuration.
+    ///
+    /// Teams of [`PLANNING_COLUMNS_MIN_ROBOTS`] robots or more solve by column generation
+    /// (the same optimum, certified), which is faster there and not below
+    /// (`docs/routing.md` has the measurements); smaller teams, and so every golden plan,
+    /// solve dense.
     pub fn planning() -> Self {
         Self {
             tol_gap_abs: 1e-6,
             tol_gap_rel: 1e-6,
             tol_feas: 1e-6,
             iterative_refinement: false,
+            columns: Columns::Generated,
+            columns_min_robots: PLANNING_COLUMNS_MIN_ROBOTS,
             ..Self::default()
         }
     }
