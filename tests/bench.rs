@@ -367,6 +367,7 @@ fn bench_merge_command_writes_the_merged_files() {
         paths.variants,
         paths.fig5b,
         paths.fig5c,
+        paths.subtasks,
         paths.solved,
         paths.ablation,
     ] {
@@ -628,7 +629,7 @@ fn quick_mode_writes_each_trial_once_and_resumes_after_a_kill() {
     let paths = OutputPaths::new(&out);
     let summary = std::fs::read_to_string(&paths.summary).unwrap();
     assert_eq!(summary.lines().count(), 1 + 4, "{summary}");
-    for p in [paths.fig5b, paths.fig5c, paths.solved] {
+    for p in [paths.fig5b, paths.fig5c, paths.subtasks, paths.solved] {
         assert!(
             std::fs::read_to_string(&p).unwrap().contains("<svg"),
             "{}",

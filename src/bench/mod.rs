@@ -511,6 +511,8 @@ pub struct OutputPaths {
     pub fig5b: PathBuf,
     /// Fig. 5c: spread of time over trials for one a_min.
     pub fig5c: PathBuf,
+    /// Spread of the solved subtasks' times per N for Fig. 5c's a_min.
+    pub subtasks: PathBuf,
     /// Heat map of the solved fraction over N × a_min.
     pub solved: PathBuf,
     /// Ablation plot: median time and solved fraction per variant.
@@ -524,6 +526,8 @@ pub struct VariantPlots {
     pub fig5b: PathBuf,
     /// Fig. 5c.
     pub fig5c: PathBuf,
+    /// The solved subtasks' spread.
+    pub subtasks: PathBuf,
     /// The solved-fraction heat map.
     pub solved: PathBuf,
 }
@@ -547,6 +551,7 @@ impl OutputPaths {
             variants: with(".variants.csv"),
             fig5b: with(".fig5b.svg"),
             fig5c: with(".fig5c.svg"),
+            subtasks: with(".subtasks.svg"),
             solved: with(".solved.svg"),
             ablation: with(".ablation.svg"),
             rows,
@@ -560,6 +565,7 @@ impl OutputPaths {
             return VariantPlots {
                 fig5b: self.fig5b.clone(),
                 fig5c: self.fig5c.clone(),
+                subtasks: self.subtasks.clone(),
                 solved: self.solved.clone(),
             };
         }
@@ -572,6 +578,7 @@ impl OutputPaths {
         VariantPlots {
             fig5b: named(&self.fig5b, ".fig5b.svg"),
             fig5c: named(&self.fig5c, ".fig5c.svg"),
+            subtasks: named(&self.subtasks, ".subtasks.svg"),
             solved: named(&self.solved, ".solved.svg"),
         }
     }

@@ -198,6 +198,42 @@ fn minmax(v: impl Iterator<Item = f64>) -> (f64, f64) {
 /// solved trials' planning times per N at `a_min = rate` (variant `variant`), each trial
 /// drawn as a dot. The time axis is logarithmic when the times span more than 30×.
 pub fn plot_spread(path: &Path, rows: &[Row], rate: f64, variant: &str) -> Result<(), BenchError> {
+    let title = format!("Planning time over trials, a_min = {rate} (Fig. 5c)");
+    let times = |r: &Row| {
+        if r.solved {
+            vec![r.planning_time_secs]
+        } else {
+            Vec::new()
+        }
+    };
+    let axis = "time of solved trials, s";
+    plot_spread_of(path, rows, rate, variant, &title, axis, times)
+}
+
+/// Box plots as [`plot_spread`]'s of the planning time of every solved subtask per N at
+/// `a_min = rate`, the failed trials' solved subtasks included: how planning a subtask
+/// scales with the team.
+pub fn plot_subtask_spread(
+    path: &Path,
+    rows: &[Row],
+    rate: f64,
+    variant: &str,
+) -> Result<(), BenchError> {
+    let title = format!("Planning time per solved subtask, a_min = {rate}");
+    let times = |r: &Row| r.subtask_secs[..r.subtasks_solved.min(r.subtask_secs.len())].to_vec();
+    let axis = "time of solved subtasks, s";
+    plot_spread_of(path, rows, rate, variant, &title, axis, times)
+}
+
+fn plot_spread_of(
+    path: &Path,
+    rows: &[Row],
+    rate: f64,
+    variant: &str,
+    title: &str,
+    axis: &str,
+    times: impl Fn(&Row) -> Vec<f64>,
+) -> Result<(), BenchError> {
     let rows: Vec<&Row> = rows
         .iter()
         .filter(|r| r.variant == variant && rate_key(r.a_min) == rate_key(rate))
@@ -205,17 +241,15 @@ pub fn plot_spread(path: &Path, rows: &[Row], rate: f64, variant: &str) -> Resul
     let mut ns: Vec<usize> = rows.iter().map(|r| r.n_robots).collect();
     ns.sort_unstable();
     ns.dedup();
-    let title = titled(
-        &format!("Planning time over trials, a_min = {rate} (Fig. 5c)"),
-        variant,
-    );
+    let title = titled(title, variant);
     let groups: Vec<(i32, Vec<f64>)> = ns
         .iter()
         .map(|&n| {
             let t = rows
                 .iter()
-                .filter(|r| r.n_robots == n && r.solved)
-                .map(|r| r.planning_time_secs.max(1e-6))
+                .filter(|r| r.n_robots == n)
+                .flat_map(|r| times(r))
+                .map(|t| t.max(1e-6))
                 .collect();
             (n as i32, t)
         })
@@ -223,7 +257,7 @@ pub fn plot_spread(path: &Path, rows: &[Row], rate: f64, variant: &str) -> Resul
     let (ymin, ymax) = minmax(groups.iter().flat_map(|g| g.1.iter().copied()));
     with_svg(path, |root| {
         if !ymax.is_finite() {
-            return no_data(root, &title, &format!("no solved trial at a_min = {rate}"));
+            return no_data(root, &title, &format!("nothing solved at a_min = {rate}"));
         }
         let (n0, n1) = (ns[0] as i32, ns[ns.len() - 1] as i32);
         let mut b = ChartBuilder::on(root);
@@ -235,10 +269,10 @@ pub fn plot_spread(path: &Path, rows: &[Row], rate: f64, variant: &str) -> Resul
         if ymax / ymin > 30.0 {
             let y = ((ymin / 1.5) as f32..(ymax * 1.5) as f32).log_scale();
             let mut chart = b.build_cartesian_2d(x, y)?;
-            mesh_and_boxes(&mut chart, &groups, "time of solved trials, s (log)")?;
+            mesh_and_boxes(&mut chart, &groups, &format!("{axis} (log)"))?;
         } else {
             let mut chart = b.build_cartesian_2d(x, 0f32..(ymax * 1.1) as f32)?;
-            mesh_and_boxes(&mut chart, &groups, "time of solved trials, s")?;
+            mesh_and_boxes(&mut chart, &groups, axis)?;
         }
         Ok(())
     })
@@ -472,8 +506,9 @@ pub fn plot_all(
             })
             .unwrap_or(0.0);
         plot_spread(&out.fig5c, rows, rate, variant)?;
+        plot_subtask_spread(&out.subtasks, rows, rate, variant)?;
         plot_solved_heatmap(&out.solved, cells, variant)?;
-        written.extend([out.fig5b, out.fig5c, out.solved]);
+        written.extend([out.fig5b, out.fig5c, out.subtasks, out.solved]);
     }
     if variants.len() > 1 {
         plot_ablation(&paths.ablation, variants)?;
