@@ -31,6 +31,9 @@ pub(crate) struct WallMap {
     bvh: Bvh,
     /// Padding of the f32 boxes, metres.
     pad: f32,
+    /// Per segment, its box grown by the padding, `[xmin, ymin, xmax, ymax]` in f64: the
+    /// scan's broad phase.
+    boxes: Vec<[f64; 4]>,
 }
 
 impl std::fmt::Debug for WallMap {
@@ -157,11 +160,24 @@ impl WallMap {
             })
             .collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
+        let p = f64::from(pad);
+        let boxes = segments
+            .iter()
+            .map(|[u, v]| {
+                [
+                    u.x.min(v.x) - p,
+                    u.y.min(v.y) - p,
+                    u.x.max(v.x) + p,
+                    u.y.max(v.y) + p,
+                ]
+            })
+            .collect();
         WallMap {
             segments,
             has_pred,
             bvh,
             pad,
+            boxes,
         }
     }
 
@@ -242,15 +258,10 @@ impl WallMap {
     /// [`obstacles_between`](Self::obstacles_between) by a scan: a segment whose box,
     /// grown by the padding, misses the link's box cannot touch it.
     fn obstacles_between_scan(&self, a: Point, b: Point) -> u32 {
-        let pad = f64::from(self.pad);
         let (lo, hi) = (a.inf(&b), a.sup(&b));
         let mut count = 0u32;
-        for (k, [u, v]) in self.segments.iter().enumerate() {
-            if u.x.max(v.x) + pad < lo.x
-                || u.x.min(v.x) - pad > hi.x
-                || u.y.max(v.y) + pad < lo.y
-                || u.y.min(v.y) - pad > hi.y
-            {
+        for (k, [x0, y0, x1, y1]) in self.boxes.iter().enumerate() {
+            if *x1 < lo.x || *x0 > hi.x || *y1 < lo.y || *y0 > hi.y {
                 continue;
             }
             count += u32::from(self.touches(k, a, b));
