@@ -452,6 +452,42 @@ fn check_prints_every_setting_that_differs_from_its_default() {
     );
 }
 
+/// The campus's spare starts: `check` names them, `--robots N` takes the first N of all
+/// the starts, and a team larger than the starts is a usage error that says how many.
+#[test]
+fn check_names_spare_starts_and_robots_takes_them() {
+    let campus = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/campus.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let text = stdout(&relaynet(dir.path(), &["check", campus]));
+    assert!(
+        text.contains("team      N = 16 robots, leader = node 16"),
+        "{text}"
+    );
+    assert!(
+        text.contains("and 16 spare starts: --robots N takes the first N, up to 32"),
+        "{text}"
+    );
+    let out = relaynet(dir.path(), &["check", campus, "--robots", "32"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(
+        text.contains("team      N = 32 robots, leader = node 32"),
+        "{text}"
+    );
+    assert!(!text.contains("spare starts"), "{text}");
+    assert!(
+        text.contains("with the 32 robots along the route"),
+        "{text}"
+    );
+    let out = relaynet(dir.path(), &["check", campus, "--robots", "33"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        error_line(&out).contains("--robots 33: the world has 32 robot starts, so no team of 33"),
+        "{}",
+        stderr(&out)
+    );
+}
+
 #[test]
 fn check_json_holds_the_whole_validated_world() {
     let dir = folder(&tuned_world());

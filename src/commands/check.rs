@@ -350,6 +350,14 @@ pub fn summary(scenario: &Scenario) -> String {
         let role = if i + 1 == t.leader { " (leader)" } else { "" };
         let _ = writeln!(s, "          node {} at {}{role}", i + 1, pt(*p));
     }
+    if !t.spare_starts.is_empty() {
+        let _ = writeln!(
+            s,
+            "          and {} spare starts: --robots N takes the first N, up to {}",
+            t.spare_starts.len(),
+            t.n_starts()
+        );
+    }
     let r = &w.requirements;
     let _ = writeln!(
         s,
