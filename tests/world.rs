@@ -557,6 +557,11 @@ fn golden_error_messages() {
             "worlds/x.toml:9:10: team.leader: leader 3 is not in the team of the first 2 starts (team.size)",
         ),
         (
+            "leader = 3",
+            "size = 2\nleader = 7",
+            "worlds/x.toml:9:10: team.leader: leader 7 is not in the team of the first 2 starts (team.size)",
+        ),
+        (
             "robots = [[2.0, 1.0], [3.0, 1.0], [4.0, 1.0]]\nleader = 3",
             "robots = [[2.0, 1.0], [3.0, 1.0], [5.0, 2.0]]\nsize = 2",
             "worlds/x.toml:7:35: team.robots[2]: robot 3 at (5.0, 2.0) is inside an obstacle",

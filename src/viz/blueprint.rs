@@ -35,9 +35,9 @@ pub struct Layout {
     pub map: EntityPath,
     /// Every rate plot (their time axes and legends are set once).
     pub plots: Vec<EntityPath>,
-    /// The worst-relay plots of a large team ([`team::LARGE_TEAM`]), retargeted as the
-    /// worst relays change; empty for a small team.
-    pub worst: Vec<EntityPath>,
+    /// The worst-relay plots of a large team ([`team::LARGE_TEAM`]) with the relay each
+    /// opens on, retargeted as the worst relays change; empty for a small team.
+    pub worst: Vec<(EntityPath, usize)>,
 }
 
 fn rate_plot(id: usize, leader: usize) -> ContainerLike {
@@ -80,19 +80,22 @@ pub fn layout(n: usize, leader: usize) -> Layout {
         )
         .with_origin(paths::TEAM_BELOW)
         .into();
-        let relays = (1..=n).filter(|&i| i != leader);
-        let worst_views: Vec<ContainerLike> = relays
+        let first: Vec<usize> = (1..=n)
+            .filter(|&i| i != leader)
             .take(team::WORST_SHOWN)
+            .collect();
+        let worst_views: Vec<ContainerLike> = first
+            .iter()
             .enumerate()
-            .map(|(rank, id)| {
+            .map(|(rank, &id)| {
                 TimeSeriesView::new(worst_title(rank + 1, id))
                     .with_origin(paths::rates(id))
                     .into()
             })
             .collect();
-        worst = worst_views.iter().map(view_path).collect();
+        worst = worst_views.iter().map(view_path).zip(first).collect();
         plots.extend([view_path(&lead), view_path(&summary)]);
-        plots.extend(worst.iter().cloned());
+        plots.extend(worst.iter().map(|(path, _)| path.clone()));
         let mut column = vec![lead, summary];
         let mut shares = vec![2.0, 1.5];
         shares.extend(std::iter::repeat_n(1.0, worst_views.len()));
@@ -155,12 +158,9 @@ pub fn send(
         blueprint,
         map: map_path,
         plots: plot_paths,
-        worst: worst_paths,
+        worst,
     } = layout(n, leader);
-    let worst = (1..=n)
-        .filter(|&i| i != leader)
-        .take(worst_paths.len())
-        .collect();
+    let (worst_paths, worst) = worst.into_iter().unzip();
     // The SDK's own messages, rendered into memory.
     let (scratch, storage) = RecordingStreamBuilder::new("relaynet").memory()?;
     blueprint.send(

@@ -411,7 +411,9 @@ impl World {
             radius_m: file.team.radius_m,
             max_speed_mps: file.team.max_speed_mps,
         };
-        if team.leader > size && team.leader <= starts {
+        // A leader beyond the team but among the starts would pass validate, which checks
+        // every start; one beyond them too would be named against all the starts.
+        if team.leader > size && size < starts {
             return Err(rep.err(
                 "team.leader",
                 format!(
