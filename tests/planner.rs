@@ -1024,3 +1024,40 @@ fn re_planned_starts_search_along_each_route_too() {
     let lone = &plan_mission(&woven_ring(1).world, &woven_ring(1).planner, 1).subtasks[0].stats;
     assert_eq!(lone.route_samples, [lone.work.samples]);
 }
+
+/// The goal tree grows on its own (`goal_tree_growth`) only where the chain falls short
+/// at the goal: there the margin the subtask reads is the route choice's score of eq. (5),
+/// and where every chain holds, the growth changes no plan.
+#[test]
+fn the_goal_tree_grows_on_its_own_only_where_the_chain_falls_short() {
+    let mut w = benchmark_team(5, 0.51);
+    let start = w.world.team.robots.clone();
+    let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");
+    let wp6 = w.world.mission.waypoints[5];
+    let margin = planner
+        .chain_margin(wp6, &start, 0)
+        .expect("a chain at waypoint 6");
+    let shortest = &planner.chain_route_choices(wp6)[0];
+    assert_eq!(margin.to_bits(), shortest.a_delta.to_bits());
+    assert!(margin < 0.0, "waypoint 6: {margin}");
+    let wp1 = w.world.mission.waypoints[0];
+    let near = planner
+        .chain_margin(wp1, &start, 0)
+        .expect("a chain at waypoint 1");
+    assert!(near > 0.0, "waypoint 1: {near}");
+    drop(planner);
+    // Waypoints 1 to 3, where the chain holds (`relaynet check`: +0.48, +0.30, +0.11).
+    w.world.mission.waypoints.truncate(3);
+    assert!(w.planner.goal_tree_growth > 0.0);
+    let grown = plan_mission(&w.world, &w.planner, 3);
+    w.planner.goal_tree_growth = 0.0;
+    let plain = plan_mission(&w.world, &w.planner, 3);
+    assert!(grown.solved);
+    for (a, b) in grown.subtasks.iter().zip(&plain.subtasks) {
+        assert_eq!(a.stats.work, b.stats.work);
+        assert_eq!(
+            serde_json::to_string(&a.states).unwrap(),
+            serde_json::to_string(&b.states).unwrap()
+        );
+    }
+}

@@ -945,6 +945,12 @@ fn golden_planner_and_sim_table_errors() {
     for (key, value, says) in [
         ("chain_push", "1.5", "must be a probability in [0, 1]"),
         ("goal_tree_radius_m", "-1.0", "must be ≥ 0"),
+        (
+            "goal_tree_growth",
+            "-0.1",
+            "must be a probability in [0, 1]",
+        ),
+        ("goal_tree_growth_below", "nan", "finite number"),
         ("chain_routes", "0", "at least 1"),
     ] {
         let got = error_of(&format!("{GOOD}[planner]\n{key} = {value}\n"));

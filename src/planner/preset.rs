@@ -6,7 +6,8 @@
 //! - **`paper`** is the planner of Sec. III alone. Alg. 1: one RRT over R^{2N} from x_init,
 //!   grown until a node's leader is within δ of x_ℓ,g or the subtask's timeout, with no
 //!   restart (`restart_iterations` absent), no backtracking into the previous subtask
-//!   (`backtrack_iterations` absent), no second tree (`goal_tree_radius_m = 0`) and no
+//!   (`backtrack_iterations` absent), no second tree (`goal_tree_radius_m = 0`,
+//!   `goal_tree_growth = 0`) and no
 //!   routes (`chain_routes = 1`). Alg. 2: EXTEND walks the straight segment to x̂ in steps
 //!   of Δx ("connect", `max_extend_m` absent), keeps the stored α while
 //!   min_i P[a_i(α, x) ≥ a_i,min] ≥ ε holds, re-solves eq. (5) at every step where it
@@ -51,6 +52,7 @@ impl Preset {
                 sample_free_space: false,
                 chain_push: 0.0,
                 goal_tree_radius_m: 0.0,
+                goal_tree_growth: 0.0,
                 chain_routes: 1,
                 chain_refine_iterations: 0,
                 max_extend_m: None,
@@ -73,13 +75,14 @@ impl Preset {
 /// `relaynet bench --ablation --variants paper,relaynet` measures each part added to
 /// `paper` alone (all its keys set to relaynet's values) and removed from `relaynet` alone
 /// (its own key set to paper's value).
-pub const EXTENSIONS: [&[&str]; 13] = [
+pub const EXTENSIONS: [&[&str]; 14] = [
     &["sampler"],
     &["sample_free_space"],
     &["sampler", "chain_push"],
     &["sampler", "chain_refine_iterations"],
     &["sampler", "chain_routes"],
     &["sampler", "goal_tree_radius_m"],
+    &["sampler", "goal_tree_growth"],
     &["restart_iterations"],
     &["restart_iterations", "backtrack_iterations"],
     &["freeze_blocked_robots"],

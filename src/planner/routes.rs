@@ -91,6 +91,21 @@ impl<G: GeometryChecker + Clone, N: NetworkOracle> Planner<'_, G, N> {
         options.get(k).or(options.last()).cloned()
     }
 
+    /// eq. (5)'s a_Δ at the chain configuration at `goal` along route `k` of
+    /// [`Planner::chain_route_options`] ([`Planner::chain_route`]), solved on a fork of
+    /// the planner's oracle so that its counters do not change; `None` without a chain
+    /// there.
+    pub fn chain_margin(&mut self, goal: Point, start: &[Point], k: usize) -> Option<f64> {
+        let (map, _) = self.chain_route(goal, start, k)?;
+        let n = self.world.n_robots();
+        let leader = self.world.team.leader - 1;
+        let min_spacing = 2.0 * self.world.team.radius_m + PACK_GAP_M;
+        let chain = map.chain_at(goal, n, leader, min_spacing, self.snap_cells(4))?;
+        let mut network = self.network.fork();
+        network.load(&flatten(&chain));
+        Some(network.solve(&mut DMatrix::zeros(n + 1, n + 1)))
+    }
+
     /// The routes from the base to `goal` the chain may take, shortest first: each next
     /// one is the shortest path on a field where cells within 1.5 m of the earlier ones
     /// cost 3 times as much, until one keeps to the earlier corridors or

@@ -8,13 +8,17 @@
 //! Beyond the paper, [`Rrt::grow_connect`] keeps a second tree rooted at a verified goal
 //! configuration x_g ([`GoalTree`]) once the forward tree's leader comes near the goal, and
 //! extends the two trees towards each other after each new forward node (RRT-Connect's
-//! idea). A joined path is the forward path to the meeting state, then the goal tree's
+//! idea). With [`GoalTree::growth`] > 0 the goal tree is rooted when the attempt begins
+//! and that share of the iterations grows it towards samples of its own, each new goal
+//! node pulling the forward tree's nearest node towards it: the search is then
+//! bidirectional everywhere, not only near the goal. A joined path is the forward path to the meeting state, then the goal tree's
 //! path back to x_g; [`solution_path`] gives each state of it the α its next segment was
 //! verified under.
 
 use std::time::Instant;
 
 use nalgebra::DMatrix;
+use rand::RngExt;
 use rand::rngs::StdRng;
 
 use super::extend::{ExtendPath, ExtendStatus, Extender};
@@ -208,6 +212,10 @@ pub struct GoalTree<F> {
     pub near_goal: F,
     /// x_g was asked for and could not be verified: do not ask again.
     pub failed: bool,
+    /// Share of the iterations that grow the goal tree towards a sample of its own
+    /// (0: it grows only towards forward nodes near the goal, and is rooted when the
+    /// first of them arrives).
+    pub growth: f64,
 }
 
 impl<F: Fn(&[f64]) -> bool> GoalTree<F> {
@@ -217,7 +225,41 @@ impl<F: Fn(&[f64]) -> bool> GoalTree<F> {
             tree: None,
             near_goal,
             failed: false,
+            growth: 0.0,
         }
+    }
+
+    /// The same, with `growth` of the iterations growing the goal tree on its own.
+    pub fn with_growth(mut self, growth: f64) -> Self {
+        self.growth = growth;
+        self
+    }
+
+    /// Roots the tree at the sampler's x_g unless it is rooted or failed before.
+    fn root<G, N, S, P>(
+        &mut self,
+        sampler: &mut S,
+        geometry: &mut G,
+        network: &mut N,
+        goal: &P,
+        rng: &mut StdRng,
+    ) where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+        P: Fn(&[f64]) -> bool,
+    {
+        if self.tree.is_none() && !self.failed {
+            self.tree = root_goal_tree(sampler, geometry, network, goal, rng);
+            self.failed = self.tree.is_none();
+        }
+    }
+
+    /// The goal tree when this iteration grows it on its own (a draw of `rng` only
+    /// when it exists and `growth` > 0, so searches without growth keep their stream).
+    fn grows_now(&mut self, rng: &mut StdRng) -> Option<&mut Tree> {
+        let tree = self.tree.as_mut().filter(|_| self.growth > 0.0)?;
+        (rng.random::<f64>() < self.growth).then_some(tree)
     }
 }
 
@@ -335,12 +377,22 @@ impl Rrt {
         C: Fn(&[f64]) -> bool,
     {
         let mut iterations = 0u64;
+        if goal_tree.growth > 0.0 {
+            goal_tree.root(sampler, geometry, network, &goal, rng);
+        }
         loop {
             if termination.reached(iterations) {
                 return RrtStatus::Exhausted;
             }
             iterations += 1;
             self.counters.iterations += 1;
+            if let Some(back) = goal_tree.grows_now(rng) {
+                let joined = self.grow_back(tree, back, extender, geometry, network, sampler, rng);
+                if let Some(status) = joined {
+                    return status;
+                }
+                continue;
+            }
             let last = match self.step(tree, extender, geometry, network, sampler, &goal, rng) {
                 Step::Trapped => continue,
                 Step::Solved(last) => return RrtStatus::Solved(last),
@@ -349,10 +401,7 @@ impl Rrt {
             if !(goal_tree.near_goal)(tree.x(last)) {
                 continue;
             }
-            if goal_tree.tree.is_none() && !goal_tree.failed {
-                goal_tree.tree = root_goal_tree(sampler, geometry, network, &goal, rng);
-                goal_tree.failed = goal_tree.tree.is_none();
-            }
+            goal_tree.root(sampler, geometry, network, &goal, rng);
             let Some(back) = goal_tree.tree.as_mut() else {
                 continue;
             };
@@ -411,6 +460,73 @@ impl Rrt {
         } else {
             Step::Added(last)
         }
+    }
+
+    /// Beyond the paper: one iteration of the goal tree `back` (RRT-Connect's swap). It is
+    /// extended from its node nearest to a sample x̂ towards x̂, then the forward tree from
+    /// its node nearest to the new goal node towards that node; `Some` when the second walk
+    /// reaches it and joins the trees. The sampler observes the forward walk's end only.
+    #[allow(clippy::too_many_arguments)]
+    fn grow_back<G, N, S>(
+        &mut self,
+        tree: &mut Tree,
+        back: &mut Tree,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+        rng: &mut StdRng,
+    ) -> Option<RrtStatus>
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+    {
+        let never = |_: &[f64]| false;
+        let t0 = Instant::now();
+        sampler.sample(rng, &mut self.sample);
+        let t1 = Instant::now();
+        let b = back.nearest(&self.sample);
+        self.counters.sampling_secs += (t1 - t0).as_secs_f64();
+        self.counters.nn_secs += t1.elapsed().as_secs_f64();
+        let (xb, ab) = (back.x(b), back.alpha(b));
+        let status = extender.extend(
+            geometry,
+            network,
+            xb,
+            ab,
+            &self.sample,
+            never,
+            &mut self.path,
+        );
+        if status == ExtendStatus::Trapped {
+            return None;
+        }
+        let end = back.add_path(b, &self.path);
+        let target = back.x(end);
+        let t2 = Instant::now();
+        let f = tree.nearest(target);
+        self.counters.nn_secs += t2.elapsed().as_secs_f64();
+        let status = extender.extend(
+            geometry,
+            network,
+            tree.x(f),
+            tree.alpha(f),
+            target,
+            never,
+            &mut self.path,
+        );
+        if status == ExtendStatus::Trapped {
+            return None;
+        }
+        let last = tree.add_path(f, &self.path);
+        sampler.observe(last, tree.x(last));
+        (status == ExtendStatus::Reached && tree.x(last) == back.x(end)).then_some(
+            RrtStatus::Connected {
+                forward: last,
+                backward: end,
+            },
+        )
     }
 
     /// Beyond the paper: the two trees walked towards each other from the new forward
@@ -616,6 +732,19 @@ mod tests {
 
     #[test]
     fn a_goal_tree_connection_gives_a_path_verified_under_each_states_alpha() {
+        let (every, none): (Near, Near) = (|_| true, |_| false);
+        // Grown only towards forward nodes near the goal (here: every node)…
+        goal_tree_paths_are_verified(GoalTree::new(every));
+        // …and on its own, with no forward node ever near: only the growth joins.
+        goal_tree_paths_are_verified(GoalTree::new(none).with_growth(0.5));
+    }
+
+    /// Which forward states count as near the goal.
+    type Near = fn(&[f64]) -> bool;
+
+    /// Plans the toy with `goal_tree` from ten seeds: each solves, some by joining the
+    /// trees, and every segment of every path holds under its first state's α.
+    fn goal_tree_paths_are_verified(goal_tree: GoalTree<Near>) {
         let n = 2;
         let goal = Point::new(8.5, 8.5);
         let xg = vec![3.5, 5.3, 8.5, 8.5];
@@ -649,7 +778,11 @@ mod tests {
             let inner =
                 GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.02);
             let mut sampler = WithGoal(inner, xg.clone());
-            let mut goal_tree = GoalTree::new(|_: &[f64]| true);
+            let mut goal_tree = GoalTree {
+                tree: None,
+                failed: false,
+                ..goal_tree
+            };
             let mut rng = StdRng::seed_from_u64(seed);
             let term = Termination {
                 deadline: None,

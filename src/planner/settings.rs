@@ -138,6 +138,21 @@ pub struct PlannerSettings {
     /// around the walls, a goal tree rooted at a searched goal configuration x_g grows
     /// towards the tree's new nodes (0 disables), metres. Default 6.
     pub goal_tree_radius_m: f64,
+    /// `chain` sampler: where the chain configuration at the goal is thin (a_Δ below
+    /// `goal_tree_growth_below` along the search's route), the share of the RRT iterations that grow the goal tree
+    /// towards a sample of its own and pull the forward tree towards its new node, the
+    /// goal tree being rooted when each attempt begins. Elsewhere, and at 0, the goal tree
+    /// grows only near the goal. Default 0.3.
+    pub goal_tree_growth: f64,
+    /// `chain` sampler: the chain configuration at the goal is thin, and the goal tree
+    /// grows on its own (`goal_tree_growth`), below this a_Δ of eq. (5); 1 or more grows
+    /// it wherever it can be rooted (rates are normalised, so a_Δ < 1). Above 0, because a chain at the edge (a_Δ = 0.000 at
+    /// the benchmark's waypoint 7 for N = 3 at a_min = 0.31) is as hard to walk into as
+    /// one that falls short; below the campus chains' least margin for teams of 12 to 32
+    /// (0.015, waypoint 3 on the shortest route for N = 12), where the chain leads into
+    /// X_g and the growth's goal search (1 200 solves per attempt) would buy nothing.
+    /// Default 0.01.
+    pub goal_tree_growth_below: f64,
     /// `chain` sampler: clearance from walls of the paths the chain is laid along, on top
     /// of the robot radius, metres. Default 0.2.
     pub chain_clearance_m: f64,
@@ -215,6 +230,8 @@ impl Default for PlannerSettings {
             chain_spread_m: 0.5,
             chain_push: 0.2,
             goal_tree_radius_m: 6.0,
+            goal_tree_growth: 0.3,
+            goal_tree_growth_below: 0.01,
             chain_clearance_m: 0.2,
             chain_routes: 3,
             chain_refine_iterations: 60,
@@ -254,7 +271,7 @@ impl PlannerSettings {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let non_negative = |v: f64| v.is_finite() && v >= 0.0;
         let probability = |v: f64| (0.0..=1.0).contains(&v);
-        let checks: [RangeCheck; 9] = [
+        let checks: [RangeCheck; 11] = [
             (
                 "resolution_m",
                 self.resolution_m,
@@ -284,6 +301,18 @@ impl PlannerSettings {
                 self.goal_tree_radius_m,
                 non_negative,
                 "must be ≥ 0",
+            ),
+            (
+                "goal_tree_growth",
+                self.goal_tree_growth,
+                probability,
+                "must be a probability in [0, 1]",
+            ),
+            (
+                "goal_tree_growth_below",
+                self.goal_tree_growth_below,
+                f64::is_finite,
+                "must be a finite number (1 or more: wherever the goal tree can be rooted)",
             ),
             (
                 "chain_push",
@@ -381,13 +410,17 @@ mod tests {
     #[test]
     fn every_range_is_checked_and_named() {
         assert_eq!(PlannerSettings::default().validate(), Ok(()));
-        let cases: [(&str, Spoil); 11] = [
+        let cases: [(&str, Spoil); 13] = [
             ("resolution_m", |s| s.resolution_m = 0.0),
             ("goal_bias", |s| s.goal_bias = 1.5),
             ("goal_region_m", |s| s.goal_region_m = -1.0),
             ("chain_bias", |s| s.chain_bias = f64::NAN),
             ("goal_tree_radius_m", |s| {
                 s.goal_tree_radius_m = f64::INFINITY
+            }),
+            ("goal_tree_growth", |s| s.goal_tree_growth = 1.2),
+            ("goal_tree_growth_below", |s| {
+                s.goal_tree_growth_below = f64::NAN
             }),
             ("chain_push", |s| s.chain_push = -0.1),
             ("chain_spread_m", |s| s.chain_spread_m = -0.5),

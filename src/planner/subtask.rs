@@ -26,6 +26,7 @@ use super::grid::GoalDistance;
 use super::parts::Planner;
 use super::plan::{PlanState, SubtaskOutcome, SubtaskPlan};
 use super::rrt::{GoalTree, RrtStatus, Termination, Tree, solution_path};
+use super::settings::SamplerKind;
 use super::smoothing::{self, StatePath};
 use super::stats::{PathFigures, Work};
 use super::validity::{GeometryChecker, NetworkCounters, NetworkOracle, flatten, unflatten};
@@ -304,9 +305,10 @@ where
         let deadline =
             (timeout.is_finite() && timeout >= 0.0).then(|| t0 + Duration::from_secs_f64(timeout));
         let unit = self.settings.restart_iterations.filter(|&u| u > 0);
+        let growth = self.goal_tree_growth(goal, &start.robots, budget.route);
         loop {
             let mut tree = Tree::new(&x0, alpha0.clone());
-            let mut goal_tree = GoalTree::new(|x: &[f64]| goals.near(x));
+            let mut goal_tree = GoalTree::new(|x: &[f64]| goals.near(x)).with_growth(growth);
             let cap = self.attempt_cap(
                 unit.map(|u| self.settings.restart_schedule.budget(u, attempt)),
                 budget,
@@ -352,6 +354,23 @@ where
                 prediction_secs,
             )?;
         }
+    }
+
+    /// The goal tree's own growth ([`GoalTree::growth`]) for a search along `route`: the
+    /// setting's share where the chain configuration at the goal is thin (a_Δ below
+    /// `goal_tree_growth_below`, so the forward tree that follows the chain cannot walk
+    /// into X_g by itself), else none.
+    fn goal_tree_growth(&mut self, goal: Point, start: &[Point], route: usize) -> f64 {
+        let (share, below) = (
+            self.settings.goal_tree_growth,
+            self.settings.goal_tree_growth_below,
+        );
+        let short = share > 0.0
+            && self.settings.sampler == SamplerKind::Chain
+            && self
+                .chain_margin(goal, start, route)
+                .is_some_and(|a| a < below);
+        if short { share } else { 0.0 }
     }
 
     /// X_g of `goal`, and the states near it where the goal tree grows (its time counts
