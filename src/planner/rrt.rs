@@ -8,12 +8,12 @@
 //! Beyond the paper, [`Rrt::grow_connect`] keeps a second tree rooted at a verified goal
 //! configuration x_g ([`GoalTree`]) once the forward tree's leader comes near the goal, and
 //! extends the two trees towards each other after each new forward node (RRT-Connect's
-//! idea). With [`GoalTree::growth`] > 0 the goal tree is rooted when the attempt begins
-//! and that share of the iterations grows it towards samples of its own, each new goal
-//! node pulling the forward tree's nearest node towards it: the search is then
-//! bidirectional everywhere, not only near the goal. A joined path is the forward path to the meeting state, then the goal tree's
-//! path back to x_g; [`solution_path`] gives each state of it the α its next segment was
-//! verified under.
+//! idea). With [`GoalTree::growth`] > 0 the goal tree is rooted when the attempt begins and
+//! that share of the iterations grows it towards samples of its own, each new goal node
+//! pulling the forward tree's nearest node towards it: the search is then bidirectional
+//! everywhere, not only near the goal. A joined path is the forward path to the meeting
+//! state, then the goal tree's path back to x_g; [`solution_path`] gives each state of it
+//! the α its next segment was verified under.
 
 use std::time::Instant;
 

@@ -139,19 +139,19 @@ pub struct PlannerSettings {
     /// towards the tree's new nodes (0 disables), metres. Default 6.
     pub goal_tree_radius_m: f64,
     /// `chain` sampler: where the chain configuration at the goal is thin (a_Δ below
-    /// `goal_tree_growth_below` along the search's route), the share of the RRT iterations that grow the goal tree
-    /// towards a sample of its own and pull the forward tree towards its new node, the
-    /// goal tree being rooted when each attempt begins. Elsewhere, and at 0, the goal tree
-    /// grows only near the goal. Default 0.3.
+    /// `goal_tree_growth_below` along the search's route), the share of the RRT
+    /// iterations that grow the goal tree towards a sample of its own and pull the
+    /// forward tree towards its new node, the goal tree being rooted when each attempt
+    /// begins. Elsewhere, and at 0, the goal tree grows only near the goal. Default 0.3.
     pub goal_tree_growth: f64,
     /// `chain` sampler: the chain configuration at the goal is thin, and the goal tree
-    /// grows on its own (`goal_tree_growth`), below this a_Δ of eq. (5); 1 or more grows
-    /// it wherever it can be rooted (rates are normalised, so a_Δ < 1). Above 0, because a chain at the edge (a_Δ = 0.000 at
-    /// the benchmark's waypoint 7 for N = 3 at a_min = 0.31) is as hard to walk into as
-    /// one that falls short; below the campus chains' least margin for teams of 12 to 32
-    /// (0.015, waypoint 3 on the shortest route for N = 12), where the chain leads into
-    /// X_g and the growth's goal search (1 200 solves per attempt) would buy nothing.
-    /// Default 0.01.
+    /// grows on its own (`goal_tree_growth`), below this a_Δ of eq. (5); 1 or more grows it
+    /// wherever it can be rooted (rates are normalised, so a_Δ < 1). Above 0, because a
+    /// chain at the edge (a_Δ = 0.000 at the benchmark's waypoint 7 for N = 3 at a_min =
+    /// 0.31) is as hard to walk into as one that falls short; below the campus chains'
+    /// least margin for teams of 12 to 32 (0.015, waypoint 3 on the shortest route for N =
+    /// 12), where the chain leads into X_g and the growth's goal search (1 200 solves per
+    /// attempt) would buy nothing. Default 0.01.
     pub goal_tree_growth_below: f64,
     /// `chain` sampler: clearance from walls of the paths the chain is laid along, on top
     /// of the robot radius, metres. Default 0.2.
