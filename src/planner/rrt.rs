@@ -503,28 +503,52 @@ impl Rrt {
             return None;
         }
         let end = back.add_path(b, &self.path);
-        let target = back.x(end);
         let t2 = Instant::now();
-        let f = tree.nearest(target);
+        let f = tree.nearest(back.x(end));
         self.counters.nn_secs += t2.elapsed().as_secs_f64();
+        self.walk_to_goal_tree(tree, back, f, end, extender, geometry, network, sampler)
+    }
+
+    /// EXTEND of the forward tree from its node `from` towards the goal tree's node `to`;
+    /// the walk's states join `tree` and the sampler observes its end. `Some` when the
+    /// walk reaches `to` and so joins the trees.
+    #[allow(clippy::too_many_arguments)]
+    fn walk_to_goal_tree<G, N, S>(
+        &mut self,
+        tree: &mut Tree,
+        back: &Tree,
+        from: usize,
+        to: usize,
+        extender: &mut Extender,
+        geometry: &mut G,
+        network: &mut N,
+        sampler: &mut S,
+    ) -> Option<RrtStatus>
+    where
+        G: GeometryChecker + ?Sized,
+        N: NetworkOracle + ?Sized,
+        S: StateSampler + ?Sized,
+    {
+        let never = |_: &[f64]| false;
+        let (x, alpha) = (tree.x(from), tree.alpha(from));
         let status = extender.extend(
             geometry,
             network,
-            tree.x(f),
-            tree.alpha(f),
-            target,
+            x,
+            alpha,
+            back.x(to),
             never,
             &mut self.path,
         );
         if status == ExtendStatus::Trapped {
             return None;
         }
-        let last = tree.add_path(f, &self.path);
-        sampler.observe(last, tree.x(last));
-        (status == ExtendStatus::Reached && tree.x(last) == back.x(end)).then_some(
+        let end = tree.add_path(from, &self.path);
+        sampler.observe(end, tree.x(end));
+        (status == ExtendStatus::Reached && tree.x(end) == back.x(to)).then_some(
             RrtStatus::Connected {
-                forward: last,
-                backward: end,
+                forward: end,
+                backward: to,
             },
         )
     }
@@ -550,24 +574,10 @@ impl Rrt {
     {
         let never = |_: &[f64]| false;
         let b = back.nearest(tree.x(last));
-        let status = extender.extend(
-            geometry,
-            network,
-            tree.x(last),
-            tree.alpha(last),
-            back.x(b),
-            never,
-            &mut self.path,
-        );
-        if status != ExtendStatus::Trapped {
-            let end = tree.add_path(last, &self.path);
-            sampler.observe(end, tree.x(end));
-            if status == ExtendStatus::Reached && tree.x(end) == back.x(b) {
-                return Some(RrtStatus::Connected {
-                    forward: end,
-                    backward: b,
-                });
-            }
+        let joined =
+            self.walk_to_goal_tree(tree, back, last, b, extender, geometry, network, sampler);
+        if joined.is_some() {
+            return joined;
         }
         let b = back.nearest(tree.x(last));
         let status = extender.extend(
