@@ -1025,11 +1025,11 @@ fn re_planned_starts_search_along_each_route_too() {
     assert_eq!(lone.route_samples, [lone.work.samples]);
 }
 
-/// The goal tree grows on its own (`goal_tree_growth`) only where the chain falls short
+/// The goal tree grows on its own (`goal_tree_growth`) only where the chain is thin
 /// at the goal: there the margin the subtask reads is the route choice's score of eq. (5),
 /// and where every chain holds, the growth changes no plan.
 #[test]
-fn the_goal_tree_grows_on_its_own_only_where_the_chain_falls_short() {
+fn the_goal_tree_grows_on_its_own_only_where_the_chain_is_thin() {
     let mut w = benchmark_team(5, 0.51);
     let start = w.world.team.robots.clone();
     let mut planner = Planner::try_new(&w.world, &w.planner).expect("valid settings");

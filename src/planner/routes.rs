@@ -97,13 +97,20 @@ impl<G: GeometryChecker + Clone, N: NetworkOracle> Planner<'_, G, N> {
     /// there.
     pub fn chain_margin(&mut self, goal: Point, start: &[Point], k: usize) -> Option<f64> {
         let (map, _) = self.chain_route(goal, start, k)?;
-        let n = self.world.n_robots();
-        let leader = self.world.team.leader - 1;
-        let min_spacing = 2.0 * self.world.team.radius_m + PACK_GAP_M;
-        let chain = map.chain_at(goal, n, leader, min_spacing, self.snap_cells(4))?;
+        let chain = self.goal_chain(&map, goal)?;
         let mut network = self.network.fork();
         network.load(&flatten(&chain));
-        Some(network.solve(&mut DMatrix::zeros(n + 1, n + 1)))
+        let n1 = chain.len() + 1;
+        Some(network.solve(&mut DMatrix::zeros(n1, n1)))
+    }
+
+    /// The chain configuration at `goal` along `map`'s route ([`ChainMap::chain_at`]),
+    /// robot 1 first; `None` where the route does not reach it.
+    fn goal_chain(&self, map: &ChainMap, goal: Point) -> Option<Vec<Point>> {
+        let team = &self.world.team;
+        let min_spacing = 2.0 * team.radius_m + PACK_GAP_M;
+        let n = self.world.n_robots();
+        map.chain_at(goal, n, team.leader - 1, min_spacing, self.snap_cells(4))
     }
 
     /// The routes from the base to `goal` the chain may take, shortest first: each next
@@ -119,15 +126,14 @@ impl<G: GeometryChecker + Clone, N: NetworkOracle> Planner<'_, G, N> {
             return Vec::new();
         };
         let maps = self.route_maps(&plain, goal);
+        let chains: Vec<_> = maps.iter().map(|m| self.goal_chain(m, goal)).collect();
         let n = self.world.n_robots();
-        let leader = self.world.team.leader - 1;
-        let min_spacing = 2.0 * self.world.team.radius_m + PACK_GAP_M;
         let snap = self.snap_cells(4);
         let mut alpha = DMatrix::zeros(n + 1, n + 1);
         maps.into_iter()
-            .map(|map| {
+            .zip(chains)
+            .map(|(map, chain)| {
                 let gamma = map.path_from_base(goal, snap).unwrap_or_default();
-                let chain = map.chain_at(goal, n, leader, min_spacing, snap);
                 let a_delta = chain.as_ref().map_or(f64::NEG_INFINITY, |pts| {
                     self.network.load(&flatten(pts));
                     self.network.solve(&mut alpha)
