@@ -69,6 +69,11 @@ pub struct Args {
     /// the full solver setup (default: one workspace per N, reused across instances).
     #[arg(long)]
     pub cold: bool,
+    /// Solve problems over at most this many links with the dense interior-point method
+    /// (a Cholesky factorisation of the normal matrix) instead of Clarabel; 0 (the
+    /// default) solves every problem with Clarabel.
+    #[arg(long, default_value_t = 0)]
+    pub dense_max_links: usize,
 }
 
 /// `--method` values.
@@ -148,6 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut settings = RoutingSettings {
         half_duplex: args.half_duplex,
         variance: args.variance.into(),
+        dense_max_links: args.dense_max_links,
         ..Default::default()
     };
     if matches!(args.method, MethodArg::Colgen) {

@@ -132,11 +132,12 @@
 mod columns;
 mod dual;
 mod eval;
+mod ipm;
 mod pattern;
 mod single_route;
 
 use clarabel::solver::traits::ProblemData;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
+use clarabel::solver::{DefaultSettings, DefaultSolution, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -145,6 +146,7 @@ pub use columns::SUPPORT_MIN;
 use columns::{Pricing, best_links};
 pub use dual::DualCertificate;
 pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin, two_way_pairs};
+use ipm::{DenseIpm, Tolerances};
 use pattern::{Duals, Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
 
@@ -350,6 +352,11 @@ pub struct RoutingSettings {
     /// The form of the variance ã_i in the SOCP and in every closed-form evaluation of an
     /// α (margin, moments, reliability). Default `independent` (the paper's).
     pub variance: Variance,
+    /// Problems over at most this many links are solved by the dense interior-point
+    /// method of `ipm.rs` (a Cholesky factorisation of the normal matrix) instead of
+    /// Clarabel, which then solves only where that method does not converge. Default 0
+    /// (Clarabel everywhere).
+    pub dense_max_links: usize,
 }
 
 impl Default for RoutingSettings {
@@ -376,6 +383,7 @@ impl Default for RoutingSettings {
             columns_max_rounds: 30,
             columns_min_robots: 12,
             variance: Variance::Independent,
+            dense_max_links: 0,
         }
     }
 }
@@ -494,6 +502,9 @@ pub struct RoutingStats {
     /// Column-generation solves that reached `columns_max_rounds` (or whose round failed)
     /// and were solved dense.
     pub dense_fallbacks: u64,
+    /// Solves of the dense interior-point method (`dense_max_links`) that did not
+    /// converge and were solved by Clarabel.
+    pub ipm_fallbacks: u64,
     /// Calls of [`RoutingProblem::proves_infeasible`].
     pub screens: u64,
     /// Of those, the ones a dual certificate proved infeasible (a solve saved).
@@ -572,6 +583,8 @@ pub struct RoutingProblem {
     scratch: Vec<(f64, usize)>,
     /// Whether `duals` holds the duals of an earlier column-generation solve.
     have_duals: bool,
+    /// The dense interior-point method's buffers.
+    ipm: DenseIpm,
 }
 
 impl RoutingProblem {
@@ -598,6 +611,7 @@ impl RoutingProblem {
             duals: Duals::zeros(n1),
             scratch: Vec::new(),
             have_duals: false,
+            ipm: DenseIpm::default(),
         }
     }
 
@@ -840,10 +854,9 @@ impl RoutingProblem {
             &mut self.socp
         };
         let pat = &cache.entries[idx];
-        let Some(solver) = pat.solver.as_ref() else {
+        let Some(sol) = pat.solution() else {
             return RoutingStatus::SolverFailed;
         };
-        let sol = &solver.solution;
         // Only infeasible optima are kept: near a feasible one the bound is positive and
         // proves nothing.
         if !lp
@@ -928,10 +941,9 @@ impl RoutingProblem {
                 break;
             };
             let pat = &self.socp.entries[idx];
-            let Some(solver) = pat.solver.as_ref() else {
+            let Some(sol) = pat.solution() else {
                 break;
             };
-            let sol = &solver.solution;
             let status = routing_status(sol.status);
             // A round that stopped short (iteration limit, insufficient progress) still
             // has a feasible α and a dual point (projected into the cone): it ends the
@@ -1048,14 +1060,23 @@ impl RoutingProblem {
             [(_, ra, va), (_, rb, vb)] => pat.fill_copies(&[(ra, va), (rb, vb)], a_min, kappa),
             _ => unreachable!("one or two configurations"),
         };
-        if !prepare_solver(pat, &self.settings, &self.clarabel, &mut self.stats) {
-            return None;
-        }
-        let solver = pat.solver.as_mut()?;
         let t1 = Instant::now();
-        solver.solve();
+        let small = pat.links.len() <= self.settings.dense_max_links;
+        pat.dense_solved = small && solve_dense_ipm(pat, &self.settings, &mut self.ipm);
         self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
-        let sol = &solver.solution;
+        if !pat.dense_solved {
+            if small {
+                self.stats.ipm_fallbacks += 1;
+            }
+            if !prepare_solver(pat, &self.settings, &self.clarabel, &mut self.stats) {
+                return None;
+            }
+            let solver = pat.solver.as_mut()?;
+            let t1 = Instant::now();
+            solver.solve();
+            self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
+        }
+        let sol = pat.solution()?;
         self.stats.last_rounds += 1;
         self.stats.last_links = pat.links.len();
         self.stats.last_iterations += sol.iterations;
@@ -1174,6 +1195,22 @@ fn prepare_solver(
             false
         }
     }
+}
+
+/// Solves `pat`'s current values with the dense interior-point method into
+/// `pat.dense_solution`. False when it does not converge.
+fn solve_dense_ipm(pat: &mut Pattern, settings: &RoutingSettings, ipm: &mut DenseIpm) -> bool {
+    let tol = Tolerances {
+        gap_abs: settings.tol_gap_abs,
+        gap_rel: settings.tol_gap_rel,
+        feas: settings.tol_feas,
+        max_iter: settings.max_iter,
+    };
+    let (m, n) = (pat.a.m, pat.a.n);
+    let out = pat
+        .dense_solution
+        .get_or_insert_with(|| DefaultSolution::new(n, m));
+    ipm.solve(&pat.a, &pat.b, &pat.q, &pat.cones, tol, out)
 }
 
 /// The routing status of a Clarabel status.
@@ -1333,3 +1370,6 @@ mod columns_tests;
 
 #[cfg(test)]
 mod variance_tests;
+
+#[cfg(test)]
+mod ipm_tests;

@@ -28,7 +28,9 @@
 //! per mask; [`Pattern::fill`] rewrites the numeric values in place for new rates.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSolver, NonnegativeConeT, SecondOrderConeT, SupportedConeT};
+use clarabel::solver::{
+    DefaultSolution, DefaultSolver, NonnegativeConeT, SecondOrderConeT, SupportedConeT,
+};
 use nalgebra::DMatrix;
 
 use super::dual::DualCertificate;
@@ -80,6 +82,10 @@ pub(crate) struct Pattern {
     pub cones: Vec<SupportedConeT<f64>>,
     /// The solver set up on this pattern, when solver reuse is on.
     pub solver: Option<DefaultSolver<f64>>,
+    /// The dense interior-point method's solution of the last values, and whether it
+    /// solved them (else `solver` did).
+    pub dense_solution: Option<DefaultSolution<f64>>,
+    pub dense_solved: bool,
     /// Logical clock of the last use, for LRU eviction.
     pub last_used: u64,
     /// The rate unit of the last [`fill`](Self::fill): every cone row is divided by it.
@@ -333,6 +339,18 @@ impl Columns {
 }
 
 impl Pattern {
+    /// The solution of the last solve on this pattern: the dense interior-point method's
+    /// when it solved, else the Clarabel solver's.
+    pub fn solution(&self) -> Option<&DefaultSolution<f64>> {
+        if self.dense_solved {
+            self.dense_solution.as_ref()
+        } else {
+            self.solver.as_ref().map(|s| &s.solution)
+        }
+    }
+}
+
+impl Pattern {
     /// Builds the structure for N+1 = `n1` nodes and the links set in `mask`, with the
     /// margin rows (and cones) repeated for `copies` configurations; with `reciprocal`
     /// (ignored by the LP) the deviation rows of the reciprocal variance.
@@ -375,6 +393,8 @@ impl Pattern {
             b,
             cones: rows.cones,
             solver: None,
+            dense_solution: None,
+            dense_solved: false,
             last_used: 0,
             unit: 1.0,
             reciprocal,

@@ -384,7 +384,10 @@ fn settings_parse_with_defaults_and_reject_unknown_fields() {
 
 /// A random radio-like instance: N robots, each link present with probability 0.7, mean
 /// rate in (0.05, 1), standard deviation 10–40% of it.
-fn random_instance(rng: &mut rand::rngs::StdRng, n1: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+pub(super) fn random_instance(
+    rng: &mut rand::rngs::StdRng,
+    n1: usize,
+) -> (DMatrix<f64>, DMatrix<f64>) {
     use rand::RngExt;
     let mut rbar = DMatrix::zeros(n1, n1);
     let mut rvar = DMatrix::zeros(n1, n1);
@@ -402,7 +405,7 @@ fn random_instance(rng: &mut rand::rngs::StdRng, n1: usize) -> (DMatrix<f64>, DM
 }
 
 /// Every rate scaled by its own factor in (1 − s, 1 + s).
-fn perturbed(rng: &mut rand::rngs::StdRng, m: &DMatrix<f64>, s: f64) -> DMatrix<f64> {
+pub(super) fn perturbed(rng: &mut rand::rngs::StdRng, m: &DMatrix<f64>, s: f64) -> DMatrix<f64> {
     use rand::RngExt;
     m.map(|v| v * rng.random_range(1.0 - s..1.0 + s))
 }
