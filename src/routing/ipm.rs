@@ -23,9 +23,10 @@
 //!   `Δz = W⁻² A Δx + g` and `Δs = W(t − W Δz)`. On a second-order cone
 //!   `W⁻² = η⁻² (2 (Jw̄)(Jw̄)ᵀ − J)`, so each cone adds `η⁻² (2uuᵀ − A_kᵀ J A_k)` to H with
 //!   `u = A_kᵀ J w̄`: sparse outer products over the few links the cone touches.
-//! - **Stop.** When `‖r_z‖∞ ≤ tol_feas·max(1, ‖b‖∞)`, `‖r_x‖∞ ≤ tol_feas·max(1, ‖q‖∞)`
-//!   and the gap `max(sᵀz, |qᵀx + bᵀz|)` is within `tol_gap_abs` or `tol_gap_rel` times the
-//!   smaller objective, Clarabel's own tolerances.
+//! - **Stop.** Clarabel's rule with its tolerances: `‖r_z‖∞ < tol_feas·max(1, ‖b‖∞ +
+//!   ‖x‖∞ + ‖s‖∞)`, `‖r_x‖∞ < tol_feas·max(1, ‖q‖∞ + ‖x‖∞ + ‖z‖∞)` and the gap
+//!   `|qᵀx + bᵀz|` below `tol_gap_abs`, or below `tol_gap_rel` times the smaller objective
+//!   (at least 1).
 //!
 //! # Why it exists (beyond the paper)
 //! At the team sizes of the paper's Fig. 5 (N ≤ 8, at most 72 links) the planner spends
@@ -107,8 +108,7 @@ impl DenseIpm {
             return false;
         }
         let degree = self.degree() as f64;
-        let b_scale = b.iter().fold(1.0_f64, |acc, v| acc.max(v.abs()));
-        let q_scale = q.iter().fold(1.0_f64, |acc, v| acc.max(v.abs()));
+        let (norm_b, norm_q) = (inf_norm(b), inf_norm(q));
         self.x.clear();
         self.x.resize(n, 0.0);
         identity(&self.blocks, m, &mut self.s);
@@ -117,11 +117,16 @@ impl DenseIpm {
             self.residuals(a, b, q);
             let pcost = dot(q, &self.x);
             let dcost = -dot(b, &self.z);
-            let gap = dot(&self.s, &self.z).max((pcost - dcost).abs());
-            let feasible = inf_norm(&self.rz) <= tol.feas * b_scale
-                && inf_norm(&self.rx) <= tol.feas * q_scale;
-            let closed = gap <= tol.gap_abs || gap <= tol.gap_rel * pcost.abs().min(dcost.abs());
-            if feasible && closed {
+            // Clarabel's residuals and gaps, so that both stop at the same accuracy.
+            let (nx, ns, nz) = (inf_norm(&self.x), inf_norm(&self.s), inf_norm(&self.z));
+            let res_primal = inf_norm(&self.rz) / (norm_b + nx + ns).max(1.0);
+            let res_dual = inf_norm(&self.rx) / (norm_q + nx + nz).max(1.0);
+            let gap_abs = (pcost - dcost).abs();
+            let gap_rel = gap_abs / pcost.abs().min(dcost.abs()).max(1.0);
+            if (gap_abs < tol.gap_abs || gap_rel < tol.gap_rel)
+                && res_primal < tol.feas
+                && res_dual < tol.feas
+            {
                 self.write(out, iter, pcost, dcost);
                 return true;
             }
