@@ -355,7 +355,7 @@ pub struct RoutingSettings {
     /// Problems over at most this many links are solved by the dense interior-point
     /// method of `ipm.rs` (a Cholesky factorisation of the normal matrix) instead of
     /// Clarabel, which then solves only where that method does not converge. Default 0
-    /// (Clarabel everywhere).
+    /// (Clarabel everywhere); [`PLANNING_DENSE_MAX_LINKS`] in [`planning`](Self::planning).
     pub dense_max_links: usize,
 }
 
@@ -392,6 +392,10 @@ impl Default for RoutingSettings {
 /// ([`RoutingSettings::planning`]).
 pub const PLANNING_COLUMNS_MIN_ROBOTS: usize = 20;
 
+/// The planner solves problems over at most this many links (every team of up to 7
+/// robots) by the dense interior-point method of `ipm.rs` ([`RoutingSettings::planning`]).
+pub const PLANNING_DENSE_MAX_LINKS: usize = 56;
+
 impl RoutingSettings {
     /// Settings for planning, the defaults of the planner and of a world file's
     /// `[planner.routing_settings]`: gap and feasibility tolerances 1e-6 instead of 1e-8,
@@ -407,7 +411,9 @@ impl RoutingSettings {
     /// Teams of [`PLANNING_COLUMNS_MIN_ROBOTS`] robots or more solve by column generation
     /// (the same optimum, certified), which is faster there and not below
     /// (`docs/routing.md` has the measurements); smaller teams, and so every golden plan,
-    /// solve dense.
+    /// solve dense. Problems over at most [`PLANNING_DENSE_MAX_LINKS`] links solve by the
+    /// dense interior-point method (`ipm.rs`), 2 to 4 times faster than Clarabel for
+    /// teams of up to 6 robots (`docs/routing.md`).
     pub fn planning() -> Self {
         Self {
             tol_gap_abs: 1e-6,
@@ -416,6 +422,7 @@ impl RoutingSettings {
             iterative_refinement: false,
             columns: Columns::Generated,
             columns_min_robots: PLANNING_COLUMNS_MIN_ROBOTS,
+            dense_max_links: PLANNING_DENSE_MAX_LINKS,
             ..Self::default()
         }
     }
