@@ -19,7 +19,9 @@
 //! - `discounted`, `single_route`: the baselines; `reliability`: the closed form EXTEND calls;
 //! - `planning`, `pair_planning`: the planner's settings ([`RoutingSettings::planning`]),
 //!   one solve per instance, and the joint solve of two consecutive instances of the walk
-//!   (`solve_pair_into`, a handover of EXTEND).
+//!   (`solve_pair_into`, a handover of EXTEND). Up to 56 links (N ≤ 7) the planner's
+//!   settings solve by the dense interior-point method (`dense_max_links`);
+//!   `planning_clarabel` is `planning` with Clarabel instead.
 //!
 //! Run: `cargo bench --bench routing` (add a filter such as `warm/8`).
 //!
@@ -285,7 +287,7 @@ fn bench(c: &mut Criterion) {
         tol_feas: 1e-6,
         ..Default::default()
     };
-    let variants: [(&str, RoutingSettings, RoutingMethod); 11] = [
+    let variants: [(&str, RoutingSettings, RoutingMethod); 12] = [
         (
             "rebuild",
             RoutingSettings {
@@ -342,6 +344,14 @@ fn bench(c: &mut Criterion) {
             RoutingSettings {
                 variance: Variance::Reciprocal,
                 ..Default::default()
+            },
+            RoutingMethod::Robust,
+        ),
+        (
+            "planning_clarabel",
+            RoutingSettings {
+                dense_max_links: 0,
+                ..RoutingSettings::planning()
             },
             RoutingMethod::Robust,
         ),
