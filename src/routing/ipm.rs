@@ -275,14 +275,8 @@ impl DenseIpm {
         if !scaling(&self.blocks, &self.s, &self.z, &mut self.w, &mut self.eta) {
             return false;
         }
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.z,
-            &mut self.lam,
-            false,
-        );
+        let (blocks, w, eta) = (&self.blocks, &self.w, &self.eta);
+        apply_w(blocks, w, eta, &self.z, &mut self.lam, false);
         self.assemble();
         if !cholesky(&mut self.h, self.x.len()) {
             return false;
@@ -294,57 +288,49 @@ impl DenseIpm {
             *t = -l;
         }
         self.direction();
-        let alpha_a = max_step(&self.blocks, &self.s, &self.ds)
-            .min(max_step(&self.blocks, &self.z, &self.dz))
-            .min(1.0);
+        let alpha_a = self.largest_step().min(1.0);
         let mut next = 0.0;
         for k in 0..self.s.len() {
             next += (self.s[k] + alpha_a * self.ds[k]) * (self.z[k] + alpha_a * self.dz[k]);
         }
         let sigma = (next / sz).clamp(0.0, 1.0).powi(3);
-        // Corrector: t = −λ + λ ⦸ (σμe − (W⁻¹Δs_a) ∘ (WΔz_a)).
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.ds,
-            &mut self.m1,
-            true,
-        );
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.dz,
-            &mut self.m2,
-            false,
-        );
-        jordan_product(&self.blocks, &self.m1, &self.m2, &mut self.t);
-        for v in self.t.iter_mut() {
-            *v = -*v;
-        }
-        add_identity(&self.blocks, sigma * mu, &mut self.t);
-        self.m1.copy_from_slice(&self.t);
-        if !jordan_divide(&self.blocks, &self.lam, &self.m1, &mut self.t) {
+        if !self.corrector(sigma * mu) {
             return false;
         }
-        for (t, l) in self.t.iter_mut().zip(&self.lam) {
-            *t -= l;
-        }
         self.direction();
-        let alpha = (0.99
-            * max_step(&self.blocks, &self.s, &self.ds).min(max_step(
-                &self.blocks,
-                &self.z,
-                &self.dz,
-            )))
-        .min(1.0);
+        let alpha = (0.99 * self.largest_step()).min(1.0);
         if !(alpha > 0.0 && alpha.is_finite()) {
             return false;
         }
         axpy(alpha, &self.dx, &mut self.x);
         axpy(alpha, &self.ds, &mut self.s);
         axpy(alpha, &self.dz, &mut self.z);
+        true
+    }
+
+    /// The largest α that keeps s + α Δs and z + α Δz in K.
+    fn largest_step(&self) -> f64 {
+        max_step(&self.blocks, &self.s, &self.ds).min(max_step(&self.blocks, &self.z, &self.dz))
+    }
+
+    /// The corrector's right-hand side `t = −λ + λ ⦸ (σμe − (W⁻¹Δs_a) ∘ (WΔz_a))`, from
+    /// the predictor's direction in ds, dz. False when λ is on a cone's boundary.
+    fn corrector(&mut self, sigma_mu: f64) -> bool {
+        let (blocks, w, eta) = (&self.blocks, &self.w, &self.eta);
+        apply_w(blocks, w, eta, &self.ds, &mut self.m1, true);
+        apply_w(blocks, w, eta, &self.dz, &mut self.m2, false);
+        jordan_product(blocks, &self.m1, &self.m2, &mut self.t);
+        for v in self.t.iter_mut() {
+            *v = -*v;
+        }
+        add_identity(blocks, sigma_mu, &mut self.t);
+        self.m1.copy_from_slice(&self.t);
+        if !jordan_divide(blocks, &self.lam, &self.m1, &mut self.t) {
+            return false;
+        }
+        for (t, l) in self.t.iter_mut().zip(&self.lam) {
+            *t -= l;
+        }
         true
     }
 
@@ -400,84 +386,55 @@ impl DenseIpm {
     /// factored.
     fn direction(&mut self) {
         let n = self.x.len();
+        let Self {
+            blocks,
+            row_ptr,
+            row_col,
+            row_val,
+            h,
+            dx,
+            ds,
+            dz,
+            rx,
+            rz,
+            w,
+            eta,
+            t,
+            m1,
+            m2,
+            ..
+        } = self;
+        let rows = Rows {
+            ptr: row_ptr,
+            col: row_col,
+            val: row_val,
+        };
+        let scale = |v: &[f64], out: &mut [f64], inverse| apply_w(blocks, w, eta, v, out, inverse);
         // g = W⁻¹(W⁻¹ r_z + t), kept in m2.
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.rz,
-            &mut self.m1,
-            true,
-        );
-        for (v, t) in self.m1.iter_mut().zip(&self.t) {
+        scale(rz, m1, true);
+        for (v, t) in m1.iter_mut().zip(t.iter()) {
             *v += t;
         }
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.m1,
-            &mut self.m2,
-            true,
-        );
+        scale(m1, m2, true);
         // Δx = H⁻¹(−r_x − Aᵀg).
-        for j in 0..n {
-            self.dx[j] = -self.rx[j];
+        for (d, r) in dx.iter_mut().zip(rx.iter()) {
+            *d = -r;
         }
-        for r in 0..self.m2.len() {
-            let g = self.m2[r];
-            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
-                self.dx[self.row_col[k]] -= self.row_val[k] * g;
-            }
-        }
-        cholesky_solve(&self.h, n, &mut self.dx);
+        rows.sub_transposed(m2, dx);
+        cholesky_solve(h, n, dx);
         // Δz = W⁻¹(W⁻¹ A Δx) + g.
-        for r in 0..self.m1.len() {
-            let mut acc = 0.0;
-            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
-                acc += self.row_val[k] * self.dx[self.row_col[k]];
-            }
-            self.m1[r] = acc;
-        }
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.m1,
-            &mut self.dz,
-            true,
-        );
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.dz,
-            &mut self.m1,
-            true,
-        );
-        for (dz, (a, g)) in self.dz.iter_mut().zip(self.m1.iter().zip(&self.m2)) {
+        rows.product(dx, m1);
+        scale(m1, dz, true);
+        scale(dz, m1, true);
+        for (dz, (a, g)) in dz.iter_mut().zip(m1.iter().zip(m2.iter())) {
             *dz = a + g;
         }
         // Δs = W(t − W Δz).
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.dz,
-            &mut self.m1,
-            false,
-        );
-        for (v, t) in self.m1.iter_mut().zip(&self.t) {
+        scale(dz, m1, false);
+        for (v, t) in m1.iter_mut().zip(t.iter()) {
             *v = t - *v;
         }
-        apply_w(
-            &self.blocks,
-            &self.w,
-            &self.eta,
-            &self.m1,
-            &mut self.ds,
-            false,
-        );
+        scale(m1, ds, false);
     }
 
     fn write(&self, out: &mut DefaultSolution<f64>, iterations: u32, pcost: f64, dcost: f64) {
@@ -506,6 +463,26 @@ struct Rows<'a> {
 }
 
 impl Rows<'_> {
+    /// out = A v.
+    fn product(&self, v: &[f64], out: &mut [f64]) {
+        for (r, o) in out.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for k in self.ptr[r]..self.ptr[r + 1] {
+                acc += self.val[k] * v[self.col[k]];
+            }
+            *o = acc;
+        }
+    }
+
+    /// out −= Aᵀ v.
+    fn sub_transposed(&self, v: &[f64], out: &mut [f64]) {
+        for (r, &g) in v.iter().enumerate() {
+            for k in self.ptr[r]..self.ptr[r + 1] {
+                out[self.col[k]] -= self.val[k] * g;
+            }
+        }
+    }
+
     /// H += c a_r a_rᵀ.
     fn outer(&self, h: &mut [f64], n: usize, r: usize, c: f64) {
         let (lo, hi) = (self.ptr[r], self.ptr[r + 1]);
