@@ -1,7 +1,7 @@
 //! The dense interior-point method (`ipm.rs`) against Clarabel on random instances of
 //! eq. (5) in each of its forms.
 
-use super::tests::{bound_holds_at, perturbed, random_instance, tight_with};
+use super::tests::{bound_holds_at, perturbed, random_instance, tight_certificate, tight_with};
 use super::*;
 use rand::SeedableRng;
 
@@ -89,17 +89,13 @@ fn the_dense_methods_duals_give_valid_certificates() {
         let mut prob = RoutingProblem::new(n, dense(Variance::Independent, false));
         let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
         assert_eq!(prob.stats().solver_builds, 0, "case {case}: Clarabel ran");
-        let Some(cert) = prob.certificates.kept.last().cloned() else {
+        // Tight where it was solved, within the planning tolerances.
+        let rates = (&rbar, &rvar);
+        let Some(cert) = tight_certificate(&prob, &sol, rates, &a_min, kappa, r_min, 1e-5, case)
+        else {
             continue;
         };
         infeasible += 1;
-        // Tight where it was solved, within the planning tolerances.
-        let b = cert.bound(&rbar, &rvar, &a_min, kappa, r_min);
-        assert!(
-            b >= sol.a_delta - 1e-8 && b <= sol.a_delta + 1e-5,
-            "case {case}: bound {b} vs a_Δ {}",
-            sol.a_delta
-        );
         for _ in 0..3 {
             let (r2, v2) = (
                 perturbed(&mut rng, &rbar, 0.2),

@@ -17,6 +17,29 @@ pub(super) fn tight_with(variance: Variance) -> RoutingSettings {
     }
 }
 
+/// The certificate of `prob`'s last solve, `sol` at rates `(rbar, rvar)`, when it kept one:
+/// its bound there is tight, within `[a_Δ − 1e-8, a_Δ + tol]` (strong duality).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn tight_certificate(
+    prob: &RoutingProblem,
+    sol: &RoutingSolution,
+    (rbar, rvar): (&DMatrix<f64>, &DMatrix<f64>),
+    a_min: &[f64],
+    kappa: f64,
+    r_min: f64,
+    tol: f64,
+    case: usize,
+) -> Option<DualCertificate> {
+    let cert = prob.certificates.kept.last().cloned()?;
+    let b = cert.bound(rbar, rvar, a_min, kappa, r_min);
+    assert!(
+        b >= sol.a_delta - 1e-8 && b <= sol.a_delta + tol,
+        "case {case}: bound {b} vs a_Δ {}",
+        sol.a_delta
+    );
+    Some(cert)
+}
+
 /// At other rates `(r2, v2)`, the certificate `cert` that `prob`'s last infeasible solve
 /// kept bounds the dense optimum from above, and `prob`'s screen, when it fires, is right
 /// (that optimum is infeasible). Returns whether the screen fired.
@@ -424,20 +447,15 @@ fn dual_certificates_bound_the_optimum_and_are_tight_where_they_were_solved() {
         a_min[n] = 0.2 + 0.6 * (case % 5) as f64 / 4.0;
         let mut prob = RoutingProblem::new(n, tight());
         let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
-        let Some(cert) = prob.certificates.kept.last().cloned() else {
+        let rates = (&rbar, &rvar);
+        let Some(cert) = tight_certificate(&prob, &sol, rates, &a_min, kappa, r_min, 1e-6, case)
+        else {
             // Only infeasible optima leave a certificate.
             assert!(prob.stats().last_solver_a_delta >= 0.0, "case {case}");
             continue;
         };
         infeasible += 1;
         assert!(sol.a_delta < 0.0);
-        // Tight where it was solved (strong duality), and never below the optimum.
-        let b = cert.bound(&rbar, &rvar, &a_min, kappa, r_min);
-        assert!(
-            b >= sol.a_delta - 1e-8 && b <= sol.a_delta + 1e-6,
-            "case {case}: bound {b} vs a_Δ* {}",
-            sol.a_delta
-        );
         tight_checks += 1;
         // A valid upper bound at other rates, whatever they are.
         for _ in 0..5 {

@@ -4,7 +4,7 @@ use super::*;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use super::tests::{bound_holds_at, tight_with as tight};
+use super::tests::{bound_holds_at, tight_certificate, tight_with as tight};
 
 /// A reciprocal radio-like instance: every pair of nodes linked with probability 0.8, the
 /// same mean rate in (0.05, 1) and standard deviation 10–40% of it both ways (as the radio
@@ -258,16 +258,12 @@ fn reciprocal_dual_certificates_bound_the_optimum_at_any_rates() {
         a_min[n] = 0.2 + 0.6 * (case % 5) as f64 / 4.0;
         let mut prob = RoutingProblem::new(n, tight(Variance::Reciprocal));
         let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
-        let Some(cert) = prob.certificates.kept.last().cloned() else {
+        let rates = (&rbar, &rvar);
+        let Some(cert) = tight_certificate(&prob, &sol, rates, &a_min, kappa, r_min, 1e-6, case)
+        else {
             continue;
         };
         infeasible += 1;
-        let b = cert.bound(&rbar, &rvar, &a_min, kappa, r_min);
-        assert!(
-            b >= sol.a_delta - 1e-8 && b <= sol.a_delta + 1e-6,
-            "case {case}: bound {b} vs a_Δ* {}",
-            sol.a_delta
-        );
         for _ in 0..5 {
             let mut r2 = rbar.map(|v| v * rng.random_range(0.8..1.2));
             let mut v2 = rvar.map(|v| v * rng.random_range(0.6..1.4));
