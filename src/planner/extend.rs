@@ -607,7 +607,9 @@ pub(crate) mod tests {
         )
     }
 
-    fn settings(update: RoutingUpdate) -> ExtendSettings {
+    /// EXTEND's settings in the tests: 0.1 m resolution, no extension limit, no handover
+    /// rules, the α cache on.
+    pub fn settings(update: RoutingUpdate) -> ExtendSettings {
         ExtendSettings {
             resolution_m: 0.1,
             max_extend_m: None,

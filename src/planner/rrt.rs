@@ -643,8 +643,7 @@ mod tests {
 
     use super::*;
     use crate::planner::RoutingUpdate;
-    use crate::planner::extend::ExtendSettings;
-    use crate::planner::extend::tests::toy;
+    use crate::planner::extend::tests::{settings, toy};
     use crate::planner::sampling::{GoalBiasedSampler, UniformSampler};
     use crate::world::Bounds;
     use crate::{Point, planner::extend::max_robot_distance};
@@ -659,19 +658,7 @@ mod tests {
         net.load(&start);
         assert!(net.solve(&mut alpha) >= 0.0);
         let mut tree = Tree::new(&start, alpha);
-        let mut ext = Extender::new(
-            2 * n,
-            ExtendSettings {
-                resolution_m: 0.1,
-                max_extend_m: None,
-                update: RoutingUpdate::Lazy,
-                freeze_blocked: false,
-                halt_on_blocked: None,
-                blend_handover: false,
-                joint_handover: false,
-                alpha_cache: true,
-            },
-        );
+        let mut ext = Extender::new(2 * n, settings(RoutingUpdate::Lazy));
         let bounds = Bounds {
             min: Point::new(0.0, 0.0),
             max: Point::new(10.0, 10.0),
@@ -771,19 +758,7 @@ mod tests {
             net.load(&start);
             assert!(net.solve(&mut alpha) >= 0.0);
             let mut tree = Tree::new(&start, alpha);
-            let mut ext = Extender::new(
-                2 * n,
-                ExtendSettings {
-                    resolution_m: 0.1,
-                    max_extend_m: None,
-                    update: RoutingUpdate::Lazy,
-                    freeze_blocked: false,
-                    halt_on_blocked: None,
-                    blend_handover: false,
-                    joint_handover: false,
-                    alpha_cache: true,
-                },
-            );
+            let mut ext = Extender::new(2 * n, settings(RoutingUpdate::Lazy));
             // Little goal bias, so the goal tree has work to do.
             let inner =
                 GoalBiasedSampler::new(UniformSampler::new(bounds, 0.2), 2, goal, 0.3, 0.02);
@@ -861,7 +836,7 @@ mod real_network_tests {
     use super::*;
     use crate::Point;
     use crate::planner::RoutingUpdate;
-    use crate::planner::extend::ExtendSettings;
+    use crate::planner::extend::tests::settings;
     use crate::planner::sampling::predicted_goal;
     use crate::planner::sampling::{PredictedGoalSampler, UniformSampler};
     use crate::planner::validity::{GeometryChecker, RadioNetwork, motion_keeps_separation, robot};
@@ -916,19 +891,7 @@ mod real_network_tests {
         net.load(&x0);
         assert!(net.solve(&mut alpha) >= 0.0, "start infeasible");
         let mut tree = Tree::new(&x0, alpha);
-        let mut ext = Extender::new(
-            2 * n,
-            ExtendSettings {
-                resolution_m: 0.1,
-                max_extend_m: None,
-                update,
-                freeze_blocked: false,
-                halt_on_blocked: None,
-                blend_handover: false,
-                joint_handover: false,
-                alpha_cache: true,
-            },
-        );
+        let mut ext = Extender::new(2 * n, settings(update));
         let bounds = Bounds {
             min: Point::new(0.0, 0.0),
             max: Point::new(30.0, 12.0),

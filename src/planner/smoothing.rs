@@ -96,8 +96,7 @@ mod tests {
 
     use super::*;
     use crate::planner::RoutingUpdate;
-    use crate::planner::extend::ExtendSettings;
-    use crate::planner::extend::tests::toy;
+    use crate::planner::extend::tests::{settings, toy};
 
     #[test]
     fn an_empty_path_has_length_and_duration_plus_zero() {
@@ -126,19 +125,7 @@ mod tests {
         ];
         let mut path: StatePath = pts.iter().map(|p| (p.to_vec(), alpha.clone())).collect();
         let before = path_length(&path);
-        let mut ext = Extender::new(
-            2,
-            ExtendSettings {
-                resolution_m: 0.1,
-                max_extend_m: None,
-                update: RoutingUpdate::Lazy,
-                freeze_blocked: false,
-                halt_on_blocked: None,
-                blend_handover: false,
-                joint_handover: false,
-                alpha_cache: true,
-            },
-        );
+        let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
         let mut scratch = ExtendPath::new(2, net.n_nodes());
         let mut rng = StdRng::seed_from_u64(1);
         let kept = shortcut(
@@ -171,19 +158,7 @@ mod tests {
         // Around the disk at (5, 5): the straight cut 0 → 2 goes through it.
         let pts = [[3.0, 5.0], [5.0, 7.0], [7.0, 5.0]];
         let mut path: StatePath = pts.iter().map(|p| (p.to_vec(), alpha.clone())).collect();
-        let mut ext = Extender::new(
-            2,
-            ExtendSettings {
-                resolution_m: 0.1,
-                max_extend_m: None,
-                update: RoutingUpdate::Lazy,
-                freeze_blocked: false,
-                halt_on_blocked: None,
-                blend_handover: false,
-                joint_handover: false,
-                alpha_cache: true,
-            },
-        );
+        let mut ext = Extender::new(2, settings(RoutingUpdate::Lazy));
         let mut scratch = ExtendPath::new(2, net.n_nodes());
         let mut rng = StdRng::seed_from_u64(1);
         let kept = shortcut(
