@@ -70,7 +70,7 @@ fn main() -> Result<()> {
             println!(
                 " {mark} route {k}: a_delta = {:+.4}, {:.1} m, corners {}",
                 c.a_delta,
-                relaynet::planner::grid::polyline_length(&c.gamma),
+                relaynet::planner::polyline::polyline_length(&c.gamma),
                 corners.join(" ")
             );
         }

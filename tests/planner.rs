@@ -868,7 +868,7 @@ fn the_chain_route_is_the_one_with_the_most_slack_at_the_goal() {
     let mut planner = Planner::try_new(&world.world, &world.planner).expect("valid settings");
     let choices = planner.chain_route_choices(goal);
     assert!(choices.len() >= 2, "{} routes", choices.len());
-    let len = |g: &[Point]| relaynet::planner::grid::polyline_length(g);
+    let len = |g: &[Point]| relaynet::planner::polyline::polyline_length(g);
     // Shortest first, and each route is another way.
     assert!(
         choices[1..]

@@ -1,7 +1,7 @@
 //! Grid algorithms on the rasterised map: A* ([`astar`]), Dijkstra distance fields
 //! ([`DistanceField`], [`GoalDistance`]), the free cells the team can reach
-//! ([`reachable_cells`]), string pulling ([`shorten`]), polyline arc length
-//! ([`split_polyline`], [`point_at`]) and the Hungarian method ([`hungarian`]).
+//! ([`reachable_cells`]) and string pulling ([`shorten`]); polylines are in
+//! [`polyline`](super::polyline), assignment in [`assignment`](super::assignment).
 //!
 //! Alg. 3's path γ is a shortest path for one robot from the base x_0 to the leader's
 //! goal x_ℓ,g on the map rasterised and inflated by the robot radius (8-connected, no
@@ -654,150 +654,10 @@ pub fn shorten(grid: &OccupancyGrid, points: &[Point]) -> Vec<Point> {
     out
 }
 
-/// Length of a polyline, metres.
-pub fn polyline_length(points: &[Point]) -> f64 {
-    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
-/// The point at arc length `s` along the polyline (clamped to its ends).
-pub fn point_at(points: &[Point], s: f64) -> Point {
-    let mut left = s.max(0.0);
-    for w in points.windows(2) {
-        let l = (w[1] - w[0]).norm();
-        if left <= l {
-            return if l > 0.0 {
-                w[0] + (w[1] - w[0]) * (left / l)
-            } else {
-                w[0]
-            };
-        }
-        left -= l;
-    }
-    *points.last().expect("non-empty polyline")
-}
-
-/// Splits a polyline into `k ≥ 1` pieces of equal arc length; each piece is a polyline
-/// from its start cut point through the original vertices inside it to its end cut point.
-pub fn split_polyline(points: &[Point], k: usize) -> Vec<Vec<Point>> {
-    assert!(k >= 1 && !points.is_empty(), "need a polyline and k ≥ 1");
-    let total = polyline_length(points);
-    // Cumulative arc length at each vertex.
-    let mut cum = Vec::with_capacity(points.len());
-    let mut acc = 0.0;
-    cum.push(0.0);
-    for w in points.windows(2) {
-        acc += (w[1] - w[0]).norm();
-        cum.push(acc);
-    }
-    (0..k)
-        .map(|p| {
-            let (s0, s1) = (
-                total * p as f64 / k as f64,
-                total * (p + 1) as f64 / k as f64,
-            );
-            let mut piece = vec![point_at(points, s0)];
-            for (v, &c) in points.iter().zip(&cum) {
-                if c > s0 && c < s1 {
-                    piece.push(*v);
-                }
-            }
-            piece.push(point_at(points, s1));
-            piece
-        })
-        .collect()
-}
-
-/// Distance from `p` to the polyline (a single point counts as a degenerate polyline).
-pub fn distance_to_polyline(points: &[Point], p: Point) -> f64 {
-    if points.len() == 1 {
-        return (p - points[0]).norm();
-    }
-    points
-        .windows(2)
-        .map(|w| {
-            let (a, b) = (w[0], w[1]);
-            let ab = b - a;
-            let l2 = ab.norm_squared();
-            let t = if l2 > 0.0 {
-                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p - (a + ab * t)).norm()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
-/// Optimal assignment (Hungarian method, O(n³), potentials on rows and columns):
-/// `cost` is row-major n×n; returns `col[row]` minimising `Σ cost[row][col[row]]`.
-pub fn hungarian(cost: &[f64], n: usize) -> Vec<usize> {
-    assert_eq!(cost.len(), n * n, "cost must be n×n");
-    if n == 0 {
-        return Vec::new();
-    }
-    // 1-based arrays as in the classic formulation; p[j] = row matched to column j.
-    let inf = f64::INFINITY;
-    let mut u = vec![0.0; n + 1];
-    let mut v = vec![0.0; n + 1];
-    let mut p = vec![0usize; n + 1];
-    let mut way = vec![0usize; n + 1];
-    for i in 1..=n {
-        p[0] = i;
-        let mut j0 = 0;
-        let mut minv = vec![inf; n + 1];
-        let mut used = vec![false; n + 1];
-        loop {
-            used[j0] = true;
-            let i0 = p[j0];
-            let mut delta = inf;
-            let mut j1 = 0;
-            for j in 1..=n {
-                if !used[j] {
-                    let cur = cost[(i0 - 1) * n + (j - 1)] - u[i0] - v[j];
-                    if cur < minv[j] {
-                        minv[j] = cur;
-                        way[j] = j0;
-                    }
-                    if minv[j] < delta {
-                        delta = minv[j];
-                        j1 = j;
-                    }
-                }
-            }
-            for j in 0..=n {
-                if used[j] {
-                    u[p[j]] += delta;
-                    v[j] -= delta;
-                } else {
-                    minv[j] -= delta;
-                }
-            }
-            j0 = j1;
-            if p[j0] == 0 {
-                break;
-            }
-        }
-        loop {
-            let j1 = way[j0];
-            p[j0] = p[j1];
-            j0 = j1;
-            if j0 == 0 {
-                break;
-            }
-        }
-    }
-    let mut col = vec![0; n];
-    for j in 1..=n {
-        if p[j] > 0 {
-            col[p[j] - 1] = j - 1;
-        }
-    }
-    col
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::polyline::polyline_length;
 
     fn grid_from(rows: &[&str]) -> OccupancyGrid {
         // rows[0] is the top row; row 0 of the grid is the bottom.
@@ -1092,76 +952,5 @@ mod tests {
             free > 100 && blocked > 100,
             "{free} free, {blocked} blocked"
         );
-    }
-
-    #[test]
-    fn split_pieces_have_equal_length_and_cover_the_path() {
-        let path = vec![
-            Point::new(0.0, 0.0),
-            Point::new(3.0, 0.0),
-            Point::new(3.0, 4.0),
-            Point::new(10.0, 4.0),
-        ];
-        let total = polyline_length(&path);
-        for k in 1..=7 {
-            let pieces = split_polyline(&path, k);
-            assert_eq!(pieces.len(), k);
-            for p in &pieces {
-                assert!((polyline_length(p) - total / k as f64).abs() < 1e-9);
-            }
-            assert_eq!(pieces[0][0], path[0]);
-            assert!((pieces[k - 1].last().unwrap() - path[3]).norm() < 1e-12);
-            for w in pieces.windows(2) {
-                assert!((w[0].last().unwrap() - w[1][0]).norm() < 1e-12);
-            }
-        }
-    }
-
-    fn brute_force(cost: &[f64], n: usize) -> f64 {
-        fn rec(cost: &[f64], n: usize, row: usize, used: &mut Vec<bool>) -> f64 {
-            if row == n {
-                return 0.0;
-            }
-            let mut best = f64::INFINITY;
-            for c in 0..n {
-                if !used[c] {
-                    used[c] = true;
-                    best = best.min(cost[row * n + c] + rec(cost, n, row + 1, used));
-                    used[c] = false;
-                }
-            }
-            best
-        }
-        rec(cost, n, 0, &mut vec![false; n])
-    }
-
-    #[test]
-    fn hungarian_is_optimal_against_brute_force() {
-        use rand::{RngExt, SeedableRng};
-        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-        for trial in 0..300 {
-            let n = 1 + trial % 7;
-            // Integer costs make ties frequent, which is where greedy choices go wrong.
-            let cost: Vec<f64> = (0..n * n).map(|_| rng.random_range(0..10) as f64).collect();
-            let col = hungarian(&cost, n);
-            let mut seen = vec![false; n];
-            for &c in &col {
-                assert!(!seen[c], "not a permutation");
-                seen[c] = true;
-            }
-            let total: f64 = (0..n).map(|r| cost[r * n + col[r]]).sum();
-            assert!(
-                (total - brute_force(&cost, n)).abs() < 1e-9,
-                "trial {trial}"
-            );
-        }
-        assert!(hungarian(&[], 0).is_empty());
-    }
-
-    #[test]
-    fn hungarian_beats_greedy_on_a_known_instance() {
-        // Greedy row by row takes (0,0)=1 then (1,1)=100: 101. Optimal: 2 + 3 = 5.
-        let cost = [1.0, 2.0, 3.0, 100.0];
-        assert_eq!(hungarian(&cost, 2), vec![1, 0]);
     }
 }

@@ -31,6 +31,7 @@
 //! attempt uses, [`plan`] and [`stats`] what comes out, [`grid`] and [`nn`] the grid
 //! algorithms and NEAREST.
 
+pub mod assignment;
 pub mod extend;
 pub mod factory;
 pub mod grid;
@@ -39,6 +40,7 @@ pub mod mission;
 pub mod nn;
 pub mod parts;
 pub mod plan;
+pub mod polyline;
 pub mod preset;
 pub mod routes;
 pub mod rrt;

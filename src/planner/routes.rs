@@ -15,8 +15,8 @@ use std::sync::Arc;
 
 use nalgebra::DMatrix;
 
-use super::grid;
 use super::parts::Planner;
+use super::polyline;
 use super::sampling::chain::{PACK_GAP_M, TakenRoute};
 use super::validity::{GeometryChecker, NetworkOracle, flatten};
 use crate::Point;
@@ -175,12 +175,12 @@ impl<G: GeometryChecker + Clone, N: NetworkOracle> Planner<'_, G, N> {
 /// True when every point of `path` (every 0.5 m) is within [`ROUTE_AVOID_M`] of one of
 /// `routes`: it takes the same corridors as a route already found.
 fn follows_a_route(routes: &[Vec<Point>], path: &[Point]) -> bool {
-    let len = grid::polyline_length(path);
+    let len = polyline::polyline_length(path);
     let k = (len / 0.5).ceil().max(1.0) as usize;
     routes.iter().any(|p| {
         (0..=k).all(|j| {
-            let q = grid::point_at(path, len * j as f64 / k as f64);
-            grid::distance_to_polyline(p, q) <= ROUTE_AVOID_M
+            let q = polyline::point_at(path, len * j as f64 / k as f64);
+            polyline::distance_to_polyline(p, q) <= ROUTE_AVOID_M
         })
     })
 }

@@ -14,9 +14,8 @@ use serde::Serialize;
 use super::uniform::UniformSampler;
 use super::{MAX_REJECTIONS, StateSampler, in_disk};
 use crate::Point;
-use crate::planner::grid::{
-    distance_to_polyline, hungarian, point_at, polyline_length, split_polyline,
-};
+use crate::planner::assignment::hungarian;
+use crate::planner::polyline::{distance_to_polyline, point_at, polyline_length, split_polyline};
 use crate::planner::ser;
 
 /// One enlarged region X̃_i,g of Alg. 3: the points within `radius_m` of the polyline

@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use crate::Point;
 use crate::planner::grid::{self, Cell, DistanceField};
+use crate::planner::polyline;
 use crate::world::OccupancyGrid;
 
 /// Gap between neighbouring relays' disks when a chain must be packed, metres.
@@ -48,7 +49,7 @@ impl ChainMap {
                 let p = grid::cell_center(g, (k % g.width, k / g.width));
                 let near = avoid
                     .iter()
-                    .any(|path| grid::distance_to_polyline(path, p) <= within_m);
+                    .any(|path| polyline::distance_to_polyline(path, p) <= within_m);
                 if near { factor } else { 1.0 }
             })
             .collect();
@@ -118,21 +119,21 @@ pub(super) fn slot_of_rank(
     n: usize,
     min_spacing_m: f64,
 ) -> Option<Point> {
-    let len = grid::polyline_length(gamma);
+    let len = polyline::polyline_length(gamma);
     let spacing = len / n as f64;
     let s = if spacing >= min_spacing_m {
         r as f64 * spacing
     } else {
         len - (n - r) as f64 * min_spacing_m
     };
-    (s >= 0.0).then(|| grid::point_at(gamma, s))
+    (s >= 0.0).then(|| polyline::point_at(gamma, s))
 }
 
 /// The slots of ranks 1..n−1 of a team of `n` on γ: a relay at every corner when there
 /// are enough relays and room for them, otherwise equal (or packed) links; `None` for a
 /// rank a packed chain has no room for.
 pub(super) fn rank_slots(gamma: &[Point], n: usize, min_spacing_m: f64) -> Vec<Option<Point>> {
-    let len = grid::polyline_length(gamma);
+    let len = polyline::polyline_length(gamma);
     let corners = (len / n as f64 >= min_spacing_m)
         .then(|| corner_slots(gamma, n - 1, min_spacing_m))
         .flatten();

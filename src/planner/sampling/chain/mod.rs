@@ -85,11 +85,11 @@ use rand::RngExt;
 use rand::rngs::StdRng;
 
 use crate::Point;
-use crate::planner::grid;
 use crate::planner::sampling::{StateSampler, in_disk};
 use crate::planner::validity::{
     GeometryChecker, MapGeometry, NetworkCounters, NetworkOracle, WorldNetwork,
 };
+use crate::planner::{assignment, grid, polyline};
 use crate::world::{Map, OccupancyGrid};
 
 pub mod map;
@@ -181,7 +181,7 @@ struct Route {
 
 impl Route {
     fn new(pts: Vec<Point>, x0: Vec<f64>) -> Self {
-        let len = grid::polyline_length(&pts);
+        let len = polyline::polyline_length(&pts);
         let n_stops = (len / STOP_SPACING_M).ceil() as usize + 1;
         Self {
             pts,
@@ -246,7 +246,7 @@ impl<'w, S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'w,
                         (start[i] - slot_at[0][col]).norm() + (start[i] - slot_at[1][col]).norm();
                 }
             }
-            for (row, col) in grid::hungarian(&cost, m).into_iter().enumerate() {
+            for (row, col) in assignment::hungarian(&cost, m).into_iter().enumerate() {
                 rank[others[row]] = col + 1;
             }
         }
@@ -267,20 +267,20 @@ impl<'w, S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'w,
         let x0: Vec<f64> = start.iter().flat_map(|p| [p.x, p.y]).collect();
         let mut routes = vec![Route::new(route, x0.clone())];
         if let Some(gamma) = goal_gamma {
-            let len = grid::polyline_length(&gamma);
+            let len = polyline::polyline_length(&gamma);
             let mut shared = 0.0;
             while shared + STOP_SPACING_M <= len
-                && grid::distance_to_polyline(
+                && polyline::distance_to_polyline(
                     &leash,
-                    grid::point_at(&gamma, shared + STOP_SPACING_M),
+                    polyline::point_at(&gamma, shared + STOP_SPACING_M),
                 ) <= ON_ROUTE_M
             {
                 shared += STOP_SPACING_M;
             }
-            let junction = grid::point_at(&gamma, shared);
+            let junction = polyline::point_at(&gamma, shared);
             let back = grid::grid_route(&map.grid, start[leader], junction, snap);
             if let Some(mut back) = back
-                && grid::polyline_length(&back) > AHEAD_M
+                && polyline::polyline_length(&back) > AHEAD_M
                 && len - shared > AHEAD_M
             {
                 let mut acc = 0.0;
@@ -357,7 +357,7 @@ impl<'w, S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'w,
         let r = self.active;
         if self.routes[r].stops[k].is_none() {
             let s = (k as f64 * STOP_SPACING_M).min(self.routes[r].len);
-            let q = grid::point_at(&self.routes[r].pts, s);
+            let q = polyline::point_at(&self.routes[r].pts, s);
             let gamma = self
                 .map
                 .path_from_base(q, self.snap)
@@ -375,7 +375,7 @@ impl<'w, S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'w,
         let r = self.active;
         if self.routes[r].leash_stops[k].is_none() {
             let s = (k as f64 * STOP_SPACING_M).min(self.routes[r].len);
-            let q = grid::point_at(&self.routes[r].pts, s);
+            let q = polyline::point_at(&self.routes[r].pts, s);
             let mut path = self.leash.clone();
             let mut acc = 0.0;
             for w in self.routes[r].pts.windows(2) {
@@ -485,7 +485,7 @@ impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> StateSampler
             // Near the route is not on it when a wall is in between (a leader in the
             // room beside a corridor).
             if let Some(map) = self.walls
-                && map.obstacles_between(p, grid::point_at(&route.pts, s)) > 0
+                && map.obstacles_between(p, polyline::point_at(&route.pts, s)) > 0
             {
                 continue;
             }
@@ -581,7 +581,7 @@ impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> StateSampler
             // each relay at most FOLLOW_M towards its guide slot (plus a little noise),
             // so the EXTEND is short and the relays drift onto the chain.
             let route = &self.routes[self.active];
-            let q = grid::point_at(&route.pts, s);
+            let q = polyline::point_at(&route.pts, s);
             let x = route.candidates[c].x.clone();
             let at = |i: usize| Point::new(x[2 * i], x[2 * i + 1]);
             // Relays go to the guide's relay slots by a fresh assignment from where they
@@ -661,7 +661,7 @@ impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'_, S, 
             }
         }
         let assignment = if m > 0 {
-            grid::hungarian(&cost, m)
+            assignment::hungarian(&cost, m)
         } else {
             Vec::new()
         };
@@ -742,7 +742,7 @@ impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'_, S, 
         }
         let path = &self.detours[&key];
         let (s, _) = project(path, from, (0.0, f64::INFINITY));
-        grid::point_at(path, s + FOLLOW_M)
+        polyline::point_at(path, s + FOLLOW_M)
     }
 
     /// The transfer guide at fraction `t` of the motion: every robot at fraction `t` of
@@ -763,7 +763,7 @@ impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'_, S, 
                     }
                 })
                 .map(|p| {
-                    let len = grid::polyline_length(&p);
+                    let len = polyline::polyline_length(&p);
                     (p, len)
                 })
                 .collect();
@@ -773,7 +773,7 @@ impl<S: StateSampler, G: GeometryChecker, N: NetworkOracle> ChainSampler<'_, S, 
             .as_ref()
             .expect("just computed")
             .iter()
-            .map(|(p, len)| grid::point_at(p, t * len))
+            .map(|(p, len)| polyline::point_at(p, t * len))
             .collect()
     }
 }
@@ -922,7 +922,7 @@ mod tests {
         assert_eq!(gamma[0], Point::new(1.0, 1.0));
         assert_eq!(*gamma.last().unwrap(), Point::new(11.0, 11.0));
         // One corner: about 10 m east then 10 m north.
-        let len = grid::polyline_length(&gamma);
+        let len = polyline::polyline_length(&gamma);
         assert!((18.5..20.5).contains(&len), "γ length {len}");
         for w in gamma.windows(2) {
             assert!(grid::grid_line_is_free(map.grid(), w[0], w[1]));
@@ -944,7 +944,7 @@ mod tests {
         // String pulling on cells may split the corner into two close vertices.
         assert!((3..=4).contains(&gamma.len()), "one corner: {gamma:?}");
         assert!(c.iter().any(|p| (p - gamma[1]).norm() < 1e-9));
-        let len = grid::polyline_length(&gamma);
+        let len = polyline::polyline_length(&gamma);
         let mut prev = Point::new(1.0, 1.0);
         for (i, &p) in c.iter().enumerate() {
             let d = (p - prev).norm();
