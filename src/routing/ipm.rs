@@ -685,21 +685,25 @@ fn cholesky(h: &mut [f64], n: usize) -> bool {
     // iterations' ill conditioning.
     let delta = 1e-13 * scale.max(1.0);
     for j in 0..n {
-        let mut d = h[j * n + j] + delta;
-        for k in 0..j {
-            d -= h[j * n + k] * h[j * n + k];
+        // Rows 0..=j, then the rows below j.
+        let (upper, lower) = h.split_at_mut((j + 1) * n);
+        let row_j = &mut upper[j * n..j * n + j + 1];
+        let mut d = row_j[j] + delta;
+        for &l in &row_j[..j] {
+            d -= l * l;
         }
         if !(d > 0.0 && d.is_finite()) {
             return false;
         }
         let d = d.sqrt();
-        h[j * n + j] = d;
-        for i in j + 1..n {
-            let mut v = h[i * n + j];
-            for k in 0..j {
-                v -= h[i * n + k] * h[j * n + k];
+        row_j[j] = d;
+        let row_j = &row_j[..j];
+        for row_i in lower.chunks_exact_mut(n) {
+            let mut v = row_i[j];
+            for (a, b) in row_i[..j].iter().zip(row_j) {
+                v -= a * b;
             }
-            h[i * n + j] = v / d;
+            row_i[j] = v / d;
         }
     }
     true
@@ -708,18 +712,22 @@ fn cholesky(h: &mut [f64], n: usize) -> bool {
 /// Solves L Lᵀ y = rhs in place.
 fn cholesky_solve(l: &[f64], n: usize, rhs: &mut [f64]) {
     for i in 0..n {
-        let mut v = rhs[i];
-        for k in 0..i {
-            v -= l[i * n + k] * rhs[k];
+        let (done, rest) = rhs.split_at_mut(i);
+        let mut v = rest[0];
+        for (a, b) in l[i * n..i * n + i].iter().zip(done.iter()) {
+            v -= a * b;
         }
-        rhs[i] = v / l[i * n + i];
+        rest[0] = v / l[i * n + i];
     }
     for i in (0..n).rev() {
-        let mut v = rhs[i];
-        for k in i + 1..n {
-            v -= l[k * n + i] * rhs[k];
+        let (head, done) = rhs.split_at_mut(i + 1);
+        let mut v = head[i];
+        // Column i of L below the diagonal.
+        let below = l.get((i + 1) * n + i..).unwrap_or(&[]);
+        for (a, b) in below.iter().step_by(n).zip(done.iter()) {
+            v -= a * b;
         }
-        rhs[i] = v / l[i * n + i];
+        head[i] = v / l[i * n + i];
     }
 }
 
