@@ -35,9 +35,10 @@
 //! residual and cone bookkeeping) on a problem whose normal matrix H is at most 73 × 73.
 //! A dense Cholesky of H is cheaper. Eq. (5) is strictly feasible (α small and a_Δ very
 //! negative) and bounded (α ≤ 1), so the method needs no homogeneous embedding and no
-//! infeasibility detection. It returns None where it does not converge (iteration limit,
-//! a pivot or scaling that leaves the cone's interior), and the caller solves with
-//! Clarabel instead. The dual z it returns has Clarabel's convention, so the certificates
+//! infeasibility detection. [`DenseIpm::solve`] returns false where it does not converge
+//! (iteration limit, a pivot or scaling that leaves the cone's interior), and the caller
+//! solves with Clarabel instead. Its cost grows as the cube of the links, so the planner
+//! uses it up to 56 links (`RoutingSettings::dense_max_links`), where it is faster. The dual z it returns has Clarabel's convention, so the certificates
 //! (`dual.rs`) and the column pricing (`columns.rs`) read it unchanged.
 
 use clarabel::algebra::CscMatrix;
