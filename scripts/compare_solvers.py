@@ -17,7 +17,10 @@ A second table compares `relaynet route --method colgen` (column generation over
 default tolerances 1e-8, and with `--tol 1e-6`), the ratio of Clarabel-from-Python's dense
 solve time to it, the rounds of the loop and the links of the working set at the optimum
 (median and largest), and the largest |Δa_Δ| against relaynet's dense solve at 1e-8, which
-must stay within `--colgen-tol` (1e-6) for the default tolerances.
+must stay within `--colgen-tol` (1e-6) for the default tolerances. A third table gives the
+planner's solve: `--tol 1e-6 --dense-max-links 56`, problems of at most 56 links by
+relaynet's dense interior-point method (`src/routing/ipm.rs`), against Clarabel at the same
+tolerances and Clarabel-from-Python, with the a_Δ it gives up against the solve at 1e-8.
 
 Python packages: on its first run the script creates a venv with numpy, scipy, cvxpy and
 clarabel from PyPI, about 0.5 GB, at `.venv-solvers/` in the repository root (git-ignored),
@@ -53,6 +56,8 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 VENV = os.path.join(REPO, ".venv-solvers")
 PACKAGES = ["numpy", "scipy", "cvxpy", "clarabel"]
+# The planner's `[planner.routing_settings] dense_max_links` (PLANNING_DENSE_MAX_LINKS).
+PLANNER_DENSE_MAX_LINKS = 56
 
 
 def ensure_venv(venv):
@@ -335,6 +340,7 @@ def main():
         print(sub)
         ok = True
         colgen_rows = []
+        dense_rows = []
         for path in files:
             insts = [json.loads(l) for l in open(path) if l.strip()]
             n = len(insts[0]["rbar"]) - 1
@@ -346,6 +352,20 @@ def main():
             plan = run_relaynet(args.relaynet, path, cold=False, extra=["--tol", "1e-6"])
             cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"])
             cg_plan = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen", "--tol", "1e-6"])
+            dense = run_relaynet(
+                args.relaynet, path, cold=False, extra=["--tol", "1e-6", "--dense-max-links", str(PLANNER_DENSE_MAX_LINKS)]
+            )
+            dense_loss = max(d["a_delta"] - e["a_delta"] for d, e in zip(warm, dense))
+            ok &= -args.tol <= dense_loss <= 1e-4
+            dense_rows.append(
+                f"{n:>3} {len(insts):>5} {statistics.median([d['links'] for d in warm]):>6.0f} "
+                f"{ms([b[3] for b in cl]):>9.3f} {ms([p['solve_time_secs'] for p in plan]):>9.3f} "
+                f"{ms([e['solve_time_secs'] for e in dense]):>9.3f} "
+                f"{statistics.median([p['solve_time_secs'] for p in plan]) / statistics.median([e['solve_time_secs'] for e in dense]):>6.1f}x "
+                f"{statistics.median([b[3] for b in cl]) / statistics.median([e['solve_time_secs'] for e in dense]):>7.1f}x "
+                f"{statistics.median([p['iterations'] for p in plan]):>5.0f}/{statistics.median([e['iterations'] for e in dense]):<5.0f} "
+                f"{dense_loss:>9.1e}"
+            )
             cg_diff = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg, warm))
             cg_diff_plan = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg_plan, warm))
             ok &= cg_diff <= args.colgen_tol
@@ -403,6 +423,27 @@ def main():
             "1e-8 / 1e-6; rounds: Clarabel solves per instance; links: working set at the optimum; "
             "max |Δa_Δ|: colgen (plan: colgen at 1e-6) against relaynet's dense solve at 1e-8; "
             "B-a_Δ: the largest gap of colgen's certificate (its dual bound B minus its a_Δ)."
+        )
+        print()
+        print(
+            f"the dense interior-point method (relaynet route --tol 1e-6 --dense-max-links "
+            f"{PLANNER_DENSE_MAX_LINKS}, the planner's), median ms per solve"
+        )
+        print(
+            f"{'N':>3} {'inst':>5} {'links':>6} {'clar.py':>9} {'relaynet':>9} {'dense':>9} "
+            f"{'plan':>7} {'clar.py':>8} {'iterations':>11} {'max loss':>9}"
+        )
+        print(
+            f"{'':>3} {'':>5} {'dense':>6} {'solve':>9} {'plan':>9} {'plan':>9} "
+            f"{'/dense':>7} {'/dense':>8} {'plan/dense':>11} {'vs warm':>9}"
+        )
+        for row in dense_rows:
+            print(row)
+        print(
+            "relaynet plan: Clarabel at 1e-6; dense plan: the same with problems of at most "
+            f"{PLANNER_DENSE_MAX_LINKS} links solved by relaynet's dense interior-point method "
+            "(src/routing/ipm.rs), Clarabel above; max loss vs warm: the largest a_Δ the dense "
+            "plan solve gives up against relaynet's dense solve at 1e-8 (it may not exceed 1e-4)."
         )
         if not ok:
             sys.exit(f"a_delta disagree by more than {args.tol} (column generation: {args.colgen_tol})")
