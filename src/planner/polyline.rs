@@ -6,6 +6,7 @@
 //! lengths along its routes. Both read the paths through these functions.
 
 use crate::Point;
+use crate::world::point_segment_dist2;
 
 /// Length of a polyline, metres.
 pub fn polyline_length(points: &[Point]) -> f64 {
@@ -67,17 +68,7 @@ pub fn distance_to_polyline(points: &[Point], p: Point) -> f64 {
     }
     points
         .windows(2)
-        .map(|w| {
-            let (a, b) = (w[0], w[1]);
-            let ab = b - a;
-            let l2 = ab.norm_squared();
-            let t = if l2 > 0.0 {
-                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p - (a + ab * t)).norm()
-        })
+        .map(|w| point_segment_dist2(p, w[0], w[1]).sqrt())
         .fold(f64::INFINITY, f64::min)
 }
 

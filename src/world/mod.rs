@@ -33,6 +33,7 @@ pub use file::{
 pub(crate) use file::{Reporter, parse_located, read_text};
 pub use grid::OccupancyGrid;
 pub use map::{Map, MapError};
+pub(crate) use walls::point_segment_dist2;
 
 use std::path::PathBuf;
 
