@@ -68,6 +68,9 @@ pub(crate) struct DenseIpm {
     row_ptr: Vec<usize>,
     row_col: Vec<usize>,
     row_val: Vec<f64>,
+    /// Scratch of the transposition and of the cones' column sets.
+    next_entry: Vec<usize>,
+    seen: Vec<bool>,
     /// Per second-order cone, the columns its rows touch (`cone_cols[cone_ptr[k]..]`).
     cone_ptr: Vec<usize>,
     cone_cols: Vec<usize>,
@@ -204,7 +207,9 @@ impl DenseIpm {
         self.row_col.resize(nnz, 0);
         self.row_val.clear();
         self.row_val.resize(nnz, 0.0);
-        let mut next = self.row_ptr.clone();
+        let next = &mut self.next_entry;
+        next.clear();
+        next.extend_from_slice(&self.row_ptr);
         for j in 0..a.n {
             for k in a.colptr[j]..a.colptr[j + 1] {
                 let r = a.rowval[k];
@@ -219,7 +224,9 @@ impl DenseIpm {
     fn cone_columns(&mut self, n: usize) {
         self.cone_ptr.clear();
         self.cone_cols.clear();
-        let mut seen = vec![false; n];
+        let seen = &mut self.seen;
+        seen.clear();
+        seen.resize(n, false);
         for block in &self.blocks {
             if let Block::Soc { start, dim } = *block {
                 self.cone_ptr.push(self.cone_cols.len());
