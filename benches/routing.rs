@@ -20,7 +20,8 @@
 //! - `planning`, `pair_planning`: the planner's settings ([`RoutingSettings::planning`]),
 //!   one solve per instance, and the joint solve of two consecutive instances of the walk
 //!   (`solve_pair_into`, a handover of EXTEND). Up to 56 links (N ≤ 7) the planner's
-//!   settings solve by the dense interior-point method (`dense_max_links`);
+//!   settings solve by the dense interior-point method (`dense_max_links`), above by
+//!   the same method with the low-rank Newton solve (`lowrank_max_links`);
 //!   `planning_clarabel` is `planning` with Clarabel instead.
 //!
 //! Run: `cargo bench --bench routing` (add a filter such as `warm/8`).
@@ -47,9 +48,11 @@
 //! `routing_chain_n{8,16,24,32}` solve dense chains (every link kept, [`chain_walk`]) with
 //! the dense solve and with column generation over links (`columns = generated`), each with
 //! the default and the planning tolerances (`colgen` solves teams below 12 robots dense,
-//! `colgen_every_n` does not); besides the times they print the rounds per
-//! solve and the links of the working set at the optimum. `docs/routing.md` gives the
-//! figures.
+//! `colgen_every_n` does not); the planner's settings solve with relaynet's
+//! interior-point method (`planning_dense`, `planning_colgen`) or with Clarabel
+//! (`planning_dense_clarabel`, `planning_colgen_clarabel`). Besides the times they print
+//! the rounds per solve and the links of the working set at the optimum.
+//! `docs/routing.md` gives the figures.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
@@ -221,12 +224,21 @@ fn bench_chains(c: &mut Criterion) {
         columns_min_robots: 1,
         ..colgen.clone()
     };
+    let clarabel = |s: &RoutingSettings| RoutingSettings {
+        dense_max_links: 0,
+        lowrank_max_links: 0,
+        ..s.clone()
+    };
+    let (plan_dense_clarabel, plan_colgen_clarabel) =
+        (clarabel(&plan_dense), clarabel(&plan_colgen));
     let variants = [
         ("dense", dense),
         ("colgen", colgen),
         ("colgen_every_n", colgen_every_n),
         ("planning_dense", plan_dense),
         ("planning_colgen", plan_colgen),
+        ("planning_dense_clarabel", plan_dense_clarabel),
+        ("planning_colgen_clarabel", plan_colgen_clarabel),
     ];
     for n in [8usize, 16, 24, 32] {
         let insts = chain_walk(n, 32, 200 + n as u64);
@@ -351,6 +363,7 @@ fn bench(c: &mut Criterion) {
             "planning_clarabel",
             RoutingSettings {
                 dense_max_links: 0,
+                lowrank_max_links: 0,
                 ..RoutingSettings::planning()
             },
             RoutingMethod::Robust,

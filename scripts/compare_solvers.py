@@ -18,9 +18,11 @@ default tolerances 1e-8, and with `--tol 1e-6`), the ratio of Clarabel-from-Pyth
 solve time to it, the rounds of the loop and the links of the working set at the optimum
 (median and largest), and the largest |Δa_Δ| against relaynet's dense solve at 1e-8, which
 must stay within `--colgen-tol` (1e-6) for the default tolerances. A third table gives the
-planner's solve: `--tol 1e-6 --dense-max-links 56`, problems of at most 56 links by
-relaynet's dense interior-point method (`src/routing/ipm.rs`), against Clarabel at the same
-tolerances and Clarabel-from-Python, with the a_Δ it gives up against the solve at 1e-8.
+planner's solve: `--tol 1e-6 --dense-max-links 56 --lowrank-max-links 1000000`, relaynet's
+interior-point method (`src/routing/ipm.rs`, a dense Newton solve up to 56 links and the
+low-rank one above), dense and by column generation, against Clarabel at the same
+tolerances and Clarabel-from-Python, with its fallbacks to Clarabel and the a_Δ it gives
+up against the solve at 1e-8.
 
 Python packages: on its first run the script creates a venv with numpy, scipy, cvxpy and
 clarabel from PyPI, about 0.5 GB, at `.venv-solvers/` in the repository root (git-ignored),
@@ -56,8 +58,15 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 VENV = os.path.join(REPO, ".venv-solvers")
 PACKAGES = ["numpy", "scipy", "cvxpy", "clarabel"]
-# The planner's `[planner.routing_settings] dense_max_links` (PLANNING_DENSE_MAX_LINKS).
+# The planner's `[planner.routing_settings] dense_max_links` and `lowrank_max_links`
+# (PLANNING_DENSE_MAX_LINKS, PLANNING_LOWRANK_MAX_LINKS in src/routing/mod.rs).
 PLANNER_DENSE_MAX_LINKS = 56
+PLANNER_LOWRANK_MAX_LINKS = 1_000_000
+PLANNER_IPM = [
+    "--tol", "1e-6",
+    "--dense-max-links", str(PLANNER_DENSE_MAX_LINKS),
+    "--lowrank-max-links", str(PLANNER_LOWRANK_MAX_LINKS),
+]
 
 
 def ensure_venv(venv):
@@ -352,19 +361,23 @@ def main():
             plan = run_relaynet(args.relaynet, path, cold=False, extra=["--tol", "1e-6"])
             cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"])
             cg_plan = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen", "--tol", "1e-6"])
-            dense = run_relaynet(
-                args.relaynet, path, cold=False, extra=["--tol", "1e-6", "--dense-max-links", str(PLANNER_DENSE_MAX_LINKS)]
-            )
+            dense = run_relaynet(args.relaynet, path, cold=False, extra=PLANNER_IPM)
+            dense_cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"] + PLANNER_IPM)
             dense_loss = max(d["a_delta"] - e["a_delta"] for d, e in zip(warm, dense))
-            ok &= -args.tol <= dense_loss <= 1e-4
+            dense_cg_loss = max(d["a_delta"] - e["a_delta"] for d, e in zip(warm, dense_cg))
+            ok &= -args.tol <= dense_loss <= 1e-4 and -args.tol <= dense_cg_loss <= 1e-4
+            t_py = statistics.median([b[3] for b in cl])
+            t_ipm = statistics.median([e["solve_time_secs"] for e in dense])
+            t_ipm_cg = statistics.median([e["solve_time_secs"] for e in dense_cg])
+            fallbacks = sum(e["ipm_fallbacks"] for e in dense + dense_cg)
             dense_rows.append(
                 f"{n:>3} {len(insts):>5} {statistics.median([d['links'] for d in warm]):>6.0f} "
                 f"{ms([b[3] for b in cl]):>9.3f} {ms([p['solve_time_secs'] for p in plan]):>9.3f} "
-                f"{ms([e['solve_time_secs'] for e in dense]):>9.3f} "
-                f"{statistics.median([p['solve_time_secs'] for p in plan]) / statistics.median([e['solve_time_secs'] for e in dense]):>6.1f}x "
-                f"{statistics.median([b[3] for b in cl]) / statistics.median([e['solve_time_secs'] for e in dense]):>7.1f}x "
+                f"{1e3 * t_ipm:>9.3f} {1e3 * t_ipm_cg:>9.3f} "
+                f"{statistics.median([p['solve_time_secs'] for p in plan]) / t_ipm:>6.1f}x "
+                f"{t_py / t_ipm:>7.1f}x {t_py / t_ipm_cg:>7.1f}x "
                 f"{statistics.median([p['iterations'] for p in plan]):>5.0f}/{statistics.median([e['iterations'] for e in dense]):<5.0f} "
-                f"{dense_loss:>9.1e}"
+                f"{fallbacks:>5} {dense_loss:>9.1e} {dense_cg_loss:>9.1e}"
             )
             cg_diff = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg, warm))
             cg_diff_plan = max(abs(c["a_delta"] - d["a_delta"]) for c, d in zip(cg_plan, warm))
@@ -420,30 +433,32 @@ def main():
         print(
             "links dense: kept links; clar.py solve: Clarabel's own solve_time on the dense problem; "
             "relaynet warm: dense, one workspace per N; colgen warm / plan: column generation, tolerances "
-            "1e-8 / 1e-6; rounds: Clarabel solves per instance; links: working set at the optimum; "
+            "1e-8 / 1e-6; rounds: solves of eq. (5) per instance; links: working set at the optimum; "
             "max |Δa_Δ|: colgen (plan: colgen at 1e-6) against relaynet's dense solve at 1e-8; "
             "B-a_Δ: the largest gap of colgen's certificate (its dual bound B minus its a_Δ)."
         )
         print()
         print(
-            f"the dense interior-point method (relaynet route --tol 1e-6 --dense-max-links "
-            f"{PLANNER_DENSE_MAX_LINKS}, the planner's), median ms per solve"
+            "the planner's solve: relaynet's interior-point method (relaynet route "
+            + " ".join(PLANNER_IPM)
+            + "), median ms per solve"
         )
         print(
-            f"{'N':>3} {'inst':>5} {'links':>6} {'clar.py':>9} {'relaynet':>9} {'dense':>9} "
-            f"{'plan':>7} {'clar.py':>8} {'iterations':>11} {'max loss':>9}"
+            f"{'N':>3} {'inst':>5} {'links':>6} {'clar.py':>9} {'relaynet':>9} {'ipm':>9} {'ipm':>9} "
+            f"{'plan':>7} {'clar.py':>8} {'clar.py':>8} {'iterations':>11} {'fall-':>5} {'max loss':>9} {'max loss':>9}"
         )
         print(
-            f"{'':>3} {'':>5} {'dense':>6} {'solve':>9} {'plan':>9} {'plan':>9} "
-            f"{'/dense':>7} {'/dense':>8} {'plan/dense':>11} {'vs warm':>9}"
+            f"{'':>3} {'':>5} {'dense':>6} {'solve':>9} {'plan':>9} {'plan':>9} {'colgen':>9} "
+            f"{'/ipm':>7} {'/ipm':>8} {'/colgen':>8} {'plan/ipm':>11} {'backs':>5} {'ipm':>9} {'colgen':>9}"
         )
         for row in dense_rows:
             print(row)
         print(
-            "relaynet plan: Clarabel at 1e-6; dense plan: the same with problems of at most "
-            f"{PLANNER_DENSE_MAX_LINKS} links solved by relaynet's dense interior-point method "
-            "(src/routing/ipm.rs), Clarabel above; max loss vs warm: the largest a_Δ the dense "
-            "plan solve gives up against relaynet's dense solve at 1e-8 (it may not exceed 1e-4)."
+            "relaynet plan: Clarabel at 1e-6; ipm plan: the same with relaynet's interior-point "
+            f"method (src/routing/ipm.rs): a dense Newton solve up to {PLANNER_DENSE_MAX_LINKS} links, "
+            "the low-rank one (ipm/lowrank.rs) above; ipm colgen: the same with --method colgen; "
+            "fallbacks: solves that went to Clarabel; max loss: the largest a_Δ given up against "
+            "relaynet's dense solve at 1e-8 (it may not exceed 1e-4)."
         )
         if not ok:
             sys.exit(f"a_delta disagree by more than {args.tol} (column generation: {args.colgen_tol})")

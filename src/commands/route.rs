@@ -26,12 +26,14 @@ Output: one JSON line per instance, in order:
   feasible         a_Δ ≥ 0: the routing α meets every requirement (false: it cannot)
   alpha            the routing α, (N+1)x(N+1), α_ij the share of time i sends to j
   solve_time_secs, iterations, setup_time_secs   the solve's cost
-  rounds, links    Clarabel solves, and the links of the last one: the working set at
+  rounds, links    solves of eq. (5), and the links of the last one: the working set at
                    the optimum with --method colgen, else the kept links (0 and 0 when no
                    solver ran)
   bound            with --method colgen, the certified upper bound on the optimal a_Δ
                    from the duals (a_delta ≤ optimum ≤ bound); null otherwise (and for
                    teams of fewer than 12 robots, which colgen solves dense)
+  ipm_fallbacks    solves of relaynet's interior-point method (--dense-max-links,
+                   --lowrank-max-links) that did not converge and went to Clarabel
 
 A bad instance (or file) does not stop the batch: its line is
   {\"file\": ..., \"instance\": k, \"line\": L, \"error\": ...}
@@ -74,6 +76,11 @@ pub struct Args {
     /// default) solves every problem with Clarabel.
     #[arg(long, default_value_t = 0)]
     pub dense_max_links: usize,
+    /// Solve problems over more than `--dense-max-links` and at most this many links with
+    /// the interior-point method's diagonal-plus-low-rank Newton solve; 0 (the default)
+    /// leaves them to Clarabel.
+    #[arg(long, default_value_t = 0)]
+    pub lowrank_max_links: usize,
 }
 
 /// `--method` values.
@@ -154,6 +161,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         half_duplex: args.half_duplex,
         variance: args.variance.into(),
         dense_max_links: args.dense_max_links,
+        lowrank_max_links: args.lowrank_max_links,
         ..Default::default()
     };
     if matches!(args.method, MethodArg::Colgen) {
@@ -321,6 +329,7 @@ impl Job<'_> {
             .entry(n)
             .or_insert_with(|| RoutingProblem::new(n, s.clone()));
         prob.set_r_min(s.r_min);
+        let fallbacks_before = prob.stats().ipm_fallbacks;
         let t0 = Instant::now();
         let sol = prob.solve_with(self.method, &rbar, &rvar, &inst.a_min, inst.eps)?;
         let secs = t0.elapsed().as_secs_f64();
@@ -339,6 +348,7 @@ impl Job<'_> {
             "rounds": st.last_rounds,
             "links": st.last_links,
             "bound": st.last_bound.is_finite().then_some(st.last_bound),
+            "ipm_fallbacks": st.ipm_fallbacks - fallbacks_before,
         }))
     }
 }

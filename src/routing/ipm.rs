@@ -1,4 +1,4 @@
-//! A dense primal–dual interior-point method for the small conic programs of eq. (5).
+//! A primal–dual interior-point method for the conic programs of eq. (5).
 //!
 //! # Model
 //! The problem is the one `pattern.rs` builds for Clarabel, with P = 0:
@@ -23,6 +23,10 @@
 //!   `Δz = W⁻² A Δx + g` and `Δs = W(t − W Δz)`. On a second-order cone
 //!   `W⁻² = η⁻² (2 (Jw̄)(Jw̄)ᵀ − J)`, so each cone adds `η⁻² (2uuᵀ − A_kᵀ J A_k)` to H with
 //!   `u = A_kᵀ J w̄`: sparse outer products over the few links the cone touches.
+//! - **Newton solve** ([`Newton`]). Either a dense Cholesky factorisation of H, or H
+//!   split into a block diagonal over the links plus a term of rank about 3N
+//!   (`ipm/lowrank.rs`), each solve then refined against H until its correction is
+//!   below 1e-10 of it (at most three times).
 //! - **Stop.** Clarabel's rule with its tolerances: `‖r_z‖∞ < tol_feas·max(1, ‖b‖∞ +
 //!   ‖x‖∞ + ‖s‖∞)`, `‖r_x‖∞ < tol_feas·max(1, ‖q‖∞ + ‖x‖∞ + ‖z‖∞)` and the gap
 //!   `|qᵀx + bᵀz|` below `tol_gap_abs`, or below `tol_gap_rel` times the smaller objective
@@ -35,14 +39,35 @@
 //! residual and cone bookkeeping) on a problem whose normal matrix H is at most 73 × 73.
 //! A dense Cholesky of H is cheaper. Eq. (5) is strictly feasible (α small and a_Δ very
 //! negative) and bounded (α ≤ 1), so the method needs no homogeneous embedding and no
-//! infeasibility detection. [`DenseIpm::solve`] returns false where it does not converge
-//! (iteration limit, a pivot or scaling that leaves the cone's interior), and the caller
-//! solves with Clarabel instead. Its cost grows as the cube of the links, so the planner
-//! uses it up to 56 links (`RoutingSettings::dense_max_links`), where it is faster. The dual z it returns has Clarabel's convention, so the certificates
-//! (`dual.rs`) and the column pricing (`columns.rs`) read it unchanged.
+//! infeasibility detection. [`InteriorPoint::solve`] returns false where it does not
+//! converge (iteration limit, a pivot or scaling that leaves the cone's interior), and the
+//! caller solves with Clarabel instead. The dense solve's cost grows as the cube of the
+//! links, so it serves up to `RoutingSettings::dense_max_links` links (the planner's: 56);
+//! the low-rank solve's grows as the cube of the robots, and it serves larger problems up
+//! to `RoutingSettings::lowrank_max_links`. The dual z the method returns has Clarabel's
+//! convention, so the certificates (`dual.rs`) and the column pricing (`columns.rs`) read
+//! it unchanged.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolution, SolverStatus, SupportedConeT};
+
+mod lowrank;
+
+use lowrank::LowRank;
+
+/// How the method solves its Newton systems `H Δx = r`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Newton {
+    /// A dense Cholesky factorisation of H, O(n³).
+    Dense,
+    /// H as diagonal plus low rank (`lowrank.rs`), each solve refined once against H.
+    LowRank,
+}
+
+/// Refinements of a low-rank Newton solve at most, and the relative size of a correction
+/// that ends them.
+const MAX_REFINEMENTS: usize = 3;
+const REFINEMENT_TOL: f64 = 1e-10;
 
 /// One cone of K: R₊ rows, or one second-order cone.
 #[derive(Clone, Copy, Debug)]
@@ -51,18 +76,19 @@ enum Block {
     Soc { start: usize, dim: usize },
 }
 
-/// The stopping rule and iteration limit.
+/// The stopping rule, the iteration limit and the Newton solve.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Tolerances {
+pub(crate) struct IpmSettings {
     pub gap_abs: f64,
     pub gap_rel: f64,
     pub feas: f64,
     pub max_iter: u32,
+    pub newton: Newton,
 }
 
 /// Buffers of the method, reused across solves.
 #[derive(Default)]
-pub(crate) struct DenseIpm {
+pub(crate) struct InteriorPoint {
     blocks: Vec<Block>,
     /// A by rows: row r's entries are `row_col/row_val[row_ptr[r]..row_ptr[r + 1]]`.
     row_ptr: Vec<usize>,
@@ -74,8 +100,11 @@ pub(crate) struct DenseIpm {
     /// Per second-order cone, the columns its rows touch (`cone_cols[cone_ptr[k]..]`).
     cone_ptr: Vec<usize>,
     cone_cols: Vec<usize>,
-    /// H (n × n, row-major), then its Cholesky factor in place.
+    /// The Newton solve of the current problem.
+    newton: Option<Newton>,
+    /// H (n × n, row-major), then its Cholesky factor in place ([`Newton::Dense`]).
     h: Vec<f64>,
+    lowrank: LowRank,
     x: Vec<f64>,
     s: Vec<f64>,
     z: Vec<f64>,
@@ -91,10 +120,12 @@ pub(crate) struct DenseIpm {
     t: Vec<f64>,
     m1: Vec<f64>,
     m2: Vec<f64>,
+    m3: Vec<f64>,
     n1: Vec<f64>,
+    n2: Vec<f64>,
 }
 
-impl DenseIpm {
+impl InteriorPoint {
     /// Solves the problem; on convergence writes x, s, z, the status (`Solved`) and the
     /// iterations into `out` and returns true. False when it does not converge or the
     /// cones are not R₊ and second-order ones; `out` is then unspecified.
@@ -104,11 +135,11 @@ impl DenseIpm {
         b: &[f64],
         q: &[f64],
         cones: &[SupportedConeT<f64>],
-        tol: Tolerances,
+        tol: IpmSettings,
         out: &mut DefaultSolution<f64>,
     ) -> bool {
         let (m, n) = (a.m, a.n);
-        if !self.setup(a, cones) {
+        if !self.setup(a, q, cones, tol.newton) {
             return false;
         }
         let degree = self.degree() as f64;
@@ -141,9 +172,16 @@ impl DenseIpm {
         false
     }
 
-    /// The cone layout, A by rows and each second-order cone's columns. False for a cone
-    /// other than R₊ and Q, or a size mismatch.
-    fn setup(&mut self, a: &CscMatrix<f64>, cones: &[SupportedConeT<f64>]) -> bool {
+    /// The cone layout, A by rows, each second-order cone's columns and the Newton
+    /// solve's structure. False for a cone other than R₊ and Q, a size mismatch, or a
+    /// structure the low-rank solve does not take.
+    fn setup(
+        &mut self,
+        a: &CscMatrix<f64>,
+        q: &[f64],
+        cones: &[SupportedConeT<f64>],
+        newton: Newton,
+    ) -> bool {
         let (m, n) = (a.m, a.n);
         self.blocks.clear();
         let mut row = 0;
@@ -176,19 +214,53 @@ impl DenseIpm {
             &mut self.t,
             &mut self.m1,
             &mut self.m2,
+            &mut self.m3,
         ] {
             v.clear();
             v.resize(m, 0.0);
         }
-        for v in [&mut self.dx, &mut self.rx, &mut self.n1] {
+        for v in [&mut self.dx, &mut self.rx, &mut self.n1, &mut self.n2] {
             v.clear();
             v.resize(n, 0.0);
         }
         self.eta.clear();
         self.eta.resize(self.blocks.len(), 1.0);
-        self.h.clear();
-        self.h.resize(n * n, 0.0);
-        true
+        self.newton = Some(newton);
+        match newton {
+            Newton::Dense => {
+                self.h.clear();
+                self.h.resize(n * n, 0.0);
+                true
+            }
+            Newton::LowRank => {
+                let rows = Rows {
+                    ptr: &self.row_ptr,
+                    col: &self.row_col,
+                    val: &self.row_val,
+                };
+                self.lowrank
+                    .setup(&rows, &self.blocks, &self.cone_ptr, &self.cone_cols, q)
+            }
+        }
+    }
+
+    /// Factors H for the current scaling. False on a non-positive pivot.
+    fn factor(&mut self) -> bool {
+        match self.newton {
+            Some(Newton::Dense) => {
+                self.assemble();
+                cholesky(&mut self.h, self.x.len())
+            }
+            Some(Newton::LowRank) => {
+                let rows = Rows {
+                    ptr: &self.row_ptr,
+                    col: &self.row_col,
+                    val: &self.row_val,
+                };
+                self.lowrank.factor(&rows, &self.blocks, &self.w, &self.eta)
+            }
+            None => false,
+        }
     }
 
     /// CSR of A from its CSC form.
@@ -285,8 +357,7 @@ impl DenseIpm {
         }
         let (blocks, w, eta) = (&self.blocks, &self.w, &self.eta);
         apply_w(blocks, w, eta, &self.z, &mut self.lam, false);
-        self.assemble();
-        if !cholesky(&mut self.h, self.x.len()) {
+        if !self.factor() {
             return false;
         }
         let sz = dot(&self.s, &self.z);
@@ -410,6 +481,11 @@ impl DenseIpm {
             t,
             m1,
             m2,
+            m3,
+            n1,
+            n2,
+            newton,
+            lowrank,
             ..
         } = self;
         let rows = Rows {
@@ -429,7 +505,27 @@ impl DenseIpm {
             *d = -r;
         }
         rows.sub_transposed(m2, dx);
-        cholesky_solve(h, n, dx);
+        match newton {
+            Some(Newton::Dense) => cholesky_solve(h, n, dx),
+            _ => {
+                // Refinement against H = Aᵀ W⁻² A: Δx += H⁻¹(rhs − H Δx), until the
+                // correction is negligible.
+                n2.copy_from_slice(dx);
+                lowrank.solve(dx);
+                for _ in 0..MAX_REFINEMENTS {
+                    n1.copy_from_slice(n2);
+                    rows.product(dx, m1);
+                    scale(m1, m3, true);
+                    scale(m3, m1, true);
+                    rows.sub_transposed(m1, n1);
+                    lowrank.solve(n1);
+                    axpy(1.0, n1, dx);
+                    if inf_norm(n1) <= REFINEMENT_TOL * inf_norm(dx) {
+                        break;
+                    }
+                }
+            }
+        }
         // Δz = W⁻¹(W⁻¹ A Δx) + g.
         rows.product(dx, m1);
         scale(m1, dz, true);
@@ -471,6 +567,16 @@ struct Rows<'a> {
 }
 
 impl Rows<'_> {
+    /// Row r's columns.
+    fn cols(&self, r: usize) -> &[usize] {
+        &self.col[self.ptr[r]..self.ptr[r + 1]]
+    }
+
+    /// Row r's values.
+    fn vals(&self, r: usize) -> &[f64] {
+        &self.val[self.ptr[r]..self.ptr[r + 1]]
+    }
+
     /// out = A v.
     fn product(&self, v: &[f64], out: &mut [f64]) {
         for (r, o) in out.iter_mut().enumerate() {
@@ -719,6 +825,12 @@ fn cholesky(h: &mut [f64], n: usize) -> bool {
 
 /// Solves L Lᵀ y = rhs in place.
 fn cholesky_solve(l: &[f64], n: usize, rhs: &mut [f64]) {
+    forward(l, n, rhs);
+    backward(l, n, rhs);
+}
+
+/// Solves L y = rhs in place (L in the lower triangle of the n × n `l`).
+fn forward(l: &[f64], n: usize, rhs: &mut [f64]) {
     for i in 0..n {
         let (done, rest) = rhs.split_at_mut(i);
         let mut v = rest[0];
@@ -727,6 +839,10 @@ fn cholesky_solve(l: &[f64], n: usize, rhs: &mut [f64]) {
         }
         rest[0] = v / l[i * n + i];
     }
+}
+
+/// Solves Lᵀ y = rhs in place.
+fn backward(l: &[f64], n: usize, rhs: &mut [f64]) {
     for i in (0..n).rev() {
         let (head, done) = rhs.split_at_mut(i + 1);
         let mut v = head[i];
@@ -793,6 +909,117 @@ mod tests {
         assert!(jordan_divide(&blocks, &lam, &r, &mut back));
         for k in 0..3 {
             assert!((back[k] - t[k]).abs() < 1e-12);
+        }
+    }
+
+    /// A pattern over a random link set of `n` robots with random rates.
+    fn random_pattern(
+        rng: &mut rand::rngs::StdRng,
+        n: usize,
+        half_duplex: bool,
+        copies: usize,
+        reciprocal: bool,
+        lp: bool,
+    ) -> crate::routing::pattern::Pattern {
+        use crate::routing::pattern::{Pattern, link_bit, mask_words, set_bit};
+        use nalgebra::DMatrix;
+        use rand::RngExt;
+        let n1 = n + 1;
+        let mut mask = vec![0; mask_words(n1)];
+        for i in 1..n1 {
+            // Robot n keeps no link, so that its row −a_min − a_Δ ≥ 0 touches a_Δ alone.
+            for j in (0..n1).filter(|&j| j != i && i != n && j != n) {
+                if rng.random_bool(0.7) {
+                    set_bit(&mut mask, link_bit(n1, i, j));
+                }
+            }
+        }
+        let mut pat = Pattern::build(n1, &mask, half_duplex, lp, copies, reciprocal);
+        let rates: Vec<_> = (0..copies)
+            .map(|_| {
+                let rbar = DMatrix::from_fn(n1, n1, |_, _| rng.random_range(0.05..1.0));
+                let rvar = DMatrix::from_fn(n1, n1, |_, _| rng.random_range(0.001..0.05));
+                (rbar, rvar)
+            })
+            .collect();
+        let refs: Vec<_> = rates.iter().map(|(r, v)| (r, v)).collect();
+        let a_min: Vec<f64> = (0..n1).map(|i| 0.1 * i as f64).collect();
+        pat.fill_copies(&refs, &a_min, 0.84);
+        pat
+    }
+
+    /// A random point in the interior of K.
+    fn interior(rng: &mut rand::rngs::StdRng, blocks: &[Block], m: usize) -> Vec<f64> {
+        use rand::RngExt;
+        let mut v: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..1.0)).collect();
+        for block in blocks {
+            match *block {
+                Block::Nonneg { start, len } => {
+                    for x in &mut v[start..start + len] {
+                        *x = rng.random_range(0.01..2.0);
+                    }
+                }
+                Block::Soc { start, dim } => {
+                    let tail = v[start + 1..start + dim].iter().map(|x| x * x).sum::<f64>();
+                    v[start] = tail.sqrt() + rng.random_range(0.01..1.0);
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn the_low_rank_solve_matches_the_dense_cholesky() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        for (half_duplex, copies, reciprocal, lp) in [
+            (false, 1, false, false),
+            (true, 1, false, false),
+            (false, 1, true, false),
+            (false, 2, false, false),
+            (true, 2, true, false),
+            (false, 1, false, true),
+            (true, 1, false, true),
+        ] {
+            for case in 0..20 {
+                let n = 2 + case % 6;
+                let pat = random_pattern(&mut rng, n, half_duplex, copies, reciprocal, lp);
+                let (m, n) = (pat.a.m, pat.a.n);
+                let mut ipm = InteriorPoint::default();
+                assert!(ipm.setup(&pat.a, &pat.q, &pat.cones, Newton::Dense));
+                ipm.x.resize(n, 0.0);
+                let (s, z) = (
+                    interior(&mut rng, &ipm.blocks, m),
+                    interior(&mut rng, &ipm.blocks, m),
+                );
+                assert!(scaling(&ipm.blocks, &s, &z, &mut ipm.w, &mut ipm.eta));
+                ipm.assemble();
+                assert!(cholesky(&mut ipm.h, n));
+                let rhs: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let mut dense = rhs.clone();
+                cholesky_solve(&ipm.h, n, &mut dense);
+                let rows = Rows {
+                    ptr: &ipm.row_ptr,
+                    col: &ipm.row_col,
+                    val: &ipm.row_val,
+                };
+                let mut lowrank = LowRank::default();
+                assert!(
+                    lowrank.setup(&rows, &ipm.blocks, &ipm.cone_ptr, &ipm.cone_cols, &pat.q),
+                    "{half_duplex} {copies} {reciprocal} {lp} {case}"
+                );
+                assert!(lowrank.factor(&rows, &ipm.blocks, &ipm.w, &ipm.eta));
+                let mut x = rhs.clone();
+                lowrank.solve(&mut x);
+                let scale = inf_norm(&dense).max(1.0);
+                for (a, b) in x.iter().zip(&dense) {
+                    assert!(
+                        (a - b).abs() < 1e-8 * scale,
+                        "half duplex {half_duplex}, copies {copies}, reciprocal {reciprocal}, \
+                         LP {lp}, case {case}: {a} against {b}"
+                    );
+                }
+            }
         }
     }
 

@@ -1,82 +1,130 @@
-//! The dense interior-point method (`ipm.rs`) against Clarabel on random instances of
-//! eq. (5) in each of its forms.
+//! The interior-point method (`ipm.rs`), with either Newton solve, against Clarabel on
+//! random instances of eq. (5) in each of its forms.
 
 use super::tests::{bound_holds_at, perturbed, random_instance, tight_certificate, tight_with};
 use super::*;
 use rand::SeedableRng;
 
-/// The planning settings with every problem of up to 1000 links solved densely.
-fn dense(variance: Variance, half_duplex: bool) -> RoutingSettings {
+/// The planning settings with every problem of up to 1000 links solved by the
+/// interior-point method with the given Newton solve.
+fn ipm(newton: Newton, variance: Variance, half_duplex: bool) -> RoutingSettings {
+    let (dense_max_links, lowrank_max_links) = match newton {
+        Newton::Dense => (1000, 0),
+        Newton::LowRank => (0, 1000),
+    };
     RoutingSettings {
-        dense_max_links: 1000,
+        dense_max_links,
+        lowrank_max_links,
         variance,
         half_duplex,
         ..RoutingSettings::planning()
     }
 }
 
+const NEWTON: [Newton; 2] = [Newton::Dense, Newton::LowRank];
+
 #[test]
-fn the_dense_method_reaches_clarabels_optimum_in_every_form() {
+fn the_interior_point_method_reaches_clarabels_optimum_in_every_form() {
+    for newton in NEWTON {
+        for (variance, half_duplex) in [
+            (Variance::Independent, false),
+            (Variance::Reciprocal, false),
+            (Variance::Independent, true),
+        ] {
+            reaches_clarabels_optimum(newton, variance, half_duplex, &[1, 3, 5, 6], 150);
+        }
+    }
+    // Larger teams, where the planner uses the low-rank solve.
     for (variance, half_duplex) in [
         (Variance::Independent, false),
         (Variance::Reciprocal, false),
         (Variance::Independent, true),
     ] {
-        for n in [1usize, 3, 5, 6] {
-            let mut rng = rand::rngs::StdRng::seed_from_u64(23 + n as u64);
-            let mut fast = RoutingProblem::new(n, dense(variance, half_duplex));
-            let mut exact = RoutingProblem::new(
-                n,
-                RoutingSettings {
-                    half_duplex,
-                    ..tight_with(variance)
-                },
+        reaches_clarabels_optimum(Newton::LowRank, variance, half_duplex, &[10, 16], 20);
+    }
+}
+
+/// `cases` random instances per team size in `sizes`, solved by the interior-point method
+/// with `newton` and by Clarabel at tight tolerances.
+fn reaches_clarabels_optimum(
+    newton: Newton,
+    variance: Variance,
+    half_duplex: bool,
+    sizes: &[usize],
+    cases: usize,
+) {
+    for &n in sizes {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(23 + n as u64);
+        let mut fast = RoutingProblem::new(n, ipm(newton, variance, half_duplex));
+        let mut exact = RoutingProblem::new(
+            n,
+            RoutingSettings {
+                half_duplex,
+                ..tight_with(variance)
+            },
+        );
+        for k in 0..cases {
+            let (rbar, rvar) = random_instance(&mut rng, n + 1);
+            let mut a_min = vec![0.0; n + 1];
+            a_min[n] = 0.1 + 0.1 * (k % 6) as f64;
+            let f = fast.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
+            let e = exact.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
+            let what =
+                format!("{newton:?}, {variance:?}, half duplex {half_duplex}, N = {n}, case {k}");
+            // f is the exact margin of a feasible α, so it cannot beat the optimum.
+            assert!(
+                f.a_delta <= e.a_delta + 1e-8,
+                "{what}: {} above {}",
+                f.a_delta,
+                e.a_delta
             );
-            for k in 0..150 {
-                let (rbar, rvar) = random_instance(&mut rng, n + 1);
-                let mut a_min = vec![0.0; n + 1];
-                a_min[n] = 0.1 + 0.1 * (k % 6) as f64;
-                let f = fast.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
-                let e = exact.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
-                let what = format!("{variance:?}, half duplex {half_duplex}, N = {n}, case {k}");
-                // f is the exact margin of a feasible α, so it cannot beat the optimum.
-                assert!(
-                    f.a_delta <= e.a_delta + 1e-8,
-                    "{what}: {} above {}",
-                    f.a_delta,
-                    e.a_delta
-                );
-                assert!(
-                    e.a_delta - f.a_delta < 2e-6,
-                    "{what}: lost {}",
-                    e.a_delta - f.a_delta
-                );
-                // The discounted LP's α is not unique, so its optimum is compared.
-                let method = RoutingMethod::Discounted;
-                fast.solve_with(method, &rbar, &rvar, &a_min, 0.8).unwrap();
-                exact.solve_with(method, &rbar, &rvar, &a_min, 0.8).unwrap();
-                let (f, e) = (
-                    fast.stats().last_solver_a_delta,
-                    exact.stats().last_solver_a_delta,
-                );
-                // NaN on both sides: no link kept, no solver ran.
-                let same = (f.is_nan() && e.is_nan()) || (f - e).abs() < 2e-6;
-                assert!(same, "{what}, LP: {f} against {e}");
-            }
-            let st = fast.stats();
-            // Every solve converged without Clarabel: no fallback, no solver built.
-            assert_eq!(
-                (st.ipm_fallbacks, st.solver_builds),
-                (0, 0),
-                "{variance:?}, N = {n}"
+            assert!(
+                e.a_delta - f.a_delta < 2e-6,
+                "{what}: lost {}",
+                e.a_delta - f.a_delta
             );
-            assert!(st.solves >= 300);
+            // The discounted LP's α is not unique, so its optimum is compared.
+            let method = RoutingMethod::Discounted;
+            fast.solve_with(method, &rbar, &rvar, &a_min, 0.8).unwrap();
+            exact.solve_with(method, &rbar, &rvar, &a_min, 0.8).unwrap();
+            let (f, e) = (
+                fast.stats().last_solver_a_delta,
+                exact.stats().last_solver_a_delta,
+            );
+            // NaN on both sides: no link kept, no solver ran.
+            let same = (f.is_nan() && e.is_nan()) || (f - e).abs() < 2e-6;
+            assert!(same, "{what}, LP: {f} against {e}");
         }
+        let st = fast.stats();
+        // Every solve converged without Clarabel, and a solver was built only for the LP
+        // above the dense method's bound.
+        // The reciprocal variance's shared deviation rows leave the low-rank split's D
+        // nearly singular along a pair where both directions carry traffic, and a few
+        // of those solves go to Clarabel (ipm/lowrank.rs).
+        let allowed = match (newton, variance) {
+            (Newton::LowRank, Variance::Reciprocal) => cases / 10,
+            _ => 0,
+        };
+        assert!(
+            st.ipm_fallbacks <= allowed as u64,
+            "{newton:?}, {variance:?}, N = {n}: {} fallbacks",
+            st.ipm_fallbacks
+        );
+        if newton == Newton::Dense {
+            assert_eq!(st.solver_builds, 0, "{variance:?}, N = {n}");
+        }
+        assert!(st.solves >= 2 * cases as u64);
     }
 }
 
 #[test]
-fn the_dense_methods_duals_give_valid_certificates() {
+fn the_interior_point_methods_duals_give_valid_certificates() {
+    for newton in NEWTON {
+        duals_give_valid_certificates(newton);
+    }
+}
+
+fn duals_give_valid_certificates(newton: Newton) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(31);
     let (n, eps) = (5, 0.8);
     let kappa = norm_ppf(eps);
@@ -86,9 +134,13 @@ fn the_dense_methods_duals_give_valid_certificates() {
         let (rbar, rvar) = random_instance(&mut rng, n + 1);
         let mut a_min = vec![0.0; n + 1];
         a_min[n] = 0.2 + 0.6 * (case % 5) as f64 / 4.0;
-        let mut prob = RoutingProblem::new(n, dense(Variance::Independent, false));
+        let mut prob = RoutingProblem::new(n, ipm(newton, Variance::Independent, false));
         let sol = prob.solve(&rbar, &rvar, &a_min, eps).unwrap();
-        assert_eq!(prob.stats().solver_builds, 0, "case {case}: Clarabel ran");
+        assert_eq!(
+            prob.stats().solver_builds,
+            0,
+            "{newton:?}, case {case}: Clarabel ran"
+        );
         // Tight where it was solved, within the planning tolerances.
         let rates = (&rbar, &rvar);
         let Some(cert) = tight_certificate(&prob, &sol, rates, &a_min, kappa, r_min, 1e-5, case)
@@ -108,10 +160,16 @@ fn the_dense_methods_duals_give_valid_certificates() {
 }
 
 #[test]
-fn dense_joint_solves_match_clarabels() {
+fn joint_solves_match_clarabels() {
+    for newton in NEWTON {
+        joint_solves_match(newton);
+    }
+}
+
+fn joint_solves_match(newton: Newton) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(37);
     let (n, eps) = (4, 0.8);
-    let mut fast = RoutingProblem::new(n, dense(Variance::Independent, false));
+    let mut fast = RoutingProblem::new(n, ipm(newton, Variance::Independent, false));
     let mut exact = RoutingProblem::new(n, tight_with(Variance::Independent));
     let (mut f, mut e) = (RoutingSolution::empty(n), RoutingSolution::empty(n));
     for case in 0..100 {
@@ -126,27 +184,36 @@ fn dense_joint_solves_match_clarabels() {
             .unwrap();
         assert!(
             f.a_delta <= e.a_delta + 1e-8 && e.a_delta - f.a_delta < 2e-6,
-            "case {case}: {} against {}",
+            "{newton:?}, case {case}: {} against {}",
             f.a_delta,
             e.a_delta
         );
     }
-    assert_eq!(fast.stats().solver_builds, 0);
+    assert_eq!(fast.stats().solver_builds, 0, "{newton:?}");
 }
 
 #[test]
-fn above_the_link_bound_clarabel_solves() {
+fn the_link_bounds_choose_the_solver() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(41);
     let n = 5;
-    let settings = RoutingSettings {
-        dense_max_links: 3,
-        ..RoutingSettings::planning()
-    };
-    let mut prob = RoutingProblem::new(n, settings);
     let (rbar, rvar) = random_instance(&mut rng, n + 1);
     let mut a_min = vec![0.0; n + 1];
     a_min[n] = 0.2;
-    prob.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
-    let st = prob.stats();
-    assert_eq!((st.solver_builds, st.ipm_fallbacks), (1, 0));
+    // (dense_max_links, lowrank_max_links) → Clarabel solvers built.
+    for (dense, lowrank, builds) in [(3, 0, 1), (3, 1000, 0), (1000, 0, 0), (3, 4, 1)] {
+        let settings = RoutingSettings {
+            dense_max_links: dense,
+            lowrank_max_links: lowrank,
+            ..RoutingSettings::planning()
+        };
+        let mut prob = RoutingProblem::new(n, settings);
+        prob.solve(&rbar, &rvar, &a_min, 0.8).unwrap();
+        let st = prob.stats();
+        assert!(st.last_links > 4, "{} links", st.last_links);
+        assert_eq!(
+            (st.solver_builds, st.ipm_fallbacks),
+            (builds, 0),
+            "dense_max_links {dense}, lowrank_max_links {lowrank}"
+        );
+    }
 }

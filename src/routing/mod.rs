@@ -151,7 +151,7 @@ pub use columns::SUPPORT_MIN;
 use columns::{Pricing, best_links};
 pub use dual::DualCertificate;
 pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin, two_way_pairs};
-use ipm::{DenseIpm, Tolerances};
+use ipm::{InteriorPoint, IpmSettings, Newton};
 use pattern::{Duals, Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
 
@@ -362,6 +362,12 @@ pub struct RoutingSettings {
     /// Clarabel, which then solves only where that method does not converge. Default 0
     /// (Clarabel everywhere); [`PLANNING_DENSE_MAX_LINKS`] in [`planning`](Self::planning).
     pub dense_max_links: usize,
+    /// Problems over more than `dense_max_links` and at most this many links are solved
+    /// by the same interior-point method with H split into diagonal plus low rank
+    /// (`ipm/lowrank.rs`), whose cost grows with the robots rather than the links (the
+    /// SOCP only; the discounted LP goes to Clarabel). Default 0 (off);
+    /// [`PLANNING_LOWRANK_MAX_LINKS`] in [`planning`](Self::planning).
+    pub lowrank_max_links: usize,
 }
 
 impl Default for RoutingSettings {
@@ -389,6 +395,7 @@ impl Default for RoutingSettings {
             columns_min_robots: 12,
             variance: Variance::Independent,
             dense_max_links: 0,
+            lowrank_max_links: 0,
         }
     }
 }
@@ -400,6 +407,11 @@ pub const PLANNING_COLUMNS_MIN_ROBOTS: usize = 20;
 /// The planner solves problems over at most this many links (every team of up to 7
 /// robots) by the dense interior-point method of `ipm.rs` ([`RoutingSettings::planning`]).
 pub const PLANNING_DENSE_MAX_LINKS: usize = 56;
+
+/// The planner solves larger problems, up to this many links (every team of up to 1000
+/// robots), by the interior-point method with the low-rank Newton solve
+/// ([`RoutingSettings::planning`]).
+pub const PLANNING_LOWRANK_MAX_LINKS: usize = 1_000_000;
 
 impl RoutingSettings {
     /// Settings for planning, the defaults of the planner and of a world file's
@@ -418,7 +430,9 @@ impl RoutingSettings {
     /// (`docs/routing.md` has the measurements); smaller teams, and so every golden plan,
     /// solve dense. Problems over at most [`PLANNING_DENSE_MAX_LINKS`] links solve by the
     /// dense interior-point method (`ipm.rs`), 2 to 4 times faster than Clarabel for
-    /// teams of up to 6 robots (`docs/routing.md`).
+    /// teams of up to 6 robots, and larger ones by the same method with the low-rank
+    /// Newton solve, 1.5 to 3 times faster than Clarabel from 8 to 32 robots
+    /// (`docs/routing.md`).
     pub fn planning() -> Self {
         Self {
             tol_gap_abs: 1e-6,
@@ -428,7 +442,22 @@ impl RoutingSettings {
             columns: Columns::Generated,
             columns_min_robots: PLANNING_COLUMNS_MIN_ROBOTS,
             dense_max_links: PLANNING_DENSE_MAX_LINKS,
+            lowrank_max_links: PLANNING_LOWRANK_MAX_LINKS,
             ..Self::default()
+        }
+    }
+
+    /// The interior-point method's Newton solve for a problem over `links` links (of the
+    /// discounted LP with `lp`), or None for Clarabel. The LP keeps to the dense solve:
+    /// with no deviation rows, D is the α ≥ 0 rows' alone and spreads too far for the
+    /// low-rank eliminations near a degenerate optimum.
+    fn newton(&self, links: usize, lp: bool) -> Option<Newton> {
+        if links <= self.dense_max_links {
+            Some(Newton::Dense)
+        } else if !lp && links <= self.lowrank_max_links {
+            Some(Newton::LowRank)
+        } else {
+            None
         }
     }
 
@@ -514,8 +543,8 @@ pub struct RoutingStats {
     /// Column-generation solves that reached `columns_max_rounds` (or whose round failed)
     /// and were solved dense.
     pub dense_fallbacks: u64,
-    /// Solves of the dense interior-point method (`dense_max_links`) that did not
-    /// converge and were solved by Clarabel.
+    /// Solves of the interior-point method (`dense_max_links`, `lowrank_max_links`)
+    /// that did not converge and were solved by Clarabel.
     pub ipm_fallbacks: u64,
     /// Calls of [`RoutingProblem::proves_infeasible`].
     pub screens: u64,
@@ -595,8 +624,8 @@ pub struct RoutingProblem {
     scratch: Vec<(f64, usize)>,
     /// Whether `duals` holds the duals of an earlier column-generation solve.
     have_duals: bool,
-    /// The dense interior-point method's buffers.
-    ipm: DenseIpm,
+    /// The interior-point method's buffers.
+    ipm: InteriorPoint,
 }
 
 impl RoutingProblem {
@@ -623,7 +652,7 @@ impl RoutingProblem {
             duals: Duals::zeros(n1),
             scratch: Vec::new(),
             have_duals: false,
-            ipm: DenseIpm::default(),
+            ipm: InteriorPoint::default(),
         }
     }
 
@@ -1073,10 +1102,12 @@ impl RoutingProblem {
             _ => unreachable!("one or two configurations"),
         };
         let t1 = Instant::now();
-        let small = pat.links.len() <= self.settings.dense_max_links;
-        pat.dense_solved = small && solve_dense_ipm(pat, &self.settings, &mut self.ipm);
+        let newton = self.settings.newton(pat.links.len(), lp);
+        let small = newton.is_some();
+        pat.ipm_solved =
+            newton.is_some_and(|newton| solve_ipm(pat, &self.settings, newton, &mut self.ipm));
         self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
-        if !pat.dense_solved {
+        if !pat.ipm_solved {
             if small {
                 self.stats.ipm_fallbacks += 1;
             }
@@ -1209,18 +1240,24 @@ fn prepare_solver(
     }
 }
 
-/// Solves `pat`'s current values with the dense interior-point method into
-/// `pat.dense_solution`. False when it does not converge.
-fn solve_dense_ipm(pat: &mut Pattern, settings: &RoutingSettings, ipm: &mut DenseIpm) -> bool {
-    let tol = Tolerances {
+/// Solves `pat`'s current values with relaynet's interior-point method into
+/// `pat.ipm_solution`. False when it does not converge.
+fn solve_ipm(
+    pat: &mut Pattern,
+    settings: &RoutingSettings,
+    newton: Newton,
+    ipm: &mut InteriorPoint,
+) -> bool {
+    let tol = IpmSettings {
         gap_abs: settings.tol_gap_abs,
         gap_rel: settings.tol_gap_rel,
         feas: settings.tol_feas,
         max_iter: settings.max_iter,
+        newton,
     };
     let (m, n) = (pat.a.m, pat.a.n);
     let out = pat
-        .dense_solution
+        .ipm_solution
         .get_or_insert_with(|| DefaultSolution::new(n, m));
     ipm.solve(&pat.a, &pat.b, &pat.q, &pat.cones, tol, out)
 }

@@ -82,10 +82,10 @@ pub(crate) struct Pattern {
     pub cones: Vec<SupportedConeT<f64>>,
     /// The solver set up on this pattern, when solver reuse is on.
     pub solver: Option<DefaultSolver<f64>>,
-    /// The dense interior-point method's solution of the last values, and whether it
+    /// relaynet's interior-point method's solution of the last values, and whether it
     /// solved them (else `solver` did).
-    pub dense_solution: Option<DefaultSolution<f64>>,
-    pub dense_solved: bool,
+    pub ipm_solution: Option<DefaultSolution<f64>>,
+    pub ipm_solved: bool,
     /// Logical clock of the last use, for LRU eviction.
     pub last_used: u64,
     /// The rate unit of the last [`fill`](Self::fill): every cone row is divided by it.
@@ -339,11 +339,11 @@ impl Columns {
 }
 
 impl Pattern {
-    /// The solution of the last solve on this pattern: the dense interior-point method's
+    /// The solution of the last solve on this pattern: the interior-point method's
     /// when it solved, else the Clarabel solver's.
     pub fn solution(&self) -> Option<&DefaultSolution<f64>> {
-        if self.dense_solved {
-            self.dense_solution.as_ref()
+        if self.ipm_solved {
+            self.ipm_solution.as_ref()
         } else {
             self.solver.as_ref().map(|s| &s.solution)
         }
@@ -393,8 +393,8 @@ impl Pattern {
             b,
             cones: rows.cones,
             solver: None,
-            dense_solution: None,
-            dense_solved: false,
+            ipm_solution: None,
+            ipm_solved: false,
             last_used: 0,
             unit: 1.0,
             reciprocal,
