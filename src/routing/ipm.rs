@@ -23,10 +23,10 @@
 //!   `Δz = W⁻² A Δx + g` and `Δs = W(t − W Δz)`. On a second-order cone
 //!   `W⁻² = η⁻² (2 (Jw̄)(Jw̄)ᵀ − J)`, so each cone adds `η⁻² (2uuᵀ − A_kᵀ J A_k)` to H with
 //!   `u = A_kᵀ J w̄`: sparse outer products over the few links the cone touches.
-//! - **Newton solve** ([`Newton`]). Either a dense Cholesky factorisation of H, or H
-//!   split into a block diagonal over the links plus a term of rank about 3N
-//!   (`ipm/lowrank.rs`), each solve then refined against H until its correction is
-//!   below 1e-10 of it (at most three times).
+//! - **Newton solve** ([`Newton`]). Either a dense Cholesky factorisation of H, or
+//!   conjugate gradients on H preconditioned by H split into a block diagonal over the
+//!   links plus a term of rank about 3N (`ipm/lowrank.rs`), until a step changes Δx by
+//!   less than 1e-10 of it (at most eight steps).
 //! - **Stop.** Clarabel's rule with its tolerances: `‖r_z‖∞ < tol_feas·max(1, ‖b‖∞ +
 //!   ‖x‖∞ + ‖s‖∞)`, `‖r_x‖∞ < tol_feas·max(1, ‖q‖∞ + ‖x‖∞ + ‖z‖∞)` and the gap
 //!   `|qᵀx + bᵀz|` below `tol_gap_abs`, or below `tol_gap_rel` times the smaller objective
@@ -64,9 +64,9 @@ pub(crate) enum Newton {
     LowRank,
 }
 
-/// Refinements of a low-rank Newton solve at most, and the relative size of a correction
-/// that ends them.
-const MAX_REFINEMENTS: usize = 3;
+/// Conjugate-gradient steps of a low-rank Newton solve at most, and the relative size of
+/// a step that ends them.
+const MAX_REFINEMENTS: usize = 8;
 const REFINEMENT_TOL: f64 = 1e-10;
 
 /// One cone of K: R₊ rows, or one second-order cone.
@@ -120,9 +120,104 @@ pub(crate) struct InteriorPoint {
     t: Vec<f64>,
     m1: Vec<f64>,
     m2: Vec<f64>,
-    m3: Vec<f64>,
     n1: Vec<f64>,
     n2: Vec<f64>,
+    cg: CgBuffers,
+}
+
+/// The conjugate-gradient method's vectors: r, z, p, q over x, and two over the rows.
+#[derive(Default)]
+struct CgBuffers {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    row_a: Vec<f64>,
+    row_b: Vec<f64>,
+}
+
+impl CgBuffers {
+    fn resize(&mut self, m: usize, n: usize) {
+        for (v, len) in [
+            (&mut self.r, n),
+            (&mut self.z, n),
+            (&mut self.p, n),
+            (&mut self.q, n),
+            (&mut self.row_a, m),
+            (&mut self.row_b, m),
+        ] {
+            v.clear();
+            v.resize(len, 0.0);
+        }
+    }
+}
+
+/// H = Aᵀ W⁻² A as an operator.
+struct Normal<'a> {
+    rows: &'a Rows<'a>,
+    blocks: &'a [Block],
+    w: &'a [f64],
+    eta: &'a [f64],
+}
+
+impl Normal<'_> {
+    /// out = H v, with `row_a`, `row_b` as scratch over the rows.
+    fn apply(&self, v: &[f64], out: &mut [f64], row_a: &mut [f64], row_b: &mut [f64]) {
+        self.rows.product(v, row_a);
+        apply_w(self.blocks, self.w, self.eta, row_a, row_b, true);
+        apply_w(self.blocks, self.w, self.eta, row_b, row_a, true);
+        out.fill(0.0);
+        self.rows.sub_transposed(row_a, out);
+        for o in out.iter_mut() {
+            *o = -*o;
+        }
+    }
+
+    /// Solves H x = b by conjugate gradients preconditioned with the low-rank solve,
+    /// which is close to H⁻¹, so that a few iterations recover the accuracy its
+    /// eliminations lose near convergence. Stops when a step changes x by less than
+    /// [`REFINEMENT_TOL`] of it, or after [`MAX_REFINEMENTS`] steps.
+    fn pcg(&self, lowrank: &mut LowRank, b: &[f64], x: &mut [f64], cg: &mut CgBuffers) {
+        let CgBuffers {
+            r,
+            z,
+            p,
+            q,
+            row_a,
+            row_b,
+        } = cg;
+        x.copy_from_slice(b);
+        lowrank.solve(x);
+        self.apply(x, q, row_a, row_b);
+        for ((r, b), q) in r.iter_mut().zip(b).zip(q.iter()) {
+            *r = b - q;
+        }
+        z.copy_from_slice(r);
+        lowrank.solve(z);
+        p.copy_from_slice(z);
+        let mut rz = dot(r, z);
+        for _ in 0..MAX_REFINEMENTS {
+            self.apply(p, q, row_a, row_b);
+            let pq = dot(p, q);
+            if !(pq > 0.0 && rz.is_finite()) {
+                return;
+            }
+            let alpha = rz / pq;
+            axpy(alpha, p, x);
+            axpy(-alpha, q, r);
+            if alpha.abs() * inf_norm(p) <= REFINEMENT_TOL * inf_norm(x) {
+                return;
+            }
+            z.copy_from_slice(r);
+            lowrank.solve(z);
+            let rz_next = dot(r, z);
+            let beta = rz_next / rz;
+            rz = rz_next;
+            for (p, z) in p.iter_mut().zip(z.iter()) {
+                *p = z + beta * *p;
+            }
+        }
+    }
 }
 
 impl InteriorPoint {
@@ -214,7 +309,6 @@ impl InteriorPoint {
             &mut self.t,
             &mut self.m1,
             &mut self.m2,
-            &mut self.m3,
         ] {
             v.clear();
             v.resize(m, 0.0);
@@ -225,6 +319,7 @@ impl InteriorPoint {
         }
         self.eta.clear();
         self.eta.resize(self.blocks.len(), 1.0);
+        self.cg.resize(m, n);
         self.newton = Some(newton);
         match newton {
             Newton::Dense => {
@@ -481,11 +576,10 @@ impl InteriorPoint {
             t,
             m1,
             m2,
-            m3,
-            n1,
             n2,
             newton,
             lowrank,
+            cg,
             ..
         } = self;
         let rows = Rows {
@@ -508,22 +602,14 @@ impl InteriorPoint {
         match newton {
             Some(Newton::Dense) => cholesky_solve(h, n, dx),
             _ => {
-                // Refinement against H = Aᵀ W⁻² A: Δx += H⁻¹(rhs − H Δx), until the
-                // correction is negligible.
+                let normal = Normal {
+                    rows: &rows,
+                    blocks,
+                    w,
+                    eta,
+                };
                 n2.copy_from_slice(dx);
-                lowrank.solve(dx);
-                for _ in 0..MAX_REFINEMENTS {
-                    n1.copy_from_slice(n2);
-                    rows.product(dx, m1);
-                    scale(m1, m3, true);
-                    scale(m3, m1, true);
-                    rows.sub_transposed(m1, n1);
-                    lowrank.solve(n1);
-                    axpy(1.0, n1, dx);
-                    if inf_norm(n1) <= REFINEMENT_TOL * inf_norm(dx) {
-                        break;
-                    }
-                }
+                normal.pcg(lowrank, n2, dx, cg);
             }
         }
         // Δz = W⁻¹(W⁻¹ A Δx) + g.

@@ -98,18 +98,7 @@ fn reaches_clarabels_optimum(
         let st = fast.stats();
         // Every solve converged without Clarabel, and a solver was built only for the LP
         // above the dense method's bound.
-        // The reciprocal variance's shared deviation rows leave the low-rank split's D
-        // nearly singular along a pair where both directions carry traffic, and a few
-        // of those solves go to Clarabel (ipm/lowrank.rs).
-        let allowed = match (newton, variance) {
-            (Newton::LowRank, Variance::Reciprocal) => cases / 10,
-            _ => 0,
-        };
-        assert!(
-            st.ipm_fallbacks <= allowed as u64,
-            "{newton:?}, {variance:?}, N = {n}: {} fallbacks",
-            st.ipm_fallbacks
-        );
+        assert_eq!(st.ipm_fallbacks, 0, "{newton:?}, {variance:?}, N = {n}");
         if newton == Newton::Dense {
             assert_eq!(st.solver_builds, 0, "{variance:?}, N = {n}");
         }

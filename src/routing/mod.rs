@@ -449,8 +449,8 @@ impl RoutingSettings {
 
     /// The interior-point method's Newton solve for a problem over `links` links (of the
     /// discounted LP with `lp`), or None for Clarabel. The LP keeps to the dense solve:
-    /// with no deviation rows, D is the α ≥ 0 rows' alone and spreads too far for the
-    /// low-rank eliminations near a degenerate optimum.
+    /// with no deviation rows, D is the α ≥ 0 rows' alone, and near a degenerate optimum
+    /// it spreads too far for the low-rank solve (one solve in 20 at N = 10 fails).
     fn newton(&self, links: usize, lp: bool) -> Option<Newton> {
         if links <= self.dense_max_links {
             Some(Newton::Dense)

@@ -40,12 +40,11 @@
 //! It lets the interior-point method solve large teams' problems, where the dense
 //! Cholesky of H costs the cube of the links. The eliminations lose accuracy near
 //! convergence, where D spreads over many orders of magnitude (the known weakness of such
-//! updates), so the parent refines each solve against H and falls back to Clarabel where
-//! the method still does not converge. That happens where D has directions of its own
-//! that only U's terms bound: the discounted LP (D is then the α ≥ 0 rows' alone, and the
-//! routing module keeps the LP off this solve), and, for a few solves, a robot pair whose
-//! two directions both carry traffic under the reciprocal variance (its 2 × 2 block is
-//! then nearly singular).
+//! updates), so the parent uses this solve as the preconditioner of conjugate gradients on
+//! H, which recover that accuracy in a few steps where plain refinement stalls or
+//! diverges. The discounted LP stays off it (the routing module's choice): D is then the
+//! α ≥ 0 rows' alone, and near a degenerate optimum even the preconditioned iterations
+//! fail now and then.
 
 use super::{Block, Rows, backward, cholesky, cholesky_solve, forward};
 
