@@ -203,14 +203,31 @@ struct Job<'a> {
     cold: bool,
 }
 
-/// The 1-based line of byte `offset` in `text`, skipping the whitespace that follows it.
-fn line_of(text: &str, offset: usize) -> usize {
-    1 + text[..offset].bytes().filter(|&b| b == b'\n').count()
-        + text[offset..]
+/// 1-based line numbers of the values of one instance file, read in order.
+struct LineCounter {
+    offset: usize,
+    newlines: usize,
+}
+
+impl LineCounter {
+    /// The line of the first non-blank byte at or after `offset`, counting newlines only
+    /// past the last offset asked for, so that a long file costs one pass.
+    fn line_of(&mut self, text: &str, offset: usize) -> usize {
+        if offset < self.offset {
+            (self.offset, self.newlines) = (0, 0);
+        }
+        self.newlines += text[self.offset..offset]
             .bytes()
-            .take_while(|b| b.is_ascii_whitespace())
             .filter(|&b| b == b'\n')
-            .count()
+            .count();
+        self.offset = offset;
+        1 + self.newlines
+            + text[offset..]
+                .bytes()
+                .take_while(|b| b.is_ascii_whitespace())
+                .filter(|&b| b == b'\n')
+                .count()
+    }
 }
 
 impl Job<'_> {
@@ -249,6 +266,10 @@ impl Job<'_> {
         // JSON lines. A syntax error ends a stream, so parsing goes on from the next line
         // that opens an object.
         let (mut k, mut bad, mut from) = (0, 0, 0);
+        let mut lines = LineCounter {
+            offset: 0,
+            newlines: 0,
+        };
         while from < text.len() {
             let rest = &text[from..];
             let mut stream =
@@ -260,7 +281,7 @@ impl Job<'_> {
                     break;
                 };
                 k += 1;
-                let line = line_of(&text, start);
+                let line = lines.line_of(&text, start);
                 let solved = next
                     .map_err(|e| {
                         // serde's position counts from where this stream started.
