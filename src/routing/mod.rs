@@ -431,7 +431,7 @@ impl RoutingSettings {
     /// solve dense. Problems over at most [`PLANNING_DENSE_MAX_LINKS`] links solve by the
     /// dense interior-point method (`ipm.rs`), 2 to 4 times faster than Clarabel for
     /// teams of up to 6 robots, and larger ones by the same method with the low-rank
-    /// Newton solve, 1.5 to 3 times faster than Clarabel from 8 to 32 robots
+    /// Newton solve, 1.2 to 3.2 times faster than Clarabel from 8 to 32 robots
     /// (`docs/routing.md`).
     pub fn planning() -> Self {
         Self {
