@@ -18,7 +18,8 @@ default tolerances 1e-8, and with `--tol 1e-6`), the ratio of Clarabel-from-Pyth
 solve time to it, the rounds of the loop and the links of the working set at the optimum
 (median and largest), and the largest |Δa_Δ| against relaynet's dense solve at 1e-8, which
 must stay within `--colgen-tol` (1e-6) for the default tolerances. A third table gives the
-planner's solve: `--tol 1e-6 --dense-max-links 56 --lowrank-max-links 1000000`, relaynet's
+planner's solve: `--tol 1e-6 --dense-max-links 56 --lowrank-max-links 1000000` (the
+planner's defaults, read from `relaynet check --json`), relaynet's
 interior-point method (`src/routing/ipm.rs`, a dense Newton solve up to 56 links and the
 low-rank one above), dense and by column generation, against Clarabel at the same
 tolerances and Clarabel-from-Python, with its fallbacks to Clarabel and the a_Δ it gives
@@ -58,15 +59,25 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 VENV = os.path.join(REPO, ".venv-solvers")
 PACKAGES = ["numpy", "scipy", "cvxpy", "clarabel"]
-# The planner's `[planner.routing_settings] dense_max_links` and `lowrank_max_links`
-# (PLANNING_DENSE_MAX_LINKS, PLANNING_LOWRANK_MAX_LINKS in src/routing/mod.rs).
-PLANNER_DENSE_MAX_LINKS = 56
-PLANNER_LOWRANK_MAX_LINKS = 1_000_000
-PLANNER_IPM = [
-    "--tol", "1e-6",
-    "--dense-max-links", str(PLANNER_DENSE_MAX_LINKS),
-    "--lowrank-max-links", str(PLANNER_LOWRANK_MAX_LINKS),
-]
+
+
+def planner_ipm(relaynet):
+    """The `relaynet route` flags of the planner's solve: its tolerances and the defaults of
+    `[planner.routing_settings] dense_max_links` and `lowrank_max_links`, read from
+    `relaynet check --json` so that they follow the code."""
+    out = subprocess.run(
+        [relaynet, "check", os.path.join(REPO, "worlds", "benchmark.toml"), "--json"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    routing = json.loads(out)["planner"]["routing_settings"]
+    return [
+        "--tol", "1e-6",
+        "--dense-max-links", str(routing["dense_max_links"]),
+        "--lowrank-max-links", str(routing["lowrank_max_links"]),
+    ]
+
 
 
 def ensure_venv(venv):
@@ -324,6 +335,9 @@ def main():
     ensure_venv(os.path.abspath(args.venv))
     import numpy as np
 
+    planner_flags = planner_ipm(args.relaynet)
+    dense_max_links = planner_flags[planner_flags.index("--dense-max-links") + 1]
+
     with tempfile.TemporaryDirectory() as tmp:
         files = args.files or []
         if not files:
@@ -361,8 +375,8 @@ def main():
             plan = run_relaynet(args.relaynet, path, cold=False, extra=["--tol", "1e-6"])
             cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"])
             cg_plan = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen", "--tol", "1e-6"])
-            dense = run_relaynet(args.relaynet, path, cold=False, extra=PLANNER_IPM)
-            dense_cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"] + PLANNER_IPM)
+            dense = run_relaynet(args.relaynet, path, cold=False, extra=planner_flags)
+            dense_cg = run_relaynet(args.relaynet, path, cold=False, extra=["--method", "colgen"] + planner_flags)
             dense_loss = max(d["a_delta"] - e["a_delta"] for d, e in zip(warm, dense))
             dense_cg_loss = max(d["a_delta"] - e["a_delta"] for d, e in zip(warm, dense_cg))
             ok &= -args.tol <= dense_loss <= 1e-4 and -args.tol <= dense_cg_loss <= 1e-4
@@ -440,7 +454,7 @@ def main():
         print()
         print(
             "the planner's solve: relaynet's interior-point method (relaynet route "
-            + " ".join(PLANNER_IPM)
+            + " ".join(planner_flags)
             + "), median ms per solve"
         )
         print(
@@ -455,7 +469,7 @@ def main():
             print(row)
         print(
             "relaynet plan: Clarabel at 1e-6; ipm plan: the same with relaynet's interior-point "
-            f"method (src/routing/ipm.rs): a dense Newton solve up to {PLANNER_DENSE_MAX_LINKS} links, "
+            f"method (src/routing/ipm.rs): a dense Newton solve up to {dense_max_links} links, "
             "the low-rank one (ipm/lowrank.rs) above; ipm colgen: the same with --method colgen; "
             "fallbacks: solves that went to Clarabel; max loss: the largest a_Δ given up against "
             "relaynet's dense solve at 1e-8 (it may not exceed 1e-4)."

@@ -34,7 +34,7 @@
 //! negative eigenvalues (H is positive definite, −S gives the rest); eliminating D
 //! (positive) and −F (negative) instead leaves `|B| + |Q|` positive ones for T, its size.
 //! A factorisation costs `O(nnz(A) + |P|³ + |P|²(|B| + |Q|))` instead of the dense
-//! `O(n³)`: with every link of 32 robots, |P| = 64, |B| + |Q| = 33 and n = 993.
+//! `O(n³)`: with every link of 32 robots, |P| = 64, |B| + |Q| = 33 and n = 1025.
 //!
 //! # Why it exists (beyond the paper)
 //! It lets the interior-point method solve large teams' problems, where the dense
