@@ -73,7 +73,8 @@ pub struct Args {
     pub cold: bool,
     /// Solve problems over at most this many links with the dense interior-point method
     /// (a Cholesky factorisation of the normal matrix) instead of Clarabel; 0 (the
-    /// default) solves every problem with Clarabel.
+    /// default) leaves every problem to Clarabel or to `--lowrank-max-links`. The
+    /// planner's defaults are `--dense-max-links 56 --lowrank-max-links 1000000`.
     #[arg(long, default_value_t = 0)]
     pub dense_max_links: usize,
     /// Solve problems over more than `--dense-max-links` and at most this many links with
