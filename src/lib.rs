@@ -29,7 +29,7 @@
 //! |---|---|---|
 //! | [`world`] | Sec. II-A | world files, vector and occupancy maps, geometry queries |
 //! | [`radio`] | Sec. II-B, eq. 4 | received power, rate map, rate moments `R̄_ij`, `R̃_ij` |
-//! | [`routing`] | Sec. II-C, eq. 5 | the robust-routing SOCP (Clarabel) and its baselines |
+//! | [`routing`] | Sec. II-C, eq. 5 | the robust-routing SOCP (Clarabel, and an interior-point method of our own) and its baselines |
 //! | [`planner`] | Sec. III, Alg. 1–3 | RRT, EXTEND, biased sampling, goal prediction |
 //! | [`sim`] | Sec. IV, eq. 9 | Rapier world, 5 Hz channel, reliability metrics; a learned channel model and robot failures |
 //! | [`viz`] | Figs. 4, 6, 7 | Rerun recordings |

@@ -73,10 +73,14 @@
 //!   result is the dense optimum within the solver's tolerance, certified by an upper bound
 //!   from the duals ([`RoutingStats::last_bound`]), in either variance form. Problems over
 //!   at most [`RoutingSettings::dense_max_links`] links (the planner's: 56) are solved by
-//!   a dense primal–dual interior-point method instead (`ipm.rs`; beyond the paper): the
-//!   same conic form and dual convention, a Cholesky factorisation of the normal matrix
-//!   in place of Clarabel's sparse KKT solves, 2 to 4 times faster for up to 6 robots;
-//!   Clarabel solves where it does not converge.
+//!   a primal–dual interior-point method of our own instead (`ipm.rs`; beyond the paper):
+//!   the same conic form and dual convention, a Cholesky factorisation of the normal
+//!   matrix in place of Clarabel's sparse KKT solves, 2 to 4 times faster for up to 6
+//!   robots. Larger problems, up to [`RoutingSettings::lowrank_max_links`] (the planner's:
+//!   every one), are solved by the same method with the normal matrix split into a block
+//!   diagonal over the links plus a term of rank about 3N (`ipm/lowrank.rs`), 1.2 to 3.2
+//!   times faster than Clarabel from 8 to 32 robots. Clarabel solves where the method
+//!   does not converge.
 //! - `Discounted`: the paper's "simple way". Each link is discounted to
 //!   `R̂_ij = R̄_ij − k√R̃_ij` (k = [`RoutingSettings::discount_k`], default κ), links with
 //!   `R̂ ≤ 0` are dropped, and the deterministic LP `max a_Δ s.t. Σ_j α_ij R̂_ij −
