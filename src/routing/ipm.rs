@@ -56,18 +56,20 @@ mod lowrank;
 use lowrank::LowRank;
 
 /// How the method solves its Newton systems `H Δx = r`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub(crate) enum Newton {
     /// A dense Cholesky factorisation of H, O(n³).
+    #[default]
     Dense,
-    /// H as diagonal plus low rank (`lowrank.rs`), each solve refined once against H.
+    /// H as diagonal plus low rank (`lowrank.rs`), the preconditioner of conjugate
+    /// gradients on H.
     LowRank,
 }
 
 /// Conjugate-gradient steps of a low-rank Newton solve at most, and the relative size of
 /// a step that ends them.
-const MAX_REFINEMENTS: usize = 8;
-const REFINEMENT_TOL: f64 = 1e-10;
+const MAX_CG_STEPS: usize = 8;
+const CG_STEP_TOL: f64 = 1e-10;
 
 /// One cone of K: R₊ rows, or one second-order cone.
 #[derive(Clone, Copy, Debug)]
@@ -101,7 +103,7 @@ pub(crate) struct InteriorPoint {
     cone_ptr: Vec<usize>,
     cone_cols: Vec<usize>,
     /// The Newton solve of the current problem.
-    newton: Option<Newton>,
+    newton: Newton,
     /// H (n × n, row-major), then its Cholesky factor in place ([`Newton::Dense`]).
     h: Vec<f64>,
     lowrank: LowRank,
@@ -176,7 +178,7 @@ impl Normal<'_> {
     /// Solves H x = b by conjugate gradients preconditioned with the low-rank solve,
     /// which is close to H⁻¹, so that a few iterations recover the accuracy its
     /// eliminations lose near convergence. Stops when a step changes x by less than
-    /// [`REFINEMENT_TOL`] of it, or after [`MAX_REFINEMENTS`] steps.
+    /// [`CG_STEP_TOL`] of it, or after [`MAX_CG_STEPS`] steps.
     fn pcg(&self, lowrank: &mut LowRank, b: &[f64], x: &mut [f64], cg: &mut CgBuffers) {
         let CgBuffers {
             r,
@@ -196,7 +198,7 @@ impl Normal<'_> {
         lowrank.solve(z);
         p.copy_from_slice(z);
         let mut rz = dot(r, z);
-        for _ in 0..MAX_REFINEMENTS {
+        for _ in 0..MAX_CG_STEPS {
             self.apply(p, q, row_a, row_b);
             let pq = dot(p, q);
             if !(pq > 0.0 && rz.is_finite()) {
@@ -205,7 +207,7 @@ impl Normal<'_> {
             let alpha = rz / pq;
             axpy(alpha, p, x);
             axpy(-alpha, q, r);
-            if alpha.abs() * inf_norm(p) <= REFINEMENT_TOL * inf_norm(x) {
+            if alpha.abs() * inf_norm(p) <= CG_STEP_TOL * inf_norm(x) {
                 return;
             }
             z.copy_from_slice(r);
@@ -320,7 +322,7 @@ impl InteriorPoint {
         self.eta.clear();
         self.eta.resize(self.blocks.len(), 1.0);
         self.cg.resize(m, n);
-        self.newton = Some(newton);
+        self.newton = newton;
         match newton {
             Newton::Dense => {
                 self.h.clear();
@@ -342,11 +344,11 @@ impl InteriorPoint {
     /// Factors H for the current scaling. False on a non-positive pivot.
     fn factor(&mut self) -> bool {
         match self.newton {
-            Some(Newton::Dense) => {
+            Newton::Dense => {
                 self.assemble();
                 cholesky(&mut self.h, self.x.len())
             }
-            Some(Newton::LowRank) => {
+            Newton::LowRank => {
                 let rows = Rows {
                     ptr: &self.row_ptr,
                     col: &self.row_col,
@@ -354,21 +356,12 @@ impl InteriorPoint {
                 };
                 self.lowrank.factor(&rows, &self.blocks, &self.w, &self.eta)
             }
-            None => false,
         }
     }
 
     /// CSR of A from its CSC form.
     fn transpose(&mut self, a: &CscMatrix<f64>) {
-        let m = a.m;
-        self.row_ptr.clear();
-        self.row_ptr.resize(m + 1, 0);
-        for &r in &a.rowval {
-            self.row_ptr[r + 1] += 1;
-        }
-        for r in 0..m {
-            self.row_ptr[r + 1] += self.row_ptr[r];
-        }
+        bucket_offsets(&mut self.row_ptr, a.m, &a.rowval);
         let nnz = a.rowval.len();
         self.row_col.clear();
         self.row_col.resize(nnz, 0);
@@ -600,8 +593,8 @@ impl InteriorPoint {
         }
         rows.sub_transposed(m2, dx);
         match newton {
-            Some(Newton::Dense) => cholesky_solve(h, n, dx),
-            _ => {
+            Newton::Dense => cholesky_solve(h, n, dx),
+            Newton::LowRank => {
                 let normal = Normal {
                     rows: &rows,
                     blocks,
@@ -692,6 +685,19 @@ impl Rows<'_> {
                 h[i * n + self.col[l]] += vi * self.val[l];
             }
         }
+    }
+}
+
+/// `ptr` such that bucket b's entries are `ptr[b]..ptr[b + 1]` when the keys are sorted
+/// by bucket (the offsets of a counting sort).
+fn bucket_offsets(ptr: &mut Vec<usize>, buckets: usize, keys: &[usize]) {
+    ptr.clear();
+    ptr.resize(buckets + 1, 0);
+    for &k in keys {
+        ptr[k + 1] += 1;
+    }
+    for b in 0..buckets {
+        ptr[b + 1] += ptr[b];
     }
 }
 

@@ -46,7 +46,7 @@
 //! α ≥ 0 rows' alone, and near a degenerate optimum even the preconditioned iterations
 //! fail now and then.
 
-use super::{Block, Rows, backward, cholesky, cholesky_solve, forward};
+use super::{Block, Rows, backward, bucket_offsets, cholesky, cholesky_solve, forward};
 
 const NONE: usize = usize::MAX;
 
@@ -297,14 +297,7 @@ impl LowRank {
     /// Per non-border column, the term entries on it.
     fn transpose_terms(&mut self) {
         let n = self.n;
-        self.col_ptr.clear();
-        self.col_ptr.resize(n + 1, 0);
-        for &j in &self.u_col {
-            self.col_ptr[j + 1] += 1;
-        }
-        for j in 0..n {
-            self.col_ptr[j + 1] += self.col_ptr[j];
-        }
+        bucket_offsets(&mut self.col_ptr, n, &self.u_col);
         self.col_entry.clear();
         self.col_entry.resize(self.u_col.len(), (0, 0));
         let next = &mut self.next;
