@@ -167,7 +167,7 @@ impl Handover {
         if network.proves_infeasible() {
             return Switch::Infeasible;
         }
-        let feasible = network.solve(new) >= 0.0;
+        let feasible = network.decide(new, 0.0) >= 0.0;
         if !feasible {
             return Switch::Infeasible;
         }
@@ -179,7 +179,7 @@ impl Handover {
             Switch::Solved
         } else if self.blend && self.blend(network, next, old, new) {
             Switch::Blended
-        } else if self.joint && network.solve_pair(prev, next, new) >= 0.0 {
+        } else if self.joint && network.decide_pair(prev, next, new, 0.0) >= 0.0 {
             Switch::Paired
         } else {
             Switch::Failed

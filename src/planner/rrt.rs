@@ -634,7 +634,7 @@ where
     let n1 = network.n_nodes();
     let mut alpha = DMatrix::zeros(n1, n1);
     network.load(&xg);
-    (network.solve(&mut alpha) >= 0.0).then(|| Tree::new(&xg, alpha))
+    (network.decide(&mut alpha, 0.0) >= 0.0).then(|| Tree::new(&xg, alpha))
 }
 
 #[cfg(test)]

@@ -24,7 +24,7 @@ use nalgebra::DMatrix;
 use crate::Point;
 use crate::radio::{LinkGeometry, RadioModel};
 use crate::routing::{
-    RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, robust_margin,
+    RoutingMethod, RoutingProblem, RoutingSettings, RoutingSolution, RoutingStatus, robust_margin,
 };
 use crate::world::{Map, World};
 
@@ -73,6 +73,14 @@ pub trait NetworkOracle {
     /// Solves eq. (5) at the loaded configuration, writing α; returns a_Δ (the margin of
     /// the written α; −∞ when the solver failed outright).
     fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64;
+    /// As [`solve`](Self::solve), for a caller that asks only whether a_Δ reaches
+    /// `threshold` (`≥` or `>`): where the optimum is below it the solve may stop as soon
+    /// as that is proven, and then writes α = 0 and returns an upper bound on a_Δ* below
+    /// `threshold`. Elsewhere it is `solve`. The default solves.
+    fn decide(&mut self, alpha: &mut DMatrix<f64>, threshold: f64) -> f64 {
+        let _ = threshold;
+        self.solve(alpha)
+    }
     /// True when the loaded configuration is proven, without a solve, to have no α with
     /// a_Δ ≥ 0, so that [`solve`](Self::solve) would return a negative a_Δ. A caller that
     /// only needs the sign may then skip the solve. The default proves nothing.
@@ -85,6 +93,19 @@ pub trait NetworkOracle {
     /// solve and returns −∞ without touching α.
     fn solve_pair(&mut self, _a: &[f64], _b: &[f64], _alpha: &mut DMatrix<f64>) -> f64 {
         f64::NEG_INFINITY
+    }
+    /// [`solve_pair`](Self::solve_pair) for a caller that asks only whether the joint
+    /// margin reaches `threshold`, stopping as [`decide`](Self::decide) does. The default
+    /// solves.
+    fn decide_pair(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        alpha: &mut DMatrix<f64>,
+        threshold: f64,
+    ) -> f64 {
+        let _ = threshold;
+        self.solve_pair(a, b, alpha)
     }
     /// Number of network nodes N+1 (α is (N+1)×(N+1)).
     fn n_nodes(&self) -> usize;
@@ -292,6 +313,10 @@ pub struct NetworkCounters {
     /// Solves saved because a dual certificate proved the configuration infeasible
     /// ([`NetworkOracle::proves_infeasible`]).
     pub socp_screened: u64,
+    /// Decisions ([`NetworkOracle::decide`], [`NetworkOracle::decide_pair`]) that stopped
+    /// early, once an iterate's dual bound fell below their threshold (also counted in
+    /// `socp_solves`).
+    pub socp_stopped: u64,
     /// Joint solves at two configurations ([`NetworkOracle::solve_pair`]), also counted
     /// in `socp_solves`.
     pub pair_solves: u64,
@@ -307,6 +332,7 @@ impl std::ops::AddAssign for NetworkCounters {
         self.socp_solves += o.socp_solves;
         self.socp_secs += o.socp_secs;
         self.socp_screened += o.socp_screened;
+        self.socp_stopped += o.socp_stopped;
         self.pair_solves += o.pair_solves;
     }
 }
@@ -383,6 +409,38 @@ impl<'g, L: LinkGeometry + ?Sized> RadioNetwork<'g, L> {
             &self.a_min,
             self.kappa,
         )
+    }
+
+    /// Solves eq. (5) at the loaded configuration to the optimum, or with a `threshold`
+    /// only until it is known whether a_Δ* reaches it ([`NetworkOracle::decide`]).
+    fn solve_to(&mut self, alpha: &mut DMatrix<f64>, threshold: Option<f64>) -> f64 {
+        let t0 = Instant::now();
+        let (rbar, rvar, a_min, eps) = (&self.rbar, &self.rvar, &self.a_min, self.eps);
+        let (routing, method, out) = (&mut self.routing, self.method, &mut self.solution);
+        let solved = match threshold {
+            Some(t) => routing.decide_into(method, rbar, rvar, a_min, eps, t, out),
+            None => routing.solve_into(method, rbar, rvar, a_min, eps, out),
+        };
+        // The inputs come from the radio model and a validated world: an error here is a
+        // numerical accident, treated as "no routing found".
+        let ok = solved.is_ok();
+        if ok {
+            alpha.copy_from(&self.solution.alpha);
+        }
+        self.counters.socp_solves += 1;
+        let below = ok && self.solution.status == RoutingStatus::Below;
+        self.counters.socp_stopped += u64::from(below);
+        self.counters.socp_secs += t0.elapsed().as_secs_f64();
+        // The certificate is the margin of the returned α itself, whatever the solver
+        // status said: that is what EXTEND and execution rely on. A decision that stopped
+        // returns its bound, below the threshold.
+        if below {
+            self.solution.a_delta
+        } else if ok {
+            self.margin_of(alpha)
+        } else {
+            f64::NEG_INFINITY
+        }
     }
 
     /// An oracle for `n` robots and the base at `base`, requirements `a_min` (nodes 0..=N)
@@ -503,30 +561,11 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
     }
 
     fn solve(&mut self, alpha: &mut DMatrix<f64>) -> f64 {
-        let t0 = Instant::now();
-        let solved = self.routing.solve_into(
-            self.method,
-            &self.rbar,
-            &self.rvar,
-            &self.a_min,
-            self.eps,
-            &mut self.solution,
-        );
-        // The inputs come from the radio model and a validated world: an error here is a
-        // numerical accident, treated as "no routing found".
-        let ok = solved.is_ok();
-        if ok {
-            alpha.copy_from(&self.solution.alpha);
-        }
-        self.counters.socp_solves += 1;
-        self.counters.socp_secs += t0.elapsed().as_secs_f64();
-        // The certificate is the margin of the returned α itself, whatever the solver
-        // status said: that is what EXTEND and execution rely on.
-        if ok {
-            self.margin_of(alpha)
-        } else {
-            f64::NEG_INFINITY
-        }
+        self.solve_to(alpha, None)
+    }
+
+    fn decide(&mut self, alpha: &mut DMatrix<f64>, threshold: f64) -> f64 {
+        self.solve_to(alpha, Some(threshold))
     }
 
     fn proves_infeasible(&mut self) -> bool {
@@ -547,6 +586,34 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
     }
 
     fn solve_pair(&mut self, a: &[f64], b: &[f64], alpha: &mut DMatrix<f64>) -> f64 {
+        self.pair_to(a, b, alpha, None)
+    }
+
+    fn decide_pair(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        alpha: &mut DMatrix<f64>,
+        threshold: f64,
+    ) -> f64 {
+        self.pair_to(a, b, alpha, Some(threshold))
+    }
+
+    fn n_nodes(&self) -> usize {
+        self.nodes.len()
+    }
+}
+
+impl<L: LinkGeometry + ?Sized> RadioNetwork<'_, L> {
+    /// The joint solve at `a` and `b`, to the optimum or with a `threshold` as
+    /// [`NetworkOracle::decide_pair`].
+    fn pair_to(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        alpha: &mut DMatrix<f64>,
+        threshold: Option<f64>,
+    ) -> f64 {
         if self.method != RoutingMethod::Robust {
             // The baselines keep Alg. 2's single-state solves.
             return f64::NEG_INFINITY;
@@ -556,13 +623,14 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
         std::mem::swap(&mut self.rvar, &mut self.pair_rvar);
         self.load(b);
         let t0 = Instant::now();
-        let solved = self.routing.solve_pair_into(
-            (&self.pair_rbar, &self.pair_rvar),
-            (&self.rbar, &self.rvar),
-            &self.a_min,
-            self.eps,
-            &mut self.solution,
-        );
+        let (first, second) = ((&self.pair_rbar, &self.pair_rvar), (&self.rbar, &self.rvar));
+        let (routing, a_min, out) = (&mut self.routing, &self.a_min, &mut self.solution);
+        let solved = match threshold {
+            Some(t) => routing.decide_pair_into(first, second, a_min, self.eps, t, out),
+            None => routing.solve_pair_into(first, second, a_min, self.eps, out),
+        };
+        let below = solved.is_ok() && self.solution.status == RoutingStatus::Below;
+        self.counters.socp_stopped += u64::from(below);
         self.counters.socp_solves += 1;
         self.counters.pair_solves += 1;
         self.counters.socp_secs += t0.elapsed().as_secs_f64();
@@ -571,10 +639,6 @@ impl<L: LinkGeometry + ?Sized> NetworkOracle for RadioNetwork<'_, L> {
         }
         alpha.copy_from(&self.solution.alpha);
         self.solution.a_delta
-    }
-
-    fn n_nodes(&self) -> usize {
-        self.nodes.len()
     }
 }
 

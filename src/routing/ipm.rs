@@ -31,6 +31,10 @@
 //!   ‖x‖∞ + ‖s‖∞)`, `‖r_x‖∞ < tol_feas·max(1, ‖q‖∞ + ‖x‖∞ + ‖z‖∞)` and the gap
 //!   `|qᵀx + bᵀz|` below `tol_gap_abs`, or below `tol_gap_rel` times the smaller objective
 //!   (at least 1).
+//! - **Early stop.** Before each step the caller may test the iterate's z and end the
+//!   solve. The planner uses it where it asks only whether a_Δ* ≥ 0: every interior z
+//!   gives a dual certificate (`dual.rs`), and once its bound is negative the optimum is
+//!   too, whatever the remaining iterations would find.
 //!
 //! # Why it exists (beyond the paper)
 //! At the team sizes of the paper's Fig. 5 (N ≤ 8, at most 72 links) the planner spends
@@ -222,10 +226,24 @@ impl Normal<'_> {
     }
 }
 
+/// How a solve of [`InteriorPoint`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Outcome {
+    /// Converged: x, s, z, the status (`Solved`) and the iterations are written.
+    Solved,
+    /// The caller's test accepted an iterate's z; only the iterations are written.
+    Stopped,
+    /// Did not converge, or the cones are not R₊ and second-order ones; the output is
+    /// unspecified.
+    Failed,
+}
+
 impl InteriorPoint {
-    /// Solves the problem; on convergence writes x, s, z, the status (`Solved`) and the
-    /// iterations into `out` and returns true. False when it does not converge or the
-    /// cones are not R₊ and second-order ones; `out` is then unspecified.
+    /// Solves the problem into `out`. Before each step, `stop` sees the iterate's z (a
+    /// point of the cone's interior, so of the dual cone: K is self-dual); when it returns
+    /// true the solve ends there ([`Outcome::Stopped`]). That lets a caller that needs
+    /// only a certificate, not the optimum, stop as soon as a dual point gives one.
+    #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
         a: &CscMatrix<f64>,
@@ -234,10 +252,11 @@ impl InteriorPoint {
         cones: &[SupportedConeT<f64>],
         tol: IpmSettings,
         out: &mut DefaultSolution<f64>,
-    ) -> bool {
+        stop: &mut dyn FnMut(&[f64]) -> bool,
+    ) -> Outcome {
         let (m, n) = (a.m, a.n);
         if !self.setup(a, q, cones, tol.newton) {
-            return false;
+            return Outcome::Failed;
         }
         let degree = self.degree() as f64;
         let (norm_b, norm_q) = (inf_norm(b), inf_norm(q));
@@ -260,13 +279,17 @@ impl InteriorPoint {
                 && res_dual < tol.feas
             {
                 self.write(out, iter, pcost, dcost);
-                return true;
+                return Outcome::Solved;
+            }
+            if stop(&self.z) {
+                out.iterations = iter;
+                return Outcome::Stopped;
             }
             if !self.step(degree) {
-                return false;
+                return Outcome::Failed;
             }
         }
-        false
+        Outcome::Failed
     }
 
     /// The cone layout, A by rows, each second-order cone's columns and the Newton
@@ -618,6 +641,11 @@ impl InteriorPoint {
             *v = t - *v;
         }
         scale(m1, ds, false);
+    }
+
+    /// The last iterate's z (after [`Outcome::Stopped`], the one `stop` accepted).
+    pub fn dual(&self) -> &[f64] {
+        &self.z
     }
 
     fn write(&self, out: &mut DefaultSolution<f64>, iterations: u32, pcost: f64, dcost: f64) {

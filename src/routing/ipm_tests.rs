@@ -206,3 +206,95 @@ fn the_link_bounds_choose_the_solver() {
         );
     }
 }
+
+#[test]
+fn a_decision_stops_only_where_the_optimum_is_below_its_threshold() {
+    for newton in NEWTON {
+        for variance in [Variance::Independent, Variance::Reciprocal] {
+            for n in [3usize, 5, 10] {
+                decides_as_the_full_solve(newton, variance, n);
+            }
+        }
+    }
+}
+
+/// `decide_into` and `decide_pair_into` on random instances and thresholds τ against
+/// the full solves on a second workspace: the same answer where the optimum reaches τ; a
+/// stop (α = 0, a bound in [a_Δ*, τ)) only where it does not, in fewer iterations; and a
+/// stop below 0 keeps a certificate that proves the instance infeasible.
+fn decides_as_the_full_solve(newton: Newton, variance: Variance, n: usize) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(41 + n as u64);
+    let settings = ipm(newton, variance, false);
+    let mut decide = RoutingProblem::new(n, settings.clone());
+    let mut full = RoutingProblem::new(n, settings);
+    let (mut stopped, mut below) = (0, 0);
+    let mut out = RoutingSolution::empty(n);
+    for k in 0..80 {
+        let (rbar, rvar) = random_instance(&mut rng, n + 1);
+        let (rb, vb) = (
+            perturbed(&mut rng, &rbar, 0.2),
+            perturbed(&mut rng, &rvar, 0.2),
+        );
+        let mut a_min = vec![0.0; n + 1];
+        a_min[n] = 0.2 * (1 + k % 8) as f64;
+        // τ = 0 (EXTEND's test) on even cases, a hill climb's best so far on odd ones.
+        let tau = if k % 2 == 0 {
+            0.0
+        } else {
+            0.3 * (k % 3) as f64 - 0.3
+        };
+        let pair = k % 4 == 1;
+        let what = format!("{newton:?}, {variance:?}, N = {n}, case {k}, τ = {tau}");
+        let f = if pair {
+            decide
+                .decide_pair_into((&rbar, &rvar), (&rb, &vb), &a_min, 0.8, tau, &mut out)
+                .unwrap();
+            let mut f = RoutingSolution::empty(n);
+            full.solve_pair_into((&rbar, &rvar), (&rb, &vb), &a_min, 0.8, &mut f)
+                .unwrap();
+            f
+        } else {
+            let robust = RoutingMethod::Robust;
+            decide
+                .decide_into(robust, &rbar, &rvar, &a_min, 0.8, tau, &mut out)
+                .unwrap();
+            full.solve(&rbar, &rvar, &a_min, 0.8).unwrap()
+        };
+        below += usize::from(f.a_delta < tau);
+        if out.status == RoutingStatus::Below {
+            stopped += 1;
+            assert!(f.a_delta < tau, "{what}: stopped where a_Δ = {}", f.a_delta);
+            assert!(
+                out.a_delta < tau && out.a_delta >= f.a_delta - 1e-7,
+                "{what}: bound {} against a_Δ {}",
+                out.a_delta,
+                f.a_delta
+            );
+            assert!(out.alpha.iter().all(|&v| v == 0.0), "{what}: α is not 0");
+            assert!(
+                decide.stats().last_iterations < full.stats().last_iterations,
+                "{what}: {} iterations, the full solve {}",
+                decide.stats().last_iterations,
+                full.stats().last_iterations
+            );
+            if tau == 0.0 && !pair {
+                assert!(
+                    decide.proves_infeasible(&rbar, &rvar, &a_min, 0.8),
+                    "{what}"
+                );
+            }
+        } else {
+            assert_eq!(out.status, f.status, "{what}");
+            assert_eq!(out.alpha, f.alpha, "{what}");
+            assert_eq!(out.a_delta.to_bits(), f.a_delta.to_bits(), "{what}");
+        }
+    }
+    let what = format!("{newton:?}, {variance:?}, N = {n}");
+    assert!(below >= 20, "{what}: only {below} optima below τ");
+    // Nearly every optimum below τ is proven so before convergence.
+    assert!(
+        stopped * 10 >= below * 8,
+        "{what}: {stopped} of {below} optima below τ stopped"
+    );
+    assert_eq!(decide.stats().stopped, stopped as u64, "{what}");
+}

@@ -132,6 +132,17 @@
 //! plans are unchanged bit for bit. `docs/planner.md` gives the share of solves it saves
 //! in a mission.
 //!
+//! **Solves that decide** ([`RoutingProblem::decide_into`],
+//! [`RoutingProblem::decide_pair_into`]). Every iterate of the interior-point method has a
+//! dual point z in the cone's interior, and the same bound holds for it
+//! (`Pattern::bound`, which reads the pattern's own rows, so it serves joint solves too).
+//! A caller that asks only whether a_Δ* reaches a threshold τ (EXTEND's re-solves and
+//! joint solves: τ = 0; the hill climbs of the chain sampler: τ = the best a_Δ so far)
+//! gets a solve that stops once B(z) < τ, with α = 0 and the bound as a_Δ
+//! ([`RoutingStatus::Below`]); a stop below 0 keeps its certificate for the screen.
+//! Where a_Δ* ≥ τ the solve runs to the optimum as before, so every decision, and the
+//! plan, is the one a solve to the optimum gives.
+//!
 //! **Joint solves** ([`RoutingProblem::solve_pair_into`]). For two configurations A and
 //! B, the SOCP above with both configurations' cone blocks over the same α and a_Δ
 //! maximises `min(margin at A, margin at B)`. EXTEND solves it where the α re-solved at
@@ -155,7 +166,7 @@ pub use columns::SUPPORT_MIN;
 use columns::{Pricing, best_links};
 pub use dual::DualCertificate;
 pub use eval::{end_to_end_moments, node_rate, reliability, robust_margin, two_way_pairs};
-use ipm::{InteriorPoint, IpmSettings, Newton};
+use ipm::{InteriorPoint, IpmSettings, Newton, Outcome};
 use pattern::{Duals, Pattern, link_bit, mask_words, set_bit};
 use single_route::{TreeScratch, single_route_alpha};
 
@@ -214,6 +225,10 @@ pub enum RoutingStatus {
     Infeasible,
     /// The solver failed (numerics, iteration limit).
     SolverFailed,
+    /// A solve that asked whether a_Δ* reaches a threshold
+    /// ([`RoutingProblem::decide_into`]) stopped when a dual bound proved it below; α is
+    /// 0 and a_Δ is that bound.
+    Below,
 }
 
 /// The solution of eq. (5) for one configuration.
@@ -221,8 +236,9 @@ pub enum RoutingStatus {
 pub struct RoutingSolution {
     /// Solver outcome.
     pub status: RoutingStatus,
-    /// a_Δ*: the configuration is feasible iff ≥ 0. Always the robust margin
-    /// [`robust_margin`] of `alpha`, also when the solver failed (then a lower bound).
+    /// a_Δ*: the configuration is feasible iff ≥ 0. The robust margin [`robust_margin`]
+    /// of `alpha`, also when the solver failed (then a lower bound); with
+    /// [`RoutingStatus::Below`] an upper bound on a_Δ*, below the caller's threshold.
     pub a_delta: f64,
     /// α ((N+1)×(N+1), row 0 zero, diagonal zero).
     pub alpha: DMatrix<f64>,
@@ -540,7 +556,8 @@ pub struct RoutingStats {
     pub last_links: usize,
     /// With generated columns, the certified upper bound B ≥ a_Δ* on the full problem's
     /// optimum from the last solve's duals (`columns.rs`); the reported a_Δ is a lower
-    /// bound, so `last_bound − a_delta` bounds the slack left. NaN otherwise.
+    /// bound, so `last_bound − a_delta` bounds the slack left. For a decision that
+    /// stopped ([`RoutingStatus::Below`]), the bound it stopped at. NaN otherwise.
     pub last_bound: f64,
     /// Column-generation rounds, summed.
     pub rounds: u64,
@@ -554,9 +571,29 @@ pub struct RoutingStats {
     pub screens: u64,
     /// Of those, the ones a dual certificate proved infeasible (a solve saved).
     pub screened: u64,
+    /// Decisions ([`RoutingProblem::decide_into`], [`RoutingProblem::decide_pair_into`])
+    /// that stopped once an iterate's dual bound fell below their threshold.
+    pub stopped: u64,
     /// Joint solves at two configurations ([`RoutingProblem::solve_pair_into`]), also
     /// counted in `solves`.
     pub pair_solves: u64,
+}
+
+/// How far a solve goes: to the optimum, or only until it is known whether a_Δ* reaches
+/// a threshold ([`RoutingProblem::decide_into`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SolveTo {
+    Optimum,
+    Above(f64),
+}
+
+/// What a solve on one pattern found.
+enum Solved {
+    /// A solution, on the cached pattern of this index.
+    At(usize),
+    /// A dual bound below the decision's threshold; `certificate` when it proves
+    /// a_Δ* < 0 at one configuration and is in the certificates' scratch.
+    Below { certificate: bool },
 }
 
 /// How far below zero a certificate's bound must be to screen a configuration out.
@@ -748,6 +785,45 @@ impl RoutingProblem {
         eps: f64,
         out: &mut RoutingSolution,
     ) -> Result<(), RoutingError> {
+        self.solve_to(SolveTo::Optimum, method, rbar, rvar, a_min, eps, out)
+    }
+
+    /// Like [`solve_into`](Self::solve_into) for a caller that asks only whether
+    /// a_Δ* ≥ `threshold`: the robust SOCP's interior-point solve may stop as soon as the
+    /// dual bound of one of its iterates proves a_Δ* < `threshold`, with status
+    /// [`RoutingStatus::Below`], α = 0 and that bound as `out.a_delta`. Otherwise the
+    /// result is [`solve_into`]'s exactly, so `out.a_delta ≥ threshold` (or `>`) is the
+    /// same test either way.
+    ///
+    /// [`solve_into`]: Self::solve_into
+    #[allow(clippy::too_many_arguments)]
+    pub fn decide_into(
+        &mut self,
+        method: RoutingMethod,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        eps: f64,
+        threshold: f64,
+        out: &mut RoutingSolution,
+    ) -> Result<(), RoutingError> {
+        let to = SolveTo::Above(threshold);
+        self.solve_to(to, method, rbar, rvar, a_min, eps, out)
+    }
+
+    /// [`solve_into`](Self::solve_into) or [`decide_into`](Self::decide_into), as `to`
+    /// says.
+    #[allow(clippy::too_many_arguments)]
+    fn solve_to(
+        &mut self,
+        to: SolveTo,
+        method: RoutingMethod,
+        rbar: &DMatrix<f64>,
+        rvar: &DMatrix<f64>,
+        a_min: &[f64],
+        eps: f64,
+        out: &mut RoutingSolution,
+    ) -> Result<(), RoutingError> {
         self.settings.validate()?;
         validate_input(self.n_robots, rbar, rvar, a_min, eps)?;
         let n1 = self.n_robots + 1;
@@ -770,9 +846,14 @@ impl RoutingProblem {
                 );
                 RoutingStatus::Optimal
             }
-            RoutingMethod::Robust => {
-                self.solve_conic(false, &[(rbar, rbar, rvar)], a_min, kappa, &mut out.alpha)
-            }
+            RoutingMethod::Robust => self.solve_conic(
+                to,
+                false,
+                &[(rbar, rbar, rvar)],
+                a_min,
+                kappa,
+                &mut out.alpha,
+            ),
             RoutingMethod::Discounted => {
                 for j in 0..n1 {
                     for i in 0..n1 {
@@ -780,13 +861,23 @@ impl RoutingProblem {
                     }
                 }
                 let rhat = std::mem::replace(&mut self.rhat, DMatrix::zeros(0, 0));
-                let status =
-                    self.solve_conic(true, &[(rbar, &rhat, rvar)], a_min, kappa, &mut out.alpha);
+                let status = self.solve_conic(
+                    SolveTo::Optimum,
+                    true,
+                    &[(rbar, &rhat, rvar)],
+                    a_min,
+                    kappa,
+                    &mut out.alpha,
+                );
                 self.rhat = rhat;
                 status
             }
         };
-        out.a_delta = robust_margin(&out.alpha, rbar, rvar, self.settings.variance, a_min, kappa);
+        out.a_delta = if out.status == RoutingStatus::Below {
+            self.stats.last_bound
+        } else {
+            robust_margin(&out.alpha, rbar, rvar, self.settings.variance, a_min, kappa)
+        };
         Ok(())
     }
 
@@ -812,6 +903,35 @@ impl RoutingProblem {
     /// no dual certificate is kept (its bound is for the joint problem).
     pub fn solve_pair_into(
         &mut self,
+        a: (&DMatrix<f64>, &DMatrix<f64>),
+        b: (&DMatrix<f64>, &DMatrix<f64>),
+        a_min: &[f64],
+        eps: f64,
+        out: &mut RoutingSolution,
+    ) -> Result<(), RoutingError> {
+        self.pair_to(SolveTo::Optimum, a, b, a_min, eps, out)
+    }
+
+    /// [`solve_pair_into`](Self::solve_pair_into) for a caller that asks only whether the
+    /// joint optimum reaches `threshold`, stopping as [`decide_into`](Self::decide_into)
+    /// does.
+    pub fn decide_pair_into(
+        &mut self,
+        a: (&DMatrix<f64>, &DMatrix<f64>),
+        b: (&DMatrix<f64>, &DMatrix<f64>),
+        a_min: &[f64],
+        eps: f64,
+        threshold: f64,
+        out: &mut RoutingSolution,
+    ) -> Result<(), RoutingError> {
+        self.pair_to(SolveTo::Above(threshold), a, b, a_min, eps, out)
+    }
+
+    /// [`solve_pair_into`](Self::solve_pair_into) or
+    /// [`decide_pair_into`](Self::decide_pair_into), as `to` says.
+    fn pair_to(
+        &mut self,
+        to: SolveTo,
         (rbar_a, rvar_a): (&DMatrix<f64>, &DMatrix<f64>),
         (rbar_b, rvar_b): (&DMatrix<f64>, &DMatrix<f64>),
         a_min: &[f64],
@@ -829,6 +949,7 @@ impl RoutingProblem {
         self.begin_solve();
         self.stats.pair_solves += 1;
         out.status = self.solve_conic(
+            to,
             false,
             &[(rbar_a, rbar_a, rvar_a), (rbar_b, rbar_b, rvar_b)],
             a_min,
@@ -836,8 +957,12 @@ impl RoutingProblem {
             &mut out.alpha,
         );
         let v = self.settings.variance;
-        out.a_delta = robust_margin(&out.alpha, rbar_a, rvar_a, v, a_min, kappa)
-            .min(robust_margin(&out.alpha, rbar_b, rvar_b, v, a_min, kappa));
+        out.a_delta = if out.status == RoutingStatus::Below {
+            self.stats.last_bound
+        } else {
+            robust_margin(&out.alpha, rbar_a, rvar_a, v, a_min, kappa)
+                .min(robust_margin(&out.alpha, rbar_b, rvar_b, v, a_min, kappa))
+        };
         Ok(())
     }
 
@@ -848,9 +973,11 @@ impl RoutingProblem {
     /// take the mask's cached pattern, write the rates into it, update (or build) its
     /// solver, solve, keep a dual certificate of an infeasible optimum, and read α back;
     /// with [`Columns::Generated`] (the robust SOCP at one configuration) the same on each
-    /// working set of the column-generation loop.
+    /// working set of the column-generation loop. `to` is honoured by the dense solves
+    /// (one configuration or two), not by column generation.
     fn solve_conic(
         &mut self,
+        to: SolveTo,
         lp: bool,
         states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
         a_min: &[f64],
@@ -869,7 +996,7 @@ impl RoutingProblem {
         {
             self.solve_columns(rates, rvar, a_min, kappa, alpha)
         } else {
-            self.solve_dense(lp, states, a_min, kappa, alpha)
+            self.solve_dense(to, lp, states, a_min, kappa, alpha)
         };
         self.stats.last_setup_secs =
             (t0.elapsed().as_secs_f64() - self.stats.last_iterate_secs).max(0.0);
@@ -877,17 +1004,25 @@ impl RoutingProblem {
     }
 
     /// One solve over every link of `mask`; keeps a dual certificate of an infeasible
-    /// optimum.
+    /// optimum, or of the iterate a decision stopped at below 0.
     fn solve_dense(
         &mut self,
+        to: SolveTo,
         lp: bool,
         states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
         a_min: &[f64],
         kappa: f64,
         alpha: &mut DMatrix<f64>,
     ) -> RoutingStatus {
-        let Some(idx) = self.solve_pattern(lp, false, states, a_min, kappa) else {
-            return RoutingStatus::SolverFailed;
+        let idx = match self.solve_pattern(to, lp, false, states, a_min, kappa) {
+            Some(Solved::At(idx)) => idx,
+            Some(Solved::Below { certificate }) => {
+                if certificate && self.settings.certificates > 0 {
+                    self.certificates.keep_scratch(self.settings.certificates);
+                }
+                return RoutingStatus::Below;
+            }
+            None => return RoutingStatus::SolverFailed,
         };
         let copies = states.len();
         let half_duplex = self.settings.half_duplex;
@@ -982,7 +1117,9 @@ impl RoutingProblem {
         }
         for _ in 0..max_rounds {
             self.stats.rounds += 1;
-            let Some(idx) = self.solve_pattern(false, true, &states, a_min, kappa) else {
+            let Some(Solved::At(idx)) =
+                self.solve_pattern(SolveTo::Optimum, false, true, &states, a_min, kappa)
+            else {
                 break;
             };
             let pat = &self.socp.entries[idx];
@@ -1049,7 +1186,7 @@ impl RoutingProblem {
         self.stats.dense_fallbacks += 1;
         self.stats.last_bound = f64::NAN;
         alpha.fill(0.0);
-        let status = self.solve_dense(false, &states, a_min, kappa, alpha);
+        let status = self.solve_dense(SolveTo::Optimum, false, &states, a_min, kappa, alpha);
         self.remember_support(alpha);
         status
     }
@@ -1069,16 +1206,18 @@ impl RoutingProblem {
 
     /// Solves on the pattern of `mask` (or of the working set, with `working`): takes the
     /// mask's cached pattern (building it on a miss), writes the rates into it, updates
-    /// (or builds) its solver and solves. Returns the pattern's index in its cache, None
-    /// when Clarabel rejects the data.
+    /// (or builds) its solver and solves. Returns the pattern's index in its cache, or
+    /// [`Solved::Below`] when a decision stopped at an iterate whose dual bound (in
+    /// `stats.last_bound`) is below its threshold; None when Clarabel rejects the data.
     fn solve_pattern(
         &mut self,
+        to: SolveTo,
         lp: bool,
         working: bool,
         states: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
         a_min: &[f64],
         kappa: f64,
-    ) -> Option<usize> {
+    ) -> Option<Solved> {
         let n1 = self.n_robots + 1;
         let copies = states.len();
         let cache = if lp {
@@ -1108,9 +1247,45 @@ impl RoutingProblem {
         let t1 = Instant::now();
         let newton = self.settings.newton(pat.links.len(), lp);
         let small = newton.is_some();
-        pat.ipm_solved =
-            newton.is_some_and(|newton| solve_ipm(pat, &self.settings, newton, &mut self.ipm));
+        // The LP's rows carry the discounted rates, not eq. (5)'s.
+        let threshold = match to {
+            SolveTo::Above(t) if !lp => t - CERTIFICATE_TOL,
+            _ => f64::NEG_INFINITY,
+        };
+        let (m, n) = (pat.a.m, pat.a.n);
+        let mut out = (pat.ipm_solution.take()).unwrap_or_else(|| DefaultSolution::new(n, m));
+        let mut bound = f64::INFINITY;
+        let outcome = newton.map_or(Outcome::Failed, |newton| {
+            let pat = &*pat;
+            let mut below = |z: &[f64]| {
+                threshold > f64::NEG_INFINITY && {
+                    bound = pat.bound(z);
+                    bound < threshold
+                }
+            };
+            let tol = ipm_settings(&self.settings, newton);
+            (self.ipm).solve(
+                &pat.a, &pat.b, &pat.q, &pat.cones, tol, &mut out, &mut below,
+            )
+        });
+        pat.ipm_solution = Some(out);
+        pat.ipm_solved = outcome == Outcome::Solved;
         self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
+        if outcome == Outcome::Stopped {
+            let iterations = pat.ipm_solution.as_ref().map_or(0, |s| s.iterations);
+            self.stats.last_rounds += 1;
+            self.stats.last_links = pat.links.len();
+            self.stats.last_iterations += iterations;
+            self.stats.iterations += u64::from(iterations);
+            self.stats.last_bound = bound;
+            self.stats.stopped += 1;
+            // A stop below 0 of one configuration is a certificate for the screen.
+            let z = self.ipm.dual();
+            let certificate = copies == 1
+                && bound < -CERTIFICATE_TOL
+                && pat.dual_certificate(z, &mut self.certificates.scratch);
+            return Some(Solved::Below { certificate });
+        }
         if !pat.ipm_solved {
             if small {
                 self.stats.ipm_fallbacks += 1;
@@ -1129,7 +1304,7 @@ impl RoutingProblem {
         self.stats.last_iterations += sol.iterations;
         self.stats.iterations += u64::from(sol.iterations);
         self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
-        Some(idx)
+        Some(Solved::At(idx))
     }
 
     /// Sets `mask` to the kept links: those with `R̄ ≥ r_min` in some configuration (and,
@@ -1177,9 +1352,21 @@ impl Certificates {
     /// Keeps the certificate of a solve on `pat` with dual `z`, when z gives one,
     /// replacing the oldest once `cap` are kept.
     fn keep(&mut self, pat: &Pattern, z: &[f64], cap: usize) {
-        if !pat.dual_certificate(z, &mut self.scratch) {
-            return;
+        if pat.dual_certificate(z, &mut self.scratch) {
+            self.keep_scratch(cap);
         }
+    }
+
+    /// Keeps the certificate of the duals of a column-generation solve (λ, and m zero off
+    /// the working set: a point of the full problem's dual cone).
+    fn keep_duals(&mut self, duals: &Duals, cap: usize) {
+        self.scratch.lambda.copy_from_slice(&duals.lambda);
+        self.scratch.m.copy_from(&duals.m);
+        self.keep_scratch(cap);
+    }
+
+    /// Keeps the certificate in the scratch, replacing the oldest once `cap` are kept.
+    fn keep_scratch(&mut self, cap: usize) {
         let cert = &self.scratch;
         if self.kept.len() < cap {
             self.kept.push(cert.clone());
@@ -1188,22 +1375,6 @@ impl Certificates {
             let slot = &mut self.kept[k];
             slot.lambda.copy_from_slice(&cert.lambda);
             slot.m.copy_from(&cert.m);
-        }
-        self.next = (self.next + 1) % cap;
-    }
-
-    /// Keeps the certificate of the duals of a column-generation solve (λ, and m zero off
-    /// the working set: a point of the full problem's dual cone).
-    fn keep_duals(&mut self, duals: &Duals, cap: usize) {
-        self.scratch.lambda.copy_from_slice(&duals.lambda);
-        self.scratch.m.copy_from(&duals.m);
-        if self.kept.len() < cap {
-            self.kept.push(self.scratch.clone());
-        } else {
-            let k = self.next % self.kept.len();
-            let slot = &mut self.kept[k];
-            slot.lambda.copy_from_slice(&duals.lambda);
-            slot.m.copy_from(&duals.m);
         }
         self.next = (self.next + 1) % cap;
     }
@@ -1244,26 +1415,16 @@ fn prepare_solver(
     }
 }
 
-/// Solves `pat`'s current values with relaynet's interior-point method into
-/// `pat.ipm_solution`. False when it does not converge.
-fn solve_ipm(
-    pat: &mut Pattern,
-    settings: &RoutingSettings,
-    newton: Newton,
-    ipm: &mut InteriorPoint,
-) -> bool {
-    let tol = IpmSettings {
+/// The interior-point method's settings: Clarabel's tolerances and iteration limit, and
+/// the Newton solve.
+fn ipm_settings(settings: &RoutingSettings, newton: Newton) -> IpmSettings {
+    IpmSettings {
         gap_abs: settings.tol_gap_abs,
         gap_rel: settings.tol_gap_rel,
         feas: settings.tol_feas,
         max_iter: settings.max_iter,
         newton,
-    };
-    let (m, n) = (pat.a.m, pat.a.n);
-    let out = pat
-        .ipm_solution
-        .get_or_insert_with(|| DefaultSolution::new(n, m));
-    ipm.solve(&pat.a, &pat.b, &pat.q, &pat.cones, tol, out)
+    }
 }
 
 /// The routing status of a Clarabel status.

@@ -93,6 +93,8 @@ pub(crate) struct Pattern {
     /// The two directions of a robot pair share their deviation rows (the reciprocal
     /// variance).
     reciprocal: bool,
+    /// The first row past the budgets: the rows whose duals [`bound`](Self::bound) uses.
+    bound_row0: usize,
 }
 
 /// One entry of a column before sorting: (row, which slot it is).
@@ -398,6 +400,7 @@ impl Pattern {
             last_used: 0,
             unit: 1.0,
             reciprocal,
+            bound_row0: rows.budget_row0 + n,
         }
     }
 
@@ -467,6 +470,48 @@ impl Pattern {
 }
 
 impl Pattern {
+    /// An upper bound on a_Δ* (in rate units) for the pattern's current values, from any
+    /// point z of the cone K: the dual bound of `dual.rs` computed on the pattern's own
+    /// rows, so for one configuration or a joint pattern's two alike. With z̃ = t z on the
+    /// rows past the budgets (margin, isolated and deviation rows; z̃ = 0 on the α ≥ 0 and
+    /// budget rows, which the polytope keeps instead) and t chosen so that a_Δ's column
+    /// cancels, every feasible x has `qᵀx ≥ (q + Aᵀz̃)ᵀx − bᵀz̃`; minimising the right-hand
+    /// side over the full-duplex budget polytope (a superset of the half-duplex one)
+    /// separates by sender:
+    ///
+    /// ```text
+    /// a_Δ*/u ≤ bᵀz̃ − Σ_i min(0, min_j g_ij),   g = (Aᵀz̃)_α.
+    /// ```
+    ///
+    /// +∞ when z gives no bound (a_Δ's column does not meet z's positive part).
+    pub fn bound(&self, z: &[f64]) -> f64 {
+        let a = &self.a;
+        let delta = a.n - 1;
+        let first = self.bound_row0;
+        let col = |j: usize| (a.colptr[j]..a.colptr[j + 1]).map(|k| (a.rowval[k], a.nzval[k]));
+        let coef: f64 = col(delta).map(|(r, v)| v * z[r]).sum();
+        if !(coef > 0.0 && coef.is_finite()) {
+            return f64::INFINITY;
+        }
+        let t = -self.q[delta] / coef;
+        let bz: f64 = (first..a.m).map(|r| self.b[r] * z[r]).sum();
+        // Σ_i min(0, min_j g_ij): the links come grouped by sender (`kept_links`).
+        let (mut total, mut sender, mut least) = (0.0, 0, 0.0_f64);
+        for (e, &(i, _)) in self.links.iter().enumerate() {
+            if i != sender {
+                total += least;
+                (sender, least) = (i, 0.0);
+            }
+            let g: f64 = col(e)
+                .filter(|&(r, _)| r >= first)
+                .map(|(r, v)| v * z[r])
+                .sum();
+            least = least.min(self.q[e] + t * g);
+        }
+        total += least;
+        self.unit * (t * bz - total)
+    }
+
     /// Fills `cert` from Clarabel's dual `z` of a solve on this (SOCP) pattern: λ_i is the
     /// dual of robot i's margin row and μ those of its deviation rows, both normalised by
     /// Σλ (the bound is invariant under that scaling, and the dual cone is a cone). The

@@ -601,3 +601,101 @@ fn joint_solves_certify_both_configurations_and_beat_every_blend() {
     assert!(joint_beats_blends >= 20, "only {joint_beats_blends}");
     assert_eq!(prob.stats().pair_solves, 300);
 }
+
+#[test]
+fn the_patterns_own_bound_is_the_certificates_and_holds_for_joint_patterns() {
+    // At random points z of K, `Pattern::bound` on one configuration equals
+    // `DualCertificate::bound` of the certificate z gives, and on a joint pattern it bounds
+    // the joint optimum; both forms of the variance, full and half duplex.
+    use rand::SeedableRng;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(19);
+    let (n, eps) = (4, 0.8);
+    let (n1, kappa) = (n + 1, norm_ppf(eps));
+    let mut mask = vec![0; mask_words(n1)];
+    let mut compared = 0;
+    for case in 0..60 {
+        let variance = [Variance::Independent, Variance::Reciprocal][case % 2];
+        let half_duplex = case % 3 == 0;
+        let (rbar, rvar) = random_instance(&mut rng, n1);
+        let (rb, vb) = (
+            perturbed(&mut rng, &rbar, 0.3),
+            perturbed(&mut rng, &rvar, 0.3),
+        );
+        let mut a_min = vec![0.0; n1];
+        a_min[n] = 0.3 + 0.1 * (case % 5) as f64;
+        mask.fill(0);
+        for i in 1..n1 {
+            for j in 0..n1 {
+                if j != i && rbar[(i, j)] > 0.0 && rb[(i, j)] > 0.0 {
+                    set_bit(&mut mask, link_bit(n1, i, j));
+                }
+            }
+        }
+        let reciprocal = variance == Variance::Reciprocal;
+        let settings = RoutingSettings {
+            half_duplex,
+            ..tight_with(variance)
+        };
+        let what = format!("case {case}, {variance:?}, half duplex {half_duplex}");
+        for copies in [1, 2] {
+            let mut pat = Pattern::build(n1, &mask, half_duplex, false, copies, reciprocal);
+            if copies == 1 {
+                pat.fill(&rbar, &rvar, &a_min, kappa);
+            } else {
+                pat.fill_copies(&[(&rbar, &rvar), (&rb, &vb)], &a_min, kappa);
+            }
+            let z = random_cone_point(&mut rng, &pat.cones);
+            let bound = pat.bound(&z);
+            let mut prob = RoutingProblem::new(n, settings.clone());
+            let optimum = if copies == 1 {
+                prob.solve(&rbar, &rvar, &a_min, eps).unwrap().a_delta
+            } else {
+                let mut out = RoutingSolution::empty(n);
+                prob.solve_pair_into((&rbar, &rvar), (&rb, &vb), &a_min, eps, &mut out)
+                    .unwrap();
+                out.a_delta
+            };
+            assert!(
+                bound >= optimum - 1e-8,
+                "{what}, {copies}: {bound} < {optimum}"
+            );
+            if copies == 1 {
+                let mut cert = DualCertificate::zeros(n1);
+                assert!(pat.dual_certificate(&z, &mut cert), "{what}");
+                // The certificate reads only the links R̄ > 0 keeps, as the pattern does.
+                let theirs = cert.bound(&rbar, &rvar, &a_min, kappa, 1e-12);
+                assert!(
+                    (bound - theirs).abs() <= 1e-9 * (1.0 + theirs.abs()),
+                    "{what}: {bound} against {theirs}"
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert_eq!(compared, 60);
+}
+
+/// A random point of K's interior: positive R₊ entries, and heads above their tails' norm.
+fn random_cone_point(
+    rng: &mut rand::rngs::StdRng,
+    cones: &[clarabel::solver::SupportedConeT<f64>],
+) -> Vec<f64> {
+    use clarabel::solver::SupportedConeT;
+    use rand::RngExt;
+    let mut z = Vec::new();
+    for cone in cones {
+        match *cone {
+            SupportedConeT::NonnegativeConeT(len) => {
+                z.extend((0..len).map(|_| rng.random_range(0.01..2.0)));
+            }
+            SupportedConeT::SecondOrderConeT(dim) => {
+                let tail: Vec<f64> = (1..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let norm = tail.iter().map(|v| v * v).sum::<f64>().sqrt();
+                z.push(norm + rng.random_range(0.01..1.0));
+                z.extend(tail);
+            }
+            _ => unreachable!("eq. (5) has R₊ and second-order cones only"),
+        }
+    }
+    z
+}

@@ -63,15 +63,17 @@ where
 {
     let n = x.len() / 2;
     let goal = Point::new(x[2 * leader], x[2 * leader + 1]);
-    let mut score = |y: &[f64], alpha: &mut DMatrix<f64>| {
+    // A move is kept only when its a_Δ beats the best so far, so its solve is a decision
+    // against that (`NetworkOracle::decide`; −∞ solves to the optimum).
+    let mut score = |y: &[f64], alpha: &mut DMatrix<f64>, best: f64| {
         let l = Point::new(y[2 * leader], y[2 * leader + 1]);
         if (l - goal).norm() > leader_slack_m || !geometry.state_is_free(y) {
             return f64::NEG_INFINITY;
         }
         network.load(y);
-        network.solve(alpha)
+        network.decide(alpha, best)
     };
-    let mut best = score(x, alpha);
+    let mut best = score(x, alpha, f64::NEG_INFINITY);
     if n == 0 || solves == 0 {
         return best;
     }
@@ -95,7 +97,7 @@ where
             y[2 * i] = q.x;
             y[2 * i + 1] = q.y;
         }
-        let a = score(&y, &mut trial);
+        let a = score(&y, &mut trial, best);
         if a > best {
             best = a;
             x.copy_from_slice(&y);
