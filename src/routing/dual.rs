@@ -67,6 +67,30 @@ impl DualCertificate {
         kappa: f64,
         r_min: f64,
     ) -> f64 {
+        self.bound_by(rbar, a_min, r_min, |i, j| kappa * rvar[(i, j)].sqrt())
+    }
+
+    /// [`bound`](Self::bound) with the deviations `κ√R̃_ij` given as a matrix, for a
+    /// screen that tests many certificates at one configuration.
+    pub fn bound_with_deviations(
+        &self,
+        rbar: &DMatrix<f64>,
+        deviations: &DMatrix<f64>,
+        a_min: &[f64],
+        r_min: f64,
+    ) -> f64 {
+        self.bound_by(rbar, a_min, r_min, |i, j| deviations[(i, j)])
+    }
+
+    /// The bound with `deviation(i, j)` = κ√R̃_ij.
+    #[inline]
+    fn bound_by(
+        &self,
+        rbar: &DMatrix<f64>,
+        a_min: &[f64],
+        r_min: f64,
+        deviation: impl Fn(usize, usize) -> f64,
+    ) -> f64 {
         let n1 = self.lambda.len();
         let mut b = 0.0;
         for i in 1..n1 {
@@ -81,7 +105,7 @@ impl DualCertificate {
                 let mut c = (li - self.lambda[j]) * r;
                 let m = self.m[(i, j)];
                 if m != 0.0 {
-                    c += kappa * rvar[(i, j)].sqrt() * m;
+                    c += deviation(i, j) * m;
                 }
                 best = best.max(c);
             }

@@ -353,7 +353,7 @@ pub struct RoutingSettings {
     /// false in [`planning`](Self::planning) (see there).
     pub iterative_refinement: bool,
     /// How many dual certificates of recent infeasible SOCP solves (a_Δ* < 0) to keep
-    /// for [`RoutingProblem::proves_infeasible`]. Default 8; 0 turns the screen off.
+    /// for [`RoutingProblem::proves_infeasible`]. Default 32; 0 turns the screen off.
     pub certificates: usize,
     /// How the robust SOCP is solved: every kept link at once, or column generation over
     /// links. Default `dense`.
@@ -406,7 +406,7 @@ impl Default for RoutingSettings {
             reequilibrate: true,
             max_patterns: 8,
             iterative_refinement: true,
-            certificates: 8,
+            certificates: 32,
             columns: Columns::Dense,
             columns_initial: 2,
             columns_slack: 1e-3,
@@ -722,9 +722,10 @@ impl RoutingProblem {
     /// solution with a_Δ ≥ 0 for these rates: its bound B < 0 (see `dual.rs`). Then
     /// the α any method returns has a negative margin, so a caller that only asks
     /// whether a_Δ ≥ 0 can skip the solve. Certificates come from earlier robust solves
-    /// of this workspace whose optimum was negative; at most
-    /// [`RoutingSettings::certificates`] are kept, the oldest replaced first. Costs
-    /// O(N²) per certificate, against a millisecond for a solve at N = 8.
+    /// of this workspace whose optimum was negative, and from decisions that stopped
+    /// below 0; at most [`RoutingSettings::certificates`] are kept, the oldest replaced
+    /// first. Costs N² square roots once, then O(N²) multiply-adds per certificate,
+    /// newest first, against 60 µs for a solve at N = 5.
     pub fn proves_infeasible(
         &mut self,
         rbar: &DMatrix<f64>,
@@ -735,13 +736,22 @@ impl RoutingProblem {
         self.stats.screens += 1;
         let kappa = norm_ppf(eps);
         let r_min = self.settings.r_min;
-        // A margin below zero by more than rounding, so a numerically zero optimum is
-        // never screened out.
-        let proven = self
-            .certificates
-            .kept
-            .iter()
-            .any(|c| c.bound(rbar, rvar, a_min, kappa, r_min) < -CERTIFICATE_TOL);
+        let certs = &mut self.certificates;
+        if certs.kept.is_empty() {
+            return false;
+        }
+        // κ√R̃ once for every certificate.
+        certs.deviations.resize_mut(rvar.nrows(), rvar.ncols(), 0.0);
+        for (d, &v) in certs.deviations.iter_mut().zip(rvar.iter()) {
+            *d = kappa * v.sqrt();
+        }
+        // Newest first: the configuration is most likely near the last one proven. A
+        // margin below zero by more than rounding, so a numerically zero optimum is never
+        // screened out.
+        let (newer, older) = certs.kept.split_at(certs.next.min(certs.kept.len()));
+        let proven = newer.iter().rev().chain(older.iter().rev()).any(|c| {
+            c.bound_with_deviations(rbar, &certs.deviations, a_min, r_min) < -CERTIFICATE_TOL
+        });
         if proven {
             self.stats.screened += 1;
         }
@@ -1338,6 +1348,8 @@ struct Certificates {
     kept: Vec<DualCertificate>,
     next: usize,
     scratch: DualCertificate,
+    /// κ√R̃ of the configuration being screened.
+    deviations: DMatrix<f64>,
 }
 
 impl Certificates {
@@ -1346,6 +1358,7 @@ impl Certificates {
             kept: Vec::new(),
             next: 0,
             scratch: DualCertificate::zeros(n1),
+            deviations: DMatrix::zeros(n1, n1),
         }
     }
 
