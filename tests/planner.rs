@@ -333,6 +333,38 @@ fn the_infeasibility_screen_saves_solves_and_changes_nothing() {
 }
 
 #[test]
+fn decisions_that_stop_early_change_no_plan() {
+    // A decision stops only where its answer is no, which a full solve gives as well; the
+    // looser certificates it leaves change only how many solves the screen skips.
+    let w = bend();
+    let mut full = w.clone();
+    full.planner.routing_settings.early_stop = false;
+    let mut screens_differ = false;
+    for seed in 1..=4 {
+        let early = plan(&w, seed);
+        let plain = plan(&full, seed);
+        assert_eq!(
+            serde_json::to_string(&early.states).unwrap(),
+            serde_json::to_string(&plain.states).unwrap(),
+            "seed {seed}"
+        );
+        assert_eq!(
+            format!("{:?}", early.tree_edges),
+            format!("{:?}", plain.tree_edges),
+            "seed {seed}"
+        );
+        let (e, p) = (&early.stats.work, &plain.stats.work);
+        assert_eq!(
+            e.socp_solves + e.socp_screened,
+            p.socp_solves + p.socp_screened,
+            "seed {seed}"
+        );
+        screens_differ |= e.socp_screened != p.socp_screened;
+    }
+    assert!(screens_differ, "no decision stopped early in seeds 1..=4");
+}
+
+#[test]
 fn blended_handovers_keep_walks_going_and_the_plan_verifies() {
     let mut w = bend();
     w.planner.blend_handover = true;

@@ -18,6 +18,8 @@
 //! - *No solve when infeasibility is proven.* A configuration that a dual certificate of
 //!   an earlier infeasible solve already proves infeasible
 //!   ([`NetworkOracle::proves_infeasible`]) has a_Δ < 0; the walk stops without a solve.
+//!   The solves that remain, single and joint, only decide whether a_Δ ≥ 0
+//!   ([`NetworkOracle::decide`]), so a no ends as soon as a dual bound proves it.
 //! - *Blends* ([`ExtendSettings::blend_handover`](super::extend::ExtendSettings)). On a
 //!   handover failure, `α_θ = θ α + (1 − θ) α'` for θ = t/[`BLEND_STEPS`],
 //!   t = 1..BLEND_STEPS−1. ā is linear in α and √ã a norm of α, so `m(α_θ, x)` is concave
@@ -25,7 +27,7 @@
 //!   such value ≥ 0 becomes α'.
 //! - *Joint solve* ([`ExtendSettings::joint_handover`](super::extend::ExtendSettings)).
 //!   When no blend holds, (5) is solved at both states at once
-//!   ([`NetworkOracle::solve_pair`]: the cones of x_{k−1} and x_k over one α and one
+//!   ([`NetworkOracle::decide_pair`]: the cones of x_{k−1} and x_k over one α and one
 //!   a_Δ), which searches all α where the blends search the line between α and α'.
 
 use nalgebra::DMatrix;

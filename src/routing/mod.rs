@@ -355,6 +355,11 @@ pub struct RoutingSettings {
     /// How many dual certificates of recent infeasible SOCP solves (a_Δ* < 0) to keep
     /// for [`RoutingProblem::proves_infeasible`]. Default 32; 0 turns the screen off.
     pub certificates: usize,
+    /// Decisions ([`RoutingProblem::decide_into`], [`RoutingProblem::decide_pair_into`])
+    /// stop once an iterate's dual bound is below their threshold; false solves them to
+    /// the optimum like every other solve (the answers, and plans, are the same).
+    /// Default true.
+    pub early_stop: bool,
     /// How the robust SOCP is solved: every kept link at once, or column generation over
     /// links. Default `dense`.
     pub columns: Columns,
@@ -407,6 +412,7 @@ impl Default for RoutingSettings {
             max_patterns: 8,
             iterative_refinement: true,
             certificates: 32,
+            early_stop: true,
             columns: Columns::Dense,
             columns_initial: 2,
             columns_slack: 1e-3,
@@ -1259,7 +1265,7 @@ impl RoutingProblem {
         let small = newton.is_some();
         // The LP's rows carry the discounted rates, not eq. (5)'s.
         let threshold = match to {
-            SolveTo::Above(t) if !lp => t - CERTIFICATE_TOL,
+            SolveTo::Above(t) if !lp && self.settings.early_stop => t - CERTIFICATE_TOL,
             _ => f64::NEG_INFINITY,
         };
         let (m, n) = (pat.a.m, pat.a.n);
