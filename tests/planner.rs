@@ -339,7 +339,7 @@ fn decisions_that_stop_early_change_no_plan() {
     let w = bend();
     let mut full = w.clone();
     full.planner.routing_settings.early_stop = false;
-    let mut screens_differ = false;
+    let mut stopped = 0;
     for seed in 1..=4 {
         let early = plan(&w, seed);
         let plain = plan(&full, seed);
@@ -359,9 +359,11 @@ fn decisions_that_stop_early_change_no_plan() {
             p.socp_solves + p.socp_screened,
             "seed {seed}"
         );
-        screens_differ |= e.socp_screened != p.socp_screened;
+        assert_eq!(plain.stats.socp_stopped, 0, "seed {seed}");
+        assert!(early.stats.socp_stopped <= e.socp_solves, "seed {seed}");
+        stopped += early.stats.socp_stopped;
     }
-    assert!(screens_differ, "no decision stopped early in seeds 1..=4");
+    assert!(stopped > 0, "no decision stopped early in seeds 1..=4");
 }
 
 #[test]

@@ -152,9 +152,11 @@ fn print_plan(out: &mut impl Write, world: &World, plan: &MissionPlan) -> std::i
     }
     let mut work = Work::default();
     let mut time = TimeSplit::default();
+    let mut stopped = 0;
     for s in &plan.subtasks {
         work += s.stats.work;
         time += s.stats.time;
+        stopped += s.stats.socp_stopped;
     }
     let total = plan.planning_time_secs.max(f64::MIN_POSITIVE);
     let parts: Vec<String> = TimeSplit::NAMES
@@ -174,8 +176,9 @@ fn print_plan(out: &mut impl Write, world: &World, plan: &MissionPlan) -> std::i
     )?;
     writeln!(
         out,
-        "routing: {} solves of eq. (5), {} more skipped by dual certificates; {} handover failures, {} saved by blends, {} by joint solves",
+        "routing: {} solves of eq. (5) ({} of them decisions stopped early by a dual bound), {} more skipped by dual certificates; {} handover failures, {} saved by blends, {} by joint solves",
         work.socp_solves,
+        stopped,
         work.socp_screened,
         work.handover_failures,
         work.handover_blends,

@@ -182,6 +182,11 @@ pub struct PlanStats {
     /// route order (the re-plans of the previous subtask not included): the share of the
     /// budget each route got.
     pub route_samples: Vec<u64>,
+    /// Solves of eq. (5) in `work.socp_solves` that were decisions stopped early, once a
+    /// dual bound answered no ([`super::validity::NetworkCounters::socp_stopped`]). In
+    /// plan JSON, not in the bench's CSV (whose columns are `Work`'s).
+    #[serde(default)]
+    pub socp_stopped: u64,
 }
 
 impl PlanStats {
@@ -189,6 +194,7 @@ impl PlanStats {
     pub fn add_work(&mut self, o: &PlanStats) {
         self.work += o.work;
         self.time += o.time;
+        self.socp_stopped += o.socp_stopped;
     }
 }
 

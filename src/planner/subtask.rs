@@ -559,6 +559,7 @@ where
         );
         let s = &mut plan.stats;
         s.planning_time_secs = t0.elapsed().as_secs_f64();
+        s.socp_stopped = n.socp_stopped + rn.socp_stopped;
         s.route_samples = vec![0; route + 1];
         s.route_samples[route] = r.iterations;
         let path: StatePath = plan
