@@ -137,11 +137,11 @@
 //! dual point z in the cone's interior, and the same bound holds for it
 //! (`Pattern::bound`, which reads the pattern's own rows, so it serves joint solves too).
 //! A caller that asks only whether a_Δ* reaches a threshold τ (EXTEND's re-solves and
-//! joint solves: τ = 0; the hill climbs of the chain sampler: τ = the best a_Δ so far)
-//! gets a solve that stops once B(z) < τ, with α = 0 and the bound as a_Δ
+//! joint solves: τ = 0; the moves of the chain sampler's goal search: τ = the best a_Δ so
+//! far) gets a solve that stops once B(z) < τ, with α = 0 and the bound as a_Δ
 //! ([`RoutingStatus::Below`]); a stop below 0 keeps its certificate for the screen.
-//! Where a_Δ* ≥ τ the solve runs to the optimum as before, so every decision, and the
-//! plan, is the one a solve to the optimum gives.
+//! Where a_Δ* ≥ τ the solve runs to the optimum, so every decision, and the plan, is the
+//! one a solve to the optimum gives ([`RoutingSettings::early_stop`] turns it off).
 //!
 //! **Joint solves** ([`RoutingProblem::solve_pair_into`]). For two configurations A and
 //! B, the SOCP above with both configurations' cone blocks over the same α and a_Δ
