@@ -32,9 +32,9 @@
 //!   `|qᵀx + bᵀz|` below `tol_gap_abs`, or below `tol_gap_rel` times the smaller objective
 //!   (at least 1).
 //! - **Early stop.** Before each step the caller may test the iterate's z and end the
-//!   solve. The planner uses it where it asks only whether a_Δ* ≥ 0: every interior z
-//!   gives a dual certificate (`dual.rs`), and once its bound is negative the optimum is
-//!   too, whatever the remaining iterations would find.
+//!   solve. The planner uses it where it asks only whether a_Δ* reaches a threshold:
+//!   every interior z gives a dual bound (`dual.rs`, `Pattern::bound`), and once that is
+//!   below the threshold the optimum is too, whatever the remaining iterations would find.
 //!
 //! # Why it exists (beyond the paper)
 //! At the team sizes of the paper's Fig. 5 (N ≤ 8, at most 72 links) the planner spends

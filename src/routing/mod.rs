@@ -602,6 +602,16 @@ enum Solved {
     Below { certificate: bool },
 }
 
+impl RoutingStats {
+    /// Counts one solver run over `links` links that took `iterations` iterations.
+    fn count_round(&mut self, links: usize, iterations: u32) {
+        self.last_rounds += 1;
+        self.last_links = links;
+        self.last_iterations += iterations;
+        self.iterations += u64::from(iterations);
+    }
+}
+
 /// How far below zero a certificate's bound must be to screen a configuration out.
 const CERTIFICATE_TOL: f64 = 1e-9;
 
@@ -1268,31 +1278,14 @@ impl RoutingProblem {
             SolveTo::Above(t) if !lp && self.settings.early_stop => t - CERTIFICATE_TOL,
             _ => f64::NEG_INFINITY,
         };
-        let (m, n) = (pat.a.m, pat.a.n);
-        let mut out = (pat.ipm_solution.take()).unwrap_or_else(|| DefaultSolution::new(n, m));
-        let mut bound = f64::INFINITY;
-        let outcome = newton.map_or(Outcome::Failed, |newton| {
-            let pat = &*pat;
-            let mut below = |z: &[f64]| {
-                threshold > f64::NEG_INFINITY && {
-                    bound = pat.bound(z);
-                    bound < threshold
-                }
-            };
-            let tol = ipm_settings(&self.settings, newton);
-            (self.ipm).solve(
-                &pat.a, &pat.b, &pat.q, &pat.cones, tol, &mut out, &mut below,
-            )
+        let (outcome, bound) = newton.map_or((Outcome::Failed, f64::INFINITY), |newton| {
+            solve_ipm(pat, &self.settings, newton, &mut self.ipm, threshold)
         });
-        pat.ipm_solution = Some(out);
         pat.ipm_solved = outcome == Outcome::Solved;
         self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
         if outcome == Outcome::Stopped {
             let iterations = pat.ipm_solution.as_ref().map_or(0, |s| s.iterations);
-            self.stats.last_rounds += 1;
-            self.stats.last_links = pat.links.len();
-            self.stats.last_iterations += iterations;
-            self.stats.iterations += u64::from(iterations);
+            self.stats.count_round(pat.links.len(), iterations);
             self.stats.last_bound = bound;
             self.stats.stopped += 1;
             // A stop below 0 of one configuration is a certificate for the screen.
@@ -1315,10 +1308,7 @@ impl RoutingProblem {
             self.stats.last_iterate_secs += t1.elapsed().as_secs_f64();
         }
         let sol = pat.solution()?;
-        self.stats.last_rounds += 1;
-        self.stats.last_links = pat.links.len();
-        self.stats.last_iterations += sol.iterations;
-        self.stats.iterations += u64::from(sol.iterations);
+        self.stats.count_round(pat.links.len(), sol.iterations);
         self.stats.last_solver_a_delta = sol.x.last().map_or(f64::NAN, |x| x * unit);
         Some(Solved::At(idx))
     }
@@ -1434,16 +1424,46 @@ fn prepare_solver(
     }
 }
 
-/// The interior-point method's settings: Clarabel's tolerances and iteration limit, and
-/// the Newton solve.
-fn ipm_settings(settings: &RoutingSettings, newton: Newton) -> IpmSettings {
-    IpmSettings {
+/// Solves `pat`'s current values with relaynet's interior-point method into
+/// `pat.ipm_solution`, stopping at the first iterate whose dual bound
+/// ([`Pattern::bound`]) is below `threshold` (−∞: never). Returns how the solve ended and,
+/// after a stop, that bound.
+fn solve_ipm(
+    pat: &mut Pattern,
+    settings: &RoutingSettings,
+    newton: Newton,
+    ipm: &mut InteriorPoint,
+    threshold: f64,
+) -> (Outcome, f64) {
+    let tol = IpmSettings {
         gap_abs: settings.tol_gap_abs,
         gap_rel: settings.tol_gap_rel,
         feas: settings.tol_feas,
         max_iter: settings.max_iter,
         newton,
-    }
+    };
+    // The solution is taken out while the stop test reads the pattern.
+    let (m, n) = (pat.a.m, pat.a.n);
+    let mut out = (pat.ipm_solution.take()).unwrap_or_else(|| DefaultSolution::new(n, m));
+    let mut bound = f64::INFINITY;
+    let read = &*pat;
+    let mut below = |z: &[f64]| {
+        threshold > f64::NEG_INFINITY && {
+            bound = read.bound(z);
+            bound < threshold
+        }
+    };
+    let outcome = ipm.solve(
+        &read.a,
+        &read.b,
+        &read.q,
+        &read.cones,
+        tol,
+        &mut out,
+        &mut below,
+    );
+    pat.ipm_solution = Some(out);
+    (outcome, bound)
 }
 
 /// The routing status of a Clarabel status.
